@@ -1,0 +1,37 @@
+"""Exception hierarchy of mjleg.
+
+Every error the library raises on bad input is an :class:`MjlegError`, so a script can catch one type. The
+message names the file, field or parameter at fault and, where there is one, the allowed range.
+"""
+
+from __future__ import annotations
+
+__all__ = ["MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError"]
+
+
+class MjlegError(Exception):
+    """Root of every error mjleg raises on purpose."""
+
+
+class GaitError(MjlegError, ValueError):
+    """A gait file or gait array is missing data, malformed or physically implausible."""
+
+
+class DesignError(MjlegError, ValueError):
+    """A design parameter is out of range, non-finite, or the configuration is unknown."""
+
+
+class MotorError(MjlegError, ValueError):
+    """A motor entry is unknown, incomplete or non-physical."""
+
+
+class ModelError(MjlegError, RuntimeError):
+    """The MJCF model could not be built or does not have the expected structure."""
+
+
+class PluginError(MjlegError, RuntimeError):
+    """A plugin could not be found, loaded or run."""
+
+
+class OptimiseError(MjlegError, ValueError):
+    """Bad optimiser settings (bounds, weights, swarm size) or no feasible design."""

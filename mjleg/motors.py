@@ -1,0 +1,158 @@
+"""Motor catalogue: validated datasheet constants of the brushless DC motors (SI units).
+
+The built-in catalogue ``mjleg/data/motors.toml`` holds the paper's three motors (Table I) with every figure's
+source (see ``mjleg/data/motors-sources.md``; estimates are marked ESTIMATE there). Users add motors from their
+own TOML file with the same keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .errors import MotorError
+from .params import check_range
+
+__all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Motor:
+    """Datasheet constants of one motor. Units are in the field names."""
+
+    key: str
+    name: str
+    rated_power_W: float
+    nominal_torque_Nm: float
+    torque_constant_Nm_per_A: float
+    resistance_ohm: float
+    rotor_inertia_kg_m2: float
+    mass_kg: float
+    max_speed_rad_s: float
+    thermal_resistance_winding_housing_K_per_W: float
+    thermal_resistance_housing_ambient_K_per_W: float
+    thermal_time_constant_winding_s: float
+    thermal_time_constant_motor_s: float
+    max_winding_temperature_C: float
+    max_efficiency: float
+    source: str = ""
+    inductance_H: float = 0.0
+    viscous_friction_Nm_s_per_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        p = f"motor {self.key!r}: "
+        positive = (
+            "rated_power_W",
+            "nominal_torque_Nm",
+            "torque_constant_Nm_per_A",
+            "resistance_ohm",
+            "rotor_inertia_kg_m2",
+            "mass_kg",
+            "max_speed_rad_s",
+            "thermal_resistance_winding_housing_K_per_W",
+            "thermal_resistance_housing_ambient_K_per_W",
+            "thermal_time_constant_winding_s",
+            "thermal_time_constant_motor_s",
+        )
+        for f in positive:
+            object.__setattr__(
+                self, f, check_range(p + f, getattr(self, f), low=0.0, low_inclusive=False, error=MotorError)
+            )
+        for f in ("inductance_H", "viscous_friction_Nm_s_per_rad"):
+            object.__setattr__(self, f, check_range(p + f, getattr(self, f), low=0.0, error=MotorError))
+        object.__setattr__(
+            self,
+            "max_winding_temperature_C",
+            check_range(p + "max_winding_temperature_C", self.max_winding_temperature_C, low=40.0, high=400.0,
+                        error=MotorError),
+        )
+        object.__setattr__(
+            self,
+            "max_efficiency",
+            check_range(p + "max_efficiency", self.max_efficiency, low=0.0, high=1.0, low_inclusive=False,
+                        error=MotorError),
+        )
+
+    @property
+    def speed_per_volt_rad_s_per_V(self) -> float:
+        """Back-EMF speed per volt, 1/K [rad/s/V]."""
+        return 1.0 / self.torque_constant_Nm_per_A
+
+    @property
+    def thermal_capacitance_winding_J_per_K(self) -> float:
+        return self.thermal_time_constant_winding_s / self.thermal_resistance_winding_housing_K_per_W
+
+    @property
+    def thermal_capacitance_housing_J_per_K(self) -> float:
+        return self.thermal_time_constant_motor_s / self.thermal_resistance_housing_ambient_K_per_W
+
+
+_FIELDS = {f.name for f in dataclasses.fields(Motor)} - {"key"}
+_REQUIRED = {f.name for f in dataclasses.fields(Motor) if f.default is dataclasses.MISSING} - {"key"}
+
+
+def _motor_from_table(key: str, table: Mapping[str, Any], source: str) -> Motor:
+    if not isinstance(table, Mapping):
+        raise MotorError(f"{source}: [motors.{key}] must be a table")
+    unknown = set(table) - _FIELDS
+    if unknown:
+        raise MotorError(f"{source}: [motors.{key}] has unknown key(s) {sorted(unknown)}")
+    missing = _REQUIRED - set(table)
+    if missing:
+        raise MotorError(f"{source}: [motors.{key}] is missing field(s) {sorted(missing)}")
+    try:
+        return Motor(key=key, **dict(table))
+    except MotorError as exc:
+        raise MotorError(f"{source}: {exc}") from None
+
+
+def load_catalogue(path: str | Path | None = None) -> dict[str, Motor]:
+    """Read a motor TOML file (``[motors.<key>]`` tables); ``None`` reads the built-in catalogue."""
+    if path is None:
+        text = resources.files("mjleg").joinpath("data/motors.toml").read_text(encoding="utf-8")
+        source = "built-in motors.toml"
+    else:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise MotorError(f"{p}: cannot read motor file ({exc.strerror})") from None
+        source = str(p)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MotorError(f"{source}: not valid TOML: {exc}") from None
+    tables = data.get("motors")
+    if not isinstance(tables, Mapping) or not tables:
+        raise MotorError(f"{source}: no [motors.<name>] tables found")
+    return {key: _motor_from_table(key, table, source) for key, table in tables.items()}
+
+
+_BUILTIN: dict[str, Motor] | None = None
+
+
+def builtin_catalogue() -> dict[str, Motor]:
+    global _BUILTIN
+    if _BUILTIN is None:
+        _BUILTIN = load_catalogue()
+    return dict(_BUILTIN)
+
+
+#: Aliases accepted for the paper's motor names.
+ALIASES = {"EC30-4p": "EC30_4p", "EC22-4p": "EC22_4p", "BP3274-4p": "FH3274_BP4", "BP3274_4p": "FH3274_BP4"}
+
+
+def get_motor(name: str, catalogue: Mapping[str, Motor] | None = None) -> Motor:
+    """Look a motor up by key (or one of the paper's names, e.g. ``EC30-4p``)."""
+    cat = builtin_catalogue() if catalogue is None else catalogue
+    key = ALIASES.get(name, name)
+    if key not in cat:
+        raise MotorError(f"unknown motor {name!r}; known motors: {sorted(cat)}")
+    return cat[key]
+
+

@@ -1,0 +1,268 @@
+"""Design parameters of the two joint actuation units, validated at construction.
+
+Sign convention (used everywhere in mjleg, see ``docs/model.md``):
+
+* joint angles are **knee flexion positive** and **ankle dorsiflexion positive** [rad];
+* every torque is a generalised force along the positive joint angle [N·m], so the power delivered to a joint
+  is ``tau * omega`` [W]; the gait's extensor/plantarflexor-positive moments are negated when loaded.
+
+With that convention the paper's equations read (eq. 2 corrected, eqs. 5 and 10 as printed)::
+
+    tau_ss  = K_s * (theta_mot / N_red - theta_j)                     # series spring, eq. 2
+    theta_mot = N_red * (theta_j + tau_ss / K_s)                      # eq. 5
+    tau_mot = I_mot * dd(theta_mot) + tau_ss / N_red                  # eq. 10 without efficiency
+    tau_ps  = -K_p * (theta_j - theta_anchor - slack)  if positive    # parallel spring, eq. 3
+
+Both parallel springs resist the positive direction (ankle dorsiflexion, knee flexion); the knee hyperextension
+limit pushes towards flexion below ``limit_angle``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+from .errors import DesignError
+
+__all__ = [
+    "Config",
+    "JointName",
+    "JointDesign",
+    "LegDesign",
+    "default_design",
+    "load_design",
+    "check_range",
+    "BALL_SCREW_REDUCTION",
+]
+
+#: Ball-screw/lever reduction of the paper's drivetrain (motor gearhead not included).
+BALL_SCREW_REDUCTION = 150.0
+
+
+class JointName(StrEnum):
+    KNEE = "knee"
+    ANKLE = "ankle"
+
+
+class Config(StrEnum):
+    """Actuation configuration of one joint."""
+
+    SEA = "sea"  #: series elastic actuator only (knee: plus the K_p2 hyperextension limit, the paper's SEA+FSS)
+    FSS = "fss"  #: SEA plus a fixed-stiffness parallel spring engaging past theta_r (ankle only)
+    LPS = "lps"  #: SEA plus the lockable parallel spring switched by the overcenter lock
+
+
+ALLOWED_CONFIGS: dict[JointName, tuple[Config, ...]] = {
+    JointName.KNEE: (Config.SEA, Config.LPS),
+    JointName.ANKLE: (Config.SEA, Config.FSS, Config.LPS),
+}
+
+
+def check_range(
+    name: str,
+    value: float,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+    error: type[Exception] = DesignError,
+) -> float:
+    """Return ``float(value)`` or raise ``error`` naming ``name`` and the allowed range."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a number, got {value!r}") from None
+    lo_txt = "-inf" if low is None else f"{low:g}"
+    hi_txt = "inf" if high is None else f"{high:g}"
+    rng = f"{'[' if low_inclusive else '('}{lo_txt}, {hi_txt}{']' if high_inclusive else ')'}"
+    if not math.isfinite(v):
+        raise error(f"{name} must be finite, got {v!r} (allowed range {rng})")
+    if low is not None and (v < low or (v == low and not low_inclusive)):
+        raise error(f"{name} = {v:g} is out of range {rng}")
+    if high is not None and (v > high or (v == high and not high_inclusive)):
+        raise error(f"{name} = {v:g} is out of range {rng}")
+    return v
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class JointDesign:
+    """Actuation unit of one joint.
+
+    Attributes:
+        joint: which joint this unit drives.
+        config: ``sea``, ``fss`` (ankle only) or ``lps``.
+        motor: motor catalogue key (see :mod:`mjleg.motors`).
+        series_stiffness: K_s, series spring stiffness at the joint [N·m/rad], > 0.
+        reduction: N_red, total reduction motor shaft → joint (ball screw 150:1 × gearhead) [-], > 1.
+        parallel_stiffness: K_p, parallel spring stiffness [N·m/rad], ≥ 0; ignored for ``sea``.
+        engagement_angle: theta_r [rad]. FSS: the fixed angle past which the spring loads. LPS: the spring
+            loads past max(lock angle, theta_r): theta_r beyond the lock angle is a slack, never a preload.
+        limit_stiffness: K_p2, knee hyperextension stop stiffness [N·m/rad], ≥ 0 (knee only; 0 = no stop).
+        limit_angle: angle below which the knee stop acts [rad] (knee only).
+    """
+
+    joint: JointName
+    config: Config
+    motor: str = "EC30_4p"
+    series_stiffness: float
+    reduction: float
+    parallel_stiffness: float = 0.0
+    engagement_angle: float = 0.0
+    limit_stiffness: float = 0.0
+    limit_angle: float = 0.0
+
+    def __post_init__(self) -> None:
+        try:
+            joint = JointName(self.joint)
+        except ValueError:
+            raise DesignError(f"joint must be one of {[j.value for j in JointName]}, got {self.joint!r}") from None
+        object.__setattr__(self, "joint", joint)
+        try:
+            config = Config(self.config)
+        except ValueError:
+            raise DesignError(
+                f"{joint}.config must be one of {[c.value for c in ALLOWED_CONFIGS[joint]]}, got {self.config!r}"
+            ) from None
+        if config not in ALLOWED_CONFIGS[joint]:
+            raise DesignError(
+                f"{joint}.config = {config.value!r} is not allowed; choose one of "
+                f"{[c.value for c in ALLOWED_CONFIGS[joint]]}"
+            )
+        object.__setattr__(self, "config", config)
+        if not isinstance(self.motor, str) or not self.motor:
+            raise DesignError(f"{joint}.motor must be a motor name, got {self.motor!r}")
+        p = f"{joint}."
+        for field, kwargs in (
+            ("series_stiffness", dict(low=1.0, high=1e6)),
+            ("reduction", dict(low=1.0, high=1e5, low_inclusive=False)),
+            ("parallel_stiffness", dict(low=0.0, high=1e6)),
+            ("engagement_angle", dict(low=-math.pi / 2, high=math.pi / 2)),
+            ("limit_stiffness", dict(low=0.0, high=1e6)),
+            ("limit_angle", dict(low=-math.pi / 4, high=math.pi / 4)),
+        ):
+            object.__setattr__(self, field, check_range(p + field, getattr(self, field), **kwargs))
+        if joint is JointName.ANKLE and self.limit_stiffness != 0.0:
+            raise DesignError("ankle.limit_stiffness must be 0: the hyperextension stop is a knee feature")
+        if config is not Config.SEA and self.parallel_stiffness == 0.0:
+            raise DesignError(f"{p}parallel_stiffness must be > 0 for config {config.value!r} (range (0, 1e+06])")
+
+    @property
+    def has_parallel_spring(self) -> bool:
+        return self.config is not Config.SEA
+
+    def replace(self, **changes: Any) -> JointDesign:
+        """Return a copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["joint"] = self.joint.value
+        d["config"] = self.config.value
+        return d
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LegDesign:
+    """Knee and ankle actuation units of one prosthesis."""
+
+    knee: JointDesign
+    ankle: JointDesign
+
+    def __post_init__(self) -> None:
+        if self.knee.joint is not JointName.KNEE:
+            raise DesignError(f"LegDesign.knee must be a knee unit, got joint={self.knee.joint.value!r}")
+        if self.ankle.joint is not JointName.ANKLE:
+            raise DesignError(f"LegDesign.ankle must be an ankle unit, got joint={self.ankle.joint.value!r}")
+
+    def joint(self, name: JointName | str) -> JointDesign:
+        return self.knee if JointName(name) is JointName.KNEE else self.ankle
+
+    def replace_joint(self, unit: JointDesign) -> LegDesign:
+        return dataclasses.replace(self, **{unit.joint.value: unit})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"knee": self.knee.to_dict(), "ankle": self.ankle.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "design") -> LegDesign:
+        """Build from ``{"knee": {...}, "ankle": {...}}``; unknown keys are refused, missing joints default."""
+        unknown = set(data) - {"knee", "ankle"}
+        if unknown:
+            raise DesignError(f"{source}: unknown section(s) {sorted(unknown)}; allowed: ['ankle', 'knee']")
+        base = default_design()
+        units = {}
+        fields = {f.name for f in dataclasses.fields(JointDesign)} - {"joint"}
+        for name in ("knee", "ankle"):
+            section = data.get(name)
+            if section is None:
+                units[name] = base.joint(name)
+                continue
+            if not isinstance(section, Mapping):
+                raise DesignError(f"{source}: [{name}] must be a table of parameters")
+            bad = set(section) - fields
+            if bad:
+                raise DesignError(f"{source}: [{name}] has unknown key(s) {sorted(bad)}; allowed: {sorted(fields)}")
+            defaults = base.joint(name)
+            if "config" in section and section["config"] != defaults.config.value:
+                # A new configuration starts from neutral spring values, not the default unit's.
+                defaults = defaults.replace(
+                    config=section["config"], parallel_stiffness=section.get("parallel_stiffness", 1.0)
+                )
+            units[name] = defaults.replace(**dict(section))
+        return cls(knee=units["knee"], ankle=units["ankle"])
+
+
+def default_design() -> LegDesign:
+    """The default replay design: LPS+SEA at both joints with the EC30-4p motor.
+
+    The values are a hand-tuned feasible point (motor voltage, RMS torque and speed within the EC30-4p ratings on
+    the default gait), not an optimum; ``mjleg optimize`` finds better ones.
+    """
+    return LegDesign(
+        knee=JointDesign(
+            joint=JointName.KNEE,
+            config=Config.LPS,
+            series_stiffness=1500.0,
+            reduction=300.0,
+            parallel_stiffness=250.0,
+            engagement_angle=0.0,
+            limit_stiffness=300.0,
+            limit_angle=0.0,
+        ),
+        ankle=JointDesign(
+            joint=JointName.ANKLE,
+            config=Config.LPS,
+            series_stiffness=900.0,
+            reduction=300.0,
+            parallel_stiffness=350.0,
+            engagement_angle=math.radians(-10.0),
+        ),
+    )
+
+
+def load_design(path: str | Path) -> LegDesign:
+    """Load a design from a TOML or JSON file with ``[knee]`` and ``[ankle]`` tables (SI units, radians)."""
+    import json
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DesignError(f"{p}: cannot read design file ({exc.strerror})") from None
+    try:
+        data = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text)
+    except (ValueError, tomllib.TOMLDecodeError) as exc:
+        raise DesignError(f"{p}: not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
+    if "design" in data and isinstance(data["design"], Mapping):  # an optimiser result file
+        data = data["design"]
+    try:
+        return LegDesign.from_dict(data, source=str(p))
+    except DesignError as exc:
+        msg = str(exc)
+        raise DesignError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None

@@ -1,0 +1,223 @@
+"""Typed result of a stride rollout: NumPy arrays over one periodic stride, plus the lock event list.
+
+Units are SI, and signs follow the single convention of :mod:`mjleg.params`: angles knee-flexion / ankle-
+dorsiflexion positive; every torque is a generalised force along the positive joint angle, so power into the
+joint is ``torque * velocity``. Motor quantities are on the motor shaft (before the reduction N_red).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["JointTrace", "LockEvent", "StrideTrace", "atomic_write_bytes", "atomic_write_text"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class JointTrace:
+    """Time series of one joint over the stride. Every array has shape ``(n,)``.
+
+    Attributes:
+        angle: joint angle theta_j [rad] as simulated (the tracked gait trajectory).
+        velocity: joint angular velocity [rad/s].
+        acceleration: joint angular acceleration of the gait reference [rad/s²].
+        reference_angle: gait angle the joint tracks [rad]; ``angle - reference_angle`` is the tracking error.
+        gait_torque: torque the gait requires at the joint [N·m] (= minus the extensor/plantarflexor moment).
+        series_torque: tau_ss, series-spring torque on the joint from the MuJoCo tendon [N·m].
+        parallel_torque: tau_ps, parallel-spring torque on the joint from the MuJoCo tendon [N·m].
+        limit_torque: hyperextension-stop torque from the MuJoCo joint-limit constraint [N·m] (0 at the ankle).
+        delivered_torque: series + parallel + limit torque [N·m].
+        motor_angle: theta_mot on the motor shaft [rad].
+        motor_speed: motor shaft speed [rad/s].
+        motor_acceleration: motor shaft acceleration [rad/s²].
+        motor_torque: MuJoCo actuator force = motor shaft torque tau_mot [N·m].
+        lock_state: overcenter lock state code per sample (see :class:`mjleg.lock.LockState`).
+        lock_force: generalised force of the lock/follow equality on the spring carriage [N·m].
+        carriage_angle: parallel-spring anchor (carriage) angle [rad].
+        reduction: N_red [-].
+    """
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    reference_angle: np.ndarray
+    gait_torque: np.ndarray
+    series_torque: np.ndarray
+    parallel_torque: np.ndarray
+    limit_torque: np.ndarray
+    delivered_torque: np.ndarray
+    motor_angle: np.ndarray
+    motor_speed: np.ndarray
+    motor_acceleration: np.ndarray
+    motor_torque: np.ndarray
+    lock_state: np.ndarray
+    lock_force: np.ndarray
+    carriage_angle: np.ndarray
+    reduction: float
+
+    def arrays(self) -> Iterator[tuple[str, np.ndarray]]:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                yield f.name, v
+
+    @property
+    def tracking_error_rms(self) -> float:
+        """RMS joint tracking error [rad]."""
+        return float(np.sqrt(np.mean((self.angle - self.reference_angle) ** 2)))
+
+    @property
+    def torque_error_rms(self) -> float:
+        """RMS of delivered minus gait torque [N·m]."""
+        return float(np.sqrt(np.mean((self.delivered_torque - self.gait_torque) ** 2)))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LockEvent:
+    """One transition of an overcenter lock.
+
+    Attributes:
+        time: time since the start of the stride [s].
+        joint: ``"knee"`` or ``"ankle"``.
+        source, target: lock state names before and after.
+        cause: what triggered it (e.g. ``"heel contact"``, ``"maximum plantarflexion"``, ``"spring unloaded"``).
+        load: lock constraint force at that instant [N·m] (generalised, on the carriage).
+        angle: joint angle at that instant [rad].
+    """
+
+    time: float
+    joint: str
+    source: str
+    target: str
+    cause: str
+    load: float
+    angle: float
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StrideTrace:
+    """One periodic stride of the rollout.
+
+    Attributes:
+        time: sample times from the start (heel contact of the gait data) of the stride [s], shape ``(n,)``.
+        period: stride period [s].
+        timestep: MuJoCo timestep [s].
+        knee, ankle: per-joint series.
+        heel_contact, toe_contact: foot–floor contact flags from MuJoCo collision detection, shape ``(n,)``.
+        events: lock transitions during this stride, in time order.
+        strides_run: strides simulated to reach the periodic state (this one included).
+        periodicity_residual: max abs change of the motor torque between the last two strides [N·m].
+        meta: provenance (design, gait source, versions); JSON-serialisable.
+    """
+
+    time: np.ndarray
+    period: float
+    timestep: float
+    knee: JointTrace
+    ankle: JointTrace
+    heel_contact: np.ndarray
+    toe_contact: np.ndarray
+    events: tuple[LockEvent, ...]
+    strides_run: int
+    periodicity_residual: float
+    meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def joint(self, name: str) -> JointTrace:
+        if name == "knee":
+            return self.knee
+        if name == "ankle":
+            return self.ankle
+        raise KeyError(f"unknown joint {name!r}; expected 'knee' or 'ankle'")
+
+    @property
+    def percent_stride(self) -> np.ndarray:
+        return 100.0 * self.time / self.period
+
+    def to_npz_bytes(self, extra: dict[str, np.ndarray] | None = None) -> bytes:
+        """Serialise to ``.npz`` bytes: ``time``, ``knee/<field>``, ``ankle/<field>``, contacts, events (JSON)."""
+        arrays: dict[str, np.ndarray] = {
+            "time": self.time,
+            "heel_contact": self.heel_contact,
+            "toe_contact": self.toe_contact,
+        }
+        for jn in ("knee", "ankle"):
+            for name, arr in self.joint(jn).arrays():
+                arrays[f"{jn}/{name}"] = arr
+        for key, arr in (extra or {}).items():
+            arrays[key] = np.asarray(arr)
+        header = {
+            "period": self.period,
+            "timestep": self.timestep,
+            "strides_run": self.strides_run,
+            "periodicity_residual": self.periodicity_residual,
+            "reduction": {"knee": self.knee.reduction, "ankle": self.ankle.reduction},
+            "events": [dataclasses.asdict(e) for e in self.events],
+            "meta": self.meta,
+        }
+        arrays["header_json"] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        return buf.getvalue()
+
+    def save(self, path: str | Path, extra: dict[str, np.ndarray] | None = None) -> Path:
+        """Write the trace to ``path`` (``.npz``) atomically; ``extra`` adds named arrays (e.g. plugin output)."""
+        return atomic_write_bytes(path, self.to_npz_bytes(extra))
+
+    @classmethod
+    def load(cls, path: str | Path) -> StrideTrace:
+        """Read a trace written by :meth:`save` (extra arrays are ignored)."""
+        with np.load(Path(path)) as z:
+            header = json.loads(bytes(z["header_json"]).decode("utf-8"))
+            joints = {}
+            for jn in ("knee", "ankle"):
+                kwargs: dict[str, Any] = {
+                    f.name: z[f"{jn}/{f.name}"] for f in dataclasses.fields(JointTrace) if f.name != "reduction"
+                }
+                kwargs["reduction"] = float(header["reduction"][jn])
+                joints[jn] = JointTrace(**kwargs)
+            return cls(
+                time=z["time"],
+                period=float(header["period"]),
+                timestep=float(header["timestep"]),
+                knee=joints["knee"],
+                ankle=joints["ankle"],
+                heel_contact=z["heel_contact"],
+                toe_contact=z["toe_contact"],
+                events=tuple(LockEvent(**e) for e in header["events"]),
+                strides_run=int(header["strides_run"]),
+                periodicity_residual=float(header["periodicity_residual"]),
+                meta=header["meta"],
+            )
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return p
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Text variant of :func:`atomic_write_bytes` (UTF-8)."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
