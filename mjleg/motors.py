@@ -23,7 +23,12 @@ __all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor"]
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Motor:
-    """Datasheet constants of one motor. Units are in the field names."""
+    """Datasheet constants of one motor. Units are in the field names.
+
+    Optional figures default to 0 ("not given"): ``inductance_H`` (terminal inductance, phase to phase) and
+    ``viscous_friction_Nm_s_per_rad`` (dynamic friction). ``resistance_reference_temperature_C`` is the
+    temperature the datasheet resistance refers to (maxon 25 °C, FAULHABER 22 °C).
+    """
 
     key: str
     name: str
@@ -43,6 +48,7 @@ class Motor:
     source: str = ""
     inductance_H: float = 0.0
     viscous_friction_Nm_s_per_rad: float = 0.0
+    resistance_reference_temperature_C: float = 25.0
 
     def __post_init__(self) -> None:
         p = f"motor {self.key!r}: "
@@ -65,6 +71,12 @@ class Motor:
             )
         for f in ("inductance_H", "viscous_friction_Nm_s_per_rad"):
             object.__setattr__(self, f, check_range(p + f, getattr(self, f), low=0.0, error=MotorError))
+        object.__setattr__(
+            self,
+            "resistance_reference_temperature_C",
+            check_range(p + "resistance_reference_temperature_C", self.resistance_reference_temperature_C,
+                        low=-50.0, high=100.0, error=MotorError),
+        )
         object.__setattr__(
             self,
             "max_winding_temperature_C",

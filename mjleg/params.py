@@ -231,7 +231,7 @@ def default_design() -> LegDesign:
             series_stiffness=1500.0,
             reduction=300.0,
             parallel_stiffness=250.0,
-            engagement_angle=0.0,
+            engagement_angle=math.radians(6.0),
             limit_stiffness=300.0,
             limit_angle=0.0,
         ),

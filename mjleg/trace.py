@@ -29,7 +29,8 @@ class JointTrace:
         angle: joint angle theta_j [rad] as simulated (the tracked gait trajectory).
         velocity: joint angular velocity [rad/s].
         acceleration: joint angular acceleration of the gait reference [rad/s²].
-        reference_angle: gait angle the joint tracks [rad]; ``angle - reference_angle`` is the tracking error.
+        reference_angle: gait angle the joint tracks [rad].
+        tracking_error: joint angle at the end of each MuJoCo step minus the gait angle at that time [rad].
         gait_torque: torque the gait requires at the joint [N·m] (= minus the extensor/plantarflexor moment).
         series_torque: tau_ss, series-spring torque on the joint from the MuJoCo tendon [N·m].
         parallel_torque: tau_ps, parallel-spring torque on the joint from the MuJoCo tendon [N·m].
@@ -49,6 +50,7 @@ class JointTrace:
     velocity: np.ndarray
     acceleration: np.ndarray
     reference_angle: np.ndarray
+    tracking_error: np.ndarray
     gait_torque: np.ndarray
     series_torque: np.ndarray
     parallel_torque: np.ndarray
@@ -72,7 +74,7 @@ class JointTrace:
     @property
     def tracking_error_rms(self) -> float:
         """RMS joint tracking error [rad]."""
-        return float(np.sqrt(np.mean((self.angle - self.reference_angle) ** 2)))
+        return float(np.sqrt(np.mean(self.tracking_error**2)))
 
     @property
     def torque_error_rms(self) -> float:

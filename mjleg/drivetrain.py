@@ -1,0 +1,227 @@
+"""Drivetrain stage: gearhead and ball-screw efficiency on the motor torque (paper eqs. 9–11).
+
+The trace's ``motor_torque`` is MuJoCo's lossless actuator force, ``tau_mot = I·dd(theta_mot) + tau_ss/N``
+(eq. 10 with eta_m = 1). The lossy motor torque replaces the load term by its efficiency-weighted value::
+
+    tau_mot,loss = tau_mot - tau_ss/N + (tau_ss/N)·eta_m  [+ b·omega_mot]  [+ J_g·dd(theta_mot)]
+    eta_m = 1/(eta_g·eta_s)  if p_ss = tau_ss·omega_mot/N > 0 (motor drives the spring/joint)
+            eta_g·eta_s      otherwise (the joint back-drives the motor)                     # eq. 11
+
+N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio. See ``docs/electrical.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import tomllib
+from enum import StrEnum
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from .options import set_choice, set_flag, set_range
+from .params import BALL_SCREW_REDUCTION
+from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
+from .signals import peak_abs, periodic_grid
+
+__all__ = [
+    "GearheadBasis",
+    "GearheadModel",
+    "EfficiencyMode",
+    "DrivetrainOptions",
+    "DrivetrainJoint",
+    "DrivetrainResult",
+    "DrivetrainStage",
+    "gearhead_efficiency",
+    "gearhead_data",
+    "transmission_factor",
+]
+
+
+class GearheadBasis(StrEnum):
+    """Which ratio the gearhead efficiency is looked up at."""
+
+    TOTAL = "total"  #: N_red, the paper's wording ("as a function of the optimized reduction ratio N_red")
+    GEARHEAD = "gearhead"  #: the gearhead's own ratio N_red / 150 (physically consistent)
+
+
+class GearheadModel(StrEnum):
+    STAGE = "stage"  #: stage-loss fit of the maxon catalogue (estimate E3), floored at 50 %
+    TABLE = "table"  #: piecewise-linear in ln(ratio) through the catalogue points
+    CONSTANT = "constant"  #: DrivetrainOptions.gearhead_efficiency for every ratio
+
+
+class EfficiencyMode(StrEnum):
+    DIRECTION = "direction"  #: eq. 11: divide when the motor delivers power, multiply when it absorbs it
+    DIVISOR = "divisor"  #: always divide the load torque by eta_g·eta_s
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DrivetrainOptions:
+    """Loss model of the transmission. Defaults follow the paper.
+
+    Attributes:
+        gearhead_ratio_basis: ratio the gearhead efficiency is looked up at: ``"total"`` (N_red, default, the
+            paper's wording) or ``"gearhead"`` (N_red / screw_reduction).
+        gearhead_model: ``"stage"`` (default), ``"table"`` or ``"constant"``.
+        gearhead_efficiency: eta_g for ``gearhead_model="constant"`` [-], in (0, 1].
+        screw_efficiency: eta_s of the ball screw [-], in (0, 1]; 0.86 (paper, after SKF).
+        screw_reduction: ball-screw/lever reduction [-], > 0; 150 (paper).
+        efficiency_mode: ``"direction"`` (eq. 11, default) or ``"divisor"``.
+        viscous_friction: add the motor's viscous friction b·omega (if the motor data give b > 0).
+        gearhead_inertia: add the reference gearhead's input inertia J_g·dd(theta_mot).
+    """
+
+    gearhead_ratio_basis: GearheadBasis | str = GearheadBasis.TOTAL
+    gearhead_model: GearheadModel | str = GearheadModel.STAGE
+    gearhead_efficiency: float = 0.70
+    screw_efficiency: float = 0.86
+    screw_reduction: float = BALL_SCREW_REDUCTION
+    efficiency_mode: EfficiencyMode | str = EfficiencyMode.DIRECTION
+    viscous_friction: bool = False
+    gearhead_inertia: bool = False
+
+    def __post_init__(self) -> None:
+        set_choice(self, "gearhead_ratio_basis", GearheadBasis)
+        set_choice(self, "gearhead_model", GearheadModel)
+        set_choice(self, "efficiency_mode", EfficiencyMode)
+        set_range(self, "gearhead_efficiency", low=0.0, high=1.0, low_inclusive=False)
+        set_range(self, "screw_efficiency", low=0.0, high=1.0, low_inclusive=False)
+        set_range(self, "screw_reduction", low=0.0, low_inclusive=False)
+        set_flag(self, "viscous_friction")
+        set_flag(self, "gearhead_inertia")
+
+
+@functools.cache
+def gearhead_data() -> dict[str, Any]:
+    """The gearhead data file ``mjleg/data/gearheads.toml`` (stage model, catalogue table, reference head)."""
+    text = resources.files("mjleg").joinpath("data/gearheads.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def gearhead_efficiency(ratio: float, *, model: GearheadModel | str = GearheadModel.STAGE,
+                        constant: float = 0.70) -> float:
+    """Gearhead efficiency eta_g [-] at ``ratio`` [-]; 1 for ``ratio <= 1`` (no gearhead)."""
+    model = GearheadModel(model)
+    if ratio <= 1.0:
+        return 1.0
+    if model is GearheadModel.CONSTANT:
+        return float(constant)
+    data = gearhead_data()
+    if model is GearheadModel.STAGE:
+        sm = data["stage_model"]
+        eta = sm["stage_efficiency"] ** (math.log(ratio) / math.log(sm["stage_ratio"]))
+        return float(max(eta, sm["min_efficiency"]))
+    points = sorted((p["ratio"], p["efficiency"]) for p in data["table"])
+    ratios, effs = zip(*points, strict=True)
+    return float(np.interp(math.log(ratio), np.log(ratios), effs))
+
+
+def transmission_factor(series_power: np.ndarray, chain_efficiency: float,
+                        mode: EfficiencyMode | str = EfficiencyMode.DIRECTION) -> np.ndarray:
+    """eta_m per sample (eq. 11): ``1/eta`` where ``series_power > 0``, else ``eta``; ``1/eta`` everywhere for
+    the ``"divisor"`` mode."""
+    if EfficiencyMode(mode) is EfficiencyMode.DIVISOR:
+        return np.full_like(series_power, 1.0 / chain_efficiency, dtype=float)
+    return np.where(series_power > 0.0, 1.0 / chain_efficiency, chain_efficiency)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DrivetrainJoint(ResultBase):
+    """Drivetrain quantities of one joint (arrays over the stride, motor shaft side).
+
+    Attributes:
+        gearhead_ratio: N_red / screw reduction [-].
+        lookup_ratio: ratio the gearhead efficiency was looked up at [-].
+        gearhead_efficiency: eta_g [-].
+        chain_efficiency: eta_g·eta_s [-].
+        series_power: p_ss = tau_ss·omega_mot/N [W].
+        efficiency_factor: eta_m per sample [-].
+        motor_torque: lossy motor torque tau_mot,loss [N·m].
+        friction_torque: viscous friction torque b·omega_mot [N·m] (zero unless enabled).
+        transmission_loss_power: power lost in gearhead, screw and viscous friction [W] (>= 0).
+        mechanical_power: p_m = tau_mot,loss·omega_mot [W] (eq. 15).
+        peak_input_speed: peak |omega_mot| at the gearhead input [rad/s].
+        input_speed_limit: max. continuous input speed of the reference gearhead [rad/s] (data, not enforced).
+        viscous_friction_applied, gearhead_inertia_applied: whether the optional terms were included.
+    """
+
+    gearhead_ratio: float
+    lookup_ratio: float
+    gearhead_efficiency: float
+    chain_efficiency: float
+    series_power: np.ndarray
+    efficiency_factor: np.ndarray
+    motor_torque: np.ndarray
+    friction_torque: np.ndarray
+    transmission_loss_power: np.ndarray
+    mechanical_power: np.ndarray
+    peak_input_speed: float
+    input_speed_limit: float
+    viscous_friction_applied: bool
+    gearhead_inertia_applied: bool
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DrivetrainResult(ResultBase):
+    knee: DrivetrainJoint
+    ankle: DrivetrainJoint
+    options: DrivetrainOptions
+
+    def joint(self, name: str) -> DrivetrainJoint:
+        return getattr(self, name)
+
+
+def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOptions) -> DrivetrainJoint:
+    """Compute the drivetrain quantities of ``joint`` from the trace."""
+    jt = context.trace.joint(joint)
+    motor = context.motor(joint)
+    n_red = float(jt.reduction)
+    gear_ratio = n_red / options.screw_reduction
+    lookup = n_red if options.gearhead_ratio_basis is GearheadBasis.TOTAL else gear_ratio
+    eta_g = gearhead_efficiency(lookup, model=options.gearhead_model, constant=options.gearhead_efficiency)
+    eta = eta_g * options.screw_efficiency
+    omega = np.asarray(jt.motor_speed, dtype=float)
+    load = np.asarray(jt.series_torque, dtype=float) / n_red
+    p_ss = load * omega
+    eta_m = transmission_factor(p_ss, eta, options.efficiency_mode)
+    b = motor.viscous_friction_Nm_s_per_rad if options.viscous_friction else 0.0
+    friction = b * omega
+    ref = gearhead_data()["reference_gearhead"]
+    j_g = float(ref["inertia_kg_m2"]) if options.gearhead_inertia and gear_ratio > 1.0 else 0.0
+    tau = np.asarray(jt.motor_torque, dtype=float) - load + load * eta_m + friction + j_g * jt.motor_acceleration
+    return DrivetrainJoint(
+        gearhead_ratio=gear_ratio,
+        lookup_ratio=lookup,
+        gearhead_efficiency=eta_g,
+        chain_efficiency=eta,
+        series_power=p_ss,
+        efficiency_factor=eta_m,
+        motor_torque=tau,
+        friction_torque=friction,
+        transmission_loss_power=p_ss * (eta_m - 1.0) + friction * omega,
+        mechanical_power=tau * omega,
+        peak_input_speed=peak_abs(omega),
+        input_speed_limit=float(ref["max_input_speed_rad_s"]),
+        viscous_friction_applied=b > 0.0,
+        gearhead_inertia_applied=j_g > 0.0,
+    )
+
+
+class DrivetrainStage(StageBase):
+    """Built-in stage ``drivetrain``: lossy motor torque and mechanical power (eqs. 9–11, 15)."""
+
+    name = "drivetrain"
+    requires = ()
+    provides = ("motor_torque", "mechanical_power", "series_power", "efficiency_factor", "friction_torque",
+                "transmission_loss_power")
+    options_type = DrivetrainOptions
+
+    def run(self, context: PipelineContext) -> DrivetrainResult:
+        options: DrivetrainOptions = context.options_for(self)
+        periodic_grid(context.trace.time, context.trace.period)
+        joints = {j: drivetrain_joint(context, j, options) for j in JOINTS}
+        return DrivetrainResult(**joints, options=options)

@@ -1,0 +1,414 @@
+"""Reference gait: load, validate, scale and interpolate one periodic walking stride.
+
+The embedded default is one normal stride of Winter (2009), Appendix A (``mjleg/data/winter2009_stride.csv``,
+provenance in ``mjleg/data/winter2009_README.md``). A user's CSV must use **named columns whose names carry the
+unit and the sign convention** (see :data:`COLUMN_SPECS`); it starts at heel contact and ends at the next one.
+
+Processing, in order:
+
+1. scale to a subject mass (moments × m/m_data) and a stride period (time × T/T_data);
+2. close the small end mismatch of every channel smoothly: the channel is moved to the mean of its first and
+   last value with smoothstep ramps over ``closure_fraction`` of the stride at each end (hip x first has the
+   stride progression removed);
+3. optionally low-pass filter each channel with a zero-phase, periodic Butterworth response (applied in the
+   frequency domain on a uniform resampling, so it wraps around the stride);
+4. interpolate with a periodic cubic spline; velocity and acceleration come from the spline's derivatives or
+   from a 2nd-order centred difference on the query grid (the paper's choice).
+
+Signs: angles knee-flexion / ankle-dorsiflexion positive [rad]; the gait *torque* is the generalised force the
+prosthesis must apply along the positive angle, i.e. minus Winter's extensor/plantarflexor-positive moment.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import re
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .errors import GaitError
+from .params import check_range
+
+__all__ = [
+    "Gait",
+    "GaitEvents",
+    "GaitSample",
+    "load_gait",
+    "default_gait",
+    "WINTER_MASS_KG",
+    "PAPER_MASS_KG",
+    "PAPER_PERIOD_S",
+    "DEFAULT_CUTOFF_HZ",
+]
+
+#: Subject mass of the Winter (2009) Appendix A trial [kg].
+WINTER_MASS_KG = 56.7
+#: Subject mass and stride period the paper scales to.
+PAPER_MASS_KG = 75.0
+PAPER_PERIOD_S = 1.06
+#: Default low-pass cut-off [Hz] on the scaled time base (see docs/model.md, "Gait filtering").
+DEFAULT_CUTOFF_HZ = 8.0
+#: Fewest samples a stride file may have.
+MIN_SAMPLES = 20
+
+Derivative = Literal["spline", "central"]
+
+# Channel name -> list of (column name, factor to SI generalised convention, needs mass scaling, per-kg).
+# Angles: factor converts to rad with flexion/dorsiflexion positive. Moments: factor converts to the torque the
+# prosthesis applies along the positive angle (so an extensor/plantarflexor moment gets -1).
+_DEG = math.pi / 180.0
+COLUMN_SPECS: dict[str, tuple[tuple[str, float, bool], ...]] = {
+    "knee_angle": (("knee_flexion_deg", _DEG, False), ("knee_flexion_rad", 1.0, False),
+                   ("knee_extension_deg", -_DEG, False), ("knee_extension_rad", -1.0, False)),
+    "ankle_angle": (("ankle_dorsiflexion_deg", _DEG, False), ("ankle_dorsiflexion_rad", 1.0, False),
+                    ("ankle_plantarflexion_deg", -_DEG, False), ("ankle_plantarflexion_rad", -1.0, False)),
+    "knee_torque": (("knee_extensor_moment_Nm", -1.0, True), ("knee_flexor_moment_Nm", 1.0, True),
+                    ("knee_extensor_moment_Nm_per_kg", -1.0, True), ("knee_flexor_moment_Nm_per_kg", 1.0, True)),
+    "ankle_torque": (("ankle_plantarflexor_moment_Nm", -1.0, True), ("ankle_dorsiflexor_moment_Nm", 1.0, True),
+                     ("ankle_plantarflexor_moment_Nm_per_kg", -1.0, True),
+                     ("ankle_dorsiflexor_moment_Nm_per_kg", 1.0, True)),
+    "thigh_angle": (("thigh_angle_deg", _DEG, False), ("thigh_angle_rad", 1.0, False)),
+    "hip_x": (("hip_x_m", 1.0, False),),
+    "hip_y": (("hip_y_m", 1.0, False),),
+}
+_TIME_COLUMNS = ("time_s", "percent_stride")
+_CONVENTION_HINT = re.compile(r"^(knee|ankle)_.*(angle|moment|torque)", re.IGNORECASE)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GaitEvents:
+    """Gait events of the data, as time since heel contact [s] (heel contact is t = 0 by definition)."""
+
+    heel_contact: float
+    toe_off: float | None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GaitSample:
+    """The gait evaluated on a time grid; every array has the grid's shape.
+
+    Angles [rad], velocities [rad/s], accelerations [rad/s²], torques [N·m] (generalised, along +angle),
+    hip position [m] (x forward including the stride progression, y up), thigh angle [rad] counter-clockwise
+    from +x seen from the subject's right.
+    """
+
+    time: np.ndarray
+    knee_angle: np.ndarray
+    knee_velocity: np.ndarray
+    knee_acceleration: np.ndarray
+    knee_torque: np.ndarray
+    ankle_angle: np.ndarray
+    ankle_velocity: np.ndarray
+    ankle_acceleration: np.ndarray
+    ankle_torque: np.ndarray
+    thigh_angle: np.ndarray
+    thigh_velocity: np.ndarray
+    hip_x: np.ndarray
+    hip_y: np.ndarray
+
+    def angle(self, joint: str) -> np.ndarray:
+        return getattr(self, f"{joint}_angle")
+
+    def velocity(self, joint: str) -> np.ndarray:
+        return getattr(self, f"{joint}_velocity")
+
+    def acceleration(self, joint: str) -> np.ndarray:
+        return getattr(self, f"{joint}_acceleration")
+
+    def torque(self, joint: str) -> np.ndarray:
+        return getattr(self, f"{joint}_torque")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Gait:
+    """A periodic, scaled stride with spline interpolation. Build it with :func:`load_gait`.
+
+    Attributes:
+        period: stride period [s].
+        subject_mass_kg: mass the moments are scaled to [kg].
+        stride_length: forward hip progression per stride [m].
+        events: heel contact / toe-off of the data.
+        source: where the data came from (file path or ``"winter2009 (embedded)"``).
+        cutoff_hz: low-pass cut-off applied, or ``None``.
+        derivative: ``"spline"`` or ``"central"``.
+        knots: time of the closed, filtered samples [s], shape ``(n,)`` (first 0, last = period).
+        channels: closed, filtered samples per channel name, each ``(n,)`` (hip_x without progression).
+    """
+
+    period: float
+    subject_mass_kg: float
+    stride_length: float
+    events: GaitEvents
+    source: str
+    cutoff_hz: float | None
+    derivative: Derivative
+    knots: np.ndarray
+    channels: dict[str, np.ndarray]
+    _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, y in self.channels.items():
+            self._splines[name] = CubicSpline(self.knots, y, bc_type="periodic")
+
+    def _eval(self, name: str, t: np.ndarray, order: int, dt: float | None) -> np.ndarray:
+        tt = np.mod(t, self.period)
+        sp = self._splines[name]
+        if order == 0 or self.derivative == "spline" or dt is None:
+            return sp(tt, order)
+        if order == 1:
+            return (sp(np.mod(t + dt, self.period)) - sp(np.mod(t - dt, self.period))) / (2.0 * dt)
+        return (sp(np.mod(t + dt, self.period)) - 2.0 * sp(tt) + sp(np.mod(t - dt, self.period))) / dt**2
+
+    def sample(self, t: np.ndarray | Sequence[float], *, dt: float | None = None) -> GaitSample:
+        """Evaluate the gait at times ``t`` [s] (any real times; the stride repeats with progression).
+
+        Args:
+            t: query times [s].
+            dt: step for the centred difference when ``derivative == "central"`` [s]; default: the grid step.
+        """
+        t = np.asarray(t, dtype=float)
+        if self.derivative == "central" and dt is None:
+            dt = float(np.median(np.diff(t))) if t.size > 1 else self.period / 1000.0
+        out = {"time": t}
+        for j in ("knee", "ankle"):
+            out[f"{j}_angle"] = self._eval(f"{j}_angle", t, 0, dt)
+            out[f"{j}_velocity"] = self._eval(f"{j}_angle", t, 1, dt)
+            out[f"{j}_acceleration"] = self._eval(f"{j}_angle", t, 2, dt)
+            out[f"{j}_torque"] = self._eval(f"{j}_torque", t, 0, dt)
+        out["thigh_angle"] = self._eval("thigh_angle", t, 0, dt)
+        out["thigh_velocity"] = self._eval("thigh_angle", t, 1, dt)
+        out["hip_x"] = self._eval("hip_x", t, 0, dt) + self.stride_length * t / self.period
+        out["hip_y"] = self._eval("hip_y", t, 0, dt)
+        return GaitSample(**out)
+
+    def net_work(self, joint: str, *, n: int = 4000) -> float:
+        """Net work the gait does on the joint over one stride, ∫ tau dtheta [J] (positive = generation)."""
+        t = np.linspace(0.0, self.period, n, endpoint=False)
+        s = self.sample(t)
+        return float(np.sum(s.torque(joint) * s.velocity(joint)) * self.period / n)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def close_periodic(t: np.ndarray, y: np.ndarray, *, fraction: float) -> np.ndarray:
+    """Move both ends of ``y`` to their mean with smoothstep ramps over ``fraction`` of the stride each."""
+    period = t[-1] - t[0]
+    target = 0.5 * (y[0] + y[-1])
+    w = fraction * period
+    head = (target - y[0]) * (1.0 - _smoothstep((t - t[0]) / w))
+    tail = (target - y[-1]) * _smoothstep((t - (t[-1] - w)) / w)
+    return y + head + tail
+
+
+def periodic_lowpass(y: np.ndarray, *, sample_rate_hz: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
+    """Zero-phase periodic Butterworth low-pass of uniformly sampled periodic ``y`` (no repeated end sample).
+
+    The response |H(f)|² = 1 / (1 + (f/fc)^(2·order)) is that of a forward-backward (filtfilt) Butterworth filter
+    of the given order, applied on the circle, so the stride's start and end join without transients.
+    """
+    n = y.size
+    f = np.fft.rfftfreq(n, d=1.0 / sample_rate_hz)
+    gain = 1.0 / (1.0 + (f / cutoff_hz) ** (2 * order))
+    return np.fft.irfft(np.fft.rfft(y) * gain, n=n)
+
+
+def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, str]]:
+    meta: dict[str, str] = {}
+    rows: list[list[str]] = []
+    header: list[str] | None = None
+    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or (len(row) == 1 and not row[0].strip()):
+            continue
+        if row[0].lstrip().startswith("#"):
+            m = re.match(r"#\s*([A-Za-z_][\w]*)\s*[=:]\s*(.+)", ",".join(row).strip())
+            if m:
+                meta[m.group(1)] = m.group(2).strip()
+            continue
+        if header is None:
+            header = [h.strip() for h in row]
+            continue
+        if len(row) != len(header):
+            raise GaitError(f"{path}: row {lineno} has {len(row)} fields, the header has {len(header)}")
+        rows.append(row)
+    if header is None:
+        raise GaitError(f"{path}: no header row found")
+    dup = {h for h in header if header.count(h) > 1}
+    if dup:
+        raise GaitError(f"{path}: duplicate column(s) {sorted(dup)}")
+    data = np.full((len(rows), len(header)), np.nan)
+    for i, row in enumerate(rows):
+        for k, cell in enumerate(row):
+            cell = cell.strip()
+            if cell:
+                try:
+                    data[i, k] = float(cell)
+                except ValueError:
+                    raise GaitError(
+                        f"{path}: row {i + 2}, column {header[k]!r}: {cell!r} is not a number"
+                    ) from None
+    return header, data, meta
+
+
+def _pick(path: Path, header: list[str], channel: str) -> tuple[int, float, bool, str]:
+    for name, factor, mass_scaled in COLUMN_SPECS[channel]:
+        if name in header:
+            return header.index(name), factor, mass_scaled, name
+    names = [n for n, _, _ in COLUMN_SPECS[channel]]
+    raise GaitError(f"{path}: missing column for {channel.replace('_', ' ')}; expected one of {names}")
+
+
+def _check_column(path: Path, col: str, y: np.ndarray, row_offset: int = 2) -> None:
+    bad = np.flatnonzero(~np.isfinite(y))
+    if bad.size:
+        raise GaitError(f"{path}: column {col!r} has a missing or non-finite value at row {bad[0] + row_offset}")
+
+
+def load_gait(
+    path: str | Path | None = None,
+    *,
+    subject_mass_kg: float = PAPER_MASS_KG,
+    period_s: float = PAPER_PERIOD_S,
+    data_mass_kg: float | None = None,
+    cutoff_hz: float | None = DEFAULT_CUTOFF_HZ,
+    derivative: Derivative = "spline",
+    closure_fraction: float = 0.05,
+) -> Gait:
+    """Load a stride CSV (``None``: the embedded Winter 2009 stride) and return a periodic :class:`Gait`.
+
+    Args:
+        path: CSV file with named columns (see :data:`COLUMN_SPECS`); ``#`` lines may carry metadata
+            ``# subject_mass_kg = 56.7`` and ``# toe_off_percent = 60.9``.
+        subject_mass_kg: mass to scale the moments to [kg], in (20, 250).
+        period_s: stride period to scale time to [s], in (0.4, 3).
+        data_mass_kg: the data subject's mass [kg], if not in the file (needed for moments in N·m).
+        cutoff_hz: zero-phase periodic low-pass cut-off on the scaled time base [Hz], or ``None`` for no filter.
+        derivative: ``"spline"`` (analytic spline derivatives) or ``"central"`` (2nd-order centred difference).
+        closure_fraction: fraction of the stride over which each end is blended to close the loop, in (0, 0.25].
+
+    Raises:
+        GaitError: the file is unreadable, a column is missing or has no sign convention in its name, time is not
+            increasing, a value is NaN, or there are fewer than 20 samples. The message names file, column, row.
+    """
+    subject_mass_kg = check_range("subject_mass_kg", subject_mass_kg, low=20.0, high=250.0, error=GaitError)
+    period_s = check_range("period_s", period_s, low=0.4, high=3.0, error=GaitError)
+    closure_fraction = check_range("closure_fraction", closure_fraction, low=0.0, high=0.25,
+                                   low_inclusive=False, error=GaitError)
+    if cutoff_hz is not None:
+        cutoff_hz = check_range("cutoff_hz", cutoff_hz, low=0.5, high=100.0, error=GaitError)
+    if derivative not in ("spline", "central"):
+        raise GaitError(f"derivative must be 'spline' or 'central', got {derivative!r}")
+
+    if path is None:
+        res = resources.files("mjleg").joinpath("data/winter2009_stride.csv")
+        text = res.read_text(encoding="utf-8")
+        src = Path("winter2009 (embedded)")
+        if data_mass_kg is None:
+            data_mass_kg = WINTER_MASS_KG
+    else:
+        src = Path(path)
+        try:
+            text = src.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise GaitError(f"{src}: cannot read gait file ({exc.strerror})") from None
+    header, data, meta = _read_csv(src, text)
+    if data.shape[0] < MIN_SAMPLES:
+        raise GaitError(f"{src}: {data.shape[0]} samples; a stride needs at least {MIN_SAMPLES}")
+    for col in header:
+        known = any(col == n for specs in COLUMN_SPECS.values() for n, _, _ in specs)
+        if _CONVENTION_HINT.match(col) and not known and not col.endswith(("_vel_rad_s", "_acc_rad_s2")):
+            raise GaitError(
+                f"{src}: column {col!r} has no known sign convention; name it e.g. knee_flexion_deg, "
+                "ankle_dorsiflexion_deg, knee_extensor_moment_Nm or ankle_plantarflexor_moment_Nm"
+            )
+
+    # Time base.
+    if "percent_stride" in header:
+        tcol = "percent_stride"
+        t_raw = data[:, header.index(tcol)] / 100.0
+    elif "time_s" in header:
+        tcol = "time_s"
+        t_raw = data[:, header.index(tcol)]
+    else:
+        raise GaitError(f"{src}: missing time column; expected one of {list(_TIME_COLUMNS)}")
+    _check_column(src, tcol, t_raw)
+    steps = np.diff(t_raw)
+    if np.any(steps <= 0):
+        row = int(np.flatnonzero(steps <= 0)[0]) + 3
+        raise GaitError(f"{src}: column {tcol!r} is not strictly increasing at row {row}")
+    if abs(t_raw[0]) > 1e-9:
+        raise GaitError(f"{src}: column {tcol!r} must start at 0 (heel contact), got {t_raw[0]:g}")
+    t = (t_raw - t_raw[0]) / (t_raw[-1] - t_raw[0]) * period_s
+
+    if data_mass_kg is None and "subject_mass_kg" in meta:
+        try:
+            data_mass_kg = float(meta["subject_mass_kg"])
+        except ValueError:
+            raise GaitError(f"{src}: metadata subject_mass_kg = {meta['subject_mass_kg']!r} is not a number") from None
+
+    channels: dict[str, np.ndarray] = {}
+    for channel in COLUMN_SPECS:
+        k, factor, mass_scaled, col = _pick(src, header, channel)
+        y = data[:, k].copy()
+        _check_column(src, col, y)
+        y *= factor
+        if mass_scaled:
+            if col.endswith("_per_kg"):
+                y *= subject_mass_kg
+            else:
+                if data_mass_kg is None:
+                    raise GaitError(
+                        f"{src}: moments are in N·m but the data subject's mass is unknown; pass data_mass_kg or "
+                        "add '# subject_mass_kg = <kg>' to the file"
+                    )
+                check_range("data_mass_kg", data_mass_kg, low=20.0, high=250.0, error=GaitError)
+                y *= subject_mass_kg / data_mass_kg
+        channels[channel] = y
+    stride_length = float(channels["hip_x"][-1] - channels["hip_x"][0])
+    channels["hip_x"] = channels["hip_x"] - stride_length * t / period_s
+
+    closed = {name: close_periodic(t, y, fraction=closure_fraction) for name, y in channels.items()}
+    knots = t
+    if cutoff_hz is not None:
+        n = t.size - 1
+        knots = np.linspace(0.0, period_s, n + 1)
+        filtered = {}
+        for name, y in closed.items():
+            uniform = CubicSpline(t, y, bc_type="periodic")(knots[:-1])
+            yf = periodic_lowpass(uniform, sample_rate_hz=n / period_s, cutoff_hz=cutoff_hz)
+            filtered[name] = np.append(yf, yf[0])
+        closed = filtered
+
+    toe_off: float | None = None
+    if "toe_off_percent" in meta:
+        toe_off = float(meta["toe_off_percent"]) / 100.0 * period_s
+    elif "grf_y_N" in header:
+        grf = np.nan_to_num(data[:, header.index("grf_y_N")])
+        swing = np.flatnonzero(grf <= 0.0)
+        if swing.size:
+            toe_off = float(t[swing[0]])
+    return Gait(
+        period=period_s,
+        subject_mass_kg=subject_mass_kg,
+        stride_length=stride_length,
+        events=GaitEvents(heel_contact=0.0, toe_off=toe_off),
+        source=str(src),
+        cutoff_hz=cutoff_hz,
+        derivative=derivative,
+        knots=knots,
+        channels=closed,
+    )
+
+
+def default_gait(**kwargs: object) -> Gait:
+    """The embedded Winter (2009) stride scaled to the paper's 75 kg and 1.06 s (keywords as :func:`load_gait`)."""
+    return load_gait(None, **kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,190 @@
+"""The overcenter lock of the lockable parallel spring (LPS) as a small, vectorised finite-state machine.
+
+Pure NumPy: a function of the lock state, one observation per unit and the simulation time; no MuJoCo. The
+rollout turns the transitions into MuJoCo equality toggles (:mod:`mjleg.rollout`).
+
+States (paper, Figs. 4–5 and section III.A):
+
+``FREE``
+    The carriage follows the joint both ways; the parallel spring is slack.
+``ARMED``
+    Locked-but-free one way (a ratchet): the carriage follows the joint only while the joint moves away from
+    the spring (ankle plantarflexion, knee extension). Entered at heel contact (ankle) or at the end of swing
+    (knee: foot off the ground, joint extending below ``knee_arm_angle``).
+``LOCKED``
+    The carriage is held where it is. Entered at the joint's extremum (the first sample whose velocity turns
+    towards the spring: maximum plantarflexion after heel strike, maximum knee extension at the end of swing).
+``FIXED``
+    A permanently anchored spring (FSS) or no parallel spring (SEA); never changes.
+
+``LOCKED`` returns to ``FREE`` when the spring has carried load (``engage_load``) and is unloaded again
+(``unload_load``): ankle push-off, knee after the initial load. If the spring never loaded it is released at
+toe-off (the falling edge of the toe contact; cause ``"toe-off, never loaded"``) so that swing stays free.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from enum import IntEnum
+
+import numpy as np
+
+from .errors import DesignError
+from .params import check_range
+
+__all__ = ["LockState", "LockSettings", "LockMachine", "Transition", "step", "initial_machine"]
+
+
+class LockState(IntEnum):
+    FREE = 0
+    ARMED = 1
+    LOCKED = 2
+    FIXED = 3
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LockSettings:
+    """Thresholds of the lock logic.
+
+    Attributes:
+        knee_swing_angle: knee flexion that marks the swing phase [rad]; the knee arms only after it.
+        knee_arm_angle: the knee lock arms in swing once the knee extends below this angle [rad].
+        engage_load: spring load above which the lock counts as loaded [N·m].
+        unload_load: spring load below which a loaded lock releases [N·m]; < engage_load.
+    """
+
+    knee_swing_angle: float = 0.70
+    knee_arm_angle: float = 0.35
+    engage_load: float = 2.0
+    unload_load: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_range("knee_swing_angle", self.knee_swing_angle, low=0.0, high=2.0, error=DesignError)
+        check_range("knee_arm_angle", self.knee_arm_angle, low=0.0, high=self.knee_swing_angle, error=DesignError)
+        check_range("engage_load", self.engage_load, low=0.0, low_inclusive=False, high=1e3, error=DesignError)
+        check_range("unload_load", self.unload_load, low=0.0, high=self.engage_load, high_inclusive=False,
+                    error=DesignError)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LockMachine:
+    """State of ``n`` locks (one per actuation unit). Arrays have shape ``(n,)``.
+
+    Attributes:
+        mode: :class:`LockState` codes.
+        is_knee: unit drives a knee (else an ankle).
+        loaded: the spring has carried ``engage_load`` since it locked.
+        heel_before, toe_before: contacts at the previous observation (for the edges).
+        swing_seen: the knee has flexed past ``knee_swing_angle`` since it last armed.
+    """
+
+    mode: np.ndarray
+    is_knee: np.ndarray
+    loaded: np.ndarray
+    heel_before: np.ndarray
+    toe_before: np.ndarray
+    swing_seen: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Transition:
+    """Units that changed state at one observation; arrays have shape ``(m,)``."""
+
+    time: float
+    units: np.ndarray
+    source: np.ndarray
+    target: np.ndarray
+    cause: tuple[str, ...]
+
+
+def initial_machine(*, is_knee: np.ndarray, lockable: np.ndarray) -> LockMachine:
+    """All lockable units ``FREE``, the others ``FIXED``; no contact seen yet (so t = 0 can be a heel strike).
+
+    Start a rollout at least half a stride before the first stride of interest so the knee sees a swing.
+    """
+    is_knee = np.asarray(is_knee, dtype=bool)
+    lockable = np.asarray(lockable, dtype=bool)
+    if is_knee.shape != lockable.shape or is_knee.ndim != 1:
+        raise ValueError(f"is_knee and lockable must be 1-D of equal shape, got {is_knee.shape}, {lockable.shape}")
+    mode = np.where(lockable, LockState.FREE, LockState.FIXED).astype(np.int8)
+    n = is_knee.size
+    zeros = np.zeros(n, bool)
+    return LockMachine(mode=mode, is_knee=is_knee, loaded=zeros, heel_before=zeros, toe_before=zeros,
+                       swing_seen=zeros)
+
+
+def step(
+    machine: LockMachine,
+    *,
+    time: float,
+    heel_contact: bool | np.ndarray,
+    toe_contact: bool | np.ndarray,
+    angle: np.ndarray,
+    velocity: np.ndarray,
+    load: np.ndarray,
+    settings: LockSettings,
+) -> tuple[LockMachine, Transition | None]:
+    """Advance every lock by one observation.
+
+    Args:
+        machine: current state.
+        time: simulation time of the observation [s].
+        heel_contact: heel touching the floor (MuJoCo contact), scalar or ``(n,)``.
+        toe_contact: toe touching the floor (MuJoCo contact), scalar or ``(n,)``.
+        angle: joint angle [rad], ``(n,)``.
+        velocity: joint velocity [rad/s], ``(n,)``; positive loads the spring.
+        load: magnitude of the parallel-spring force [N·m], ``(n,)``.
+        settings: thresholds.
+
+    Returns:
+        The new state and the transitions that happened (``None`` if none).
+    """
+    n = machine.mode.size
+    heel = np.broadcast_to(np.asarray(heel_contact, dtype=bool), (n,))
+    toe = np.broadcast_to(np.asarray(toe_contact, dtype=bool), (n,))
+    for name, arr in (("angle", angle), ("velocity", velocity), ("load", load)):
+        if np.shape(arr) != (n,):
+            raise ValueError(f"{name} must have shape ({n},), got {np.shape(arr)}")
+    mode = machine.mode
+    knee = machine.is_knee
+    free = mode == LockState.FREE
+    armed = mode == LockState.ARMED
+    locked = mode == LockState.LOCKED
+
+    heel_strike = heel & ~machine.heel_before
+    toe_off = machine.toe_before & ~toe
+    swing_seen = machine.swing_seen | (knee & (angle > settings.knee_swing_angle))
+    arm_ankle = free & ~knee & heel_strike
+    arm_knee = free & knee & swing_seen & (velocity < 0.0) & (angle < settings.knee_arm_angle)
+    engage = armed & (velocity >= 0.0)
+    loaded = machine.loaded | (locked & (load > settings.engage_load))
+    release_unloaded = locked & loaded & (load < settings.unload_load)
+    release_swing = locked & ~loaded & toe_off
+
+    new_mode = mode.copy()
+    new_mode[arm_ankle | arm_knee] = LockState.ARMED
+    new_mode[engage] = LockState.LOCKED
+    new_mode[release_unloaded | release_swing] = LockState.FREE
+    loaded = loaded & (new_mode == LockState.LOCKED)
+    swing_seen = swing_seen & ~arm_knee
+    new_machine = LockMachine(mode=new_mode, is_knee=knee, loaded=loaded, heel_before=heel.copy(),
+                              toe_before=toe.copy(), swing_seen=swing_seen)
+
+    changed = np.flatnonzero(new_mode != mode)
+    if changed.size == 0:
+        return new_machine, None
+    causes = []
+    for u in changed:
+        if arm_ankle[u]:
+            causes.append("heel contact")
+        elif arm_knee[u]:
+            causes.append("end of swing")
+        elif engage[u]:
+            causes.append("maximum knee extension" if knee[u] else "maximum plantarflexion")
+        elif release_unloaded[u]:
+            causes.append("spring unloaded")
+        else:
+            causes.append("toe-off, never loaded")
+    return new_machine, Transition(
+        time=time, units=changed, source=mode[changed].copy(), target=new_mode[changed].copy(), cause=tuple(causes)
+    )

@@ -1,0 +1,372 @@
+"""Build the MuJoCo model of the prosthetic leg from ``models/leg.xml`` and apply designs to it.
+
+The XML holds the structure (bodies, joints, tendons, equalities, actuators). At load time this module
+
+* generates the segment geometry with ``trimesh`` (socket, pylon, actuator housings, foot shell) and writes it
+  into the spec's meshes, with masses and inertias from the meshes plus the motors' masses;
+* optionally attaches several copies of the leg into one model (a *bank*, one leg per PSO particle);
+* compiles, then writes each leg's design into the model arrays (:func:`apply_design`): spring stiffnesses and
+  dead bands, rotor armature, gear, controller gains and the knee-stop soft-constraint stiffness. A bank is
+  compiled once; new designs are written into the arrays without recompiling.
+
+The knee hyperextension stop is a MuJoCo joint limit with direct (negative) ``solref``. MuJoCo's direct
+stiffness is a reference acceleration: the force is ``k · r / A`` with ``A`` the constraint's inverse inertia.
+We therefore write ``k = K_p2 · A`` (A from the compiled model), which makes the limit torque K_p2 × penetration
+provided the joint's unconstrained acceleration is zero in the solve; the rollout guarantees that by cancelling
+the smooth forces on the prescribed joints (see :mod:`mjleg.rollout`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import trimesh
+
+from .errors import DesignError, ModelError
+from .motors import Motor, get_motor
+from .params import Config, JointName, LegDesign, check_range
+
+__all__ = [
+    "ControllerSettings",
+    "LegGeometry",
+    "UnitIndex",
+    "LegModel",
+    "build_model",
+    "apply_design",
+    "model_xml_path",
+    "segment_meshes",
+    "JOINTS",
+]
+
+JOINTS: tuple[str, str] = ("knee", "ankle")
+
+
+def model_xml_path() -> Path:
+    """Path of ``leg.xml``: the repository's ``models/`` in a source checkout, else the copy in the wheel."""
+    here = Path(__file__).resolve().parent
+    checkout = here.parent / "models" / "leg.xml"
+    if checkout.is_file():
+        return checkout
+    bundled = Path(str(resources.files("mjleg").joinpath("_models/leg.xml")))
+    if bundled.is_file():
+        return bundled
+    raise ModelError(f"leg.xml not found in {checkout.parent} nor in the installed package")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ControllerSettings:
+    """SEA motor controller: feedforward from the closed-form reference plus PD feedback on the motor shaft.
+
+    Attributes:
+        bandwidth_hz: closed-loop natural frequency of the rotor position loop [Hz].
+        damping_ratio: damping ratio of that loop [-].
+    """
+
+    bandwidth_hz: float = 40.0
+    damping_ratio: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_range("bandwidth_hz", self.bandwidth_hz, low=1.0, high=200.0)
+        check_range("damping_ratio", self.damping_ratio, low=0.1, high=5.0)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LegGeometry:
+    """Segment geometry and masses (SI). Defaults: Winter (2009) subject, from the marker data.
+
+    thigh_length (hip marker → knee marker, mean 0.3139 m) and shank_length (knee → lateral malleolus, mean
+    0.4185 m) are the stride's mean marker distances; heel and toe points are the heel and toe markers' mean
+    positions in the foot frame (tests re-derive them from the CSV). Masses are a typical powered prosthesis
+    (socket and segments) without motors; each motor's datasheet mass is added to its housing.
+    """
+
+    thigh_length: float = 0.3139
+    shank_length: float = 0.4185
+    heel_point: tuple[float, float] = (-0.0491, -0.0553)
+    toe_point: tuple[float, float] = (0.1723, -0.0342)
+    socket_mass: float = 0.6
+    pylon_mass: float = 0.3
+    knee_housing_mass: float = 0.7
+    ankle_housing_mass: float = 0.7
+    foot_mass: float = 0.45
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class UnitIndex:
+    """Model indices of one actuation unit (one joint of one leg)."""
+
+    joint_id: int
+    joint_qpos: int
+    joint_dof: int
+    rotor_qpos: int
+    rotor_dof: int
+    carriage_qpos: int
+    carriage_dof: int
+    sea_tendon: int
+    lps_tendon: int
+    lock_eq: int
+    follow_eq: int
+    actuator: int
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LegModel:
+    """A compiled model of ``n_legs`` legs and the per-unit indices.
+
+    Attributes:
+        model: the compiled ``MjModel`` (its arrays are rewritten by :func:`apply_design`).
+        n_legs: legs in the model.
+        units: ``units[leg][joint]`` indices.
+        designs: design currently written into each leg.
+        motors: motor of each joint of each leg.
+        mocap_ids: mocap index of each leg's thigh.
+        body_names: names of the bodies of leg 0 (for visualisation).
+        limit_inverse_inertia: A of the knee-limit row of each leg (``(n_legs,)``) used to calibrate K_p2.
+        controller: SEA controller gains in use.
+    """
+
+    model: mujoco.MjModel
+    n_legs: int
+    units: tuple[dict[str, UnitIndex], ...]
+    designs: list[LegDesign]
+    motors: list[dict[str, Motor]]
+    mocap_ids: np.ndarray
+    limit_inverse_inertia: np.ndarray
+    controller: ControllerSettings
+    prefix: tuple[str, ...]
+
+    def unit_array(self, field: str, joint: str) -> np.ndarray:
+        """``field`` of ``joint`` for every leg, as an int array ``(n_legs,)``."""
+        return np.array([getattr(u[joint], field) for u in self.units], dtype=int)
+
+
+def _taper(mesh: trimesh.Trimesh, top_scale: float, bottom_scale: float) -> trimesh.Trimesh:
+    v = mesh.vertices.copy()
+    z = v[:, 2]
+    s = bottom_scale + (top_scale - bottom_scale) * (z - z.min()) / (np.ptp(z) or 1.0)
+    v[:, 0] *= s
+    v[:, 1] *= s
+    return trimesh.Trimesh(v, mesh.faces, process=True)
+
+
+def segment_meshes(geometry: LegGeometry) -> dict[str, trimesh.Trimesh]:
+    """Watertight meshes of the segments in their body frames [m]."""
+    lt, ls = geometry.thigh_length, geometry.shank_length
+    socket = trimesh.creation.cylinder(radius=0.065, height=0.22, sections=32)
+    socket = _taper(socket, 1.0, 0.7)
+    socket.apply_translation([0.0, 0.0, -0.03 - 0.11])
+    pylon = trimesh.creation.cylinder(radius=0.016, height=ls - 0.12, sections=24)
+    pylon.apply_translation([0.0, 0.0, -0.06 - (ls - 0.12) / 2])
+    knee_housing = trimesh.creation.box(extents=[0.07, 0.07, 0.14])
+    knee_housing.apply_translation([0.0, 0.0, -0.09])
+    ankle_housing = trimesh.creation.box(extents=[0.065, 0.06, 0.13])
+    ankle_housing.apply_translation([0.0, 0.0, -ls + 0.14])
+    hx, hz = geometry.heel_point
+    tx, tz = geometry.toe_point
+    outline = np.array([[hx - 0.01, hz - 0.025], [tx + 0.01, tz - 0.018], [tx + 0.01, tz + 0.012],
+                        [0.05, 0.0], [-0.02, 0.02], [hx - 0.01, hz + 0.02]])
+    points = np.concatenate([np.c_[outline[:, 0], np.full(len(outline), y), outline[:, 1]] for y in (-0.045, 0.045)])
+    foot = trimesh.convex.convex_hull(points)
+    return {"socket": socket, "pylon": pylon, "knee_housing": knee_housing, "ankle_housing": ankle_housing,
+            "foot_shell": foot}
+
+
+def _mass_properties(parts: Sequence[tuple[trimesh.Trimesh, float]],
+                     points: Sequence[tuple[np.ndarray, float]] = ()) -> tuple[float, np.ndarray, np.ndarray]:
+    """Total mass [kg], centre of mass [m] and inertia about it (3×3) [kg·m²] of meshes and point masses."""
+    items = []
+    for mesh, mass in parts:
+        m = mesh.copy()
+        m.density = mass / m.volume
+        items.append((mass, np.asarray(m.center_mass), np.asarray(m.moment_inertia)))
+    for pos, mass in points:
+        items.append((mass, np.asarray(pos, float), np.zeros((3, 3))))
+    total = sum(i[0] for i in items)
+    com = sum(i[0] * i[1] for i in items) / total
+    inertia = np.zeros((3, 3))
+    for mass, c, i_c in items:
+        d = c - com
+        inertia += i_c + mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+    return total, com, inertia
+
+
+def _set_inertial(body: mujoco.MjsBody, mass: float, com: np.ndarray, inertia: np.ndarray) -> None:
+    body.mass = mass
+    body.ipos = com
+    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    body.explicitinertial = True
+
+
+def _leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor]) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(str(model_xml_path()))
+    meshes = segment_meshes(geometry)
+    for name, mesh in meshes.items():
+        spec.mesh(name).uservert = mesh.vertices.astype(float).ravel().tolist()
+        spec.mesh(name).userface = mesh.faces.astype(int).ravel().tolist()
+    spec.body("shank").pos = [0.0, 0.0, -geometry.thigh_length]
+    spec.body("foot").pos = [0.0, 0.0, -geometry.shank_length]
+    spec.geom("heel").pos = [geometry.heel_point[0], 0.0, geometry.heel_point[1]]
+    spec.geom("toe").pos = [geometry.toe_point[0], 0.0, geometry.toe_point[1]]
+    _set_inertial(spec.body("thigh"), *_mass_properties([(meshes["socket"], geometry.socket_mass)]))
+    knee_motor_pos = meshes["knee_housing"].centroid
+    ankle_motor_pos = meshes["ankle_housing"].centroid
+    _set_inertial(
+        spec.body("shank"),
+        *_mass_properties(
+            [(meshes["pylon"], geometry.pylon_mass), (meshes["knee_housing"], geometry.knee_housing_mass),
+             (meshes["ankle_housing"], geometry.ankle_housing_mass)],
+            [(knee_motor_pos, motors["knee"].mass_kg), (ankle_motor_pos, motors["ankle"].mass_kg)],
+        ),
+    )
+    _set_inertial(spec.body("foot"), *_mass_properties([(meshes["foot_shell"], geometry.foot_mass)]))
+    return spec
+
+
+def _resolve_motors(design: LegDesign, catalogue: Mapping[str, Motor] | None) -> dict[str, Motor]:
+    return {j: get_motor(design.joint(j).motor, catalogue) for j in JOINTS}
+
+
+def build_model(
+    designs: LegDesign | Sequence[LegDesign],
+    *,
+    timestep: float = 1e-3,
+    geometry: LegGeometry | None = None,
+    controller: ControllerSettings | None = None,
+    catalogue: Mapping[str, Motor] | None = None,
+) -> LegModel:
+    """Compile a model holding one leg per design and write the designs into it.
+
+    Args:
+        designs: one design (a single leg) or several (a bank: one leg each, prefixed ``p<i>/``).
+        timestep: MuJoCo timestep [s], in [1e-4, 5e-3].
+        geometry: segment geometry; default :class:`LegGeometry`.
+        controller: SEA controller settings; default :class:`ControllerSettings`.
+        catalogue: motor catalogue; default the built-in one.
+
+    Raises:
+        DesignError: a design is invalid or names an unknown motor.
+        ModelError: the XML does not have the expected elements.
+    """
+    single = isinstance(designs, LegDesign)
+    design_list = [designs] if single else list(designs)
+    if not design_list:
+        raise DesignError("build_model needs at least one design")
+    timestep = check_range("timestep", timestep, low=1e-4, high=5e-3)
+    geometry = geometry or LegGeometry()
+    controller = controller or ControllerSettings()
+    motors = [_resolve_motors(d, catalogue) for d in design_list]
+
+    if single:
+        spec = _leg_spec(geometry, motors[0])
+        prefixes: tuple[str, ...] = ("",)
+    else:
+        spec = mujoco.MjSpec.from_file(str(model_xml_path()))
+        # Keep the world (floor, light) of the XML; replace its leg by one attached copy per design.
+        for element in [*spec.actuators, *spec.equalities, *spec.tendons, *spec.meshes]:
+            spec.delete(element)
+        spec.delete(spec.body("thigh"))
+        prefixes = tuple(f"p{i}/" for i in range(len(design_list)))
+        for prefix, mot in zip(prefixes, motors, strict=True):
+            child = _leg_spec(geometry, mot)
+            frame = spec.worldbody.add_frame()
+            frame.attach_body(child.body("thigh"), prefix, "")
+    spec.option.timestep = timestep
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise ModelError(f"cannot compile {model_xml_path()}: {exc}") from None
+
+    units = []
+    for prefix in prefixes:
+        per_joint = {}
+        for j in JOINTS:
+            try:
+                jid = model.joint(prefix + j).id
+                rid = model.joint(f"{prefix}{j}_rotor").id
+                cid = model.joint(f"{prefix}{j}_carriage").id
+                per_joint[j] = UnitIndex(
+                    joint_id=jid,
+                    joint_qpos=int(model.jnt_qposadr[jid]),
+                    joint_dof=int(model.jnt_dofadr[jid]),
+                    rotor_qpos=int(model.jnt_qposadr[rid]),
+                    rotor_dof=int(model.jnt_dofadr[rid]),
+                    carriage_qpos=int(model.jnt_qposadr[cid]),
+                    carriage_dof=int(model.jnt_dofadr[cid]),
+                    sea_tendon=model.tendon(f"{prefix}{j}_sea").id,
+                    lps_tendon=model.tendon(f"{prefix}{j}_lps").id,
+                    lock_eq=model.equality(f"{prefix}{j}_lock").id,
+                    follow_eq=model.equality(f"{prefix}{j}_follow").id,
+                    actuator=model.actuator(f"{prefix}{j}_motor").id,
+                )
+            except KeyError as exc:
+                raise ModelError(f"{model_xml_path()}: missing element {exc}") from None
+        units.append(per_joint)
+    mocap_ids = np.array([model.body_mocapid[model.body(p + "thigh").id] for p in prefixes], dtype=int)
+
+    # Inverse inertia of each knee's limit row at the reference pose (joint armature dominates it).
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    inv_m = np.zeros(model.nv)
+    a_inv = np.zeros(len(prefixes))
+    for i, u in enumerate(units):
+        e = np.zeros(model.nv)
+        e[u["knee"].joint_dof] = 1.0
+        mujoco.mj_solveM(model, data, inv_m.reshape(1, -1), e.reshape(1, -1))
+        a_inv[i] = inv_m[u["knee"].joint_dof]
+
+    leg_model = LegModel(
+        model=model,
+        n_legs=len(prefixes),
+        units=tuple(units),
+        designs=list(design_list),
+        motors=motors,
+        mocap_ids=mocap_ids,
+        limit_inverse_inertia=a_inv,
+        controller=controller,
+        prefix=prefixes,
+    )
+    for i, d in enumerate(design_list):
+        apply_design(leg_model, i, d, catalogue=catalogue)
+    return leg_model
+
+
+def apply_design(leg_model: LegModel, leg: int, design: LegDesign, *,
+                 catalogue: Mapping[str, Motor] | None = None) -> None:
+    """Write ``design`` into leg ``leg``'s model arrays (no recompilation).
+
+    The motor's mass is not changed in a bank (it only affects the prescribed segments, not the actuation).
+    """
+    if not 0 <= leg < leg_model.n_legs:
+        raise IndexError(f"leg must be in [0, {leg_model.n_legs}), got {leg}")
+    m = leg_model.model
+    ctrl = leg_model.controller
+    wn = 2.0 * math.pi * ctrl.bandwidth_hz
+    motors = _resolve_motors(design, catalogue)
+    for j in JOINTS:
+        unit = design.joint(j)
+        idx = leg_model.units[leg][j]
+        motor = motors[j]
+        n = unit.reduction
+        m.tendon_stiffness[idx.sea_tendon] = unit.series_stiffness
+        m.tendon_lengthspring[idx.sea_tendon] = (0.0, 0.0)
+        m.tendon_stiffness[idx.lps_tendon] = unit.parallel_stiffness if unit.has_parallel_spring else 0.0
+        slack = unit.engagement_angle if unit.config is Config.FSS else 0.0
+        m.tendon_lengthspring[idx.lps_tendon] = (-10.0, slack)
+        m.dof_armature[idx.rotor_dof] = motor.rotor_inertia_kg_m2 * n * n
+        m.actuator_gear[idx.actuator, 0] = n
+        i_mot = motor.rotor_inertia_kg_m2
+        m.actuator_biasprm[idx.actuator, :3] = (0.0, -i_mot * wn * wn, -2.0 * ctrl.damping_ratio * i_mot * wn)
+        m.eq_data[idx.lock_eq, 0] = 0.0
+        if j == JointName.KNEE.value:
+            k2 = unit.limit_stiffness
+            m.jnt_limited[idx.joint_id] = k2 > 0.0
+            m.jnt_range[idx.joint_id] = (unit.limit_angle, 3.1)
+            m.jnt_solref[idx.joint_id] = (-k2 * leg_model.limit_inverse_inertia[leg], 0.0)
+    leg_model.designs[leg] = design
+    leg_model.motors[leg] = motors

@@ -1,0 +1,418 @@
+"""The stride rollout: the gait is prescribed kinematically, MuJoCo simulates rotors, carriages and springs.
+
+Per MuJoCo step (all legs of a bank at once):
+
+1. the thigh (mocap) and both prosthesis joints are set to the gait (position and velocity);
+2. ``mj_step1`` computes positions, velocities and the passive (spring) forces;
+3. the smooth forces on the prescribed joints are cancelled through ``qfrc_applied`` so their unconstrained
+   acceleration is zero; the knee-stop constraint then produces exactly K_p2 × penetration (see
+   :mod:`mjleg.model`);
+4. ``mj_step2`` solves the constraints (lock/follow equalities, knee stop), applies the motor actuator
+   (feedforward + PD, see below) and integrates the rotors and carriages;
+5. the overcenter-lock machine (:mod:`mjleg.lock`) sees the MuJoCo foot–floor contact, the joint motion and
+   the spring load, and toggles the equalities (``data.eq_active``) for the next step.
+
+Motor controller (an SEA torque controller): the series spring must deliver
+``tau_ss* = tau_gait − tau_ps − tau_limit`` so that the joint receives the gait torque. The reference
+``theta_mot* = N (theta_j + tau_ss*/K_s)`` (eq. 5) and the feedforward ``tau_ff = I_mot dd(theta_mot*) +
+tau_ss*/N`` (eq. 10) are computed on the stride grid; PD feedback on the motor shaft corrects the discrete-
+time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the previous stride (they depend on
+the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper.
+
+Schedule: half a stride of warm-up (the knee locks in late swing, so the locks are in their periodic state at
+t = 0), one stride that measures the parallel and limit torques, then measured strides until two consecutive
+strides agree (``periodic_tolerance``) or ``max_strides`` is reached. The last stride is returned.
+Foot–floor contacts come from MuJoCo collision detection on the same prescribed kinematics (design independent,
+computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed leg receives
+no contact forces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import mujoco
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from . import __version__
+from .gait import Gait, GaitSample
+from .lock import LockSettings, LockState, initial_machine, step
+from .model import JOINTS, LegModel, build_model
+from .params import Config, LegDesign, check_range
+from .trace import JointTrace, LockEvent, StrideTrace
+
+__all__ = ["RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RolloutSettings:
+    """Settings of the stride rollout.
+
+    Attributes:
+        smoothing_window: width of the periodic running mean applied to the measured parallel and limit torques
+            before they enter the motor reference [s] (the paper's running-mean filter); 0 disables it.
+        periodic_tolerance: two consecutive strides whose motor torques differ by less than this count as
+            periodic [N·m].
+        max_strides: most measured strides to run (≥ 2).
+        lock: thresholds of the overcenter lock.
+    """
+
+    smoothing_window: float = 0.01
+    periodic_tolerance: float = 1e-6
+    max_strides: int = 4
+    lock: LockSettings = dataclasses.field(default_factory=LockSettings)
+
+    def __post_init__(self) -> None:
+        check_range("smoothing_window", self.smoothing_window, low=0.0, high=0.2)
+        check_range("periodic_tolerance", self.periodic_tolerance, low=0.0, low_inclusive=False)
+        if not isinstance(self.max_strides, int) or self.max_strides < 2:
+            raise ValueError(f"max_strides must be an int ≥ 2, got {self.max_strides!r}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ContactSchedule:
+    """Foot–floor contact flags on the stride grid, from MuJoCo collision detection. Arrays ``(n,)``."""
+
+    time: np.ndarray
+    heel: np.ndarray
+    toe: np.ndarray
+
+    @property
+    def foot(self) -> np.ndarray:
+        return self.heel | self.toe
+
+
+def stride_grid(gait: Gait, timestep: float) -> tuple[np.ndarray, float]:
+    """Uniform grid over one stride with the timestep adjusted so a whole number of steps fits [s]."""
+    n = max(int(round(gait.period / timestep)), 50)
+    dt = gait.period / n
+    return np.arange(n) * dt, dt
+
+
+def _thigh_quat(angle: np.ndarray) -> np.ndarray:
+    """Quaternions (w, x, y, z) of the thigh: rotation about −y by (thigh angle − 90°)."""
+    half = 0.5 * (angle - 0.5 * math.pi)
+    q = np.zeros((angle.size, 4))
+    q[:, 0] = np.cos(half)
+    q[:, 2] = -np.sin(half)
+    return q
+
+
+def _pose_leg(m: mujoco.MjModel, d: mujoco.MjData, lm: LegModel, s: GaitSample, k: int, offset_x: float) -> None:
+    d.mocap_pos[lm.mocap_ids] = (s.hip_x[k] + offset_x, 0.0, s.hip_y[k])
+    d.mocap_quat[lm.mocap_ids] = _thigh_quat(np.array([s.thigh_angle[k]]))[0]
+
+
+def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel | None = None) -> ContactSchedule:
+    """Heel and toe contact over one stride from MuJoCo collision detection on the prescribed kinematics.
+
+    A geom is in contact when MuJoCo reports a contact with the floor, i.e. within its margin (the ``contact``
+    class of ``leg.xml``: 15 mm), which absorbs the centimetre-level foot height error of rigid-segment
+    kinematics driven by tabulated joint angles.
+    """
+    lm = leg_model if leg_model is not None and leg_model.n_legs == 1 else None
+    if lm is None:
+        from .params import default_design
+
+        lm = build_model(default_design(), timestep=timestep)
+    m = lm.model
+    d = mujoco.MjData(m)
+    t, _ = stride_grid(gait, timestep)
+    s = gait.sample(t)
+    floor = m.geom("floor").id
+    heel_id, toe_id = m.geom("heel").id, m.geom("toe").id
+    u = lm.units[0]
+    heel = np.zeros(t.size, bool)
+    toe = np.zeros(t.size, bool)
+    for k in range(t.size):
+        _pose_leg(m, d, lm, s, k, 0.0)
+        d.qpos[u["knee"].joint_qpos] = s.knee_angle[k]
+        d.qpos[u["ankle"].joint_qpos] = s.ankle_angle[k]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        for c in d.contact[: d.ncon]:
+            pair = {int(c.geom[0]), int(c.geom[1])}
+            if floor in pair:
+                heel[k] |= heel_id in pair
+                toe[k] |= toe_id in pair
+    return ContactSchedule(time=t, heel=heel, toe=toe)
+
+
+def _running_mean(y: np.ndarray, width: int) -> np.ndarray:
+    """Periodic running mean over ``width`` samples along axis 0."""
+    if width <= 1:
+        return y
+    kernel = np.ones(width) / width
+    pad = width // 2
+    wrapped = np.concatenate([y[-pad:], y, y[: width - pad - 1]], axis=0)
+    return np.apply_along_axis(lambda col: np.convolve(col, kernel, mode="valid"), 0, wrapped)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Reference:
+    """Motor reference per step of the stride grid; arrays ``(n, legs)``."""
+
+    tau_ss: np.ndarray
+    motor_angle: np.ndarray
+    motor_speed: np.ndarray
+    motor_acceleration: np.ndarray
+    ctrl: np.ndarray
+
+
+def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, parallel: np.ndarray) -> _Reference:
+    """Closed-form SEA reference (eqs. 5, 7, 8, 10 without efficiency) for ``joint`` of every leg."""
+    n = s.time.size
+    period = n * dt
+    knots = np.append(s.time, period)
+    tau_ss = s.torque(joint)[:, None] - parallel
+    ks = np.array([d.joint(joint).series_stiffness for d in lm.designs])
+    red = np.array([d.joint(joint).reduction for d in lm.designs])
+    inertia = np.array([mot[joint].rotor_inertia_kg_m2 for mot in lm.motors])
+    spline = CubicSpline(knots, np.vstack([tau_ss, tau_ss[:1]]), axis=0, bc_type="periodic")
+    dtau, ddtau = spline(s.time, 1), spline(s.time, 2)
+    theta = s.angle(joint)[:, None]
+    motor_angle = red * (theta + tau_ss / ks)
+    motor_speed = red * (s.velocity(joint)[:, None] + dtau / ks)
+    motor_acc = red * (s.acceleration(joint)[:, None] + ddtau / ks)
+    wn = 2.0 * math.pi * lm.controller.bandwidth_hz
+    kp = inertia * wn * wn
+    kd = 2.0 * lm.controller.damping_ratio * inertia * wn
+    ff = inertia * motor_acc + tau_ss / red
+    ctrl = ff + kp * motor_angle + kd * motor_speed
+    return _Reference(tau_ss, motor_angle, motor_speed, motor_acc, ctrl)
+
+
+_LIMIT = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
+
+
+def simulate(
+    leg_model: LegModel,
+    gait: Gait,
+    *,
+    settings: RolloutSettings | None = None,
+    contacts: ContactSchedule | None = None,
+) -> list[StrideTrace]:
+    """Run every leg of ``leg_model`` on ``gait`` to the periodic state; return the last stride of each leg.
+
+    Args:
+        leg_model: a model from :func:`mjleg.model.build_model` (one leg, or a bank).
+        gait: the reference stride.
+        settings: rollout settings; default :class:`RolloutSettings`.
+        contacts: contact schedule on this gait's grid; computed with MuJoCo if omitted.
+
+    Returns:
+        One :class:`~mjleg.trace.StrideTrace` per leg, in the model's leg order.
+    """
+    settings = settings or RolloutSettings()
+    m = leg_model.model
+    t, dt = stride_grid(gait, m.opt.timestep)
+    n = t.size
+    if contacts is None:
+        contacts = contact_schedule(gait, timestep=m.opt.timestep,
+                                    leg_model=leg_model if leg_model.n_legs == 1 else None)
+    if contacts.time.size != n:
+        raise ValueError(f"contacts has {contacts.time.size} samples, the stride grid {n}")
+    s = gait.sample(t)
+    legs = leg_model.n_legs
+    m.opt.timestep = dt
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    d = mujoco.MjData(m)
+
+    ua = {j: {f: leg_model.unit_array(f, j) for f in (
+        "joint_qpos", "joint_dof", "rotor_qpos", "rotor_dof", "carriage_qpos", "carriage_dof", "lps_tendon",
+        "lock_eq", "follow_eq", "actuator", "joint_id")} for j in JOINTS}
+    # Units ordered (knee of every leg, then ankle of every leg).
+    cat = {f: np.concatenate([ua[j][f] for j in JOINTS]) for f in ua["knee"]}
+    jq, jv = cat["joint_qpos"], cat["joint_dof"]
+    rq, rv = cat["rotor_qpos"], cat["rotor_dof"]
+    cq, cv = cat["carriage_qpos"], cat["carriage_dof"]
+    act = cat["actuator"]
+    configs = [d_.joint(j).config for j in JOINTS for d_ in leg_model.designs]
+    lockable = np.array([c is Config.LPS for c in configs])
+    engagement = np.array([d_.joint(j).engagement_angle for j in JOINTS for d_ in leg_model.designs])
+    is_knee = np.repeat([True, False], legs)
+    knee_joint_to_leg = np.full(m.njnt, -1)
+    knee_joint_to_leg[ua["knee"]["joint_id"]] = np.arange(legs)
+
+    ref_angle = np.concatenate([np.repeat(s.angle(j)[:, None], legs, 1) for j in JOINTS], axis=1)
+    ref_vel = np.concatenate([np.repeat(s.velocity(j)[:, None], legs, 1) for j in JOINTS], axis=1)
+
+    def references(parallel: np.ndarray) -> list[_Reference]:
+        return [_motor_reference(leg_model, j, s, dt, parallel[:, i * legs:(i + 1) * legs])
+                for i, j in enumerate(JOINTS)]
+
+    def set_rotors(refs: list[_Reference], k: int) -> None:
+        red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in JOINTS])
+        d.qpos[rq] = np.concatenate([r.motor_angle[k] for r in refs]) / red
+        d.qvel[rv] = np.concatenate([r.motor_speed[k] for r in refs]) / red
+
+    # Initial state: joints on the gait, carriages on their anchors, locks free.
+    machine = initial_machine(is_knee=is_knee, lockable=lockable)
+    start = n // 2  # warm-up starts at mid-stride of the previous stride
+    d.qpos[jq] = ref_angle[start]
+    d.qpos[cq] = np.where(lockable, ref_angle[start], 0.0)
+    d.eq_active[cat["lock_eq"]] = ~lockable
+    d.eq_active[cat["follow_eq"]] = lockable
+    m.eq_data[cat["lock_eq"], 0] = 0.0
+    refs = references(np.zeros((n, 2 * legs)))
+    set_rotors(refs, start)
+    ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
+
+    n_units = 2 * legs
+    shape = (n, n_units)
+    rec = {name: np.zeros(shape) for name in (
+        "rotor_q", "rotor_v", "rotor_a", "force", "tau_ss", "tau_ps", "tau_lim", "lock_force", "carriage",
+        "angle_next")}
+    rec["mode"] = np.zeros(shape, np.int8)
+    previous_motor_torque: np.ndarray | None = None
+    residual = math.inf
+    events: list[LockEvent] = []
+    unit_joint = [j for j in JOINTS for _ in range(legs)]
+    unit_leg = np.tile(np.arange(legs), 2)
+
+    def run(k0: int, k1: int, stride_time0: float, record: bool, progression: float) -> None:
+        nonlocal machine
+        for k in range(k0, k1):
+            _pose_leg(m, d, leg_model, s, k, progression)
+            d.qpos[jq] = ref_angle[k]
+            d.qvel[jv] = ref_vel[k]
+            d.ctrl[act] = ctrl[k]
+            rec_q = d.qpos[rq].copy() if record else None
+            rec_v = d.qvel[rv].copy() if record else None
+            carriage = d.qpos[cq].copy()
+            mujoco.mj_step1(m, d)
+            d.qfrc_applied[jv] = d.qfrc_bias[jv] - d.qfrc_passive[jv]
+            mujoco.mj_step2(m, d)
+            tau_ps = -d.qfrc_spring[cv]
+            if record:
+                rec["rotor_q"][k] = rec_q
+                rec["rotor_v"][k] = rec_v
+                rec["rotor_a"][k] = d.qacc[rv]
+                rec["force"][k] = d.actuator_force[act]
+                rec["tau_ss"][k] = -d.qfrc_spring[rv]
+                rec["tau_ps"][k] = tau_ps
+                lim = np.zeros(n_units)
+                nefc = d.nefc
+                rows = np.flatnonzero(d.efc_type[:nefc] == _LIMIT)
+                if rows.size:
+                    leg_of = knee_joint_to_leg[d.efc_id[rows]]
+                    ok = leg_of >= 0
+                    lim[leg_of[ok]] = d.efc_force[rows[ok]]
+                rec["tau_lim"][k] = lim
+                rec["lock_force"][k] = d.qfrc_constraint[cv]
+                rec["carriage"][k] = carriage
+                rec["angle_next"][k] = d.qpos[jq]
+                rec["mode"][k] = machine.mode
+            if not lockable.any():
+                continue
+            machine_new, tr = step(
+                machine,
+                time=stride_time0 + t[k],
+                heel_contact=contacts.heel[k],
+                toe_contact=contacts.toe[k],
+                angle=ref_angle[k],
+                velocity=ref_vel[k],
+                load=np.abs(tau_ps),
+                settings=settings.lock,
+            )
+            machine = machine_new
+            if tr is None:
+                continue
+            for u, src, dst, cause in zip(tr.units, tr.source, tr.target, tr.cause, strict=True):
+                lock_id, follow_id = cat["lock_eq"][u], cat["follow_eq"][u]
+                if dst == LockState.LOCKED:
+                    anchor = float(d.qpos[cq[u]])
+                    m.eq_data[lock_id, 0] = anchor
+                    m.tendon_lengthspring[cat["lps_tendon"][u], 1] = max(engagement[u] - anchor, 0.0)
+                    d.eq_active[lock_id], d.eq_active[follow_id] = True, False
+                else:
+                    d.eq_active[lock_id], d.eq_active[follow_id] = False, True
+                if record:
+                    events.append(LockEvent(
+                        time=float(t[k] + dt), joint=unit_joint[u], source=LockState(src).name.lower(),
+                        target=LockState(dst).name.lower(), cause=cause,
+                        load=float(abs(d.qfrc_constraint[cv[u]])), angle=float(ref_angle[k, u]),
+                    ))
+                    events_leg.append(int(unit_leg[u]))
+
+    events_leg: list[int] = []
+    run(start, n, -gait.period, False, -gait.stride_length)
+    # Stride 1: measure the parallel and limit torques the motor reference needs.
+    run(0, n, 0.0, True, 0.0)
+    parallel = rec["tau_ps"] + rec["tau_lim"]
+    width = int(round(settings.smoothing_window / dt))
+    refs = references(_running_mean(parallel, width))
+    ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
+    set_rotors(refs, 0)
+    strides = 1
+    while strides < 1 + settings.max_strides:
+        events.clear()
+        events_leg.clear()
+        strides += 1
+        run(0, n, 0.0, True, (strides - 1) * gait.stride_length)
+        if previous_motor_torque is not None:
+            residual = float(np.max(np.abs(rec["force"] - previous_motor_torque)))
+            if residual < settings.periodic_tolerance:
+                break
+        previous_motor_torque = rec["force"].copy()
+
+    traces = []
+    for leg in range(legs):
+        joints = {}
+        for i, j in enumerate(JOINTS):
+            u = i * legs + leg
+            red = leg_model.designs[leg].joint(j).reduction
+            delivered = rec["tau_ss"][:, u] + rec["tau_ps"][:, u] + rec["tau_lim"][:, u]
+            joints[j] = JointTrace(
+                angle=ref_angle[:, u].copy(),
+                velocity=ref_vel[:, u].copy(),
+                acceleration=s.acceleration(j).copy(),
+                reference_angle=s.angle(j).copy(),
+                gait_torque=s.torque(j).copy(),
+                series_torque=rec["tau_ss"][:, u].copy(),
+                parallel_torque=rec["tau_ps"][:, u].copy(),
+                limit_torque=rec["tau_lim"][:, u].copy(),
+                delivered_torque=delivered,
+                motor_angle=red * rec["rotor_q"][:, u],
+                motor_speed=red * rec["rotor_v"][:, u],
+                motor_acceleration=red * rec["rotor_a"][:, u],
+                motor_torque=rec["force"][:, u].copy(),
+                lock_state=rec["mode"][:, u].copy(),
+                lock_force=rec["lock_force"][:, u].copy(),
+                carriage_angle=rec["carriage"][:, u].copy(),
+                reduction=red,
+                tracking_error=rec["angle_next"][:, u] - np.roll(s.angle(j), -1),
+            )
+        traces.append(StrideTrace(
+            time=t.copy(),
+            period=gait.period,
+            timestep=dt,
+            knee=joints["knee"],
+            ankle=joints["ankle"],
+            heel_contact=contacts.heel.copy(),
+            toe_contact=contacts.toe.copy(),
+            events=tuple(e for e, lg in zip(events, events_leg, strict=True) if lg == leg),
+            strides_run=strides,
+            periodicity_residual=residual,
+            meta={
+                "design": leg_model.designs[leg].to_dict(),
+                "gait": {"source": gait.source, "period_s": gait.period, "subject_mass_kg": gait.subject_mass_kg,
+                         "cutoff_hz": gait.cutoff_hz, "derivative": gait.derivative},
+                "versions": {"mjleg": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__},
+                "timestep": dt,
+            },
+        ))
+    return traces
+
+
+def simulate_design(
+    design: LegDesign,
+    gait: Gait,
+    *,
+    timestep: float = 1e-3,
+    settings: RolloutSettings | None = None,
+) -> StrideTrace:
+    """Build a one-leg model of ``design`` and return its periodic stride (convenience wrapper)."""
+    lm = build_model(design, timestep=timestep)
+    return simulate(lm, gait, settings=settings)[0]

@@ -1,0 +1,57 @@
+"""Numerics on one periodic stride sampled on a uniform grid: time step, integral, derivative, RMS.
+
+A stride trace holds ``n`` samples at ``t_k = k·dt`` with ``n·dt = period`` (the sample at ``t = period`` is the
+first one again). On such a grid the trapezoidal rule over the closed period equals the plain sum times ``dt``,
+and derivatives are periodic centred differences. A grid that repeats the end sample (``t[-1] = period``) is
+refused, because it would count that sample twice.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import PluginError
+
+__all__ = ["periodic_grid", "stride_integral", "periodic_derivative", "rms", "peak_abs"]
+
+
+def periodic_grid(time: np.ndarray, period: float, *, rtol: float = 1e-6) -> tuple[float, int]:
+    """Return ``(dt, n)``: the uniform time step [s] and the number of samples of one period.
+
+    Raises:
+        PluginError: the grid is not uniform or does not span the period.
+    """
+    t = np.asarray(time, dtype=float)
+    if t.ndim != 1 or t.size < 3:
+        raise PluginError(f"trace time must be a 1-D array of at least 3 samples, got shape {t.shape}")
+    steps = np.diff(t)
+    dt = float(np.mean(steps))
+    if dt <= 0 or np.max(np.abs(steps - dt)) > 1e-6 * dt + 1e-12:
+        raise PluginError("trace time grid must be uniform and increasing")
+    n = t.size
+    if abs(t[-1] - t[0] + dt - period) > 1e-3 * dt + rtol * period:
+        raise PluginError(
+            f"trace time grid spans {t[-1] - t[0] + dt:.6g} s but the period is {period:.6g} s; "
+            "expected n samples t_k = k*dt with n*dt = period (no repeated end sample)"
+        )
+    return period / n, n
+
+
+def stride_integral(values: np.ndarray, dt: float) -> float:
+    """Integral over one periodic stride (trapezoidal rule on the closed period) [unit·s]."""
+    return float(np.sum(values) * dt)
+
+
+def periodic_derivative(values: np.ndarray, dt: float) -> np.ndarray:
+    """Second-order centred difference of a periodic sampled signal [unit/s]."""
+    return (np.roll(values, -1) - np.roll(values, 1)) / (2.0 * dt)
+
+
+def rms(values: np.ndarray) -> float:
+    """Root mean square over the stride (periodic grid)."""
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def peak_abs(values: np.ndarray) -> float:
+    """Largest absolute value."""
+    return float(np.max(np.abs(values)))

@@ -1,0 +1,305 @@
+"""Motor heat stage: lumped thermal network of the winding and housing, at the periodic steady state.
+
+Two-node model (default), temperatures in °C::
+
+    C_w dT_w/dt = P_cu - (T_w - T_h)/R_wh
+    C_h dT_h/dt = (T_w - T_h)/R_wh - (T_h - T_amb)/R_ha
+    P_cu = i²·R_ref·(1 + alpha·(T_w - T_ref)),   C_w = tau_w/R_wh,  C_h = tau_m/R_ha   (datasheet convention)
+
+The one-node option lumps both: C = C_w + C_h, R = R_wh + R_ha (the form of MuJoCo's ``dcmotor`` thermal
+model). Because P_cu is linear in T_w, the network is a *linear* ODE with stride-periodic coefficients. Holding
+i² constant over each sample interval, each step is exact (matrix exponential), and the periodic orbit solves
+``x0 = Phi·x0 + Gamma`` over one stride (``Phi``, ``Gamma`` the stride's monodromy): no brute-force run over the
+thousands of strides the ~1000 s housing time constant would need. A spectral radius of ``Phi`` >= 1 means
+thermal runaway (the copper loss grows faster with temperature than the network sheds it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from enum import StrEnum
+
+import numpy as np
+from scipy.linalg import expm
+
+from .electrical import COPPER_ALPHA_PER_K
+from .motors import Motor
+from .options import set_choice, set_flag, set_range
+from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
+from .signals import periodic_grid
+
+__all__ = [
+    "ThermalModel",
+    "ThermalOptions",
+    "ThermalNetwork",
+    "ThermalJoint",
+    "ThermalResult",
+    "ThermalStage",
+    "ThermalRunawayWarning",
+    "MotorOverheatWarning",
+    "periodic_steady_state",
+]
+
+
+class ThermalRunawayWarning(RuntimeWarning):
+    """The winding temperature has no periodic steady state (copper loss outgrows heat removal)."""
+
+
+class MotorOverheatWarning(RuntimeWarning):
+    """The periodic peak winding temperature exceeds the motor's maximum."""
+
+
+class ThermalModel(StrEnum):
+    TWO_NODE = "two_node"  #: winding and housing nodes (default)
+    ONE_NODE = "one_node"  #: one lumped node, C = C_w + C_h, R = R_wh + R_ha (as MuJoCo's dcmotor)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ThermalOptions:
+    """Options of the thermal stage.
+
+    Attributes:
+        model: ``"two_node"`` (default) or ``"one_node"``.
+        ambient_C: ambient temperature [°C]; 25 °C, the maxon catalogue reference ambient.
+        alpha_per_K: temperature coefficient of the winding resistance [1/K]; copper 0.00393.
+        temperature_dependent_resistance: scale R with the winding temperature (default on).
+        settle_tolerance_K: tolerance for the reported number of strides from a cold start to the periodic
+            state [K].
+    """
+
+    model: ThermalModel | str = ThermalModel.TWO_NODE
+    ambient_C: float = 25.0
+    alpha_per_K: float = COPPER_ALPHA_PER_K
+    temperature_dependent_resistance: bool = True
+    settle_tolerance_K: float = 0.5
+
+    def __post_init__(self) -> None:
+        set_choice(self, "model", ThermalModel)
+        set_range(self, "ambient_C", low=-50.0, high=100.0)
+        set_range(self, "alpha_per_K", low=0.0, high=0.01)
+        set_flag(self, "temperature_dependent_resistance")
+        set_range(self, "settle_tolerance_K", low=0.0, low_inclusive=False)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ThermalNetwork:
+    """Linear network ``dx/dt = (A0 + i²·A1)·x + (b0 + i²·b1)``, x = node temperatures [°C].
+
+    Build it with :meth:`from_motor`. Node 0 is the winding.
+    """
+
+    a0: np.ndarray
+    a1: np.ndarray
+    b0: np.ndarray
+    b1: np.ndarray
+
+    @classmethod
+    def from_motor(cls, motor: Motor, options: ThermalOptions) -> ThermalNetwork:
+        alpha = options.alpha_per_K if options.temperature_dependent_resistance else 0.0
+        r_ref, t_ref, t_amb = motor.resistance_ohm, motor.resistance_reference_temperature_C, options.ambient_C
+        r_wh = motor.thermal_resistance_winding_housing_K_per_W
+        r_ha = motor.thermal_resistance_housing_ambient_K_per_W
+        c_w = motor.thermal_capacitance_winding_J_per_K
+        c_h = motor.thermal_capacitance_housing_J_per_K
+        if options.model is ThermalModel.ONE_NODE:
+            r, c = r_wh + r_ha, c_w + c_h
+            return cls(
+                a0=np.array([[-1.0 / (r * c)]]),
+                a1=np.array([[r_ref * alpha / c]]),
+                b0=np.array([t_amb / (r * c)]),
+                b1=np.array([r_ref * (1.0 - alpha * t_ref) / c]),
+            )
+        return cls(
+            a0=np.array([[-1.0 / (r_wh * c_w), 1.0 / (r_wh * c_w)],
+                         [1.0 / (r_wh * c_h), -(1.0 / r_wh + 1.0 / r_ha) / c_h]]),
+            a1=np.array([[r_ref * alpha / c_w, 0.0], [0.0, 0.0]]),
+            b0=np.array([0.0, t_amb / (r_ha * c_h)]),
+            b1=np.array([r_ref * (1.0 - alpha * t_ref) / c_w, 0.0]),
+        )
+
+    @property
+    def size(self) -> int:
+        return self.b0.size
+
+    def step_maps(self, current_sq: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Exact one-step maps ``x[k+1] = Phi[k]·x[k] + Gamma[k]`` for i² held at ``current_sq[k]``.
+
+        Returns:
+            ``Phi`` of shape ``(n, m, m)`` and ``Gamma`` of shape ``(n, m)``.
+        """
+        q = np.asarray(current_sq, dtype=float)
+        m = self.size
+        aug = np.zeros((q.size, m + 1, m + 1))
+        aug[:, :m, :m] = (self.a0[None] + q[:, None, None] * self.a1[None]) * dt
+        aug[:, :m, m] = (self.b0[None] + q[:, None] * self.b1[None]) * dt
+        e = expm(aug)
+        return e[:, :m, :m], e[:, :m, m]
+
+    def simulate(self, current_sq: np.ndarray, dt: float, x0: np.ndarray) -> np.ndarray:
+        """Node temperatures at ``t_k = k·dt``, k = 0..n, from ``x0`` (shape ``(n + 1, m)``) [°C]."""
+        phi, gamma = self.step_maps(current_sq, dt)
+        x = np.empty((len(gamma) + 1, self.size))
+        x[0] = x0
+        for k in range(len(gamma)):
+            x[k + 1] = phi[k] @ x[k] + gamma[k]
+        return x
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PeriodicOrbit:
+    """Periodic solution of a network over one stride.
+
+    Attributes:
+        states: node temperatures at the stride's samples, shape ``(n, m)`` [°C] (inf on runaway).
+        spectral_radius: of the stride monodromy Phi [-] (>= 1: runaway).
+        residual: max |x(period) - x(0)| after integrating the orbit once more [K].
+        strides_to_settle: strides from all nodes at ambient until within the tolerance of the orbit.
+    """
+
+    states: np.ndarray
+    spectral_radius: float
+    residual: float
+    strides_to_settle: int
+
+
+def periodic_steady_state(network: ThermalNetwork, current_sq: np.ndarray, dt: float, *,
+                          start: np.ndarray, tolerance: float) -> PeriodicOrbit:
+    """Periodic orbit of ``network`` driven by the stride-periodic i² profile ``current_sq`` [A²].
+
+    Args:
+        network: thermal network.
+        current_sq: i² at each sample of the stride [A²].
+        dt: sample spacing [s].
+        start: cold-start state (all nodes at ambient) for the settle count [°C].
+        tolerance: settle tolerance [K].
+    """
+    phi, gamma = network.step_maps(current_sq, dt)
+    m = network.size
+    mono, offset = np.eye(m), np.zeros(m)
+    for k in range(len(gamma)):
+        mono = phi[k] @ mono
+        offset = phi[k] @ offset + gamma[k]
+    rho = float(np.max(np.abs(np.linalg.eigvals(mono))))
+    if rho >= 1.0 - 1e-12:
+        return PeriodicOrbit(states=np.full((len(gamma), m), np.inf), spectral_radius=rho, residual=math.inf,
+                             strides_to_settle=-1)
+    x0 = np.linalg.solve(np.eye(m) - mono, offset)
+    x = np.empty((len(gamma) + 1, m))
+    x[0] = x0
+    for k in range(len(gamma)):
+        x[k + 1] = phi[k] @ x[k] + gamma[k]
+    return PeriodicOrbit(states=x[:-1], spectral_radius=rho, residual=float(np.max(np.abs(x[-1] - x0))),
+                         strides_to_settle=_strides_to_settle(mono, np.asarray(start) - x0, tolerance))
+
+
+def _strides_to_settle(mono: np.ndarray, error0: np.ndarray, tolerance: float) -> int:
+    """Smallest stride count m with max|Phi^m·e0| < tolerance (bisection on m; e decays monotonically for
+    the passive networks here)."""
+    def err(k: int) -> float:
+        return float(np.max(np.abs(np.linalg.matrix_power(mono, k) @ error0)))
+
+    if err(0) < tolerance:
+        return 0
+    hi = 1
+    while err(hi) >= tolerance:
+        hi *= 2
+        if hi > 1 << 40:
+            return -1
+    lo = hi // 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if err(mid) < tolerance else (mid, hi)
+    return hi
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ThermalJoint(ResultBase):
+    """Thermal state of one joint's motor over the periodic stride.
+
+    Attributes:
+        winding_temperature: T_w [°C].
+        housing_temperature: T_h [°C] (the single node for the one-node model).
+        copper_loss: i²·R(T_w) [W].
+        peak_winding_temperature: max T_w [°C] (inf on runaway).
+        max_winding_temperature: the motor's limit [°C].
+        within_limit: peak below the limit.
+        runaway: no periodic steady state exists.
+        spectral_radius: of the stride monodromy [-].
+        strides_to_settle: strides from a cold start to within the tolerance (-1 on runaway).
+        periodicity_residual: [K].
+    """
+
+    winding_temperature: np.ndarray
+    housing_temperature: np.ndarray
+    copper_loss: np.ndarray
+    peak_winding_temperature: float
+    max_winding_temperature: float
+    within_limit: bool
+    runaway: bool
+    spectral_radius: float
+    strides_to_settle: int
+    periodicity_residual: float
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ThermalResult(ResultBase):
+    knee: ThermalJoint
+    ankle: ThermalJoint
+    options: ThermalOptions
+
+    def joint(self, name: str) -> ThermalJoint:
+        return getattr(self, name)
+
+
+def thermal_joint(motor: Motor, current: np.ndarray, dt: float, options: ThermalOptions, *,
+                  joint: str = "") -> ThermalJoint:
+    """Periodic thermal state of ``motor`` for the stride current profile ``current`` [A]."""
+    net = ThermalNetwork.from_motor(motor, options)
+    q = np.square(np.asarray(current, dtype=float))
+    orbit = periodic_steady_state(net, q, dt, start=np.full(net.size, options.ambient_C),
+                                  tolerance=options.settle_tolerance_K)
+    t_w = orbit.states[:, 0]
+    t_h = orbit.states[:, -1]
+    alpha = options.alpha_per_K if options.temperature_dependent_resistance else 0.0
+    with np.errstate(invalid="ignore"):
+        p_cu = q * motor.resistance_ohm * (1.0 + alpha * (t_w - motor.resistance_reference_temperature_C))
+    runaway = orbit.spectral_radius >= 1.0 - 1e-12
+    peak = math.inf if runaway else float(np.max(t_w))
+    label = f"{joint} motor {motor.key}" if joint else f"motor {motor.key}"
+    if runaway:
+        warnings.warn(f"{label}: thermal runaway, no periodic winding temperature (spectral radius "
+                      f"{orbit.spectral_radius:.6f})", ThermalRunawayWarning, stacklevel=3)
+    elif peak > motor.max_winding_temperature_C:
+        warnings.warn(f"{label}: peak winding temperature {peak:.1f} °C exceeds the maximum "
+                      f"{motor.max_winding_temperature_C:g} °C", MotorOverheatWarning, stacklevel=3)
+    return ThermalJoint(
+        winding_temperature=t_w,
+        housing_temperature=t_h,
+        copper_loss=p_cu,
+        peak_winding_temperature=peak,
+        max_winding_temperature=motor.max_winding_temperature_C,
+        within_limit=bool(peak < motor.max_winding_temperature_C),
+        runaway=runaway,
+        spectral_radius=orbit.spectral_radius,
+        strides_to_settle=orbit.strides_to_settle,
+        periodicity_residual=orbit.residual,
+    )
+
+
+class ThermalStage(StageBase):
+    """Built-in stage ``thermal``: periodic winding and housing temperatures of each motor."""
+
+    name = "thermal"
+    requires = ("motor",)
+    provides = ("winding_temperature", "housing_temperature", "copper_loss", "peak_winding_temperature")
+    options_type = ThermalOptions
+
+    def run(self, context: PipelineContext) -> ThermalResult:
+        options: ThermalOptions = context.options_for(self)
+        dt, _ = periodic_grid(context.trace.time, context.trace.period)
+        motor_result = context.result("motor")
+        joints = {j: thermal_joint(context.motor(j), motor_result.joint(j).current, dt, options, joint=j)
+                  for j in JOINTS}
+        return ThermalResult(**joints, options=options)
