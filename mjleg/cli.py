@@ -1,0 +1,200 @@
+"""Command line: ``mjleg replay`` and the other subcommands.
+
+Each subcommand is a ``_cmd_<name>(args) -> int`` function registered in :func:`build_parser`. Exit codes:
+0 success, 1 a check failed (e.g. ``check-lock`` criteria), 2 bad input (an :class:`~mjleg.errors.MjlegError`).
+Only this module configures logging; the library logs through per-module loggers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import MjlegError
+
+__all__ = ["main", "build_parser", "replay_summary", "format_replay_table"]
+
+log = logging.getLogger("mjleg")
+
+
+def _add_gait_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gait", type=Path, default=None, help="stride CSV (default: embedded Winter 2009 stride)")
+    p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
+    p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
+    p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
+    p.add_argument("--cutoff", type=float, default=None,
+                   help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
+    p.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo timestep [s] (default 0.001)")
+
+
+def _add_design_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("design", nargs="?", type=Path, default=None,
+                   help="design file (TOML or JSON with [knee] and [ankle] tables; default: built-in LPS design)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
+                   help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
+
+
+def _load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.gait.Gait
+    from .gait import DEFAULT_CUTOFF_HZ, load_gait
+
+    cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
+    return load_gait(args.gait, subject_mass_kg=args.mass, period_s=args.period, data_mass_kg=args.data_mass,
+                     cutoff_hz=cutoff)
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def _load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.params.LegDesign
+    from .params import LegDesign, default_design, load_design
+
+    design = default_design() if args.design is None else load_design(args.design)
+    if args.overrides:
+        data = design.to_dict()
+        for item in args.overrides:
+            key, sep, value = item.partition("=")
+            joint, dot, field = key.partition(".")
+            if not sep or not dot or joint not in data:
+                raise MjlegError(f"--set {item!r}: expected JOINT.FIELD=VALUE with JOINT knee or ankle")
+            if field not in data[joint] or field == "joint":
+                raise MjlegError(f"--set {item!r}: unknown field {field!r}; allowed: "
+                                 f"{sorted(k for k in data[joint] if k != 'joint')}")
+            data[joint][field] = _parse_value(value)
+        for j in data:
+            data[j].pop("joint", None)
+        design = LegDesign.from_dict(data, source="--set")
+    return design
+
+
+def replay_summary(trace: Any) -> dict[str, Any]:
+    """Per-joint summary of a stride: peak/RMS motor torque, peak speed, torque delivery error, lock timing."""
+    out: dict[str, Any] = {"period_s": trace.period, "strides_run": trace.strides_run,
+                           "periodicity_residual_Nm": trace.periodicity_residual, "joints": {}}
+    for name in ("knee", "ankle"):
+        jt = trace.joint(name)
+        peak_gait = float(np.max(np.abs(jt.gait_torque)))
+        out["joints"][name] = {
+            "peak_motor_torque_Nm": float(np.max(np.abs(jt.motor_torque))),
+            "rms_motor_torque_Nm": float(np.sqrt(np.mean(jt.motor_torque**2))),
+            "peak_motor_speed_rad_s": float(np.max(np.abs(jt.motor_speed))),
+            "peak_gait_torque_Nm": peak_gait,
+            "torque_error_rms_Nm": jt.torque_error_rms,
+            "torque_error_rms_percent_of_peak": 100.0 * jt.torque_error_rms / peak_gait,
+            "tracking_error_rms_deg": math.degrees(jt.tracking_error_rms),
+            "peak_parallel_torque_Nm": float(np.max(np.abs(jt.parallel_torque))),
+            "peak_limit_torque_Nm": float(np.max(np.abs(jt.limit_torque))),
+            "lock_events": [
+                {"percent_stride": 100.0 * e.time / trace.period, "time_s": e.time, "from": e.source,
+                 "to": e.target, "cause": e.cause, "load_Nm": e.load, "angle_deg": math.degrees(e.angle)}
+                for e in trace.events if e.joint == name
+            ],
+        }
+    return out
+
+
+def format_replay_table(summary: dict[str, Any]) -> str:
+    """Plain-text table of :func:`replay_summary`."""
+    rows = [
+        ("peak motor torque [N·m]", "peak_motor_torque_Nm", "{:.4f}"),
+        ("RMS motor torque [N·m]", "rms_motor_torque_Nm", "{:.4f}"),
+        ("peak motor speed [rad/s]", "peak_motor_speed_rad_s", "{:.0f}"),
+        ("peak gait torque [N·m]", "peak_gait_torque_Nm", "{:.1f}"),
+        ("torque delivery error RMS [% of peak]", "torque_error_rms_percent_of_peak", "{:.3f}"),
+        ("joint tracking error RMS [deg]", "tracking_error_rms_deg", "{:.4f}"),
+        ("peak parallel-spring torque [N·m]", "peak_parallel_torque_Nm", "{:.1f}"),
+        ("peak knee-stop torque [N·m]", "peak_limit_torque_Nm", "{:.1f}"),
+    ]
+    j = summary["joints"]
+    lines = [f"{'':40s}{'knee':>12s}{'ankle':>12s}"]
+    for label, key, fmt in rows:
+        lines.append(f"{label:40s}{fmt.format(j['knee'][key]):>12s}{fmt.format(j['ankle'][key]):>12s}")
+    lines.append("")
+    lines.append("lock transitions (% of stride):")
+    for name in ("knee", "ankle"):
+        evs = j[name]["lock_events"]
+        if not evs:
+            lines.append(f"  {name}: none (no lockable spring)")
+        for e in evs:
+            lines.append(f"  {name:5s} {e['percent_stride']:6.1f} %  {e['from']:>6s} -> {e['to']:<6s} "
+                         f"at {e['angle_deg']:6.1f} deg, load {e['load_Nm']:.2f} N·m ({e['cause']})")
+    lines.append(f"strides simulated: {summary['strides_run']}, periodicity residual "
+                 f"{summary['periodicity_residual_Nm']:.2e} N·m")
+    return "\n".join(lines)
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .rollout import simulate_design
+    from .trace import atomic_write_text
+
+    gait = _load_gait_from_args(args)
+    design = _load_design_from_args(args)
+    trace = simulate_design(design, gait, timestep=args.timestep)
+    summary = replay_summary(trace)
+    extra: dict[str, np.ndarray] = {}
+    text = format_replay_table(summary)
+    try:
+        from .electrical import format_energy_table, run_electrical, summary_dict
+    except ImportError:  # electrical plugins not installed in this build
+        electrical = None
+    else:
+        electrical = run_electrical(trace, design)
+        summary["electrical"] = summary_dict(electrical)
+        extra = electrical.arrays() if hasattr(electrical, "arrays") else {}
+        text += "\n\n" + format_energy_table(electrical)
+    print(text)
+    if args.out is not None:
+        trace.save(args.out, extra=extra)
+        print(f"trace written to {args.out}")
+    if args.json is not None:
+        atomic_write_text(args.json, json.dumps(summary, indent=2))
+        print(f"summary written to {args.json}")
+    if args.rrd is not None:
+        try:
+            from viz.recorder import record_stride
+        except ImportError as exc:
+            raise MjlegError(f"--rrd needs the viz package and rerun-sdk ({exc})") from None
+        record_stride(args.rrd, trace, design=design, gait=gait, electrical=electrical)
+        print(f"recording written to {args.rrd}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("replay", help="simulate a design on a gait to the periodic state and summarise it")
+    _add_design_args(p)
+    _add_gait_args(p)
+    p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
+    p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
+    p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
+    p.set_defaults(func=_cmd_replay)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args))
+    except MjlegError as exc:
+        print(f"mjleg: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
