@@ -184,6 +184,8 @@ def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, paralle
 
 
 _LIMIT = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
+#: Dead-band length of a free (unlocked) parallel spring [rad]: beyond any joint excursion, so it is slack.
+FREE_SLACK = 3.0
 
 
 def simulate(
@@ -228,6 +230,7 @@ def simulate(
     rq, rv = cat["rotor_qpos"], cat["rotor_dof"]
     cq, cv = cat["carriage_qpos"], cat["carriage_dof"]
     act = cat["actuator"]
+    follow_eq, lps_tendon = cat["follow_eq"], cat["lps_tendon"]
     configs = [d_.joint(j).config for j in JOINTS for d_ in leg_model.designs]
     lockable = np.array([c is Config.LPS for c in configs])
     engagement = np.array([d_.joint(j).engagement_angle for j in JOINTS for d_ in leg_model.designs])
@@ -255,6 +258,7 @@ def simulate(
     d.eq_active[cat["lock_eq"]] = ~lockable
     d.eq_active[cat["follow_eq"]] = lockable
     m.eq_data[cat["lock_eq"], 0] = 0.0
+    m.tendon_lengthspring[lps_tendon[lockable], 1] = FREE_SLACK
     refs = references(np.zeros((n, 2 * legs)))
     set_rotors(refs, start)
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
@@ -277,6 +281,7 @@ def simulate(
             _pose_leg(m, d, leg_model, s, k, progression)
             d.qpos[jq] = ref_angle[k]
             d.qvel[jv] = ref_vel[k]
+            m.eq_data[follow_eq, 0] = ref_angle[k]
             d.ctrl[act] = ctrl[k]
             rec_q = d.qpos[rq].copy() if record else None
             rec_v = d.qvel[rv].copy() if record else None
@@ -324,13 +329,14 @@ def simulate(
                 if dst == LockState.LOCKED:
                     anchor = float(d.qpos[cq[u]])
                     m.eq_data[lock_id, 0] = anchor
-                    m.tendon_lengthspring[cat["lps_tendon"][u], 1] = max(engagement[u] - anchor, 0.0)
+                    m.tendon_lengthspring[lps_tendon[u], 1] = max(engagement[u] - anchor, 0.0)
                     d.eq_active[lock_id], d.eq_active[follow_id] = True, False
                 else:
+                    m.tendon_lengthspring[lps_tendon[u], 1] = FREE_SLACK
                     d.eq_active[lock_id], d.eq_active[follow_id] = False, True
                 if record:
                     events.append(LockEvent(
-                        time=float(t[k] + dt), joint=unit_joint[u], source=LockState(src).name.lower(),
+                        time=float(t[k]), joint=unit_joint[u], source=LockState(src).name.lower(),
                         target=LockState(dst).name.lower(), cause=cause,
                         load=float(abs(d.qfrc_constraint[cv[u]])), angle=float(ref_angle[k, u]),
                     ))

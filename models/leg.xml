@@ -15,9 +15,12 @@
     J_carriage   parallel-spring anchor (carriage of the overcenter lock).
     J_sea        fixed tendon q_m - q_J with stiffness K_s: the series spring, tau_ss = K_s (q_m - q_J).
     J_lps        fixed tendon q_J - q_carriage with stiffness K_p and a one-sided dead band: the parallel spring
-                 is slack below the slack length and pulls back (tau_ps < 0) beyond it.
+                 is slack below the slack length and pulls back (tau_ps < 0) beyond it. While the lock is
+                 free the slack length is set beyond the joint's range (the sliding carriage transmits nothing).
     J_lock       joint equality q_carriage = anchor (re-anchored before activation).
-    J_follow     joint equality q_carriage = q_J (the free carriage follows the joint).
+    J_follow     joint equality q_carriage = q_J(t): the free carriage follows the joint. Its target is written
+                 every step from the prescribed joint angle, so the constraint acts on the carriage only and
+                 puts no reaction on the joint (the carriage is ideally massless).
     J_motor      motor torque on the rotor through gear N_red; force = ctrl - kp theta_mot - kd omega_mot.
 -->
 <mujoco model="mjleg-transfemoral-leg">
@@ -63,7 +66,7 @@
       <site name="hip" pos="0 0 0" size="0.01"/>
 
       <body name="shank" pos="0 0 -0.3139">
-        <joint name="knee" axis="0 1 0" armature="100" limited="true" range="0 3.1"/>
+        <joint name="knee" axis="0 1 0" armature="1000" limited="true" range="0 3.1"/>
         <inertial pos="0 0 -0.2" mass="1" fullinertia="0.01 0.01 0.001 0 0 0"/>
         <geom name="pylon" type="mesh" mesh="pylon"/>
         <geom name="knee_housing" type="mesh" mesh="knee_housing" rgba="0.3 0.3 0.35 1"/>
@@ -91,7 +94,7 @@
         </body>
 
         <body name="foot" pos="0 0 -0.4185">
-          <joint name="ankle" axis="0 -1 0" armature="100"/>
+          <joint name="ankle" axis="0 -1 0" armature="1000"/>
           <inertial pos="0.05 0 -0.05" mass="1" fullinertia="0.001 0.003 0.003 0 0 0"/>
           <geom name="foot_shell" type="mesh" mesh="foot_shell" rgba="0.55 0.55 0.6 1"/>
           <geom name="heel" class="contact" type="sphere" size="0.030" pos="-0.0491 0 -0.0553"/>
@@ -123,9 +126,9 @@
 
   <equality>
     <joint name="knee_lock" joint1="knee_carriage" polycoef="0 0 0 0 0" active="true"/>
-    <joint name="knee_follow" joint1="knee_carriage" joint2="knee" polycoef="0 1 0 0 0" active="false"/>
+    <joint name="knee_follow" joint1="knee_carriage" polycoef="0 0 0 0 0" active="false"/>
     <joint name="ankle_lock" joint1="ankle_carriage" polycoef="0 0 0 0 0" active="true"/>
-    <joint name="ankle_follow" joint1="ankle_carriage" joint2="ankle" polycoef="0 1 0 0 0" active="false"/>
+    <joint name="ankle_follow" joint1="ankle_carriage" polycoef="0 0 0 0 0" active="false"/>
   </equality>
 
   <actuator>

@@ -1,0 +1,144 @@
+"""Physics invariants of the stride rollout (MuJoCo forces vs the gait and the paper's closed form)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import config_designs, sea_design
+
+from mjleg.lock import LockSettings, LockState
+from mjleg.motors import get_motor
+from mjleg.params import default_design
+
+
+@pytest.mark.parametrize("name", list(config_designs()))
+def test_delivered_torque_matches_gait_moment(rollout, name):
+    trace = rollout(config_designs()[name])
+    for joint in ("knee", "ankle"):
+        jt = trace.joint(joint)
+        peak = np.max(np.abs(jt.gait_torque))
+        assert jt.torque_error_rms < 0.01 * peak, f"{name} {joint}: {jt.torque_error_rms:.3f} N·m RMS"
+        # The delivered torque is the sum of what MuJoCo computed, nothing else.
+        np.testing.assert_array_equal(jt.delivered_torque, jt.series_torque + jt.parallel_torque + jt.limit_torque)
+
+
+def test_joint_tracking_error_is_below_0_05_deg_rms(rollout):
+    trace = rollout(default_design())
+    for joint in ("knee", "ankle"):
+        assert math.degrees(trace.joint(joint).tracking_error_rms) < 0.05
+
+
+def _periodic_derivative(x: np.ndarray, dt: float) -> np.ndarray:
+    return (np.roll(x, -1) - np.roll(x, 1)) / (2.0 * dt)
+
+
+@pytest.mark.parametrize("joint", ["knee", "ankle"])
+def test_sea_rollout_agrees_with_closed_form(rollout, joint):
+    """Eqs. 2, 5, 7 and 10 (without efficiency) against the MuJoCo rollout, within 2 % of each signal's peak."""
+    design = sea_design()
+    trace = rollout(design)
+    jt = trace.joint(joint)
+    unit = design.joint(joint)
+    n_red, k_s = unit.reduction, unit.series_stiffness
+    inertia = get_motor(unit.motor).rotor_inertia_kg_m2
+    dt = trace.timestep
+    tau = jt.gait_torque
+    angle_cf = n_red * (jt.angle + tau / k_s)  # eq. 5
+    speed_cf = _periodic_derivative(angle_cf, dt)  # eq. 7
+    accel_cf = _periodic_derivative(speed_cf, dt)
+    torque_cf = inertia * accel_cf + tau / n_red  # eq. 10, eta = 1
+    series_cf = k_s * (jt.motor_angle / n_red - jt.angle)  # eq. 2 in mjleg's sign convention
+    for label, sim, ref in (
+        ("motor angle", jt.motor_angle, angle_cf),
+        ("motor speed", jt.motor_speed, speed_cf),
+        ("motor torque", jt.motor_torque, torque_cf),
+        ("series torque", jt.series_torque, series_cf),
+    ):
+        err = np.max(np.abs(sim - ref)) / np.max(np.abs(ref))
+        assert err < 0.02, f"{joint} {label}: {100 * err:.2f} % of peak"
+
+
+def test_lps_spring_is_slack_while_unlocked(rollout):
+    """Unlocked, the spring carries nothing but the residual load it was released at (< unload_load)."""
+    trace = rollout(default_design())
+    tolerance = LockSettings().unload_load  # N·m
+    for joint in ("knee", "ankle"):
+        jt = trace.joint(joint)
+        unlocked = jt.lock_state != LockState.LOCKED
+        assert unlocked.any() and (~unlocked).any()
+        assert np.max(np.abs(jt.parallel_torque[unlocked])) < tolerance
+        # Away from the release step the spring is exactly slack.
+        released = np.flatnonzero(np.diff(jt.lock_state.astype(int)) < 0) + 1
+        quiet = unlocked.copy()
+        quiet[released] = False
+        assert np.max(np.abs(jt.parallel_torque[quiet])) < 0.05
+
+
+def test_ankle_locks_within_one_step_of_maximum_plantarflexion(rollout):
+    trace = rollout(default_design())
+    jt = trace.ankle
+    locks = [e for e in trace.events if e.joint == "ankle" and e.target == "locked"]
+    assert len(locks) == 1
+    lock = locks[0]
+    # The plantarflexion extremum after heel contact (first 20 % of the stride).
+    early = trace.time < 0.2 * trace.period
+    k_min = int(np.argmin(np.where(early, jt.angle, np.inf)))
+    assert abs(lock.time - trace.time[k_min]) <= trace.timestep + 1e-12
+    assert lock.cause == "maximum plantarflexion"
+    # The carriage is anchored at that angle and the spring then carries load.
+    locked = jt.lock_state == LockState.LOCKED
+    assert np.max(np.abs(jt.parallel_torque[locked])) > 50.0
+
+
+def test_locks_never_release_under_load(rollout):
+    trace = rollout(default_design())
+    unlocks = [e for e in trace.events if e.target == "free"]
+    assert {e.joint for e in unlocks} == {"knee", "ankle"}
+    for e in unlocks:
+        assert e.load < 1.0, e  # N·m, well under the 2 N·m that counts as loaded
+
+
+def test_knee_stop_torque_is_kp2_times_penetration(rollout):
+    design = default_design()
+    trace = rollout(design)
+    knee = trace.knee
+    k_p2, limit = design.knee.limit_stiffness, design.knee.limit_angle
+    penetration = limit - knee.angle
+    active = penetration > math.radians(0.2)
+    assert active.sum() > 10
+    expected = k_p2 * penetration[active]
+    np.testing.assert_allclose(knee.limit_torque[active], expected, rtol=0.05)
+    assert np.all(knee.limit_torque[penetration < 0] == 0.0)
+
+
+def test_rollout_is_bit_for_bit_deterministic(gait):
+    from mjleg.rollout import simulate_design
+
+    a = simulate_design(default_design(), gait)
+    b = simulate_design(default_design(), gait)
+    for joint in ("knee", "ankle"):
+        for (name, x), (_, y) in zip(a.joint(joint).arrays(), b.joint(joint).arrays(), strict=True):
+            assert np.array_equal(x, y), f"{joint}.{name} differs"
+    assert a.events == b.events
+
+
+def test_rollout_reaches_periodic_state(rollout):
+    trace = rollout(default_design())
+    assert trace.periodicity_residual < 1e-6
+    assert trace.strides_run >= 2
+
+
+def test_bank_legs_match_single_leg_rollouts(gait):
+    """A bank (one leg per design, one MjModel) gives each leg the same stride as its own model."""
+    from mjleg.model import build_model
+    from mjleg.rollout import simulate, simulate_design
+
+    designs = [default_design(), sea_design()]
+    bank = simulate(build_model(designs), gait)
+    for design, trace in zip(designs, bank, strict=True):
+        single = simulate_design(design, gait)
+        for joint in ("knee", "ankle"):
+            np.testing.assert_allclose(trace.joint(joint).motor_torque, single.joint(joint).motor_torque,
+                                       rtol=0, atol=1e-9)
