@@ -12,6 +12,7 @@ import json
 import logging
 import math
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -72,8 +73,6 @@ def _load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns 
                 raise MjlegError(f"--set {item!r}: unknown field {field!r}; allowed: "
                                  f"{sorted(k for k in data[joint] if k != 'joint')}")
             data[joint][field] = _parse_value(value)
-        for j in data:
-            data[j].pop("joint", None)
         design = LegDesign.from_dict(data, source="--set")
     return design
 
@@ -142,20 +141,13 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     design = _load_design_from_args(args)
     trace = simulate_design(design, gait, timestep=args.timestep)
     summary = replay_summary(trace)
-    extra: dict[str, np.ndarray] = {}
-    text = format_replay_table(summary)
-    try:
-        from .electrical import format_energy_table, run_electrical, summary_dict
-    except ImportError:  # electrical plugins not installed in this build
-        electrical = None
-    else:
-        electrical = run_electrical(trace, design)
-        summary["electrical"] = summary_dict(electrical)
-        extra = electrical.arrays() if hasattr(electrical, "arrays") else {}
-        text += "\n\n" + format_energy_table(electrical)
-    print(text)
+    from .energy import format_energy_table, run_electrical, summary_dict, trace_extra
+
+    electrical = run_electrical(trace, design)
+    summary["electrical"] = summary_dict(electrical)
+    print(format_replay_table(summary) + "\n\n" + format_energy_table(electrical))
     if args.out is not None:
-        trace.save(args.out, extra=extra)
+        trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(summary, indent=2))
@@ -188,7 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s: %(message)s")
+    logging.captureWarnings(True)  # physics warnings (overheating, driver saturation) as one-line log records
+    warnings.formatwarning = lambda message, category, *_: f"{category.__name__}: {message}"
     try:
         return int(args.func(args))
     except MjlegError as exc:

@@ -205,6 +205,10 @@ class LegDesign:
                 continue
             if not isinstance(section, Mapping):
                 raise DesignError(f"{source}: [{name}] must be a table of parameters")
+            section = dict(section)
+            joint_key = section.pop("joint", name)
+            if joint_key != name:
+                raise DesignError(f"{source}: [{name}] has joint = {joint_key!r}; it must be {name!r}")
             bad = set(section) - fields
             if bad:
                 raise DesignError(f"{source}: [{name}] has unknown key(s) {sorted(bad)}; allowed: {sorted(fields)}")
@@ -214,7 +218,7 @@ class LegDesign:
                 defaults = defaults.replace(
                     config=section["config"], parallel_stiffness=section.get("parallel_stiffness", 1.0)
                 )
-            units[name] = defaults.replace(**dict(section))
+            units[name] = defaults.replace(**section)
         return cls(knee=units["knee"], ankle=units["ankle"])
 
 
