@@ -102,8 +102,9 @@ def gearhead_data() -> dict[str, Any]:
     return tomllib.loads(text)
 
 
-def gearhead_efficiency(ratio: float, *, model: GearheadModel | str = GearheadModel.STAGE,
-                        constant: float = 0.70) -> float:
+def gearhead_efficiency(
+    ratio: float, *, model: GearheadModel | str = GearheadModel.STAGE, constant: float = 0.70
+) -> float:
     """Gearhead efficiency eta_g [-] at ``ratio`` [-]; 1 for ``ratio <= 1`` (no gearhead)."""
     model = GearheadModel(model)
     if ratio <= 1.0:
@@ -120,8 +121,9 @@ def gearhead_efficiency(ratio: float, *, model: GearheadModel | str = GearheadMo
     return float(np.interp(math.log(ratio), np.log(ratios), effs))
 
 
-def transmission_factor(series_power: np.ndarray, chain_efficiency: float,
-                        mode: EfficiencyMode | str = EfficiencyMode.DIRECTION) -> np.ndarray:
+def transmission_factor(
+    series_power: np.ndarray, chain_efficiency: float, mode: EfficiencyMode | str = EfficiencyMode.DIRECTION
+) -> np.ndarray:
     """eta_m per sample (eq. 11): ``1/eta`` where ``series_power > 0``, else ``eta``; ``1/eta`` everywhere for
     the ``"divisor"`` mode."""
     if EfficiencyMode(mode) is EfficiencyMode.DIVISOR:
@@ -192,7 +194,13 @@ def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOp
     friction = b * omega
     ref = gearhead_data()["reference_gearhead"]
     j_g = float(ref["inertia_kg_m2"]) if options.gearhead_inertia and gear_ratio > 1.0 else 0.0
-    tau = np.asarray(jt.motor_torque, dtype=float) - load + load * eta_m + friction + j_g * jt.motor_acceleration
+    tau = (
+        np.asarray(jt.motor_torque, dtype=float)
+        - load
+        + load * eta_m
+        + friction
+        + j_g * jt.motor_acceleration
+    )
     return DrivetrainJoint(
         gearhead_ratio=gear_ratio,
         lookup_ratio=lookup,
@@ -216,8 +224,14 @@ class DrivetrainStage(StageBase):
 
     name = "drivetrain"
     requires = ()
-    provides = ("motor_torque", "mechanical_power", "series_power", "efficiency_factor", "friction_torque",
-                "transmission_loss_power")
+    provides = (
+        "motor_torque",
+        "mechanical_power",
+        "series_power",
+        "efficiency_factor",
+        "friction_torque",
+        "transmission_loss_power",
+    )
     options_type = DrivetrainOptions
 
     def run(self, context: PipelineContext) -> DrivetrainResult:

@@ -121,10 +121,15 @@ def motor_electrical(
         options: model options.
     """
     k = motor.torque_constant_Nm_per_A
-    r = motor.resistance_ohm if options.winding_temperature_C is None else resistance_at(
-        motor, options.winding_temperature_C)
+    r = (
+        motor.resistance_ohm
+        if options.winding_temperature_C is None
+        else resistance_at(motor, options.winding_temperature_C)
+    )
     if r <= 0.0:
-        raise DesignError(f"MotorModelOptions.winding_temperature_C gives a non-positive resistance for {motor.key}")
+        raise DesignError(
+            f"MotorModelOptions.winding_temperature_C gives a non-positive resistance for {motor.key}"
+        )
     ell = motor.inductance_H if options.inductance else 0.0
     i = np.asarray(torque, dtype=float) / k
     emf = k * np.asarray(speed, dtype=float)
@@ -156,8 +161,15 @@ class MotorStage(StageBase):
 
     name = "motor"
     requires = ("drivetrain",)
-    provides = ("current", "voltage", "back_emf", "terminal_power", "electrical_power", "copper_loss",
-                "efficiency_factor_loss")
+    provides = (
+        "current",
+        "voltage",
+        "back_emf",
+        "terminal_power",
+        "electrical_power",
+        "copper_loss",
+        "efficiency_factor_loss",
+    )
     options_type = MotorModelOptions
 
     def run(self, context: PipelineContext) -> MotorResult:
@@ -165,8 +177,9 @@ class MotorStage(StageBase):
         dt, _ = periodic_grid(context.trace.time, context.trace.period)
         drive = context.result("drivetrain")
         joints = {
-            j: motor_electrical(context.motor(j), drive.joint(j).motor_torque, context.trace.joint(j).motor_speed,
-                                dt, options)
+            j: motor_electrical(
+                context.motor(j), drive.joint(j).motor_torque, context.trace.joint(j).motor_speed, dt, options
+            )
             for j in JOINTS
         }
         return MotorResult(**joints, options=options)

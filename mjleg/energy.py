@@ -19,8 +19,14 @@ from .params import LegDesign
 from .plugins import JOINTS, PipelineResult, run_pipeline
 from .trace import StrideTrace
 
-__all__ = ["DEFAULT_STAGES", "ElectricalResult", "run_electrical", "summary_dict", "trace_extra",
-           "format_energy_table"]
+__all__ = [
+    "DEFAULT_STAGES",
+    "ElectricalResult",
+    "run_electrical",
+    "summary_dict",
+    "trace_extra",
+    "format_energy_table",
+]
 
 #: Stages run by :func:`run_electrical` unless told otherwise.
 DEFAULT_STAGES: tuple[str, ...] = ("drivetrain", "motor", "thermal", "supply", "energy")
@@ -84,11 +90,86 @@ def _fmt(value: Any, spec: str) -> str:
     return format(value, spec)
 
 
+def _scaled(value: Any, factor: float) -> Any:
+    return None if value is None else factor * value
+
+
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
-    line = lambda r: "  ".join(str(c).rjust(w) if i else str(c).ljust(w)  # noqa: E731
-                               for i, (c, w) in enumerate(zip(r, widths, strict=True)))
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(
+            str(c).rjust(w) if i else str(c).ljust(w)
+            for i, (c, w) in enumerate(zip(cells, widths, strict=True))
+        )
+
     return [line(header), "  ".join("-" * w for w in widths), *(line(r) for r in rows)]
+
+
+JOINT_COLUMNS = (
+    "joint",
+    "E_elec J",
+    "E_mech J",
+    "W_joint J",
+    "peak p_e W",
+    "RMS tau mNm",
+    "peak w rad/s",
+    "peak u V",
+    "eta_g",
+    "T_w peak/max C",
+)
+SUPPLY_COLUMNS = (
+    "mode",
+    "E_batt J",
+    "RMS i_batt A",
+    "dumped J",
+    "u_cap range V",
+    "strides",
+    "drift V",
+    "eff %",
+    "steady",
+    "gamma k/a",
+)
+
+
+def _joint_row(joint: str, e: Mapping[str, Any], t: Mapping[str, Any], d: Mapping[str, Any]) -> list[str]:
+    temp = (
+        f"{_fmt(t.get('peak_winding_temperature'), '.1f')} / {_fmt(t.get('max_winding_temperature'), '.0f')}"
+    )
+    return [
+        joint,
+        _fmt(e.get("electrical_energy"), ".2f"),
+        _fmt(e.get("mechanical_energy"), ".2f"),
+        _fmt(e.get("joint_work"), ".2f"),
+        _fmt(e.get("peak_electrical_power"), ".1f"),
+        _fmt(_scaled(e.get("rms_motor_torque"), 1e3), ".1f"),
+        _fmt(e.get("peak_motor_speed"), ".0f"),
+        _fmt(e.get("peak_voltage"), ".2f"),
+        _fmt(d.get("gearhead_efficiency"), ".3f"),
+        temp + ("" if not t or t.get("within_limit") else " OVER"),
+    ]
+
+
+def _supply_row(label: str, m: Mapping[str, Any], minimum: float | None) -> list[str]:
+    e_batt = m["battery_energy"]
+    eff = 100 * minimum / e_batt if minimum is not None and e_batt and e_batt > 0 else None
+    u_rng = (
+        "-"
+        if m["capacitor_min_voltage"] is None
+        else (f"{m['capacitor_min_voltage']:.4f}-{m['capacitor_max_voltage']:.4f}")
+    )
+    return [
+        label,
+        _fmt(e_batt, ".2f"),
+        _fmt(m["battery_rms_current"], ".3f"),
+        _fmt(m["dumped_energy"], ".2f"),
+        u_rng,
+        str(m["strides"]),
+        _fmt(m["drift"], ".1e"),
+        _fmt(eff, ".1f"),
+        "yes" if m["converged"] else "NO",
+        f"{_fmt(m['peak_driver_gain_knee'], '.2f')}/{_fmt(m['peak_driver_gain_ankle'], '.2f')}",
+    ]
 
 
 def format_energy_table(result: ElectricalResult) -> str:
@@ -99,49 +180,33 @@ def format_energy_table(result: ElectricalResult) -> str:
     lines = ["Electrical energy per stride"]
     if drive:
         o = drive["options"]
+        ratio = "N_red" if o["gearhead_ratio_basis"] == "total" else "N_red/150"
         lines.append(
             f"  drivetrain: gearhead efficiency looked up at the {o['gearhead_ratio_basis']} ratio "
-            f"({'N_red' if o['gearhead_ratio_basis'] == 'total' else 'N_red/150'}), model {o['gearhead_model']}, "
-            f"eta_s = {o['screw_efficiency']:g}, efficiency by {o['efficiency_mode']}"
+            f"({ratio}), model {o['gearhead_model']}, eta_s = {o['screw_efficiency']:g}, "
+            f"efficiency by {o['efficiency_mode']}"
         )
-    rows = []
-    for j in JOINTS:
-        e = energy.get(j, {})
-        t = thermal.get(j, {})
-        eta_g = drive.get(j, {}).get("gearhead_efficiency")
-        rows.append([
-            j, _fmt(e.get("electrical_energy"), ".2f"), _fmt(e.get("mechanical_energy"), ".2f"),
-            _fmt(e.get("joint_work"), ".2f"), _fmt(e.get("peak_electrical_power"), ".1f"),
-            _fmt(None if e.get("rms_motor_torque") is None else 1e3 * e["rms_motor_torque"], ".1f"),
-            _fmt(e.get("peak_motor_speed"), ".0f"), _fmt(e.get("peak_voltage"), ".2f"), _fmt(eta_g, ".3f"),
-            f"{_fmt(t.get('peak_winding_temperature'), '.1f')} / {_fmt(t.get('max_winding_temperature'), '.0f')}"
-            + ("" if not t or t.get("within_limit") else " OVER"),
-        ])
-    lines += _table(["joint", "E_elec J", "E_mech J", "W_joint J", "peak p_e W", "RMS tau mNm",
-                     "peak w rad/s", "peak u V", "eta_g", "T_w peak/max C"], rows)
+    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in JOINTS]
+    lines += _table(JOINT_COLUMNS, rows)
     if energy:
+        eff = _fmt(_scaled(energy.get("global_efficiency"), 100.0), ".1f")
         lines.append(
             f"  total E_elec (eq. 19) {_fmt(energy.get('total_electrical_energy'), '.2f')} J; theoretical "
-            f"minimum (net joint work) {_fmt(energy.get('theoretical_minimum'), '.2f')} J; global efficiency "
-            f"{_fmt(None if energy.get('global_efficiency') is None else 100 * energy['global_efficiency'], '.1f')} %"
+            f"minimum (net joint work) {_fmt(energy.get('theoretical_minimum'), '.2f')} J; "
+            f"global efficiency {eff} %"
         )
     if supply:
-        lines += ["", f"Power supply (G_cap = {supply['boost_gain']:.3f}, u_batt = "
-                      f"{supply['options']['battery_voltage_V']:g} V, u_ft = {supply['options']['diode_threshold_V']:g}"
-                      f" V, R_s = {supply['options']['supply_resistance_ohm']:g} ohm)"]
+        o = supply["options"]
+        lines += [
+            "",
+            f"Power supply (G_cap = {supply['boost_gain']:.3f}, u_batt = {o['battery_voltage_V']:g} V, "
+            f"u_ft = {o['diode_threshold_V']:g} V, R_s = {o['supply_resistance_ohm']:g} ohm, "
+            f"C = {o['capacitance_F']:g} F)",
+        ]
         minimum = energy.get("theoretical_minimum")
-        rows = []
-        for key, label in (("with_transfer", "with transfer"), ("without_transfer", "without transfer")):
-            m = supply[key]
-            eff = (100 * minimum / m["battery_energy"]
-                   if minimum is not None and m["battery_energy"] and m["battery_energy"] > 0 else None)
-            u_rng = ("-" if m["capacitor_min_voltage"] is None
-                     else f"{m['capacitor_min_voltage']:.4f}-{m['capacitor_max_voltage']:.4f}")
-            rows.append([
-                label, _fmt(m["battery_energy"], ".2f"), _fmt(m["battery_rms_current"], ".3f"),
-                _fmt(m["dumped_energy"], ".2f"), u_rng, str(m["strides"]), _fmt(m["drift"], ".1e"),
-                _fmt(eff, ".1f"), "yes" if m["converged"] else "NO",
-            ])
-        lines += _table(["mode", "E_batt J", "RMS i_batt A", "dumped J", "u_cap range V", "strides",
-                         "drift V", "eff %", "steady"], rows)
+        rows = [
+            _supply_row("with transfer", supply["with_transfer"], minimum),
+            _supply_row("without transfer", supply["without_transfer"], minimum),
+        ]
+        lines += _table(SUPPLY_COLUMNS, rows)
     return "\n".join(lines)

@@ -100,8 +100,16 @@ class EnergyStage(StageBase):
 
     name = "energy"
     requires = ("drivetrain", "motor")
-    provides = ("electrical_energy", "mechanical_energy", "joint_work", "peak_electrical_power",
-                "rms_motor_torque", "peak_motor_speed", "peak_voltage", "global_efficiency")
+    provides = (
+        "electrical_energy",
+        "mechanical_energy",
+        "joint_work",
+        "peak_electrical_power",
+        "rms_motor_torque",
+        "peak_motor_speed",
+        "peak_voltage",
+        "global_efficiency",
+    )
     options_type = None
 
     def run(self, context: PipelineContext) -> EnergyResult:
@@ -109,5 +117,9 @@ class EnergyStage(StageBase):
         joints = {j: _energy_joint(context, j, dt) for j in JOINTS}
         total = sum(e.electrical_energy for e in joints.values())
         minimum = sum(e.joint_work for e in joints.values())
-        return EnergyResult(**joints, total_electrical_energy=total, theoretical_minimum=minimum,
-                            global_efficiency=minimum / total if total > 0.0 else math.nan)
+        return EnergyResult(
+            **joints,
+            total_electrical_energy=total,
+            theoretical_minimum=minimum,
+            global_efficiency=minimum / total if total > 0.0 else math.nan,
+        )

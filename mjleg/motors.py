@@ -8,7 +8,6 @@ own TOML file with the same keys.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from collections.abc import Mapping
 from importlib import resources

@@ -183,7 +183,8 @@ class PipelineContext:
             return stage.options_type()
         if not isinstance(opts, stage.options_type):
             raise PluginError(
-                f"options for stage {stage.name!r} must be {stage.options_type.__name__}, got {type(opts).__name__}"
+                f"options for stage {stage.name!r} must be {stage.options_type.__name__}, "
+                f"got {type(opts).__name__}"
             )
         return opts
 
@@ -237,7 +238,9 @@ def _check_stage(stage: Any, source: str) -> Stage:
     for attr in ("requires", "provides"):
         value = getattr(stage, attr)
         if isinstance(value, str) or not all(isinstance(v, str) for v in value):
-            raise PluginError(f"{source}: stage {stage.name!r}.{attr} must be a tuple of names, got {value!r}")
+            raise PluginError(
+                f"{source}: stage {stage.name!r}.{attr} must be a tuple of names, got {value!r}"
+            )
     if not callable(stage.run):
         raise PluginError(f"{source}: stage {stage.name!r}.run is not callable")
     return stage
@@ -255,7 +258,9 @@ def register(stage: Stage, *, replace: bool = False) -> Stage:
     """
     stage = _check_stage(stage, f"register({stage!r})")
     if stage.name in _REGISTRY and not replace and _REGISTRY[stage.name] is not stage:
-        raise PluginError(f"a stage named {stage.name!r} is already registered; pass replace=True to override it")
+        raise PluginError(
+            f"a stage named {stage.name!r} is already registered; pass replace=True to override it"
+        )
     _REGISTRY[stage.name] = stage
     return stage
 
@@ -415,13 +420,17 @@ def run_pipeline(
     stray = sorted(set(options) - set(order))
     if stray:
         raise PluginError(f"options given for stage(s) {stray} that do not run; running: {list(order)}")
-    context = PipelineContext(trace=trace, design=design, motors=resolve_motors(design, motors), options=options)
+    context = PipelineContext(
+        trace=trace, design=design, motors=resolve_motors(design, motors), options=options
+    )
     results: dict[str, StageResult] = {}
     for name in order:
         stage = get(name)
         result = stage.run(dataclasses.replace(context, results=dict(results)))
         if not isinstance(result, StageResult):
-            raise PluginError(f"stage {name!r} returned {type(result).__name__}, which has no arrays()/summary()")
+            raise PluginError(
+                f"stage {name!r} returned {type(result).__name__}, which has no arrays()/summary()"
+            )
         results[name] = result
     return PipelineResult(results=results, order=order)
 

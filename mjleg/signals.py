@@ -1,9 +1,9 @@
 """Numerics on one periodic stride sampled on a uniform grid: time step, integral, derivative, RMS.
 
-A stride trace holds ``n`` samples at ``t_k = k·dt`` with ``n·dt = period`` (the sample at ``t = period`` is the
-first one again). On such a grid the trapezoidal rule over the closed period equals the plain sum times ``dt``,
-and derivatives are periodic centred differences. A grid that repeats the end sample (``t[-1] = period``) is
-refused, because it would count that sample twice.
+A stride trace holds ``n`` samples at ``t_k = k·dt`` with ``n·dt = period`` (the sample at ``t = period``
+is the first one again). On such a grid the trapezoidal rule over the closed period equals the plain sum
+times ``dt``, and derivatives are periodic centred differences. A grid that repeats the end sample
+(``t[-1] = period``) is refused, because it would count that sample twice.
 """
 
 from __future__ import annotations

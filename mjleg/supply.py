@@ -1,15 +1,17 @@
-"""Power-supply stage (paper eqs. 20–28): LiPo battery behind a diode, ultracapacitor behind a boost converter.
+"""Power-supply stage (paper eqs. 20–28): LiPo battery behind a diode, ultracapacitor behind a boost
+converter.
 
 With electrical energy transfer (the paper's system)::
 
     u_bus = G_cap·u_cap                                       # eq. 20
-    i_bus = sum_j p_e,j / u_bus                               # eqs. 21–23 (gamma_j = u_mot,j/u_bus, i_bj = gamma_j·i_j)
+    i_bus = sum_j p_e,j / u_bus                               # eqs. 21–23 (see below)
     i_d   = (u_batt - u_bus - u_ft)/R_s if > 0 else 0          # eqs. 24–25, battery current through the diode
-    i_bc  = i_bus - i_d                                        # eq. 26, current the converter supplies to the bus
+    i_bc  = i_bus - i_d                                        # eq. 26, converter current to the bus
     i_cap = G_cap·i_bc/eta_b if i_bc > 0 else G_cap·i_bc·eta_b # eq. 27
     du_cap/dt = -i_cap / C                                     # eq. 28
 
-The bus current is formed from the motors' electrical power p_e (which carries the eta_me factor when that
+Eq. 21–22 give gamma_j = u_mot,j/u_bus and i_bj = gamma_j·i_j. The bus current is formed from the motors'
+electrical power p_e (which carries the eta_me factor when that
 option is on) so that the bus power equals sum_j p_e,j and the energy bookkeeping closes; with the factor off
 it is exactly eq. 22. Regenerated power (p_e < 0) flows back onto the bus, charges the capacitor and feeds
 the other joint.
@@ -48,6 +50,7 @@ __all__ = [
     "CapacitorOvervoltageWarning",
     "SupplyNotSteadyWarning",
     "SupplyOverloadWarning",
+    "DriverSaturationWarning",
     "simulate_with_transfer",
     "simulate_without_transfer",
 ]
@@ -61,6 +64,10 @@ class CapacitorOvervoltageWarning(RuntimeWarning):
 
 class SupplyNotSteadyWarning(RuntimeWarning):
     """The capacitor voltage did not reach a periodic steady state."""
+
+
+class DriverSaturationWarning(RuntimeWarning):
+    """A motor needs more voltage than the bus gives (driver gain gamma_j > 1)."""
 
 
 class SupplyOverloadWarning(RuntimeWarning):
@@ -115,7 +122,8 @@ class SupplyOptions:
         if self.diode_threshold_V >= self.battery_voltage_V:
             raise DesignError(
                 f"SupplyOptions.diode_threshold_V = {self.diode_threshold_V:g} must be below "
-                f"battery_voltage_V = {self.battery_voltage_V:g}")
+                f"battery_voltage_V = {self.battery_voltage_V:g}"
+            )
 
     @property
     def gain(self) -> float:
@@ -233,12 +241,24 @@ def _depleted(t: float, y: np.ndarray) -> float:
 _depleted.terminal = True  # type: ignore[attr-defined]
 
 
-def _driver_gains(voltages: dict[str, np.ndarray], u_bus: np.ndarray) -> dict[str, float]:
-    return {j: float(np.max(np.abs(voltages[j]) / u_bus)) for j in JOINTS}
+def _driver_gains(voltages: dict[str, np.ndarray], u_bus: np.ndarray, mode: str) -> dict[str, float]:
+    """Peak driver gain gamma_j = |u_mot,j| / u_bus (eq. 21) of each joint; warns when above 1."""
+    gains = {j: float(np.max(np.abs(voltages[j]) / u_bus)) for j in JOINTS}
+    over = {j: g for j, g in gains.items() if g > 1.0}
+    if over:
+        warnings.warn(
+            f"supply {mode}: motor voltage exceeds the bus voltage (peak driver gain "
+            + ", ".join(f"{j} {g:.2f}" for j, g in over.items())
+            + "); the driver saturates",
+            DriverSaturationWarning,
+            stacklevel=4,
+        )
+    return gains
 
 
-def simulate_with_transfer(power: np.ndarray, voltages: dict[str, np.ndarray], dt: float,
-                           options: SupplyOptions) -> SupplyMode:
+def simulate_with_transfer(
+    power: np.ndarray, voltages: dict[str, np.ndarray], dt: float, options: SupplyOptions
+) -> SupplyMode:
     """Integrate the capacitor supply over strides of the periodic bus power ``power`` [W] to steady state.
 
     Args:
@@ -260,12 +280,22 @@ def simulate_with_transfer(power: np.ndarray, voltages: dict[str, np.ndarray], d
     while True:
         strides += 1
         last = strides >= options.max_strides
-        sol = solve_ivp(bus.rhs, (0.0, period), [u0, 0, 0, 0, 0, 0, 0], method="RK45", max_step=dt,
-                        rtol=options.rtol, atol=1e-12, dense_output=True, events=_depleted)
+        sol = solve_ivp(
+            bus.rhs,
+            (0.0, period),
+            [u0, 0, 0, 0, 0, 0, 0],
+            method="RK45",
+            max_step=dt,
+            rtol=options.rtol,
+            atol=1e-12,
+            dense_output=True,
+            events=_depleted,
+        )
         if sol.status == 1:
             raise PluginError(
                 f"supply: the capacitor was depleted during stride {strides} (bus demand exceeds battery and "
-                "capacitor); check battery_voltage_V, supply_resistance_ohm and boost_gain")
+                "capacitor); check battery_voltage_V, supply_resistance_ohm and boost_gain"
+            )
         u_end = float(sol.y[0, -1])
         peak_seen = max(peak_seen, float(np.max(sol.y[0])))
         drift = abs(u_end - u0)
@@ -275,20 +305,30 @@ def simulate_with_transfer(power: np.ndarray, voltages: dict[str, np.ndarray], d
         u0 = u_end
     converged = drift < options.drift_tolerance_V
     if peak_seen > options.capacitor_rated_V:
-        warnings.warn(f"supply: capacitor voltage reached {peak_seen:.4f} V, above its rated "
-                      f"{options.capacitor_rated_V:g} V", CapacitorOvervoltageWarning, stacklevel=3)
+        warnings.warn(
+            f"supply: capacitor voltage reached {peak_seen:.4f} V, above its rated "
+            f"{options.capacitor_rated_V:g} V",
+            CapacitorOvervoltageWarning,
+            stacklevel=3,
+        )
     if not converged:
-        why = ("the stride regenerates more than it consumes, so the capacitor keeps charging"
-               if sol.y[1, -1] == 0.0 and u_end > u0 else f"max_strides = {options.max_strides} reached")
-        warnings.warn(f"supply: no periodic steady state after {strides} strides (drift {drift:.3g} V): {why}",
-                      SupplyNotSteadyWarning, stacklevel=3)
+        why = (
+            "the stride regenerates more than it consumes, so the capacitor keeps charging"
+            if sol.y[1, -1] == 0.0 and u_end > u0
+            else f"max_strides = {options.max_strides} reached"
+        )
+        warnings.warn(
+            f"supply: no periodic steady state after {strides} strides (drift {drift:.3g} V): {why}",
+            SupplyNotSteadyWarning,
+            stacklevel=3,
+        )
     u_cap = sol.sol(grid)[0]
     samples = [bus.currents(float(u), float(p)) for u, p in zip(u_cap, power, strict=True)]
     u_bus, i_bus, i_d, i_bc = (np.array(v) for v in zip(*samples, strict=True))
     i_cap = np.where(i_bc > 0.0, bus.g * i_bc / bus.eta, bus.g * i_bc * bus.eta)
     e_batt, e_diode, e_wire, e_conv, q2, e_bus = (float(v) for v in sol.y[1:, -1])
     de_cap = 0.5 * options.capacitance_F * (sol.y[0, -1] ** 2 - sol.y[0, 0] ** 2)
-    gains = _driver_gains(voltages, u_bus)
+    gains = _driver_gains(voltages, u_bus, "with transfer")
     return SupplyMode(
         transfer=True,
         capacitor_voltage=u_cap,
@@ -317,8 +357,9 @@ def simulate_with_transfer(power: np.ndarray, voltages: dict[str, np.ndarray], d
     )
 
 
-def simulate_without_transfer(powers: dict[str, np.ndarray], voltages: dict[str, np.ndarray], dt: float,
-                              options: SupplyOptions) -> SupplyMode:
+def simulate_without_transfer(
+    powers: dict[str, np.ndarray], voltages: dict[str, np.ndarray], dt: float, options: SupplyOptions
+) -> SupplyMode:
     """Battery-only supply with regenerated power dumped per joint (algebraic, no state).
 
     Args:
@@ -332,9 +373,12 @@ def simulate_without_transfer(powers: dict[str, np.ndarray], voltages: dict[str,
     v, rs = options.battery_voltage_V - options.diode_threshold_V, options.supply_resistance_ohm
     disc = v * v - 4.0 * rs * p_bus
     if np.any(disc < 0.0):
-        warnings.warn(f"supply without transfer: bus power peaks at {np.max(p_bus):.0f} W, above the "
-                      f"{v * v / (4 * rs):.0f} W the battery can deliver through R_s; clipped",
-                      SupplyOverloadWarning, stacklevel=3)
+        warnings.warn(
+            f"supply without transfer: bus power peaks at {np.max(p_bus):.0f} W, above the "
+            f"{v * v / (4 * rs):.0f} W the battery can deliver through R_s; clipped",
+            SupplyOverloadWarning,
+            stacklevel=3,
+        )
     i_d = (v - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * rs)
     u_bus = v - rs * i_d
     nan = np.full_like(i_d, np.nan)
@@ -342,7 +386,7 @@ def simulate_without_transfer(powers: dict[str, np.ndarray], voltages: dict[str,
     e_bus = stride_integral(u_bus * i_d, dt)
     e_diode = stride_integral(options.diode_threshold_V * i_d, dt)
     e_wire = stride_integral(rs * i_d * i_d, dt)
-    gains = _driver_gains(voltages, u_bus)
+    gains = _driver_gains(voltages, u_bus, "without transfer")
     return SupplyMode(
         transfer=False,
         capacitor_voltage=nan,
@@ -372,12 +416,20 @@ def simulate_without_transfer(powers: dict[str, np.ndarray], voltages: dict[str,
 
 
 class SupplyStage(StageBase):
-    """Built-in stage ``supply``: battery, diode, boost converter and ultracapacitor, with and without transfer."""
+    """Built-in stage ``supply``: battery, diode, boost converter and ultracapacitor, with and without
+    energy transfer."""
 
     name = "supply"
     requires = ("motor",)
-    provides = ("capacitor_voltage", "bus_voltage", "battery_current", "bus_current", "capacitor_current",
-                "battery_energy", "battery_rms_current")
+    provides = (
+        "capacitor_voltage",
+        "bus_voltage",
+        "battery_current",
+        "bus_current",
+        "capacitor_current",
+        "battery_energy",
+        "battery_rms_current",
+    )
     options_type = SupplyOptions
 
     def run(self, context: PipelineContext) -> SupplyResult:
@@ -389,5 +441,6 @@ class SupplyStage(StageBase):
         with_t = simulate_with_transfer(powers["knee"] + powers["ankle"], voltages, dt, options)
         without_t = simulate_without_transfer(powers, voltages, dt, options)
         log.info("supply: steady state after %d strides (drift %.2g V)", with_t.strides, with_t.drift)
-        return SupplyResult(with_transfer=with_t, without_transfer=without_t, options=options,
-                            boost_gain=options.gain)
+        return SupplyResult(
+            with_transfer=with_t, without_transfer=without_t, options=options, boost_gain=options.gain
+        )

@@ -7,11 +7,11 @@ Two-node model (default), temperatures in °C::
     P_cu = i²·R_ref·(1 + alpha·(T_w - T_ref)),   C_w = tau_w/R_wh,  C_h = tau_m/R_ha   (datasheet convention)
 
 The one-node option lumps both: C = C_w + C_h, R = R_wh + R_ha (the form of MuJoCo's ``dcmotor`` thermal
-model). Because P_cu is linear in T_w, the network is a *linear* ODE with stride-periodic coefficients. Holding
-i² constant over each sample interval, each step is exact (matrix exponential), and the periodic orbit solves
-``x0 = Phi·x0 + Gamma`` over one stride (``Phi``, ``Gamma`` the stride's monodromy): no brute-force run over the
-thousands of strides the ~1000 s housing time constant would need. A spectral radius of ``Phi`` >= 1 means
-thermal runaway (the copper loss grows faster with temperature than the network sheds it).
+model). Because P_cu is linear in T_w, the network is a *linear* ODE with stride-periodic coefficients.
+Holding i² constant over each sample interval, each step is exact (matrix exponential), and the periodic
+orbit solves ``x0 = Phi·x0 + Gamma`` over one stride (``Phi``, ``Gamma`` the stride's monodromy): no
+brute-force run over the thousands of strides the ~1000 s housing time constant would need. A spectral
+radius of ``Phi`` >= 1 means thermal runaway (the copper loss grows faster with temperature than the network sheds it).
 """
 
 from __future__ import annotations
@@ -98,7 +98,11 @@ class ThermalNetwork:
     @classmethod
     def from_motor(cls, motor: Motor, options: ThermalOptions) -> ThermalNetwork:
         alpha = options.alpha_per_K if options.temperature_dependent_resistance else 0.0
-        r_ref, t_ref, t_amb = motor.resistance_ohm, motor.resistance_reference_temperature_C, options.ambient_C
+        r_ref, t_ref, t_amb = (
+            motor.resistance_ohm,
+            motor.resistance_reference_temperature_C,
+            options.ambient_C,
+        )
         r_wh = motor.thermal_resistance_winding_housing_K_per_W
         r_ha = motor.thermal_resistance_housing_ambient_K_per_W
         c_w = motor.thermal_capacitance_winding_J_per_K
@@ -112,8 +116,12 @@ class ThermalNetwork:
                 b1=np.array([r_ref * (1.0 - alpha * t_ref) / c]),
             )
         return cls(
-            a0=np.array([[-1.0 / (r_wh * c_w), 1.0 / (r_wh * c_w)],
-                         [1.0 / (r_wh * c_h), -(1.0 / r_wh + 1.0 / r_ha) / c_h]]),
+            a0=np.array(
+                [
+                    [-1.0 / (r_wh * c_w), 1.0 / (r_wh * c_w)],
+                    [1.0 / (r_wh * c_h), -(1.0 / r_wh + 1.0 / r_ha) / c_h],
+                ]
+            ),
             a1=np.array([[r_ref * alpha / c_w, 0.0], [0.0, 0.0]]),
             b0=np.array([0.0, t_amb / (r_ha * c_h)]),
             b1=np.array([r_ref * (1.0 - alpha * t_ref) / c_w, 0.0]),
@@ -164,8 +172,9 @@ class PeriodicOrbit:
     strides_to_settle: int
 
 
-def periodic_steady_state(network: ThermalNetwork, current_sq: np.ndarray, dt: float, *,
-                          start: np.ndarray, tolerance: float) -> PeriodicOrbit:
+def periodic_steady_state(
+    network: ThermalNetwork, current_sq: np.ndarray, dt: float, *, start: np.ndarray, tolerance: float
+) -> PeriodicOrbit:
     """Periodic orbit of ``network`` driven by the stride-periodic i² profile ``current_sq`` [A²].
 
     Args:
@@ -183,20 +192,29 @@ def periodic_steady_state(network: ThermalNetwork, current_sq: np.ndarray, dt: f
         offset = phi[k] @ offset + gamma[k]
     rho = float(np.max(np.abs(np.linalg.eigvals(mono))))
     if rho >= 1.0 - 1e-12:
-        return PeriodicOrbit(states=np.full((len(gamma), m), np.inf), spectral_radius=rho, residual=math.inf,
-                             strides_to_settle=-1)
+        return PeriodicOrbit(
+            states=np.full((len(gamma), m), np.inf),
+            spectral_radius=rho,
+            residual=math.inf,
+            strides_to_settle=-1,
+        )
     x0 = np.linalg.solve(np.eye(m) - mono, offset)
     x = np.empty((len(gamma) + 1, m))
     x[0] = x0
     for k in range(len(gamma)):
         x[k + 1] = phi[k] @ x[k] + gamma[k]
-    return PeriodicOrbit(states=x[:-1], spectral_radius=rho, residual=float(np.max(np.abs(x[-1] - x0))),
-                         strides_to_settle=_strides_to_settle(mono, np.asarray(start) - x0, tolerance))
+    return PeriodicOrbit(
+        states=x[:-1],
+        spectral_radius=rho,
+        residual=float(np.max(np.abs(x[-1] - x0))),
+        strides_to_settle=_strides_to_settle(mono, np.asarray(start) - x0, tolerance),
+    )
 
 
 def _strides_to_settle(mono: np.ndarray, error0: np.ndarray, tolerance: float) -> int:
     """Smallest stride count m with max|Phi^m·e0| < tolerance (bisection on m; e decays monotonically for
     the passive networks here)."""
+
     def err(k: int) -> float:
         return float(np.max(np.abs(np.linalg.matrix_power(mono, k) @ error0)))
 
@@ -253,13 +271,15 @@ class ThermalResult(ResultBase):
         return getattr(self, name)
 
 
-def thermal_joint(motor: Motor, current: np.ndarray, dt: float, options: ThermalOptions, *,
-                  joint: str = "") -> ThermalJoint:
+def thermal_joint(
+    motor: Motor, current: np.ndarray, dt: float, options: ThermalOptions, *, joint: str = ""
+) -> ThermalJoint:
     """Periodic thermal state of ``motor`` for the stride current profile ``current`` [A]."""
     net = ThermalNetwork.from_motor(motor, options)
     q = np.square(np.asarray(current, dtype=float))
-    orbit = periodic_steady_state(net, q, dt, start=np.full(net.size, options.ambient_C),
-                                  tolerance=options.settle_tolerance_K)
+    orbit = periodic_steady_state(
+        net, q, dt, start=np.full(net.size, options.ambient_C), tolerance=options.settle_tolerance_K
+    )
     t_w = orbit.states[:, 0]
     t_h = orbit.states[:, -1]
     alpha = options.alpha_per_K if options.temperature_dependent_resistance else 0.0
@@ -269,11 +289,19 @@ def thermal_joint(motor: Motor, current: np.ndarray, dt: float, options: Thermal
     peak = math.inf if runaway else float(np.max(t_w))
     label = f"{joint} motor {motor.key}" if joint else f"motor {motor.key}"
     if runaway:
-        warnings.warn(f"{label}: thermal runaway, no periodic winding temperature (spectral radius "
-                      f"{orbit.spectral_radius:.6f})", ThermalRunawayWarning, stacklevel=3)
+        warnings.warn(
+            f"{label}: thermal runaway, no periodic winding temperature (spectral radius "
+            f"{orbit.spectral_radius:.6f})",
+            ThermalRunawayWarning,
+            stacklevel=3,
+        )
     elif peak > motor.max_winding_temperature_C:
-        warnings.warn(f"{label}: peak winding temperature {peak:.1f} °C exceeds the maximum "
-                      f"{motor.max_winding_temperature_C:g} °C", MotorOverheatWarning, stacklevel=3)
+        warnings.warn(
+            f"{label}: peak winding temperature {peak:.1f} °C exceeds the maximum "
+            f"{motor.max_winding_temperature_C:g} °C",
+            MotorOverheatWarning,
+            stacklevel=3,
+        )
     return ThermalJoint(
         winding_temperature=t_w,
         housing_temperature=t_h,
@@ -300,6 +328,8 @@ class ThermalStage(StageBase):
         options: ThermalOptions = context.options_for(self)
         dt, _ = periodic_grid(context.trace.time, context.trace.period)
         motor_result = context.result("motor")
-        joints = {j: thermal_joint(context.motor(j), motor_result.joint(j).current, dt, options, joint=j)
-                  for j in JOINTS}
+        joints = {
+            j: thermal_joint(context.motor(j), motor_result.joint(j).current, dt, options, joint=j)
+            for j in JOINTS
+        }
         return ThermalResult(**joints, options=options)

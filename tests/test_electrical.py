@@ -1,4 +1,4 @@
-"""Drivetrain (eqs. 9–11) and DC motor (eqs. 12–17) stages, energy metrics, and the MuJoCo dcmotor cross-check."""
+"""Drivetrain (eqs. 9–11) and DC motor (eqs. 12–17) stages, energy metrics, MuJoCo dcmotor cross-check."""
 
 from __future__ import annotations
 
@@ -23,7 +23,9 @@ def run(tr=None, **options):
     return run_electrical(tr or stride(), design(), options=options, stages=("energy",))
 
 
-@pytest.mark.parametrize(("ratio", "expected"), [(10, 0.82), (30, 0.75), (80, 0.69), (150, 0.66), (300, 0.62)])
+@pytest.mark.parametrize(
+    ("ratio", "expected"), [(10, 0.82), (30, 0.75), (80, 0.69), (150, 0.66), (300, 0.62)]
+)
 def test_stage_model_reproduces_estimate_e3(ratio, expected):
     assert gearhead_efficiency(ratio) == pytest.approx(expected, abs=0.006)
 
@@ -63,7 +65,11 @@ def test_efficiency_by_power_direction_eq11():
 
 def test_motor_energy_closes():
     """Motor electrical = mechanical + copper losses (+ the eta_me factor) within 0.5 %."""
-    for opts in (MotorModelOptions(), MotorModelOptions(inductance=True), MotorModelOptions(efficiency_factor=False)):
+    for opts in (
+        MotorModelOptions(),
+        MotorModelOptions(inductance=True),
+        MotorModelOptions(efficiency_factor=False),
+    ):
         res = run(motor=opts)
         for j in ("knee", "ankle"):
             e, m, d = res["energy"].joint(j), res["motor"].joint(j), res["drivetrain"].joint(j)
@@ -73,7 +79,8 @@ def test_motor_energy_closes():
             assert e.electrical_energy == pytest.approx(e_ui + e.efficiency_factor_loss_energy, rel=1e-12)
             # mechanical energy = joint-side spring work + transmission losses (rotor inertia: zero net)
             assert e.mechanical_energy == pytest.approx(
-                stride_integral(d.series_power + d.transmission_loss_power, DT), rel=5e-3, abs=1e-6)
+                stride_integral(d.series_power + d.transmission_loss_power, DT), rel=5e-3, abs=1e-6
+            )
 
 
 def test_eta_me_factor_divides_when_consuming_and_multiplies_when_generating():
@@ -115,8 +122,12 @@ def test_optional_friction_and_inertia_terms():
     d = design()
     d = d.replace_joint(d.ankle.replace(motor="FH3274_BP4"))
     base = run_electrical(tr, d, stages=("energy",))
-    fric = run_electrical(tr, d, stages=("energy",), options={
-        "drivetrain": DrivetrainOptions(viscous_friction=True, gearhead_inertia=True)})
+    fric = run_electrical(
+        tr,
+        d,
+        stages=("energy",),
+        options={"drivetrain": DrivetrainOptions(viscous_friction=True, gearhead_inertia=True)},
+    )
     a0, a1 = base["drivetrain"].ankle, fric["drivetrain"].ankle
     assert a1.viscous_friction_applied and a1.gearhead_inertia_applied and not a0.viscous_friction_applied
     b = get_motor("FH3274_BP4").viscous_friction_Nm_s_per_rad
@@ -131,12 +142,16 @@ def test_metrics():
     e = res["energy"]
     assert e.total_electrical_energy == pytest.approx(e.knee.electrical_energy + e.ankle.electrical_energy)
     tr = stride()
-    w_min = sum(stride_integral(tr.joint(j).gait_torque * tr.joint(j).velocity, DT) for j in ("knee", "ankle"))
+    w_min = sum(
+        stride_integral(tr.joint(j).gait_torque * tr.joint(j).velocity, DT) for j in ("knee", "ankle")
+    )
     assert e.theoretical_minimum == pytest.approx(w_min)
     # closed form: W = T·a·w·(P/2)·sin(phase) per joint
     w = 2 * math.pi / 1.06
-    assert w_min == pytest.approx(20 * 0.5 * w * 0.53 * math.sin(-0.75 * math.pi)
-                                  + 25 * 0.25 * w * 0.53 * math.sin(0.6 * math.pi), rel=1e-6)
+    assert w_min == pytest.approx(
+        20 * 0.5 * w * 0.53 * math.sin(-0.75 * math.pi) + 25 * 0.25 * w * 0.53 * math.sin(0.6 * math.pi),
+        rel=1e-6,
+    )
     assert e.global_efficiency == pytest.approx(w_min / e.total_electrical_energy)
     assert e.ankle.peak_motor_speed == pytest.approx(np.max(np.abs(tr.ankle.motor_speed)))
     assert e.knee.regenerated_energy > 0
@@ -158,10 +173,12 @@ def test_bad_options_name_the_field(factory, field):
 
 # ------------------------------------------------------------------------------------------ MuJoCo dcmotor
 
+
 def _dcmotor_model(motor, timestep, extra=""):
     xml = f"""
 <mujoco><option timestep="{timestep}"/>
-  <worldbody><body><joint name="shaft" type="hinge"/><geom type="sphere" size="0.01" mass="0.1"/></body></worldbody>
+  <worldbody><body><joint name="shaft" type="hinge"/><geom type="sphere" size="0.01" mass="0.1"/></body>
+  </worldbody>
   <actuator>
     <dcmotor name="m" joint="shaft" resistance="{motor.resistance_ohm}"
              motorconst="{motor.torque_constant_Nm_per_A} {motor.torque_constant_Nm_per_A}" {extra}/>

@@ -1,4 +1,4 @@
-"""Motor catalogue: the paper's three motors as validated data, user motor files, refusals naming the field."""
+"""Motor catalogue: the paper's three motors as validated data, user motor files, refusals naming a field."""
 
 from __future__ import annotations
 
@@ -78,8 +78,10 @@ def test_user_motor_file_loads(tmp_path):
         (lambda s: s.replace("mass_kg = 0.2\n", ""), "mass_kg"),
         (lambda s: s + "inductance_H = -1e-5\n", "inductance_H"),
         (lambda s: s + "colour = 'red'\n", "colour"),
-        (lambda s: s.replace("torque_constant_Nm_per_A = 0.02", "torque_constant_Nm_per_A = 'x'"),
-         "torque_constant_Nm_per_A"),
+        (
+            lambda s: s.replace("torque_constant_Nm_per_A = 0.02", "torque_constant_Nm_per_A = 'x'"),
+            "torque_constant_Nm_per_A",
+        ),
     ],
 )
 def test_bad_motor_file_is_refused_naming_the_field(tmp_path, edit, field):

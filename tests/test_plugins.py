@@ -13,7 +13,14 @@ import pytest
 from synthetic_trace import design, stride
 
 from mjleg import plugins
-from mjleg.energy import DEFAULT_STAGES, SUMMARY_KEY, format_energy_table, run_electrical, summary_dict, trace_extra
+from mjleg.energy import (
+    DEFAULT_STAGES,
+    SUMMARY_KEY,
+    format_energy_table,
+    run_electrical,
+    summary_dict,
+    trace_extra,
+)
 from mjleg.errors import MotorError, PluginError
 from mjleg.plugins import PipelineContext, ResultBase, StageBase
 from mjleg.trace import StrideTrace
@@ -63,9 +70,11 @@ def test_builtin_stages_come_from_the_entry_point_group():
 
 
 def test_core_imports_no_stage_by_name():
-    code = ("import sys, mjleg.plugins, mjleg.energy; "
-            "print([m for m in ('mjleg.drivetrain','mjleg.electrical','mjleg.thermal','mjleg.supply',"
-            "'mjleg.metrics') if m in sys.modules])")
+    code = (
+        "import sys, mjleg.plugins, mjleg.energy; "
+        "print([m for m in ('mjleg.drivetrain','mjleg.electrical','mjleg.thermal','mjleg.supply',"
+        "'mjleg.metrics') if m in sys.modules])"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
@@ -142,13 +151,14 @@ def test_entry_point_discovery_of_a_third_party_package(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     fake = [metadata.EntryPoint(name="ext_battery", value="thirdparty_battery:Stage", group="mjleg.plugins")]
     real = metadata.entry_points
-    monkeypatch.setattr(plugins.metadata, "entry_points",
-                        lambda group: fake + list(real(group=group)))
+    monkeypatch.setattr(plugins.metadata, "entry_points", lambda group: fake + list(real(group=group)))
     try:
         loaded = plugins.discover(reload=True)
         assert "ext_battery" in loaded
         assert plugins.get("ext_battery").requires == ("motor",)
-        bad = [metadata.EntryPoint(name="other_name", value="thirdparty_battery:Stage", group="mjleg.plugins")]
+        bad = [
+            metadata.EntryPoint(name="other_name", value="thirdparty_battery:Stage", group="mjleg.plugins")
+        ]
         monkeypatch.setattr(plugins.metadata, "entry_points", lambda group: bad)
         with pytest.raises(PluginError, match="names must match"):
             plugins.discover(reload=True)
@@ -170,20 +180,38 @@ def test_trace_file_carries_the_new_quantities(tmp_path):
     path = tr.save(tmp_path / "t.npz", extra=trace_extra(res))
     with np.load(path) as z:
         np.testing.assert_allclose(z["motor/ankle/current"], res["motor"].ankle.current)
-        np.testing.assert_allclose(z["supply/with_transfer/capacitor_voltage"],
-                                   res["supply"].with_transfer.capacitor_voltage)
+        np.testing.assert_allclose(
+            z["supply/with_transfer/capacitor_voltage"], res["supply"].with_transfer.capacitor_voltage
+        )
         summary = json.loads(bytes(z[SUMMARY_KEY]).decode())
     assert summary["gearhead_ratio_basis"] == "total"
-    assert summary["energy"]["knee"]["electrical_energy"] == pytest.approx(res["energy"].knee.electrical_energy)
+    assert summary["energy"]["knee"]["electrical_energy"] == pytest.approx(
+        res["energy"].knee.electrical_energy
+    )
     StrideTrace.load(path)  # extra arrays do not disturb loading
 
 
 def test_energy_table_reports_every_figure():
     res = run_electrical(stride(), design())
     text = format_energy_table(res)
-    for word in ("knee", "ankle", "E_elec", "E_mech", "peak p_e", "RMS tau", "peak u", "T_w peak/max",
-                 "with transfer", "without transfer", "E_batt", "RMS i_batt", "u_cap range", "strides", "drift",
-                 "looked up at the total ratio"):
+    for word in (
+        "knee",
+        "ankle",
+        "E_elec",
+        "E_mech",
+        "peak p_e",
+        "RMS tau",
+        "peak u",
+        "T_w peak/max",
+        "with transfer",
+        "without transfer",
+        "E_batt",
+        "RMS i_batt",
+        "u_cap range",
+        "strides",
+        "drift",
+        "looked up at the total ratio",
+    ):
         assert word in text, word
     s = summary_dict(res)
     json.dumps(s, allow_nan=False)

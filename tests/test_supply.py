@@ -124,3 +124,15 @@ def test_no_warning_in_normal_operation(result):
 def test_bad_supply_parameters_name_the_field(kwargs, field):
     with pytest.raises(DesignError, match=field):
         SupplyOptions(**kwargs)
+
+
+def test_driver_saturation_warns():
+    from mjleg.supply import DriverSaturationWarning
+
+    with pytest.warns(DriverSaturationWarning, match=r"knee 1\.19"):
+        simulate_without_transfer(
+            {"knee": np.full(N, 10.0), "ankle": np.zeros(N)},
+            {"knee": np.full(N, 28.0), "ankle": np.zeros(N)},
+            DT,
+            SupplyOptions(),
+        )

@@ -64,7 +64,8 @@ def test_one_node_with_temperature_coefficient_matches_first_order_response():
 
 def test_periodic_orbit_equals_brute_force_with_a_fast_housing():
     """With both time constants shrunk (winding 0.2 s, housing 3 s: slowest mode ~10 s), 100 strides of
-    solve_ivp reach the periodic state; the monodromy solution must agree (continuous vs held current: 0.05 K)."""
+    solve_ivp reach the periodic state; the monodromy solution must agree (continuous vs held current:
+    0.05 K)."""
     motor = dataclasses.replace(EC30, thermal_time_constant_motor_s=3.0, thermal_time_constant_winding_s=0.2)
     opts = ThermalOptions()
     net = ThermalNetwork.from_motor(motor, opts)
@@ -74,8 +75,15 @@ def test_periodic_orbit_equals_brute_force_with_a_fast_housing():
     cur = lambda tt: 9.0 * np.sin(2 * np.pi * tt / period) + 2.0  # noqa: E731
     orbit = periodic_steady_state(net, cur(t) ** 2, dt, start=np.array([25.0, 25.0]), tolerance=0.05)
     assert orbit.residual < 1e-9
-    sol = solve_ivp(lambda tt, x: (net.a0 + cur(tt) ** 2 * net.a1) @ x + net.b0 + cur(tt) ** 2 * net.b1,
-                    (0, 100 * period), [25.0, 25.0], t_eval=99 * period + t, max_step=dt, rtol=1e-9, atol=1e-9)
+    sol = solve_ivp(
+        lambda tt, x: (net.a0 + cur(tt) ** 2 * net.a1) @ x + net.b0 + cur(tt) ** 2 * net.b1,
+        (0, 100 * period),
+        [25.0, 25.0],
+        t_eval=99 * period + t,
+        max_step=dt,
+        rtol=1e-9,
+        atol=1e-9,
+    )
     np.testing.assert_allclose(sol.y.T, orbit.states, atol=0.05)
     assert 0 < orbit.strides_to_settle < 100
 
@@ -88,7 +96,8 @@ def test_thermal_stage_periodic_state_of_the_real_motor():
     # housing mean ~ ambient + mean copper loss x R_ha (the housing barely moves within a stride)
     p_mean = float(np.mean(res.copper_loss))
     assert np.mean(res.housing_temperature) == pytest.approx(
-        25 + p_mean * EC30.thermal_resistance_housing_ambient_K_per_W, rel=0.01)
+        25 + p_mean * EC30.thermal_resistance_housing_ambient_K_per_W, rel=0.01
+    )
     assert np.ptp(res.housing_temperature) < 0.05
     assert res.peak_winding_temperature > np.max(res.housing_temperature)
     assert res.within_limit and not res.runaway
@@ -106,7 +115,11 @@ def test_runaway_is_detected_and_warned():
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"ambient_C": 500.0}, "ambient_C"), ({"model": "three_node"}, "model"), ({"alpha_per_K": -1.0}, "alpha")],
+    [
+        ({"ambient_C": 500.0}, "ambient_C"),
+        ({"model": "three_node"}, "model"),
+        ({"alpha_per_K": -1.0}, "alpha"),
+    ],
 )
 def test_bad_thermal_options(kwargs, field):
     with pytest.raises(DesignError, match=f"ThermalOptions.{field}"):
@@ -125,7 +138,8 @@ def test_one_node_model_matches_mujoco_dcmotor_thermal_state():
     k, r0 = EC30.torque_constant_Nm_per_A, EC30.resistance_ohm
     xml = f"""
 <mujoco><option timestep="0.001"/>
-  <worldbody><body><joint name="shaft" type="hinge"/><geom type="sphere" size="0.01" mass="0.1"/></body></worldbody>
+  <worldbody><body><joint name="shaft" type="hinge"/><geom type="sphere" size="0.01" mass="0.1"/></body>
+  </worldbody>
   <actuator><dcmotor name="m" joint="shaft" resistance="{r0}" motorconst="{k} {k}"
      thermal="{r_th} {c_th} 0 {opts.alpha_per_K} {EC30.resistance_reference_temperature_C} {opts.ambient_C}"/>
   </actuator>
