@@ -162,6 +162,41 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` pairs of :class:`mjleg.checklock.CheckLockSettings` fields."""
+    import dataclasses
+
+    from .checklock import CheckLockSettings
+
+    fields = {f.name for f in dataclasses.fields(CheckLockSettings)}
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in fields:
+            raise MjlegError(f"--threshold {item!r}: expected NAME=VALUE with NAME one of {sorted(fields)}")
+        out[key] = _parse_value(value)
+    return out
+
+
+def _cmd_check_lock(args: argparse.Namespace) -> int:
+    from .checklock import CheckLockSettings, check_lock, format_report, report_dict
+    from .trace import atomic_write_text
+
+    gait = _load_gait_from_args(args)
+    design = _load_design_from_args(args)
+    try:
+        settings = CheckLockSettings(**_parse_thresholds(args.thresholds))
+    except TypeError as exc:
+        raise MjlegError(f"--threshold: {exc}") from None
+    shifts = () if args.shift_ms == 0 else (-abs(args.shift_ms), abs(args.shift_ms))
+    report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=args.timestep)
+    print(format_report(report))
+    if args.json is not None:
+        atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))
+        print(f"report written to {args.json}")
+    return 0 if report.passed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -174,6 +209,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
     p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
     p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; exit 1 "
+                                          "if a criterion fails")
+    _add_design_args(p)
+    _add_gait_args(p)
+    p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
+    p.add_argument("--shift-ms", type=float, default=10.0,
+                   help="rerun with the heel-contact signal advanced and delayed by this [ms] (default 10; 0: off)")
+    p.add_argument("--threshold", dest="thresholds", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a criterion threshold, e.g. --threshold unload_threshold=2 (repeatable; "
+                        "see docs/check-lock.md)")
+    p.set_defaults(func=_cmd_check_lock)
     return parser
 
 
