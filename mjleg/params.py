@@ -225,8 +225,9 @@ class LegDesign:
 def default_design() -> LegDesign:
     """The default replay design: LPS+SEA at both joints with the EC30-4p motor.
 
-    The values are a hand-tuned feasible point (motor voltage, RMS torque and speed within the EC30-4p ratings on
-    the default gait), not an optimum; ``mjleg optimize`` finds better ones.
+    The values are a hand-tuned starting point, not an optimum (``mjleg optimize`` finds better ones). On the
+    default gait the ankle's winding stays under its 155 °C limit (≈ 122 °C) but its RMS torque exceeds the
+    EC30-4p's nominal torque and its peak voltage the 24 V bus, as the paper found for the ankle SEA case.
     """
     return LegDesign(
         knee=JointDesign(
@@ -243,8 +244,8 @@ def default_design() -> LegDesign:
             joint=JointName.ANKLE,
             config=Config.LPS,
             series_stiffness=900.0,
-            reduction=300.0,
-            parallel_stiffness=350.0,
+            reduction=400.0,
+            parallel_stiffness=400.0,
             engagement_angle=math.radians(-10.0),
         ),
     )
