@@ -42,6 +42,15 @@ class LockState(IntEnum):
     FIXED = 3
 
 
+# Plain ints for the per-step code path (enum attribute access is slow in a hot loop).
+_FREE, _ARMED, _LOCKED, _FIXED = (int(s) for s in LockState)
+
+
+def _flags(value: bool | np.ndarray, n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=bool)
+    return arr if arr.shape == (n,) else np.full(n, bool(arr))
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class LockSettings:
     """Thresholds of the lock logic.
@@ -106,7 +115,7 @@ def initial_machine(*, is_knee: np.ndarray, lockable: np.ndarray) -> LockMachine
     lockable = np.asarray(lockable, dtype=bool)
     if is_knee.shape != lockable.shape or is_knee.ndim != 1:
         raise ValueError(f"is_knee and lockable must be 1-D of equal shape, got {is_knee.shape}, {lockable.shape}")
-    mode = np.where(lockable, LockState.FREE, LockState.FIXED).astype(np.int8)
+    mode = np.where(lockable, _FREE, _FIXED).astype(np.int8)
     n = is_knee.size
     zeros = np.zeros(n, bool)
     return LockMachine(mode=mode, is_knee=is_knee, loaded=zeros, heel_before=zeros, toe_before=zeros,
@@ -140,16 +149,16 @@ def step(
         The new state and the transitions that happened (``None`` if none).
     """
     n = machine.mode.size
-    heel = np.broadcast_to(np.asarray(heel_contact, dtype=bool), (n,))
-    toe = np.broadcast_to(np.asarray(toe_contact, dtype=bool), (n,))
+    heel = _flags(heel_contact, n)
+    toe = _flags(toe_contact, n)
     for name, arr in (("angle", angle), ("velocity", velocity), ("load", load)):
         if np.shape(arr) != (n,):
             raise ValueError(f"{name} must have shape ({n},), got {np.shape(arr)}")
     mode = machine.mode
     knee = machine.is_knee
-    free = mode == LockState.FREE
-    armed = mode == LockState.ARMED
-    locked = mode == LockState.LOCKED
+    free = mode == _FREE
+    armed = mode == _ARMED
+    locked = mode == _LOCKED
 
     heel_strike = heel & ~machine.heel_before
     toe_off = machine.toe_before & ~toe
@@ -161,18 +170,20 @@ def step(
     release_unloaded = locked & loaded & (load < settings.unload_load)
     release_swing = locked & ~loaded & toe_off
 
-    new_mode = mode.copy()
-    new_mode[arm_ankle | arm_knee] = LockState.ARMED
-    new_mode[engage] = LockState.LOCKED
-    new_mode[release_unloaded | release_swing] = LockState.FREE
-    loaded = loaded & (new_mode == LockState.LOCKED)
+    arm = arm_ankle | arm_knee
+    release = release_unloaded | release_swing
     swing_seen = swing_seen & ~arm_knee
-    new_machine = LockMachine(mode=new_mode, is_knee=knee, loaded=loaded, heel_before=heel.copy(),
-                              toe_before=toe.copy(), swing_seen=swing_seen)
-
+    if not (arm | engage | release).any():
+        return LockMachine(mode=mode, is_knee=knee, loaded=loaded, heel_before=heel, toe_before=toe,
+                           swing_seen=swing_seen), None
+    new_mode = mode.copy()
+    new_mode[arm] = _ARMED
+    new_mode[engage] = _LOCKED
+    new_mode[release] = _FREE
+    loaded = loaded & (new_mode == _LOCKED)
+    new_machine = LockMachine(mode=new_mode, is_knee=knee, loaded=loaded, heel_before=heel,
+                              toe_before=toe, swing_seen=swing_seen)
     changed = np.flatnonzero(new_mode != mode)
-    if changed.size == 0:
-        return new_machine, None
     causes = []
     for u in changed:
         if arm_ankle[u]:

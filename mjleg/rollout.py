@@ -99,9 +99,10 @@ def _thigh_quat(angle: np.ndarray) -> np.ndarray:
     return q
 
 
-def _pose_leg(m: mujoco.MjModel, d: mujoco.MjData, lm: LegModel, s: GaitSample, k: int, offset_x: float) -> None:
-    d.mocap_pos[lm.mocap_ids] = (s.hip_x[k] + offset_x, 0.0, s.hip_y[k])
-    d.mocap_quat[lm.mocap_ids] = _thigh_quat(np.array([s.thigh_angle[k]]))[0]
+def thigh_pose(s: GaitSample) -> tuple[np.ndarray, np.ndarray]:
+    """Thigh (mocap) positions ``(n, 3)`` [m] and quaternions ``(n, 4)`` (w, x, y, z) for the gait samples."""
+    pos = np.column_stack([s.hip_x, np.zeros_like(s.hip_x), s.hip_y])
+    return pos, _thigh_quat(s.thigh_angle)
 
 
 def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel | None = None) -> ContactSchedule:
@@ -125,8 +126,11 @@ def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel 
     u = lm.units[0]
     heel = np.zeros(t.size, bool)
     toe = np.zeros(t.size, bool)
+    pos, quat = thigh_pose(s)
+    mocap = lm.mocap_ids[0]
     for k in range(t.size):
-        _pose_leg(m, d, lm, s, k, 0.0)
+        d.mocap_pos[mocap] = pos[k]
+        d.mocap_quat[mocap] = quat[k]
         d.qpos[u["knee"].joint_qpos] = s.knee_angle[k]
         d.qpos[u["ankle"].joint_qpos] = s.ankle_angle[k]
         mujoco.mj_kinematics(m, d)
@@ -275,10 +279,17 @@ def simulate(
     unit_joint = [j for j in JOINTS for _ in range(legs)]
     unit_leg = np.tile(np.arange(legs), 2)
 
+    thigh_pos, thigh_quat = thigh_pose(s)
+    mocap = leg_model.mocap_ids
+    heel_flags = np.repeat(contacts.heel[:, None], n_units, axis=1)
+    toe_flags = np.repeat(contacts.toe[:, None], n_units, axis=1)
+
     def run(k0: int, k1: int, stride_time0: float, record: bool, progression: float) -> None:
         nonlocal machine
+        offset = np.array([progression, 0.0, 0.0])
         for k in range(k0, k1):
-            _pose_leg(m, d, leg_model, s, k, progression)
+            d.mocap_pos[mocap] = thigh_pos[k] + offset
+            d.mocap_quat[mocap] = thigh_quat[k]
             d.qpos[jq] = ref_angle[k]
             d.qvel[jv] = ref_vel[k]
             m.eq_data[follow_eq, 0] = ref_angle[k]
@@ -314,8 +325,8 @@ def simulate(
             machine_new, tr = step(
                 machine,
                 time=stride_time0 + t[k],
-                heel_contact=contacts.heel[k],
-                toe_contact=contacts.toe[k],
+                heel_contact=heel_flags[k],
+                toe_contact=toe_flags[k],
                 angle=ref_angle[k],
                 velocity=ref_vel[k],
                 load=np.abs(tau_ps),
