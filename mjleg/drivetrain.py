@@ -24,8 +24,8 @@ import numpy as np
 
 from .options import set_choice, set_flag, set_range
 from .params import BALL_SCREW_REDUCTION
-from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
-from .signals import peak_abs, periodic_grid
+from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from .signals import peak_abs
 
 __all__ = [
     "GearheadBasis",
@@ -168,13 +168,10 @@ class DrivetrainJoint(ResultBase):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class DrivetrainResult(ResultBase):
+class DrivetrainResult(PerJointResult):
     knee: DrivetrainJoint
     ankle: DrivetrainJoint
     options: DrivetrainOptions
-
-    def joint(self, name: str) -> DrivetrainJoint:
-        return getattr(self, name)
 
 
 def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOptions) -> DrivetrainJoint:
@@ -235,7 +232,6 @@ class DrivetrainStage(StageBase):
     options_type = DrivetrainOptions
 
     def run(self, context: PipelineContext) -> DrivetrainResult:
-        options: DrivetrainOptions = context.options_for(self)
-        periodic_grid(context.trace.time, context.trace.period)
+        options, _ = self.prepare(context)
         joints = {j: drivetrain_joint(context, j, options) for j in JOINTS}
         return DrivetrainResult(**joints, options=options)

@@ -20,8 +20,8 @@ import numpy as np
 from .errors import DesignError
 from .motors import Motor
 from .options import set_flag, set_range
-from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
-from .signals import peak_abs, periodic_derivative, periodic_grid, rms
+from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from .signals import peak_abs, periodic_derivative, rms
 
 __all__ = [
     "COPPER_ALPHA_PER_K",
@@ -99,13 +99,10 @@ class MotorJoint(ResultBase):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class MotorResult(ResultBase):
+class MotorResult(PerJointResult):
     knee: MotorJoint
     ankle: MotorJoint
     options: MotorModelOptions
-
-    def joint(self, name: str) -> MotorJoint:
-        return getattr(self, name)
 
 
 def motor_electrical(
@@ -173,8 +170,7 @@ class MotorStage(StageBase):
     options_type = MotorModelOptions
 
     def run(self, context: PipelineContext) -> MotorResult:
-        options: MotorModelOptions = context.options_for(self)
-        dt, _ = periodic_grid(context.trace.time, context.trace.period)
+        options, dt = self.prepare(context)
         drive = context.result("drivetrain")
         joints = {
             j: motor_electrical(

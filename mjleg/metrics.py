@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
-from .signals import peak_abs, periodic_grid, rms, stride_integral
+from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from .signals import peak_abs, rms, stride_integral
 
 __all__ = ["EnergyJoint", "EnergyResult", "EnergyStage"]
 
@@ -51,7 +51,7 @@ class EnergyJoint(ResultBase):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class EnergyResult(ResultBase):
+class EnergyResult(PerJointResult):
     """Per-joint figures and totals.
 
     Attributes:
@@ -65,9 +65,6 @@ class EnergyResult(ResultBase):
     total_electrical_energy: float
     theoretical_minimum: float
     global_efficiency: float
-
-    def joint(self, name: str) -> EnergyJoint:
-        return getattr(self, name)
 
 
 def _energy_joint(context: PipelineContext, joint: str, dt: float) -> EnergyJoint:
@@ -113,7 +110,7 @@ class EnergyStage(StageBase):
     options_type = None
 
     def run(self, context: PipelineContext) -> EnergyResult:
-        dt, _ = periodic_grid(context.trace.time, context.trace.period)
+        _, dt = self.prepare(context)
         joints = {j: _energy_joint(context, j, dt) for j in JOINTS}
         total = sum(e.electrical_energy for e in joints.values())
         minimum = sum(e.joint_work for e in joints.values())

@@ -25,12 +25,14 @@ import numpy as np
 from .errors import MotorError, PluginError
 from .motors import Motor, builtin_catalogue, get_motor
 from .params import LegDesign
+from .signals import periodic_grid
 from .trace import StrideTrace
 
 __all__ = [
     "ENTRY_POINT_GROUP",
     "JOINTS",
     "PipelineContext",
+    "PerJointResult",
     "PipelineResult",
     "ResultBase",
     "Stage",
@@ -97,6 +99,15 @@ class ResultBase:
 
     def summary(self) -> dict[str, Any]:
         return _summarise(self)
+
+
+class PerJointResult(ResultBase):
+    """Result mixin for dataclasses with one field per joint (``knee``, ``ankle``)."""
+
+    def joint(self, name: str) -> Any:
+        if name not in JOINTS:
+            raise KeyError(f"unknown joint {name!r}; expected one of {list(JOINTS)}")
+        return getattr(self, name)
 
 
 def _flatten_arrays(obj: Any, prefix: str, out: dict[str, np.ndarray]) -> None:
@@ -445,3 +456,8 @@ class StageBase:
 
     def __repr__(self) -> str:
         return f"<stage {self.name} requires={list(self.requires)}>"
+
+    def prepare(self, context: PipelineContext) -> tuple[Any, float]:
+        """The stage's options and the stride's sample spacing dt [s] (checks the periodic grid)."""
+        dt, _ = periodic_grid(context.trace.time, context.trace.period)
+        return context.options_for(self), dt

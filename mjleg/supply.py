@@ -40,7 +40,7 @@ from scipy.integrate import solve_ivp
 from .errors import DesignError, PluginError
 from .options import set_range
 from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
-from .signals import periodic_grid, rms, stride_integral
+from .signals import rms, stride_integral
 
 __all__ = [
     "SupplyOptions",
@@ -433,8 +433,7 @@ class SupplyStage(StageBase):
     options_type = SupplyOptions
 
     def run(self, context: PipelineContext) -> SupplyResult:
-        options: SupplyOptions = context.options_for(self)
-        dt, _ = periodic_grid(context.trace.time, context.trace.period)
+        options, dt = self.prepare(context)
         motor = context.result("motor")
         powers = {j: motor.joint(j).electrical_power for j in JOINTS}
         voltages = {j: motor.joint(j).voltage for j in JOINTS}

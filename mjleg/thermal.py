@@ -11,7 +11,8 @@ model). Because P_cu is linear in T_w, the network is a *linear* ODE with stride
 Holding i² constant over each sample interval, each step is exact (matrix exponential), and the periodic
 orbit solves ``x0 = Phi·x0 + Gamma`` over one stride (``Phi``, ``Gamma`` the stride's monodromy): no
 brute-force run over the thousands of strides the ~1000 s housing time constant would need. A spectral
-radius of ``Phi`` >= 1 means thermal runaway (the copper loss grows faster with temperature than the network sheds it).
+radius of ``Phi`` >= 1 means thermal runaway (the copper loss grows faster with temperature than the
+network sheds it).
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ from scipy.linalg import expm
 from .electrical import COPPER_ALPHA_PER_K
 from .motors import Motor
 from .options import set_choice, set_flag, set_range
-from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
-from .signals import periodic_grid
+from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 
 __all__ = [
     "ThermalModel",
@@ -262,13 +262,10 @@ class ThermalJoint(ResultBase):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class ThermalResult(ResultBase):
+class ThermalResult(PerJointResult):
     knee: ThermalJoint
     ankle: ThermalJoint
     options: ThermalOptions
-
-    def joint(self, name: str) -> ThermalJoint:
-        return getattr(self, name)
 
 
 def thermal_joint(
@@ -325,8 +322,7 @@ class ThermalStage(StageBase):
     options_type = ThermalOptions
 
     def run(self, context: PipelineContext) -> ThermalResult:
-        options: ThermalOptions = context.options_for(self)
-        dt, _ = periodic_grid(context.trace.time, context.trace.period)
+        options, dt = self.prepare(context)
         motor_result = context.result("motor")
         joints = {
             j: thermal_joint(context.motor(j), motor_result.joint(j).current, dt, options, joint=j)

@@ -7,6 +7,8 @@ rollout's trace defines them.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from mjleg.params import default_design
@@ -68,28 +70,9 @@ def joint_trace(
 
 
 def zero_joint(t: np.ndarray, *, reduction: float = 300.0, speed: float = 0.0) -> JointTrace:
-    """A joint with no torque at all (optionally turning at constant motor speed)."""
-    zeros = np.zeros_like(t)
-    return JointTrace(
-        angle=zeros,
-        velocity=zeros,
-        acceleration=zeros,
-        reference_angle=zeros,
-        tracking_error=zeros,
-        gait_torque=zeros,
-        series_torque=zeros,
-        parallel_torque=zeros,
-        limit_torque=zeros,
-        delivered_torque=zeros,
-        motor_angle=speed * t,
-        motor_speed=np.full_like(t, speed),
-        motor_acceleration=zeros,
-        motor_torque=zeros,
-        lock_state=np.zeros(t.size, dtype=np.int8),
-        lock_force=zeros,
-        carriage_angle=zeros,
-        reduction=reduction,
-    )
+    """A joint with no torque at all (optionally with the motor turning at a constant speed)."""
+    still = joint_trace(t, PERIOD, amplitude=0.0, torque=0.0, reduction=reduction)
+    return dataclasses.replace(still, motor_angle=speed * t, motor_speed=np.full_like(t, speed))
 
 
 def stride(

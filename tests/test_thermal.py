@@ -137,7 +137,7 @@ def test_one_node_model_matches_mujoco_dcmotor_thermal_state():
     c_th = EC30.thermal_capacitance_winding_J_per_K + EC30.thermal_capacitance_housing_J_per_K
     k, r0 = EC30.torque_constant_Nm_per_A, EC30.resistance_ohm
     xml = f"""
-<mujoco><option timestep="0.001"/>
+<mujoco><option timestep="0.005"/>
   <worldbody><body><joint name="shaft" type="hinge"/><geom type="sphere" size="0.01" mass="0.1"/></body>
   </worldbody>
   <actuator><dcmotor name="m" joint="shaft" resistance="{r0}" motorconst="{k} {k}"
@@ -146,7 +146,7 @@ def test_one_node_model_matches_mujoco_dcmotor_thermal_state():
 </mujoco>"""
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
-    h, n = model.opt.timestep, 60000
+    h, n = model.opt.timestep, 12000
     t = np.arange(n) * h
     current = 12.0 * np.sin(2 * np.pi * t / 1.06) + 3.0
     omega = 800.0 * np.cos(2 * np.pi * t / 1.06)
