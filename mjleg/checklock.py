@@ -1,9 +1,9 @@
 """Contact timing of the overcenter lock: does the lock toggle at the right moments of the stride?
 
-The check runs the physics rollout (:func:`mjleg.rollout.simulate`) of a design on a gait and compares the lock
-transitions with the foot–floor contact MuJoCo detects on the prescribed kinematics, with the joint kinematics
-and with the events of the gait data. It measures the criteria of the paper's mechanism (section III.A,
-Figs. 4–5), each pass/fail with its value and threshold (:class:`CheckLockSettings`):
+The check runs the physics rollout (:func:`mjleg.rollout.simulate`) of a design on a gait and compares the
+lock transitions with the foot–floor contact MuJoCo detects on the prescribed kinematics, with the joint
+kinematics and with the events of the gait data. It measures the criteria of the paper's mechanism
+(section III.A, Figs. 4–5), each pass/fail with its value and threshold (:class:`CheckLockSettings`):
 
 * ``lock_after_heel_contact`` (ankle): the ankle locks after heel contact;
 * ``lock_at_extremum`` (ankle, knee): the lock engages at the maximum plantarflexion following heel contact
@@ -16,8 +16,9 @@ Figs. 4–5), each pass/fail with its value and threshold (:class:`CheckLockSett
 * ``transitions_per_stride`` (ankle, knee): at most ``max_transitions`` toggles per stride (no chatter).
 
 Lock criteria do not apply to SEA and FSS joints (``passed is None``, reported "n/a"). The contact events
-themselves are compared with the data (``contact_tolerance_ms``) but do not gate the design: they are a property
-of the gait and the foot geometry, not of the mechanism (see ``docs/check-lock.md`` for the measured offsets).
+themselves are compared with the data (``contact_tolerance_ms``) but do not gate the design: they are a
+property of the gait and the foot geometry, not of the mechanism (``docs/check-lock.md`` gives the measured
+offsets and their cause).
 
 Sensitivity: the rollout is repeated with the heel-contact signal the lock sees shifted by a few ms
 (:func:`shift_heel_contact`); criteria are always judged against the unshifted MuJoCo contact.
@@ -95,8 +96,8 @@ class CheckLockSettings:
         ankle_lock_delay_ms: smallest delay of the ankle lock after heel contact [ms], ≥ 0.
         knee_lock_margin_ms: smallest lead of the knee lock before heel contact [ms], ≥ 0 (a lead of exactly 0
             fails: the knee must be locked when the heel lands).
-        contact_tolerance_ms: MuJoCo contact events within this of the data's count as agreeing [ms] (one frame
-            of Winter's 70 Hz data: 14 ms); informative, does not gate the design.
+        contact_tolerance_ms: MuJoCo contact events within this of the data's count as agreeing [ms] (one
+            frame of Winter's 70 Hz data: 14 ms); informative, does not gate the design.
     """
 
     extremum_tolerance_steps: int = 1
@@ -113,8 +114,14 @@ class CheckLockSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise DesignError(f"{name} must be an integer ≥ {low}, got {value!r}")
-        check_range("extremum_window", self.extremum_window, low=0.0, high=0.5, low_inclusive=False,
-                    high_inclusive=False)
+        check_range(
+            "extremum_window",
+            self.extremum_window,
+            low=0.0,
+            high=0.5,
+            low_inclusive=False,
+            high_inclusive=False,
+        )
         for name in ("unload_threshold", "swing_torque_threshold", "contact_tolerance_ms"):
             check_range(name, getattr(self, name), low=0.0, low_inclusive=False, high=1e4)
         for name in ("ankle_lock_delay_ms", "knee_lock_margin_ms"):
@@ -203,7 +210,7 @@ class StrideEnergy:
     Attributes:
         electrical: electrical energy E_tot of the electrical pipeline (eq. 19) [J]; ``None`` if unavailable.
         motor_mechanical: ∫|tau_mot·omega_mot| dt on the motor shafts [J].
-        motor_positive_work: ∫max(tau_mot·omega_mot, 0) dt [J].
+        motor_positive_work: ∫max(tau_mot·omega_mot, 0) dt, per motor, summed [J].
         note: why ``electrical`` is missing, or ``""``.
     """
 
@@ -215,13 +222,15 @@ class StrideEnergy:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ArmingWindow:
-    """When the ankle's heel-contact signal may arrive and the lock still engages at the maximum plantarflexion.
+    """When the ankle's heel-contact signal may arrive so that the lock still engages at the minimum.
 
-    Arming while the ankle plantarflexes towards its minimum is harmless (the ratchet follows it); arming after
-    the minimum locks late, arming while the ankle still dorsiflexes (late swing) locks at once, too early.
+    Arming while the ankle plantarflexes towards its minimum is harmless (the ratchet follows it); arming
+    after the minimum locks late; arming while the ankle still dorsiflexes (late swing) locks at once, too
+    early.
 
     Attributes:
-        advance: how much earlier than the MuJoCo heel contact the signal may come [s].
+        advance: how much earlier than the MuJoCo heel contact the signal may come [s] (negative: the ankle
+            still dorsiflexes at the MuJoCo heel contact, so even an exact signal locks too early).
         delay: how much later it may come [s].
     """
 
@@ -345,7 +354,7 @@ def _simulated_events(contacts: ContactSchedule, gait: Gait) -> dict[str, float 
     """Heel contact, foot flat, heel-off and toe-off times in the MuJoCo contact [s] (``None``: not detected).
 
     Heel contact is the heel's rising edge nearest the data's heel contact, toe-off the toe's falling edge
-    nearest the data's toe-off (the longest toe contact's end if the data have none); foot flat is the first
+    nearest the data's toe-off (the last one if the data have none); foot flat is the first
     sample with heel and toe both in contact after heel contact, heel-off the heel's next falling edge.
     """
     t, period = contacts.time, gait.period
@@ -380,14 +389,20 @@ def foot_events(contacts: ContactSchedule, gait: Gait, settings: CheckLockSettin
     return tuple(out)
 
 
+def _steps(shift_ms: float, dt: float) -> int:
+    """A shift [ms] as a whole number of samples of timestep ``dt`` [s]."""
+    return int(round(1e-3 * shift_ms / dt))
+
+
 def shift_heel_contact(contacts: ContactSchedule, shift: float) -> ContactSchedule:
     """The schedule with the heel flags delayed by ``shift`` [s] (negative: advanced), whole timesteps.
 
     The toe flags are unchanged. The shift is rounded to the nearest sample of the stride grid.
     """
-    dt = float(contacts.time[1] - contacts.time[0])
-    steps = int(round(shift / dt))
-    return ContactSchedule(time=contacts.time.copy(), heel=np.roll(contacts.heel, steps), toe=contacts.toe.copy())
+    steps = _steps(1e3 * shift, float(contacts.time[1] - contacts.time[0]))
+    return ContactSchedule(
+        time=contacts.time.copy(), heel=np.roll(contacts.heel, steps), toe=contacts.toe.copy()
+    )
 
 
 # --------------------------------------------------------------------------------------------- transitions
@@ -406,8 +421,11 @@ def _extremum(trace: StrideTrace, joint: str, heel_contact: float | None, window
 
 def _describe(e: LockEvent, event: str, offset: float | None, at_extremum: bool) -> str:
     verb = {"free": "unlocked"}.get(e.target, e.target)
-    when = "(event not detected)" if offset is None else (
-        f"{abs(offset) * 1e3:.0f} ms {'after' if offset >= 0 else 'before'} {event}")
+    when = (
+        "(event not detected)"
+        if offset is None
+        else (f"{abs(offset) * 1e3:.0f} ms {'after' if offset >= 0 else 'before'} {event}")
+    )
     where = f"the {_EXTREMUM_NAME[e.joint]} " if at_extremum else ""
     return f"{e.joint} {verb} {when}, at {where}{math.degrees(e.angle):.1f}° (load {e.load:.2f} N·m)"
 
@@ -426,32 +444,59 @@ def lock_transitions(
         if e.target == "locked":
             k = _extremum(trace, e.joint, sim["heel contact"], settings.extremum_window)
             at_ext = k is not None and _lock_offset_steps(trace, e, k) <= settings.extremum_tolerance_steps
-        out.append(LockTransition(
-            joint=e.joint, source=e.source, target=e.target, cause=e.cause, time=e.time, angle=e.angle,
-            load=e.load, event=name, offset=offset, description=_describe(e, name, offset, at_ext),
-        ))
+        out.append(
+            LockTransition(
+                joint=e.joint,
+                source=e.source,
+                target=e.target,
+                cause=e.cause,
+                time=e.time,
+                angle=e.angle,
+                load=e.load,
+                event=name,
+                offset=offset,
+                description=_describe(e, name, offset, at_ext),
+            )
+        )
     return tuple(out)
 
 
 def _lock_offset_steps(trace: StrideTrace, e: LockEvent, k: int) -> int:
-    """|time of ``e`` − time of sample ``k``| in whole timesteps, on the stride circle (events are on the grid)."""
+    """|time of ``e`` − time of sample ``k``| in timesteps, on the stride circle (events are on the grid)."""
     return abs(round(_wrap(e.time - float(trace.time[k]), trace.period) / trace.timestep))
 
 
 # --------------------------------------------------------------------------------------------- criteria
 
 
-def _criterion(name: str, joint: str, value: float | None, threshold: float, relation: str, unit: str,
-               detail: str) -> Criterion:
+def _criterion(
+    name: str, joint: str, value: float | None, threshold: float, relation: str, unit: str, detail: str
+) -> Criterion:
     ops = {"<": float.__lt__, "≤": float.__le__, ">": float.__gt__, "≥": float.__ge__}
     passed = value is not None and bool(ops[relation](float(value), float(threshold)))
-    return Criterion(name=name, joint=joint, passed=passed, value=value, threshold=threshold, relation=relation,
-                     unit=unit, detail=detail)
+    return Criterion(
+        name=name,
+        joint=joint,
+        passed=passed,
+        value=value,
+        threshold=threshold,
+        relation=relation,
+        unit=unit,
+        detail=detail,
+    )
 
 
 def _not_applicable(name: str, joint: str, config: Config, unit: str) -> Criterion:
-    return Criterion(name=name, joint=joint, passed=None, value=None, threshold=None, relation="", unit=unit,
-                     detail=f"no overcenter lock ({config.value})")
+    return Criterion(
+        name=name,
+        joint=joint,
+        passed=None,
+        value=None,
+        threshold=None,
+        relation="",
+        unit=unit,
+        detail=f"no overcenter lock ({config.value})",
+    )
 
 
 def _locks(trace: StrideTrace, joint: str) -> list[LockEvent]:
@@ -477,22 +522,36 @@ def _extremum_criterion(trace: StrideTrace, joint: str, hc: float | None, s: Che
     steps = _lock_offset_steps(trace, e, k)
     after = _wrap(e.time - float(trace.time[k]), trace.period) >= 0.0
     angle = math.degrees(trace.joint(joint).angle[k])
-    detail = (f"locks {steps} step(s) {'after' if after else 'before'} the {name} "
-              f"({angle:.2f}° at {100 * trace.time[k] / trace.period:.1f} %), at {math.degrees(e.angle):.2f}°")
+    detail = (
+        f"locks {steps} step(s) {'after' if after else 'before'} the {name} "
+        f"({angle:.2f}° at {100 * trace.time[k] / trace.period:.1f} %), at {math.degrees(e.angle):.2f}°"
+    )
     return _criterion("lock_at_extremum", joint, steps * trace.timestep * 1e3, tol, "≤", "ms", detail)
 
 
-def _heel_contact_criterion(trace: StrideTrace, joint: str, hc: float | None, s: CheckLockSettings) -> Criterion:
+def _heel_contact_criterion(
+    trace: StrideTrace, joint: str, hc: float | None, s: CheckLockSettings
+) -> Criterion:
     """Ankle: locks after heel contact; knee: locked before heel contact."""
     k = _extremum(trace, joint, hc, s.extremum_window)
     e = _lock_near(trace, joint, k)
     ankle = joint == "ankle"
-    name, threshold = (("lock_after_heel_contact", s.ankle_lock_delay_ms) if ankle
-                       else ("lock_before_heel_contact", s.knee_lock_margin_ms))
+    name, threshold = (
+        ("lock_after_heel_contact", s.ankle_lock_delay_ms)
+        if ankle
+        else ("lock_before_heel_contact", s.knee_lock_margin_ms)
+    )
     relation = "≥" if ankle else ">"
     if hc is None or e is None:
-        return _criterion(name, joint, None, threshold, relation, "ms",
-                          "no heel contact detected" if hc is None else "the lock never engages")
+        return _criterion(
+            name,
+            joint,
+            None,
+            threshold,
+            relation,
+            "ms",
+            "no heel contact detected" if hc is None else "the lock never engages",
+        )
     lag_ms = _wrap(e.time - hc, trace.period) * 1e3
     value = lag_ms if ankle else -lag_ms
     detail = f"locks {abs(lag_ms):.0f} ms {'after' if lag_ms >= 0 else 'before'} the MuJoCo heel contact"
@@ -505,11 +564,20 @@ def _heel_contact_criterion(trace: StrideTrace, joint: str, hc: float | None, s:
 def _unload_criterion(trace: StrideTrace, joint: str, s: CheckLockSettings) -> Criterion:
     releases = [e for e in trace.events if e.joint == joint and e.source == "locked" and e.target == "free"]
     if not releases:
-        return _criterion("unlock_unloaded", joint, None, s.unload_threshold, "<", "N·m",
-                          "the lock never releases in the stride")
+        return _criterion(
+            "unlock_unloaded",
+            joint,
+            None,
+            s.unload_threshold,
+            "<",
+            "N·m",
+            "the lock never releases in the stride",
+        )
     worst = max(releases, key=lambda e: e.load)
-    detail = (f"{len(releases)} release(s); largest load {worst.load:.2f} N·m at "
-              f"{100 * worst.time / trace.period:.1f} % ({worst.cause})")
+    detail = (
+        f"{len(releases)} release(s); largest load {worst.load:.2f} N·m at "
+        f"{100 * worst.time / trace.period:.1f} % ({worst.cause})"
+    )
     return _criterion("unlock_unloaded", joint, worst.load, s.unload_threshold, "<", "N·m", detail)
 
 
@@ -530,20 +598,30 @@ def swing_mask(trace: StrideTrace, events: Sequence[FootEvent]) -> np.ndarray:
 
 def _swing_criterion(trace: StrideTrace, joint: str, mask: np.ndarray, s: CheckLockSettings) -> Criterion:
     if not mask.any():
-        return _criterion("no_swing_torque", joint, None, s.swing_torque_threshold, "<", "N·m",
-                          "no swing window (toe-off or heel contact missing)")
+        return _criterion(
+            "no_swing_torque",
+            joint,
+            None,
+            s.swing_torque_threshold,
+            "<",
+            "N·m",
+            "no swing window (toe-off or heel contact missing)",
+        )
     tau = np.abs(trace.joint(joint).parallel_torque)
     k = int(np.flatnonzero(mask)[np.argmax(tau[mask])])
-    detail = (f"peak |tau_ps| in swing {tau[k]:.2f} N·m at {100 * trace.time[k] / trace.period:.1f} % "
-              f"(angle {math.degrees(trace.joint(joint).angle[k]):.1f}°)")
+    detail = (
+        f"peak |tau_ps| in swing {tau[k]:.2f} N·m at {100 * trace.time[k] / trace.period:.1f} % "
+        f"(angle {math.degrees(trace.joint(joint).angle[k]):.1f}°)"
+    )
     return _criterion("no_swing_torque", joint, float(tau[k]), s.swing_torque_threshold, "<", "N·m", detail)
 
 
 def _chatter_criterion(trace: StrideTrace, joint: str, s: CheckLockSettings) -> Criterion:
     evs = [e for e in trace.events if e.joint == joint]
     seq = " → ".join(e.target for e in evs) or "none"
-    return _criterion("transitions_per_stride", joint, float(len(evs)), float(s.max_transitions), "≤", "",
-                      f"toggles: {seq}")
+    return _criterion(
+        "transitions_per_stride", joint, float(len(evs)), float(s.max_transitions), "≤", "", f"toggles: {seq}"
+    )
 
 
 def evaluate_criteria(
@@ -562,16 +640,24 @@ def evaluate_criteria(
     out: list[Criterion] = []
     for joint in JOINTS:
         config = design.joint(joint).config
-        timing = [_heel_contact_criterion(trace, joint, hc, settings), _extremum_criterion(trace, joint, hc, settings)]
-        lock = [*(timing if joint == "ankle" else timing[::-1]), _unload_criterion(trace, joint, settings),
-                _chatter_criterion(trace, joint, settings)]
+        timing = [
+            _heel_contact_criterion(trace, joint, hc, settings),
+            _extremum_criterion(trace, joint, hc, settings),
+        ]
+        lock = [
+            *(timing if joint == "ankle" else timing[::-1]),
+            _unload_criterion(trace, joint, settings),
+            _chatter_criterion(trace, joint, settings),
+        ]
         if config is not Config.LPS:
             lock = [_not_applicable(c.name, joint, config, c.unit) for c in lock]
         out += [*lock[:-1], _swing_criterion(trace, joint, mask, settings), lock[-1]]
     return tuple(out)
 
 
-def arming_window(trace: StrideTrace, heel_contact: float | None, settings: CheckLockSettings) -> ArmingWindow | None:
+def arming_window(
+    trace: StrideTrace, heel_contact: float | None, settings: CheckLockSettings
+) -> ArmingWindow | None:
     """Ankle heel-contact timing margin: the stretch of monotonic plantarflexion that ends at the minimum."""
     k = _extremum(trace, "ankle", heel_contact, settings.extremum_window)
     if k is None or heel_contact is None:
@@ -582,15 +668,17 @@ def arming_window(trace: StrideTrace, heel_contact: float | None, settings: Chec
     while vel[(j - 1) % n] < 0.0 and (k - j) < n - 1:
         j -= 1
     start = float(trace.time[j % n])
-    return ArmingWindow(advance=max(np.mod(heel_contact - start, trace.period), 0.0),
-                        delay=float(np.mod(trace.time[k] - heel_contact, trace.period)))
+    return ArmingWindow(
+        advance=_wrap(heel_contact - start, trace.period),
+        delay=float(np.mod(trace.time[k] - heel_contact, trace.period)),
+    )
 
 
 # --------------------------------------------------------------------------------------------- energy
 
 
 def _electrical_energy(trace: StrideTrace, design: LegDesign) -> tuple[float | None, str]:
-    """Total electrical energy of the electrical pipeline (drivetrain, motor, energy stages) [J], or a note."""
+    """E_tot of the electrical pipeline (stages drivetrain, motor, energy) [J], or ``None`` and a note."""
     try:
         from .energy import run_electrical
     except ImportError:
@@ -607,19 +695,29 @@ def _electrical_energy(trace: StrideTrace, design: LegDesign) -> tuple[float | N
 
 def stride_energy(trace: StrideTrace, design: LegDesign, *, electrical: bool = True) -> StrideEnergy:
     """Energy per stride: electrical (if the pipeline is available) and mechanical at the motor shafts."""
-    power = sum(trace.joint(j).motor_torque * trace.joint(j).motor_speed for j in JOINTS)
-    power_abs = sum(np.abs(trace.joint(j).motor_torque * trace.joint(j).motor_speed) for j in JOINTS)
+    powers = [trace.joint(j).motor_torque * trace.joint(j).motor_speed for j in JOINTS]
     dt = trace.timestep
-    e_el, note = _electrical_energy(trace, design) if electrical else (None, "electrical energy not requested")
-    return StrideEnergy(electrical=e_el, motor_mechanical=float(np.sum(power_abs) * dt),
-                        motor_positive_work=float(np.sum(np.maximum(power, 0.0)) * dt), note=note)
+    e_el, note = (
+        _electrical_energy(trace, design) if electrical else (None, "electrical energy not requested")
+    )
+    return StrideEnergy(
+        electrical=e_el,
+        motor_mechanical=float(sum(np.sum(np.abs(p)) for p in powers) * dt),
+        motor_positive_work=float(sum(np.sum(np.maximum(p, 0.0)) for p in powers) * dt),
+        note=note,
+    )
 
 
 # --------------------------------------------------------------------------------------------- check
 
 
-def _rollout(design: LegDesign, gait: Gait, contacts: ContactSchedule, timestep: float,
-             settings: RolloutSettings | None) -> StrideTrace:
+def _rollout(
+    design: LegDesign,
+    gait: Gait,
+    contacts: ContactSchedule,
+    timestep: float,
+    settings: RolloutSettings | None,
+) -> StrideTrace:
     return simulate(build_model(design, timestep=timestep), gait, settings=settings, contacts=contacts)[0]
 
 
@@ -627,8 +725,9 @@ def _transition_key(t: LockTransition) -> str:
     return f"{t.joint} {t.target}"
 
 
-def _time_changes(base: Sequence[LockTransition], other: Sequence[LockTransition],
-                  period: float) -> dict[str, float | None]:
+def _time_changes(
+    base: Sequence[LockTransition], other: Sequence[LockTransition], period: float
+) -> dict[str, float | None]:
     """Change of each transition's time vs ``base`` (first occurrence per joint and target) [s]."""
     first = {}
     for t in base:
@@ -637,7 +736,10 @@ def _time_changes(base: Sequence[LockTransition], other: Sequence[LockTransition
     for t in other:
         shifted.setdefault(_transition_key(t), t.time)
     keys = list(first) + [k for k in shifted if k not in first]
-    return {k: (None if k not in first or k not in shifted else _wrap(shifted[k] - first[k], period)) for k in keys}
+    return {
+        k: (None if k not in first or k not in shifted else _wrap(shifted[k] - first[k], period))
+        for k in keys
+    }
 
 
 def _criterion_key(c: Criterion) -> str:
@@ -681,7 +783,11 @@ def check_lock(
     def run(shift_ms: float) -> tuple[StrideTrace, tuple[LockTransition, ...], tuple[Criterion, ...]]:
         seen = shift_heel_contact(contacts, 1e-3 * shift_ms) if shift_ms else contacts
         trace = _rollout(design, gait, seen, timestep, rollout_settings)
-        return trace, lock_transitions(trace, events, settings), evaluate_criteria(trace, design, events, settings)
+        return (
+            trace,
+            lock_transitions(trace, events, settings),
+            evaluate_criteria(trace, design, events, settings),
+        )
 
     trace, transitions, criteria = run(heel_shift_ms)
     base_status = {_criterion_key(c): c.passed for c in criteria}
@@ -689,23 +795,33 @@ def check_lock(
     for shift in shifts_ms:
         total = heel_shift_ms + float(shift)
         tr, trans, crit = run(total)
-        rows.append(SensitivityRow(
-            shift_ms=float(shift),
-            applied_shift=round(1e-3 * float(shift) / tr.timestep) * tr.timestep,
-            transitions=trans,
-            time_changes=_time_changes(transitions, trans, tr.period),
-            criteria=crit,
-            changed=tuple(_criterion_key(c) for c in crit if base_status.get(_criterion_key(c)) != c.passed),
-            energy=stride_energy(tr, design, electrical=electrical),
-        ))
+        rows.append(
+            SensitivityRow(
+                shift_ms=float(shift),
+                applied_shift=(_steps(total, tr.timestep) - _steps(heel_shift_ms, tr.timestep)) * tr.timestep,
+                transitions=trans,
+                time_changes=_time_changes(transitions, trans, tr.period),
+                criteria=crit,
+                changed=tuple(
+                    _criterion_key(c) for c in crit if base_status.get(_criterion_key(c)) != c.passed
+                ),
+                energy=stride_energy(tr, design, electrical=electrical),
+            )
+        )
     ankle_lps = design.ankle.config is Config.LPS
     return LockCheckReport(
-        period=trace.period, timestep=trace.timestep,
+        period=trace.period,
+        timestep=trace.timestep,
         configs={j: design.joint(j).config.value for j in JOINTS},
-        foot_events=events, transitions=transitions, criteria=criteria,
+        foot_events=events,
+        transitions=transitions,
+        criteria=criteria,
         energy=stride_energy(trace, design, electrical=electrical),
         arming_window=arming_window(trace, hc, settings) if ankle_lps else None,
-        sensitivity=tuple(rows), heel_shift_ms=float(heel_shift_ms), settings=settings, trace=trace,
+        sensitivity=tuple(rows),
+        heel_shift_ms=float(heel_shift_ms),
+        settings=settings,
+        trace=trace,
     )
 
 
@@ -739,23 +855,44 @@ def _foot_lines(report: LockCheckReport) -> list[str]:
         data = "-" if e.data is None else f"{e.data:.3f} s {_pct(e.data, p)}"
         off = "-" if e.offset is None else f"{_ms(e.offset)} {100 * e.offset / p:+.1f} %"
         rows.append([e.name, sim, data, off, agree])
-    return ["Foot events (MuJoCo contact vs gait data)",
-            *_table(["event", "MuJoCo", "data", "offset", f"within {tol:g} ms"], rows)]
+    return [
+        "Foot events (MuJoCo contact vs gait data)",
+        *_table(["event", "MuJoCo", "data", "offset", f"within {tol:g} ms"], rows),
+    ]
 
 
 def _transition_lines(report: LockCheckReport) -> list[str]:
     p = report.period
-    rows = [[t.joint, f"{t.source}->{t.target}", f"{t.time:.3f} s", _pct(t.time, p),
-             f"{math.degrees(t.angle):6.1f}°", f"{t.load:.2f}", t.description]
-            for t in sorted(report.transitions, key=lambda t: (t.joint, t.time))]
-    return ["Lock transitions", *_table(["joint", "transition", "time", "stride", "angle", "load N·m", "event"],
-                                        rows or [["-"] * 7])]
+    rows = [
+        [
+            t.joint,
+            f"{t.source}->{t.target}",
+            f"{t.time:.3f} s",
+            _pct(t.time, p),
+            f"{math.degrees(t.angle):6.1f}°",
+            f"{t.load:.2f}",
+            t.description,
+        ]
+        for t in sorted(report.transitions, key=lambda t: (t.joint, t.time))
+    ]
+    return [
+        "Lock transitions",
+        *_table(["joint", "transition", "time", "stride", "angle", "load N·m", "event"], rows or [["-"] * 7]),
+    ]
 
 
 def _criteria_lines(criteria: Sequence[Criterion]) -> list[str]:
-    rows = [[c.joint, c.name, c.status, _num(c.value, ".2f"),
-             "-" if c.threshold is None else f"{c.relation} {c.threshold:g} {c.unit}".rstrip(), c.detail]
-            for c in criteria]
+    rows = [
+        [
+            c.joint,
+            c.name,
+            c.status,
+            _num(c.value, ".2f"),
+            "-" if c.threshold is None else f"{c.relation} {c.threshold:g} {c.unit}".rstrip(),
+            c.detail,
+        ]
+        for c in criteria
+    ]
     return ["Criteria", *_table(["joint", "criterion", "result", "value", "threshold", "detail"], rows)]
 
 
@@ -765,22 +902,30 @@ def _energy_text(e: StrideEnergy, base: StrideEnergy | None = None) -> str:
 
     b_el = None if base is None else base.electrical
     b_mech = None if base is None else base.motor_mechanical
-    return (f"E_elec {_num(e.electrical, '.3f')}{delta(e.electrical, b_el)} J, "
-            f"motor |p| {e.motor_mechanical:.3f}{delta(e.motor_mechanical, b_mech)} J")
+    return (
+        f"E_elec {_num(e.electrical, '.3f')}{delta(e.electrical, b_el)} J, "
+        f"motor |p| {e.motor_mechanical:.3f}{delta(e.motor_mechanical, b_mech)} J"
+    )
 
 
 def _sensitivity_lines(report: LockCheckReport) -> list[str]:
     lines = ["Sensitivity to the heel-contact timing (criteria judged against the unshifted MuJoCo contact)"]
     w = report.arming_window
     if w is not None:
-        lines.append(f"  ankle arming window: the heel-contact signal may come {w.advance * 1e3:.0f} ms earlier "
-                     f"or {w.delay * 1e3:.0f} ms later and the ankle still locks at the maximum plantarflexion")
+        lines.append(
+            f"  ankle arming window: the heel-contact signal may come {w.advance * 1e3:.0f} ms earlier "
+            f"or {w.delay * 1e3:.0f} ms later and the ankle still locks at the maximum plantarflexion"
+        )
     lines.append(f"  unshifted: {_energy_text(report.energy)}")
     for r in report.sensitivity:
-        changes = ", ".join(f"{k} {_ms(v)}" for k, v in r.time_changes.items() if v is None or abs(v) > 0) or "none"
-        lines.append(f"  shift {r.shift_ms:+g} ms (applied {r.applied_shift * 1e3:+.0f} ms): lock time changes: "
-                     f"{changes}; criteria changed: {', '.join(r.changed) or 'none'}; "
-                     f"{_energy_text(r.energy, report.energy)}")
+        changes = (
+            ", ".join(f"{k} {_ms(v)}" for k, v in r.time_changes.items() if v is None or abs(v) > 0) or "none"
+        )
+        lines.append(
+            f"  shift {r.shift_ms:+g} ms (applied {r.applied_shift * 1e3:+.0f} ms): lock time changes: "
+            f"{changes}; criteria changed: {', '.join(r.changed) or 'none'}; "
+            f"{_energy_text(r.energy, report.energy)}"
+        )
     if report.energy.note:
         lines.append(f"  note: {report.energy.note}")
     return lines
@@ -788,32 +933,52 @@ def _sensitivity_lines(report: LockCheckReport) -> list[str]:
 
 def format_report(report: LockCheckReport) -> str:
     """Plain-text report: foot events, lock transitions, criteria, sensitivity and the verdict."""
-    head = (f"check-lock: knee {report.configs['knee']}, ankle {report.configs['ankle']}; stride "
-            f"{report.period:.3f} s, timestep {report.timestep * 1e3:g} ms")
+    head = (
+        f"check-lock: knee {report.configs['knee']}, ankle {report.configs['ankle']}; stride "
+        f"{report.period:.3f} s, timestep {report.timestep * 1e3:g} ms"
+    )
     if report.heel_shift_ms:
         head += f"; heel-contact signal shifted {report.heel_shift_ms:+g} ms"
     failed = ", ".join(_criterion_key(c) for c in report.failed)
     verdict = "PASS: every applicable criterion holds" if report.passed else f"FAIL: {failed}"
-    parts = [[head], _foot_lines(report), _transition_lines(report), _criteria_lines(report.criteria),
-             _sensitivity_lines(report), [verdict]]
+    parts = [
+        [head],
+        _foot_lines(report),
+        _transition_lines(report),
+        _criteria_lines(report.criteria),
+        _sensitivity_lines(report),
+        [verdict],
+    ]
     return "\n\n".join("\n".join(p) for p in parts)
 
 
 def _criterion_dict(c: Criterion) -> dict[str, Any]:
-    return {"joint": c.joint, "name": c.name, "status": c.status, "passed": c.passed, "value": c.value,
-            "threshold": c.threshold, "relation": c.relation, "unit": c.unit, "detail": c.detail}
+    return {**dataclasses.asdict(c), "status": c.status}
 
 
 def _transition_dict(t: LockTransition, period: float) -> dict[str, Any]:
-    return {"joint": t.joint, "from": t.source, "to": t.target, "cause": t.cause, "time_s": t.time,
-            "percent_stride": 100 * t.time / period, "angle_deg": math.degrees(t.angle), "load_Nm": t.load,
-            "event": t.event, "offset_ms": None if t.offset is None else 1e3 * t.offset,
-            "description": t.description}
+    return {
+        "joint": t.joint,
+        "from": t.source,
+        "to": t.target,
+        "cause": t.cause,
+        "time_s": t.time,
+        "percent_stride": 100 * t.time / period,
+        "angle_deg": math.degrees(t.angle),
+        "load_Nm": t.load,
+        "event": t.event,
+        "offset_ms": None if t.offset is None else 1e3 * t.offset,
+        "description": t.description,
+    }
 
 
 def _energy_dict(e: StrideEnergy) -> dict[str, Any]:
-    return {"electrical_J": e.electrical, "motor_mechanical_abs_J": e.motor_mechanical,
-            "motor_positive_work_J": e.motor_positive_work, "note": e.note}
+    return {
+        "electrical_J": e.electrical,
+        "motor_mechanical_abs_J": e.motor_mechanical,
+        "motor_positive_work_J": e.motor_positive_work,
+        "note": e.note,
+    }
 
 
 def _scaled(v: float | None, factor: float) -> float | None:
@@ -831,21 +996,36 @@ def report_dict(report: LockCheckReport) -> dict[str, Any]:
         "heel_shift_ms": report.heel_shift_ms,
         "settings": dataclasses.asdict(report.settings),
         "foot_events": [
-            {"event": e.name, "simulated_s": e.simulated, "simulated_percent": _scaled(e.simulated, 100 / p),
-             "data_s": e.data, "data_percent": _scaled(e.data, 100 / p), "offset_ms": _scaled(e.offset, 1e3),
-             "offset_percent": _scaled(e.offset, 100 / p), "within_tolerance": e.within_tolerance}
-            for e in report.foot_events],
+            {
+                "event": e.name,
+                "simulated_s": e.simulated,
+                "simulated_percent": _scaled(e.simulated, 100 / p),
+                "data_s": e.data,
+                "data_percent": _scaled(e.data, 100 / p),
+                "offset_ms": _scaled(e.offset, 1e3),
+                "offset_percent": _scaled(e.offset, 100 / p),
+                "within_tolerance": e.within_tolerance,
+            }
+            for e in report.foot_events
+        ],
         "transitions": [_transition_dict(t, p) for t in report.transitions],
         "criteria": [_criterion_dict(c) for c in report.criteria],
         "energy": _energy_dict(report.energy),
-        "arming_window_ms": None if report.arming_window is None else {
-            "advance": 1e3 * report.arming_window.advance, "delay": 1e3 * report.arming_window.delay},
+        "arming_window_ms": None
+        if report.arming_window is None
+        else {"advance": 1e3 * report.arming_window.advance, "delay": 1e3 * report.arming_window.delay},
         "sensitivity": [
-            {"shift_ms": r.shift_ms, "applied_shift_ms": 1e3 * r.applied_shift,
-             "time_changes_ms": {k: _scaled(v, 1e3) for k, v in r.time_changes.items()},
-             "changed_criteria": list(r.changed), "criteria": [_criterion_dict(c) for c in r.criteria],
-             "transitions": [_transition_dict(t, p) for t in r.transitions], "energy": _energy_dict(r.energy)}
-            for r in report.sensitivity],
+            {
+                "shift_ms": r.shift_ms,
+                "applied_shift_ms": 1e3 * r.applied_shift,
+                "time_changes_ms": {k: _scaled(v, 1e3) for k, v in r.time_changes.items()},
+                "changed_criteria": list(r.changed),
+                "criteria": [_criterion_dict(c) for c in r.criteria],
+                "transitions": [_transition_dict(t, p) for t in r.transitions],
+                "energy": _energy_dict(r.energy),
+            }
+            for r in report.sensitivity
+        ],
     }
 
 
@@ -868,10 +1048,17 @@ class RerunEntry:
 
 def rerun_entries(report: LockCheckReport) -> tuple[RerunEntry, ...]:
     """The report as time-stamped text events: foot events, lock transitions, failed criteria (at t = 0)."""
-    out = [RerunEntry(time=e.simulated, path="events/foot", text=f"{e.name} (MuJoCo contact)", level="INFO")
-           for e in report.foot_events if e.simulated is not None]
-    out += [RerunEntry(time=t.time, path=f"events/lock/{t.joint}", text=t.description, level="INFO")
-            for t in report.transitions]
-    out += [RerunEntry(time=0.0, path=f"events/check/{c.joint}", text=f"FAIL {c.name}: {c.detail}", level="WARN")
-            for c in report.failed]
+    out = [
+        RerunEntry(time=e.simulated, path="events/foot", text=f"{e.name} (MuJoCo contact)", level="INFO")
+        for e in report.foot_events
+        if e.simulated is not None
+    ]
+    out += [
+        RerunEntry(time=t.time, path=f"events/lock/{t.joint}", text=t.description, level="INFO")
+        for t in report.transitions
+    ]
+    out += [
+        RerunEntry(time=0.0, path=f"events/check/{c.joint}", text=f"FAIL {c.name}: {c.detail}", level="WARN")
+        for c in report.failed
+    ]
     return tuple(sorted(out, key=lambda r: r.time))
