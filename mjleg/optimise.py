@@ -592,8 +592,16 @@ _WORKER_BANK: _Bank | None = None
 def _worker_init(space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int,
                  metric: MetricFn) -> None:
     global _WORKER_BANK
+    import signal
     import warnings
 
+    # Ctrl-C goes to the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent
+    # dies (kill) is terminated by the kernel instead of lingering (Linux prctl PR_SET_PDEATHSIG).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
     warnings.simplefilter("ignore", RuntimeWarning)
     _WORKER_BANK = _Bank(space, gait, timestep, max_strides, size, metric)
 
