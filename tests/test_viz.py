@@ -1,0 +1,225 @@
+"""Rerun recordings of a replayed stride (viz/): written headless, read back with Rerun's own reader."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+rr = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path).store() -> LazyStore
+
+from mjleg.errors import MjlegError  # noqa: E402
+from mjleg.gait import default_gait  # noqa: E402
+from mjleg.params import default_design  # noqa: E402
+from mjleg.rollout import simulate_design  # noqa: E402
+from viz import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths, RecordingError, record_stride  # noqa: E402
+from viz.poses import quat_wxyz_to_xyzw, thigh_quaternion  # noqa: E402
+
+STRIDES = 2
+BODIES = ("thigh", "shank", "knee_rotor", "knee_carriage", "ankle_rotor", "ankle_carriage", "foot")
+
+
+@pytest.fixture(scope="module")
+def replay():
+    design, gait = default_design(), default_gait()
+    trace = simulate_design(design, gait)
+    try:
+        from mjleg.energy import run_electrical
+    except ImportError:  # electrical pipeline not in this build
+        electrical = None
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # e.g. MotorOverheatWarning on the default design
+            electrical = run_electrical(trace, design)
+    return design, gait, trace, electrical
+
+
+@pytest.fixture(scope="module")
+def recording(replay, tmp_path_factory):
+    design, gait, trace, electrical = replay
+    path = tmp_path_factory.mktemp("rrd") / "replay.rrd"
+    out = record_stride(path, trace, design=design, gait=gait, electrical=electrical, strides=STRIDES)
+    return out, RrdReader(out).store()
+
+
+def _column(store, entity: str, component: str, timeline: str = TIMELINE_TIME):
+    """All rows of one component of ``entity`` over the chunks, sorted by ``timeline``: (times, values)."""
+    entity = "/" + entity.lstrip("/")
+    times, values = [], []
+    for chunk in store.stream():
+        if chunk.entity_path != entity or chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        if component not in rb.schema.names:
+            continue
+        times.append(rb.column(timeline).to_numpy())
+        values.extend(rb.column(component).to_pylist())
+    t = np.concatenate(times)
+    order = np.argsort(t, kind="stable")
+    return t[order], [values[i] for i in order]
+
+
+def _scalars(store, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    t, v = _column(store, entity, "Scalars:scalars")
+    return t, np.array([row[0] for row in v])
+
+
+def test_file_written_atomically_and_nothing_left_behind(recording):
+    path, _ = recording
+    assert path.is_file() and path.stat().st_size > 0
+    assert [p.name for p in path.parent.iterdir()] == [path.name]
+
+
+def test_entities_present(recording):
+    _, store = recording
+    p = EntityPaths()
+    entities = set(store.schema().entity_paths())
+    expected = {f"/{p.body(b)}" for b in BODIES}
+    expected |= {f"/{p.geom(b, g)}" for b, g in [("thigh", "socket"), ("shank", "pylon"), ("shank", "knee_housing"),
+                                                 ("shank", "ankle_housing"), ("foot", "foot_shell")]}
+    expected |= {f"/{p.floor}", f"/{p.contacts}", f"/{p.spring('knee')}", f"/{p.spring('ankle')}", f"/{p.events}",
+                 f"/{p.meta}", f"/{p.lock_state('knee')}", f"/{p.lock_state('ankle')}",
+                 f"/{p.contact_state('heel')}", f"/{p.contact_state('toe')}"}
+    for j in ("knee", "ankle"):
+        expected |= {f"/{p.series('angle', j, 'angle')}", f"/{p.series('torque', j, 'gait')}",
+                     f"/{p.series('torque', j, 'delivered')}", f"/{p.series('spring', j, 'series')}",
+                     f"/{p.series('spring', j, 'parallel')}", f"/{p.series('motor_torque', j, 'torque')}",
+                     f"/{p.series('motor_speed', j, 'speed')}"}
+    assert expected <= entities, sorted(expected - entities)
+    timelines = {c.name for c in store.schema().index_columns()}
+    assert {TIMELINE_TIME, TIMELINE_FRAME, TIMELINE_PERCENT} <= timelines
+
+
+def test_electrical_series_present_when_pipeline_ran(recording, replay):
+    *_, electrical = replay
+    if electrical is None:
+        pytest.skip("no electrical pipeline in this build")
+    _, store = recording
+    p = EntityPaths()
+    entities = set(store.schema().entity_paths())
+    for j in ("knee", "ankle"):
+        for group, name in [("current", "current"), ("voltage", "voltage"), ("power", "electrical"),
+                            ("power", "mechanical"), ("temperature", "winding")]:
+            assert f"/{p.series(group, j, name)}" in entities
+    assert f"/{p.series('capacitor_voltage', 'with_transfer', 'capacitor')}" in entities
+    assert f"/{p.series('battery_current', 'with_transfer', 'battery')}" in entities
+    arrays = electrical.arrays()
+    t, current = _scalars(store, p.series("current", "ankle", "current"))
+    n = arrays["motor/ankle/current"].size
+    np.testing.assert_allclose(current[:n], arrays["motor/ankle/current"], rtol=0, atol=1e-12)
+
+
+def test_frames_and_time_range(recording, replay):
+    _, _, trace, _ = replay
+    _, store = recording
+    n = trace.time.size
+    for body in BODIES:
+        t, translation = _column(store, f"/{EntityPaths().body(body)}", "Transform3D:translation")
+        assert len(translation) == n * STRIDES
+    t_ns = t.astype("timedelta64[ns]").astype(np.int64)
+    assert t_ns[0] == 0
+    expected_last = (STRIDES - 1) * trace.period + trace.time[-1]
+    assert abs(t_ns[-1] * 1e-9 - expected_last) < 1e-9
+    frames, _ = _column(store, f"/{EntityPaths().body('foot')}", "Transform3D:translation", TIMELINE_FRAME)
+    np.testing.assert_array_equal(frames, np.arange(n * STRIDES))
+    pct, _ = _column(store, f"/{EntityPaths().body('foot')}", "Transform3D:translation", TIMELINE_PERCENT)
+    assert pct[0] == 0 and abs(pct[-1] - 1e4 * expected_last / trace.period) <= 1
+
+
+def test_logged_torques_equal_the_trace(recording, replay):
+    _, _, trace, _ = replay
+    _, store = recording
+    p = EntityPaths()
+    _, delivered = _scalars(store, p.series("torque", "ankle", "delivered"))
+    _, gait = _scalars(store, p.series("torque", "ankle", "gait"))
+    assert delivered.size == trace.time.size * STRIDES
+    assert delivered.max() == trace.ankle.delivered_torque.max()
+    assert delivered.min() == trace.ankle.delivered_torque.min()  # peak plantarflexor (negative) torque
+    assert gait.min() == trace.ankle.gait_torque.min()
+    np.testing.assert_array_equal(delivered, np.tile(trace.ankle.delivered_torque, STRIDES))
+    _, angle = _scalars(store, p.series("angle", "knee", "angle"))
+    np.testing.assert_allclose(angle.max(), np.degrees(trace.knee.angle).max())
+
+
+def test_body_poses_follow_the_gait(recording, replay):
+    _, gait, trace, _ = replay
+    _, store = recording
+    _, translation = _column(store, f"/{EntityPaths().body('thigh')}", "Transform3D:translation")
+    _, quat = _column(store, f"/{EntityPaths().body('thigh')}", "Transform3D:quaternion")
+    pos = np.array(translation).reshape(-1, 3)  # one Translation3D per row
+    s = gait.sample(trace.time)
+    n = trace.time.size
+    np.testing.assert_allclose(pos[:n, 0], s.hip_x, atol=1e-6)
+    np.testing.assert_allclose(pos[:n, 2], s.hip_y, atol=1e-6)
+    np.testing.assert_allclose(pos[n:, 0] - pos[:n, 0], gait.stride_length, atol=1e-6)  # progression
+    q = np.array(quat).reshape(-1, 4)[:n]
+    expected = quat_wxyz_to_xyzw(thigh_quaternion(s.thigh_angle))
+    np.testing.assert_allclose(np.abs(np.sum(q * expected, axis=1)), 1.0, atol=1e-6)
+
+
+def test_events_and_state_timeline(recording, replay):
+    _, _, trace, _ = replay
+    _, store = recording
+    p = EntityPaths()
+    _, text = _column(store, f"/{p.events}", "TextLog:text")
+    lines = [row[0] if isinstance(row, list) else row for row in text]
+    assert sum(line.startswith("heel contact") for line in lines) == STRIDES
+    assert sum(line.startswith("toe-off") for line in lines) == STRIDES
+    assert sum(" lock " in line for line in lines) == STRIDES * len(trace.events)
+    _, states = _column(store, f"/{p.lock_state('ankle')}", "StateChange:state")
+    names = [row[0] for row in states]
+    assert {"armed", "locked", "free"} <= set(names)
+
+
+def test_blueprint_and_metadata(recording):
+    path, store = recording
+    reader = RrdReader(path)
+    assert len(reader.blueprints()) == 1
+    _, doc = _column_static(store, f"/{EntityPaths().meta}", "TextDocument:text")
+    assert "EC30_4p" in doc and "winter2009" in doc and rr.__version__ in doc
+
+
+def _column_static(store, entity: str, component: str):
+    entity = "/" + entity.lstrip("/")
+    for chunk in store.stream():
+        if chunk.entity_path == entity and chunk.is_static:
+            rb = chunk.to_record_batch()
+            if component in rb.schema.names:
+                v = rb.column(component).to_pylist()[0]
+                return None, v[0] if isinstance(v, list) else v
+    raise AssertionError(f"no static {component} on {entity}")
+
+
+def test_unwritable_path_raises_mjleg_error(replay, tmp_path):
+    design, gait, trace, _ = replay
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x")
+    with pytest.raises(MjlegError, match="not-a-folder"):
+        record_stride(blocker / "out.rrd", trace, design=design, gait=gait)
+    with pytest.raises(RecordingError, match="folder"):
+        record_stride(tmp_path, trace, design=design, gait=gait)
+    if os.geteuid() != 0:  # root ignores folder permissions
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        with pytest.raises(RecordingError, match="ro"):
+            record_stride(ro / "out.rrd", trace, design=design, gait=gait)
+
+
+def test_bad_options(replay, tmp_path):
+    design, gait, trace, _ = replay
+    with pytest.raises(ValueError, match="strides"):
+        record_stride(tmp_path / "a.rrd", trace, design=design, gait=gait, strides=0)
+    with pytest.raises(RecordingError, match="spawn or connect"):
+        record_stride(tmp_path / "a.rrd", trace, design=design, gait=gait, spawn=True, connect="rerun+http://x/proxy")
+    assert not (tmp_path / "a.rrd").exists()
+
+
+def test_core_never_imports_rerun():
+    code = ("import sys, mjleg, mjleg.rollout, mjleg.model, mjleg.gait, mjleg.lock, mjleg.trace, mjleg.cli; "
+            "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if 'rerun' in m)")
+    subprocess.run([sys.executable, "-c", code], check=True)

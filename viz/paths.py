@@ -1,0 +1,127 @@
+"""Entity paths, timelines and plot groups of an mjleg recording (no Rerun import).
+
+Every entity the recorder writes is named here, so the recorder, the blueprint, the tests and the docs agree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+__all__ = ["TIMELINE_TIME", "TIMELINE_FRAME", "TIMELINE_PERCENT", "EntityPaths", "PlotGroup", "PLOT_GROUPS",
+           "PIPELINE_QUANTITIES", "plot_group"]
+
+#: Simulation time since the start of the first recorded stride (Rerun duration timeline) [s].
+TIMELINE_TIME = "sim_time"
+#: Sample index over the whole recording, 0 … samples × strides − 1 (sequence timeline).
+TIMELINE_FRAME = "frame"
+#: Percent of stride × 100, cumulative over the strides (10 000 = one stride; sequence timelines are integers).
+TIMELINE_PERCENT = "stride_percent_x100"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class EntityPaths:
+    """Entity paths of a recording. Defaults give the layout documented in ``docs/viz.md``.
+
+    Attributes:
+        world: root of the 3D scene (z up, x forward).
+        leg: parent of one entity per MuJoCo body; each body entity carries its world pose per frame and its
+            geoms as static children.
+        floor: the floor mesh and grid.
+        contacts: heel and toe contact points (colour = contact on/off).
+        springs: parent of the schematic parallel springs (colour = lock state).
+        plots: parent of the time series, ``<plots>/<group>/<joint or mode>/<series>``.
+        pipeline: parent of plugin-pipeline arrays not in a plot group, ``<pipeline>/<stage>/<...>``.
+        state: parent of the state timelines (lock state per joint, heel/toe contact).
+        events: text log of contact and lock events.
+        meta: static markdown document with the design, motors, gait source and versions.
+    """
+
+    world: str = "world"
+    leg: str = "world/leg"
+    floor: str = "world/floor"
+    contacts: str = "world/contacts"
+    springs: str = "world/springs"
+    plots: str = "plots"
+    pipeline: str = "pipeline"
+    state: str = "state"
+    events: str = "events"
+    meta: str = "meta"
+
+    def body(self, name: str) -> str:
+        """Entity of MuJoCo body ``name`` (its world pose)."""
+        return f"{self.leg}/{name}"
+
+    def geom(self, body: str, geom: str) -> str:
+        """Entity of geom ``geom`` in body ``body`` (static geometry in the body frame)."""
+        return f"{self.leg}/{body}/{geom}"
+
+    def spring(self, joint: str) -> str:
+        return f"{self.springs}/{joint}"
+
+    def group(self, group: str) -> str:
+        return f"{self.plots}/{group}"
+
+    def series(self, group: str, owner: str, name: str) -> str:
+        """Time series ``name`` of ``owner`` (a joint, or a supply mode) in plot group ``group``."""
+        return f"{self.plots}/{group}/{owner}/{name}"
+
+    def lock_state(self, joint: str) -> str:
+        return f"{self.state}/{joint}_lock"
+
+    def contact_state(self, point: str) -> str:
+        return f"{self.state}/{point}_contact"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PlotGroup:
+    """One time-series panel: a physical quantity in one unit.
+
+    Attributes:
+        key: path segment under ``plots/``.
+        title: panel title, with the unit.
+        tab: blueprint tab the panel goes into.
+    """
+
+    key: str
+    title: str
+    tab: str
+
+
+PLOT_GROUPS: tuple[PlotGroup, ...] = (
+    PlotGroup(key="angle", title="Joint angle [deg]", tab="Mechanics"),
+    PlotGroup(key="torque", title="Joint torque: gait vs delivered [N·m]", tab="Mechanics"),
+    PlotGroup(key="spring", title="τ_ss / τ_ps / limit torque [N·m]", tab="Mechanics"),
+    PlotGroup(key="motor_torque", title="Motor torque [N·m]", tab="Motor"),
+    PlotGroup(key="motor_speed", title="Motor speed [rad/s]", tab="Motor"),
+    PlotGroup(key="current", title="Motor current [A]", tab="Motor"),
+    PlotGroup(key="voltage", title="Motor voltage [V]", tab="Motor"),
+    PlotGroup(key="power", title="Electrical / mechanical power [W]", tab="Energy"),
+    PlotGroup(key="temperature", title="Winding temperature [°C]", tab="Energy"),
+    PlotGroup(key="capacitor_voltage", title="Capacitor voltage [V]", tab="Energy"),
+    PlotGroup(key="battery_current", title="Battery current [A]", tab="Energy"),
+    PlotGroup(key="state_code", title="State codes (lock: 0 free, 1 armed, 2 locked, 3 fixed; contact 0/1)",
+              tab="Events"),
+)
+
+#: Plugin-pipeline quantity (last segment of an ``arrays()`` key) → (plot group, series name). Matching is by
+#: quantity name only, so a user stage that replaces a built-in one with the same array names is plotted alike.
+PIPELINE_QUANTITIES: dict[str, tuple[str, str]] = {
+    "current": ("current", "current"),
+    "voltage": ("voltage", "voltage"),
+    "back_emf": ("voltage", "back_emf"),
+    "electrical_power": ("power", "electrical"),
+    "mechanical_power": ("power", "mechanical"),
+    "motor_torque": ("motor_torque", "lossy"),
+    "winding_temperature": ("temperature", "winding"),
+    "housing_temperature": ("temperature", "housing"),
+    "capacitor_voltage": ("capacitor_voltage", "capacitor"),
+    "battery_current": ("battery_current", "battery"),
+}
+
+
+def plot_group(key: str) -> PlotGroup:
+    """The :class:`PlotGroup` named ``key``; ``KeyError`` listing the groups otherwise."""
+    for g in PLOT_GROUPS:
+        if g.key == key:
+            return g
+    raise KeyError(f"unknown plot group {key!r}; known: {[g.key for g in PLOT_GROUPS]}")
