@@ -157,7 +157,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             from viz.recorder import record_stride
         except ImportError as exc:
             raise MjlegError(f"--rrd needs the viz package and rerun-sdk ({exc})") from None
-        record_stride(args.rrd, trace, design=design, gait=gait, electrical=electrical)
+        record_stride(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
+                      connect=args.connect)
         print(f"recording written to {args.rrd}")
     return 0
 
@@ -306,6 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
     p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
     p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
+    p.add_argument("--spawn", action="store_true",
+                   help="with --rrd: also spawn a Rerun viewer and stream the recording to it (needs a display)")
+    p.add_argument("--connect", default=None, metavar="URL",
+                   help="with --rrd: also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; exit 1 "
