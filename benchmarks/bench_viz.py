@@ -27,7 +27,9 @@ def main() -> None:
     p.add_argument("--strides", type=int, default=10)
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--no-electrical", action="store_true", help="record without the plugin-pipeline series")
-    p.add_argument("--out", type=Path, default=None, help="folder for the recording (default: a temporary one)")
+    p.add_argument(
+        "--out", type=Path, default=None, help="folder for the recording (default: a temporary one)"
+    )
     args = p.parse_args()
 
     design, gait = default_design(), default_gait()
@@ -51,10 +53,14 @@ def main() -> None:
         best = min(times)
         size = path.stat().st_size
     frames = trace.time.size * args.strides
-    print(f"rerun-sdk {RERUN_VERSION}; {args.strides} strides x {trace.time.size} samples = {frames} frames, "
-          f"electrical series: {'no' if electrical is None else 'yes'}")
-    print(f"best of {args.repeat}: {best:.3f} s total, {best / args.strides:.4f} s per stride recorded, "
-          f"file {size / 1e6:.1f} MB ({size / 1e6 / args.strides:.2f} MB per stride)")
+    print(
+        f"rerun-sdk {RERUN_VERSION}; {args.strides} strides x {trace.time.size} samples = {frames} frames, "
+        f"electrical series: {'no' if electrical is None else 'yes'}"
+    )
+    print(
+        f"best of {args.repeat}: {best:.3f} s total, {best / args.strides:.4f} s per stride recorded, "
+        f"file {size / 1e6:.1f} MB ({size / 1e6 / args.strides:.2f} MB per stride)"
+    )
 
 
 if __name__ == "__main__":

@@ -80,16 +80,38 @@ def test_entities_present(recording):
     p = EntityPaths()
     entities = set(store.schema().entity_paths())
     expected = {f"/{p.body(b)}" for b in BODIES}
-    expected |= {f"/{p.geom(b, g)}" for b, g in [("thigh", "socket"), ("shank", "pylon"), ("shank", "knee_housing"),
-                                                 ("shank", "ankle_housing"), ("foot", "foot_shell")]}
-    expected |= {f"/{p.floor}", f"/{p.contacts}", f"/{p.spring('knee')}", f"/{p.spring('ankle')}", f"/{p.events}",
-                 f"/{p.meta}", f"/{p.lock_state('knee')}", f"/{p.lock_state('ankle')}",
-                 f"/{p.contact_state('heel')}", f"/{p.contact_state('toe')}"}
+    expected |= {
+        f"/{p.geom(b, g)}"
+        for b, g in [
+            ("thigh", "socket"),
+            ("shank", "pylon"),
+            ("shank", "knee_housing"),
+            ("shank", "ankle_housing"),
+            ("foot", "foot_shell"),
+        ]
+    }
+    expected |= {
+        f"/{p.floor}",
+        f"/{p.contacts}",
+        f"/{p.spring('knee')}",
+        f"/{p.spring('ankle')}",
+        f"/{p.events}",
+        f"/{p.meta}",
+        f"/{p.lock_state('knee')}",
+        f"/{p.lock_state('ankle')}",
+        f"/{p.contact_state('heel')}",
+        f"/{p.contact_state('toe')}",
+    }
     for j in ("knee", "ankle"):
-        expected |= {f"/{p.series('angle', j, 'angle')}", f"/{p.series('torque', j, 'gait')}",
-                     f"/{p.series('torque', j, 'delivered')}", f"/{p.series('spring', j, 'series')}",
-                     f"/{p.series('spring', j, 'parallel')}", f"/{p.series('motor_torque', j, 'torque')}",
-                     f"/{p.series('motor_speed', j, 'speed')}"}
+        expected |= {
+            f"/{p.series('angle', j, 'angle')}",
+            f"/{p.series('torque', j, 'gait')}",
+            f"/{p.series('torque', j, 'delivered')}",
+            f"/{p.series('spring', j, 'series')}",
+            f"/{p.series('spring', j, 'parallel')}",
+            f"/{p.series('motor_torque', j, 'torque')}",
+            f"/{p.series('motor_speed', j, 'speed')}",
+        }
     assert expected <= entities, sorted(expected - entities)
     timelines = {c.name for c in store.schema().index_columns()}
     assert {TIMELINE_TIME, TIMELINE_FRAME, TIMELINE_PERCENT} <= timelines
@@ -103,8 +125,13 @@ def test_electrical_series_present_when_pipeline_ran(recording, replay):
     p = EntityPaths()
     entities = set(store.schema().entity_paths())
     for j in ("knee", "ankle"):
-        for group, name in [("current", "current"), ("voltage", "voltage"), ("power", "electrical"),
-                            ("power", "mechanical"), ("temperature", "winding")]:
+        for group, name in [
+            ("current", "current"),
+            ("voltage", "voltage"),
+            ("power", "electrical"),
+            ("power", "mechanical"),
+            ("temperature", "winding"),
+        ]:
             assert f"/{p.series(group, j, name)}" in entities
     assert f"/{p.series('capacitor_voltage', 'with_transfer', 'capacitor')}" in entities
     assert f"/{p.series('battery_current', 'with_transfer', 'battery')}" in entities
@@ -215,11 +242,15 @@ def test_bad_options(replay, tmp_path):
     with pytest.raises(ValueError, match="strides"):
         record_stride(tmp_path / "a.rrd", trace, design=design, gait=gait, strides=0)
     with pytest.raises(RecordingError, match="spawn or connect"):
-        record_stride(tmp_path / "a.rrd", trace, design=design, gait=gait, spawn=True, connect="rerun+http://x/proxy")
+        record_stride(
+            tmp_path / "a.rrd", trace, design=design, gait=gait, spawn=True, connect="rerun+http://x/proxy"
+        )
     assert not (tmp_path / "a.rrd").exists()
 
 
 def test_core_never_imports_rerun():
-    code = ("import sys, mjleg, mjleg.rollout, mjleg.model, mjleg.gait, mjleg.lock, mjleg.trace, mjleg.cli; "
-            "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if 'rerun' in m)")
+    code = (
+        "import sys, mjleg, mjleg.rollout, mjleg.model, mjleg.gait, mjleg.lock, mjleg.trace, mjleg.cli; "
+        "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if 'rerun' in m)"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)

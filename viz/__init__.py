@@ -8,5 +8,14 @@ from __future__ import annotations
 from .paths import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths
 from .recorder import RERUN_VERSION, RecordingError, StrideRecorder, pipeline_arrays, record_stride
 
-__all__ = ["EntityPaths", "RERUN_VERSION", "RecordingError", "StrideRecorder", "TIMELINE_FRAME", "TIMELINE_PERCENT",
-           "TIMELINE_TIME", "pipeline_arrays", "record_stride"]
+__all__ = [
+    "EntityPaths",
+    "RERUN_VERSION",
+    "RecordingError",
+    "StrideRecorder",
+    "TIMELINE_FRAME",
+    "TIMELINE_PERCENT",
+    "TIMELINE_TIME",
+    "pipeline_arrays",
+    "record_stride",
+]

@@ -14,8 +14,9 @@ __all__ = ["default_blueprint"]
 _TABS = ("Mechanics", "Motor", "Energy")
 
 
-def default_blueprint(paths: EntityPaths, groups: Iterable[str], *, hip_start: tuple[float, float, float]
-                      ) -> rrb.Blueprint:
+def default_blueprint(
+    paths: EntityPaths, groups: Iterable[str], *, hip_start: tuple[float, float, float]
+) -> rrb.Blueprint:
     """Blueprint sent with the recording as its default layout.
 
     Args:
@@ -28,14 +29,14 @@ def default_blueprint(paths: EntityPaths, groups: Iterable[str], *, hip_start: t
         group family (mechanics, motor, energy) with one time-series panel per group.
     """
     present = set(groups)
-    hx, _, hz = hip_start
+    hx = hip_start[0]
     view3d = rrb.Spatial3DView(
         origin=paths.world,
         name="Leg (3D)",
         background=[245, 245, 248, 255],
         line_grid=rrb.LineGrid3D(visible=False),
-        # Side view from the subject's right (−y), framing the first stride's stance; the camera does not follow
-        # the leg (orbit or double-click an entity in the viewer to re-frame later strides).
+        # Side view from the subject's right (−y), framing the first stride's stance; the camera does not
+        # follow the leg (orbit or double-click an entity in the viewer to re-frame later strides).
         eye_controls=rrb.EyeControls3D(
             position=[hx + 0.55, -1.5, 0.62],
             look_target=[hx + 0.55, 0.0, 0.5],
@@ -52,8 +53,11 @@ def default_blueprint(paths: EntityPaths, groups: Iterable[str], *, hip_start: t
     left = rrb.Vertical(view3d, lower, row_shares=[3, 2])
     tabs = []
     for tab in _TABS:
-        views = [rrb.TimeSeriesView(origin=paths.group(g.key), name=g.title)
-                 for g in PLOT_GROUPS if g.tab == tab and g.key in present]
+        views = [
+            rrb.TimeSeriesView(origin=paths.group(g.key), name=g.title)
+            for g in PLOT_GROUPS
+            if g.tab == tab and g.key in present
+        ]
         if views:
             tabs.append(rrb.Grid(*views, grid_columns=1 if len(views) <= 3 else 2, name=tab))
     if paths.pipeline in present:

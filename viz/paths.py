@@ -7,14 +7,23 @@ from __future__ import annotations
 
 import dataclasses
 
-__all__ = ["TIMELINE_TIME", "TIMELINE_FRAME", "TIMELINE_PERCENT", "EntityPaths", "PlotGroup", "PLOT_GROUPS",
-           "PIPELINE_QUANTITIES", "plot_group"]
+__all__ = [
+    "TIMELINE_TIME",
+    "TIMELINE_FRAME",
+    "TIMELINE_PERCENT",
+    "EntityPaths",
+    "PlotGroup",
+    "PLOT_GROUPS",
+    "PIPELINE_QUANTITIES",
+    "plot_group",
+]
 
 #: Simulation time since the start of the first recorded stride (Rerun duration timeline) [s].
 TIMELINE_TIME = "sim_time"
 #: Sample index over the whole recording, 0 … samples × strides − 1 (sequence timeline).
 TIMELINE_FRAME = "frame"
-#: Percent of stride × 100, cumulative over the strides (10 000 = one stride; sequence timelines are integers).
+#: Percent of stride × 100, cumulative over the strides (10 000 = one stride; Rerun sequence timelines
+#: are integers).
 TIMELINE_PERCENT = "stride_percent_x100"
 
 
@@ -99,12 +108,16 @@ PLOT_GROUPS: tuple[PlotGroup, ...] = (
     PlotGroup(key="temperature", title="Winding temperature [°C]", tab="Energy"),
     PlotGroup(key="capacitor_voltage", title="Capacitor voltage [V]", tab="Energy"),
     PlotGroup(key="battery_current", title="Battery current [A]", tab="Energy"),
-    PlotGroup(key="state_code", title="State codes (lock: 0 free, 1 armed, 2 locked, 3 fixed; contact 0/1)",
-              tab="Events"),
+    PlotGroup(
+        key="state_code",
+        title="State codes (lock: 0 free, 1 armed, 2 locked, 3 fixed; contact 0/1)",
+        tab="Events",
+    ),
 )
 
 #: Plugin-pipeline quantity (last segment of an ``arrays()`` key) → (plot group, series name). Matching is by
-#: quantity name only, so a user stage that replaces a built-in one with the same array names is plotted alike.
+#: quantity name only, so a user stage that replaces a built-in one with the same array names is
+#: plotted alike.
 PIPELINE_QUANTITIES: dict[str, tuple[str, str]] = {
     "current": ("current", "current"),
     "voltage": ("voltage", "voltage"),

@@ -1,12 +1,14 @@
 """World poses of the leg's bodies and marker points over a recorded stride, from MuJoCo kinematics.
 
 This module does not import Rerun: it turns a :class:`~mjleg.trace.StrideTrace` and its gait into NumPy arrays
-(one row per sample) that :mod:`viz.recorder` sends column-wise. For every sample of the stride the one-leg model
-is posed as the rollout poses it (thigh mocap body at ``(hip_x, 0, hip_y)`` turned by the thigh angle, then the
-joint, rotor and carriage coordinates from the trace) and ``mj_kinematics`` gives ``xpos``/``xquat`` of every body.
+(one row per sample) that :mod:`viz.recorder` sends column-wise. For every sample of the stride the one-leg
+model is posed as the rollout poses it (thigh mocap body at ``(hip_x, 0, hip_y)`` turned by the thigh angle,
+then the joint, rotor and carriage coordinates from the trace) and ``mj_kinematics`` gives ``xpos``/``xquat``
+of every body.
 
 Later strides of a periodic recording differ from the first only by the hip progression (``stride_length`` per
-stride along +x), so the kinematics run once per stride sample and the other strides are the same poses shifted.
+stride along +x), so the kinematics run once per stride sample and the other strides are the same poses
+shifted.
 """
 
 from __future__ import annotations
@@ -49,9 +51,9 @@ def thigh_quaternion(thigh_angle: np.ndarray) -> np.ndarray:
 class SpringAnchors:
     """Where the schematic parallel springs are drawn (body frames, [m]).
 
-    Each lockable parallel spring is drawn from the tip of its carriage arm (the ``<joint>_carriage`` body) to a
-    point on the segment across the joint (the thigh for the knee, the foot for the ankle). The drawing is a
-    schematic: the spring torque itself is in the time series.
+    Each lockable parallel spring is drawn from the tip of its carriage arm (the ``<joint>_carriage`` body)
+    to a point on the segment across the joint (the thigh for the knee, the foot for the ankle). The drawing
+    is a schematic: the spring torque itself is in the time series.
 
     Attributes:
         carriage_tip: arm tip in the carriage body frame, per joint.
@@ -59,9 +61,14 @@ class SpringAnchors:
     """
 
     carriage_tip: dict[str, tuple[float, float, float]] = dataclasses.field(
-        default_factory=lambda: {"knee": (0.0, -0.05, 0.09), "ankle": (0.0, -0.05, -0.05)})
+        default_factory=lambda: {"knee": (0.0, -0.05, 0.09), "ankle": (0.0, -0.05, -0.05)}
+    )
     segment: dict[str, tuple[str, tuple[float, float, float]]] = dataclasses.field(
-        default_factory=lambda: {"knee": ("thigh", (-0.04, -0.05, -0.16)), "ankle": ("foot", (-0.045, -0.05, -0.045))})
+        default_factory=lambda: {
+            "knee": ("thigh", (-0.04, -0.05, -0.16)),
+            "ankle": ("foot", (-0.045, -0.05, -0.045)),
+        }
+    )
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -92,7 +99,7 @@ class LegPoses:
 
 
 def _repeat_strides(one: np.ndarray, strides: int, shift_x: float) -> np.ndarray:
-    """Stack ``strides`` copies of ``one`` (``(n, ..., 3)`` positions) with x shifted by ``shift_x`` per stride."""
+    """Stack ``strides`` copies of ``one`` (``(n, ..., 3)`` positions), x shifted by ``shift_x`` each."""
     out = np.concatenate([one] * strides, axis=0)
     n = one.shape[0]
     offsets = np.repeat(np.arange(strides) * shift_x, n)
@@ -100,12 +107,19 @@ def _repeat_strides(one: np.ndarray, strides: int, shift_x: float) -> np.ndarray
     return out
 
 
-def leg_poses(leg_model: LegModel, trace: StrideTrace, gait: Gait, *, strides: int = 1,
-              anchors: SpringAnchors | None = None) -> LegPoses:
+def leg_poses(
+    leg_model: LegModel,
+    trace: StrideTrace,
+    gait: Gait,
+    *,
+    strides: int = 1,
+    anchors: SpringAnchors | None = None,
+) -> LegPoses:
     """World poses of every body of leg 0 for each sample of ``trace``, repeated over ``strides`` strides.
 
     Args:
-        leg_model: a one-leg model of the design the trace was simulated with (:func:`mjleg.model.build_model`).
+        leg_model: a one-leg model of the design the trace was simulated with
+            (:func:`mjleg.model.build_model`).
         trace: the periodic stride.
         gait: the gait the trace was simulated on (thigh pose and hip progression).
         strides: strides to lay end to end (>= 1); stride ``s`` is shifted by ``s × stride_length`` along +x.

@@ -5,8 +5,8 @@
 
 * 3D: every MuJoCo body's world pose per frame (``Transform3D`` columns) with the segment meshes (the same
   ``trimesh`` geometry the model is built from), rotor marks and carriage arms as static geometry in the body
-  frames; the floor; heel/toe contact points coloured by contact; the lockable parallel springs and carriage arms
-  coloured by lock state;
+  frames; the floor; heel/toe contact points coloured by contact; the lockable parallel springs and carriage
+  arms coloured by lock state;
 * time series on the same timelines: joint angles, gait vs delivered torque, τ_ss / τ_ps / limit torque, motor
   torque and speed, and — when the plugin pipeline ran — current, voltage, electrical and mechanical power,
   winding temperature, capacitor voltage and battery current;
@@ -15,8 +15,8 @@
   properties.
 
 Every per-frame quantity is buffered by :class:`StrideRecorder` and sent with one ``send_columns`` call per
-entity. The file is written to a temporary name in the target folder and renamed when complete, so a failed run
-never leaves a truncated ``.rrd`` under the requested name.
+entity. The file is written to a temporary name in the target folder and renamed when complete, so a failed
+run never leaves a truncated ``.rrd`` under the requested name.
 
 Pinned to rerun-sdk 0.41 (``pyproject.toml``): the columnar and blueprint APIs used here changed between
 releases. The physics core (:mod:`mjleg`) never imports this module or Rerun.
@@ -35,6 +35,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
@@ -59,7 +60,11 @@ log = logging.getLogger(__name__)
 #: Version of the Rerun SDK the recording is written with.
 RERUN_VERSION: str = rr.__version__
 
-_MJ_MESH, _MJ_BOX, _MJ_CAPSULE, _MJ_PLANE = 7, 6, 3, 0  # mujoco.mjtGeom values used below
+_MJ_MESH, _MJ_BOX, _MJ_CAPSULE = (
+    int(mujoco.mjtGeom.mjGEOM_MESH),
+    int(mujoco.mjtGeom.mjGEOM_BOX),
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+)
 
 #: Lock state colours (RGBA): free grey, armed amber, locked red, fixed (no lock) blue.
 LOCK_COLORS: dict[int, tuple[int, int, int, int]] = {
@@ -71,8 +76,16 @@ LOCK_COLORS: dict[int, tuple[int, int, int, int]] = {
 _CONTACT_COLORS = {True: (30, 170, 60, 255), False: (170, 170, 170, 120)}
 _JOINT_COLORS = {"knee": (31, 119, 180, 255), "ankle": (255, 127, 14, 255)}
 _MODE_COLORS = {"with_transfer": (44, 160, 44, 255), "without_transfer": (148, 103, 189, 255)}
-_SHADE = {"reference": 0.55, "gait": 0.55, "parallel": 0.7, "limit": 0.45, "lossy": 0.6, "back_emf": 0.55,
-          "mechanical": 0.55, "housing": 0.55}
+_SHADE = {
+    "reference": 0.55,
+    "gait": 0.55,
+    "parallel": 0.7,
+    "limit": 0.45,
+    "lossy": 0.6,
+    "back_emf": 0.55,
+    "mechanical": 0.55,
+    "housing": 0.55,
+}
 
 
 class RecordingError(MjlegError, OSError):
@@ -98,8 +111,9 @@ class StrideRecorder:
     """Buffers a recording and writes it on :meth:`close` (context manager).
 
     Static data (:meth:`log_static`) and per-frame columns (:meth:`send`, :meth:`send_scalars`) are kept in
-    memory; :meth:`close` opens the sinks (a temporary ``.rrd`` next to ``path``, plus an optional live viewer),
-    sends the blueprint, the static data, one ``send_columns`` per entity, and renames the file into place.
+    memory; :meth:`close` opens the sinks (a temporary ``.rrd`` next to ``path``, plus an optional live
+    viewer), sends the blueprint, the static data, one ``send_columns`` per entity, and renames the file
+    into place.
     Leaving the ``with`` block through an exception discards the temporary file.
 
     Args:
@@ -116,9 +130,18 @@ class StrideRecorder:
         RecordingError: ``path`` is a folder, or both ``spawn`` and ``connect`` are given.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, time: np.ndarray, period: float,
-                 paths: EntityPaths | None = None, application_id: str = "mjleg",
-                 recording_name: str | None = None, spawn: bool = False, connect: str | None = None) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        time: np.ndarray,
+        period: float,
+        paths: EntityPaths | None = None,
+        application_id: str = "mjleg",
+        recording_name: str | None = None,
+        spawn: bool = False,
+        connect: str | None = None,
+    ) -> None:
         self.path = Path(path)
         if self.path.is_dir():
             raise RecordingError(f"cannot write the recording to {self.path}: it is a folder")
@@ -158,11 +181,14 @@ class StrideRecorder:
         """
         idx = np.arange(self.frames) if frames is None else np.asarray(frames, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= self.frames):
-            raise ValueError(f"{path}: frame indices must be in [0, {self.frames}), got [{idx.min()}, {idx.max()}]")
+            raise ValueError(
+                f"{path}: frame indices must be in [0, {self.frames}), got [{idx.min()}, {idx.max()}]"
+            )
         self._columns.append(_Columns(path, idx, columns))
 
-    def send_scalars(self, path: str, values: np.ndarray, *, name: str,
-                     color: tuple[int, int, int, int] | None = None) -> None:
+    def send_scalars(
+        self, path: str, values: np.ndarray, *, name: str, color: tuple[int, int, int, int] | None = None
+    ) -> None:
         """Buffer a scalar series with one value per frame and its static line style."""
         values = np.asarray(values, dtype=float)
         if values.shape != (self.frames,):
@@ -183,9 +209,11 @@ class StrideRecorder:
         t = self.time[frames]
         nanos = np.round(t * 1e9).astype(np.int64).astype("timedelta64[ns]")  # exact, not truncated
         percent_x100 = np.round(t / self.period * 1e4).astype(np.int64)
-        return [rr.TimeColumn(TIMELINE_TIME, duration=nanos),
-                rr.TimeColumn(TIMELINE_FRAME, sequence=frames),
-                rr.TimeColumn(TIMELINE_PERCENT, sequence=percent_x100)]
+        return [
+            rr.TimeColumn(TIMELINE_TIME, duration=nanos),
+            rr.TimeColumn(TIMELINE_FRAME, sequence=frames),
+            rr.TimeColumn(TIMELINE_PERCENT, sequence=percent_x100),
+        ]
 
     def _temp_path(self) -> Path:
         tmp = self.path.parent / f".{self.path.name}.{uuid.uuid4().hex[:12]}.tmp"
@@ -194,7 +222,9 @@ class StrideRecorder:
             with open(tmp, "xb"):  # created with the umask's permissions (mkstemp would give 0600)
                 pass
         except OSError as exc:
-            raise RecordingError(f"cannot write the recording to {self.path}: {exc.strerror or exc}") from None
+            raise RecordingError(
+                f"cannot write the recording to {self.path}: {exc.strerror or exc}"
+            ) from None
         return tmp
 
     def close(self) -> Path:
@@ -244,8 +274,9 @@ class StrideRecorder:
     def __enter__(self) -> StrideRecorder:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is None:
             self.close()
         else:
@@ -274,14 +305,17 @@ def pipeline_arrays(electrical: Any) -> dict[str, np.ndarray]:
         elif isinstance(attr, Mapping):
             source = attr
         else:
-            log.warning("electrical result %s has no arrays; recording without electrical series",
-                        type(electrical).__name__)
+            log.warning(
+                "electrical result %s has no arrays; recording without electrical series",
+                type(electrical).__name__,
+            )
             return {}
     out = {}
     for key, value in dict(source).items():
         try:
             arr = np.asarray(value)
-        except Exception:  # noqa: BLE001 - foreign plugin data; skip what is not an array
+        except Exception as exc:  # noqa: BLE001 - foreign plugin data; skip what is not an array
+            log.debug("electrical entry %r is not an array (%s); not recorded", key, exc)
             continue
         if arr.ndim == 1 and np.issubdtype(arr.dtype, np.number):
             out[str(key)] = arr.astype(float)
@@ -291,8 +325,6 @@ def pipeline_arrays(electrical: Any) -> dict[str, np.ndarray]:
 def _geom_user_transform(model: Any, g: int) -> tuple[np.ndarray, np.ndarray]:
     """Position and (w,x,y,z) quaternion of mesh geom ``g`` as written in the MJCF (compiled pose without
     MuJoCo's re-centring of the mesh on its inertial frame), so the original trimesh vertices can be used."""
-    import mujoco
-
     gq = np.asarray(model.geom_quat[g], float)
     gp = np.asarray(model.geom_pos[g], float)
     mid = int(model.geom_dataid[g])
@@ -313,8 +345,6 @@ def _rgba(model: Any, g: int) -> tuple[int, int, int, int]:
 
 def _log_geometry(recorder: StrideRecorder, leg_model: LegModel, geometry: LegGeometry) -> None:
     """Static geometry of every visual geom (group 1) in its body frame."""
-    import mujoco
-
     m = leg_model.model
     p = recorder.paths
     prefix = leg_model.prefix[0]
@@ -332,21 +362,30 @@ def _log_geometry(recorder: StrideRecorder, leg_model: LegModel, geometry: LegGe
             mesh_name = m.mesh(int(m.geom_dataid[g])).name.removeprefix(prefix)
             tm = meshes[mesh_name]
             pos, quat = _geom_user_transform(m, g)
-            recorder.log_static(path, rr.Transform3D(translation=pos, quaternion=quat_wxyz_to_xyzw(quat)),
-                                rr.Mesh3D(vertex_positions=np.asarray(tm.vertices, np.float32),
-                                          triangle_indices=np.asarray(tm.faces, np.uint32),
-                                          vertex_normals=np.asarray(tm.vertex_normals, np.float32),
-                                          albedo_factor=rgba))
+            recorder.log_static(
+                path,
+                rr.Transform3D(translation=pos, quaternion=quat_wxyz_to_xyzw(quat)),
+                rr.Mesh3D(
+                    vertex_positions=np.asarray(tm.vertices, np.float32),
+                    triangle_indices=np.asarray(tm.faces, np.uint32),
+                    vertex_normals=np.asarray(tm.vertex_normals, np.float32),
+                    albedo_factor=rgba,
+                ),
+            )
         elif gtype == _MJ_BOX:
-            recorder.log_static(path, rr.Transform3D(translation=m.geom_pos[g],
-                                                     quaternion=quat_wxyz_to_xyzw(m.geom_quat[g])),
-                                rr.Boxes3D(half_sizes=[m.geom_size[g]], colors=[rgba], fill_mode="solid"))
+            recorder.log_static(
+                path,
+                rr.Transform3D(translation=m.geom_pos[g], quaternion=quat_wxyz_to_xyzw(m.geom_quat[g])),
+                rr.Boxes3D(half_sizes=[m.geom_size[g]], colors=[rgba], fill_mode="solid"),
+            )
         elif gtype == _MJ_CAPSULE:
             radius, half = float(m.geom_size[g][0]), float(m.geom_size[g][1])
             # MuJoCo capsules are centred on the geom frame along its z axis; Rerun's start at the origin.
-            recorder.log_static(path, rr.Transform3D(translation=m.geom_pos[g],
-                                                     quaternion=quat_wxyz_to_xyzw(m.geom_quat[g])),
-                                rr.Capsules3D(lengths=[2 * half], radii=[radius], translations=[[0, 0, -half]]))
+            recorder.log_static(
+                path,
+                rr.Transform3D(translation=m.geom_pos[g], quaternion=quat_wxyz_to_xyzw(m.geom_quat[g])),
+                rr.Capsules3D(lengths=[2 * half], radii=[radius], translations=[[0, 0, -half]]),
+            )
         else:
             log.debug("geom %s of type %s not drawn", gname, mujoco.mjtGeom(gtype).name)
 
@@ -367,8 +406,8 @@ def _edges(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _zigzag(ends: np.ndarray, *, coils: int = 6, width: float = 0.012) -> np.ndarray:
-    """Zig-zag spring polylines between ``ends[:, 0]`` and ``ends[:, 1]`` (``(m, 2, 3)``) → ``(m, 2 coils + 3, 3)``,
-    wiggling in the sagittal (x–z) plane."""
+    """Zig-zag spring polylines between ``ends[:, 0]`` and ``ends[:, 1]`` (``(m, 2, 3)``), shape
+    ``(m, 2 coils + 3, 3)``, wiggling in the sagittal (x–z) plane."""
     a, b = ends[:, 0], ends[:, 1]
     axis = b - a
     length = np.linalg.norm(axis, axis=1, keepdims=True)
@@ -382,24 +421,39 @@ def _zigzag(ends: np.ndarray, *, coils: int = 6, width: float = 0.012) -> np.nda
     return a[:, None] + s[None, :, None] * axis[:, None] + width * wiggle[None, :, None] * normal[:, None]
 
 
-def _floor(recorder: StrideRecorder, x_range: tuple[float, float], *, half_width: float = 0.4,
-           spacing: float = 0.25) -> None:
+def _floor(
+    recorder: StrideRecorder, x_range: tuple[float, float], *, half_width: float = 0.4, spacing: float = 0.25
+) -> None:
     x0, x1 = x_range
     y0, y1 = -half_width, half_width
     verts = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]], np.float32)
-    recorder.log_static(recorder.paths.floor, rr.Mesh3D(vertex_positions=verts, triangle_indices=[[0, 1, 2], [0, 2, 3]],
-                                                        vertex_normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
-                                                        albedo_factor=(205, 205, 210, 255)))
+    recorder.log_static(
+        recorder.paths.floor,
+        rr.Mesh3D(
+            vertex_positions=verts,
+            triangle_indices=[[0, 1, 2], [0, 2, 3]],
+            vertex_normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
+            albedo_factor=(205, 205, 210, 255),
+        ),
+    )
     xs = np.arange(math.floor(x0 / spacing) * spacing, x1 + 1e-9, spacing)
     ys = np.arange(math.ceil(y0 / spacing) * spacing, y1 + 1e-9, spacing)
     lines = [[[x, y0, 1e-4], [x, y1, 1e-4]] for x in xs if x0 <= x <= x1]
     lines += [[[x0, y, 1e-4], [x1, y, 1e-4]] for y in ys]
-    recorder.log_static(f"{recorder.paths.floor}/grid",
-                        rr.LineStrips3D(lines, colors=[(165, 165, 172, 255)], radii=[0.0015]))
+    recorder.log_static(
+        f"{recorder.paths.floor}/grid", rr.LineStrips3D(lines, colors=[(165, 165, 172, 255)], radii=[0.0015])
+    )
 
 
-def _metadata_markdown(trace: StrideTrace, design: LegDesign, gait: Gait, motors: dict[str, Any],
-                       strides: int, versions: dict[str, str], series: Sequence[str]) -> str:
+def _metadata_markdown(
+    trace: StrideTrace,
+    design: LegDesign,
+    gait: Gait,
+    motors: dict[str, Any],
+    strides: int,
+    versions: dict[str, str],
+    series: Sequence[str],
+) -> str:
     lines = [
         "# mjleg stride replay",
         "",
@@ -408,7 +462,8 @@ def _metadata_markdown(trace: StrideTrace, design: LegDesign, gait: Gait, motors
         f"(residual {trace.periodicity_residual:.2e} N·m)",
         f"* gait source: `{gait.source}` (stride length {gait.stride_length:.3f} m)",
         "* versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
-        f"* timelines: `{TIMELINE_TIME}` (s, continuous over the strides), `{TIMELINE_FRAME}` (sample index), "
+        f"* timelines: `{TIMELINE_TIME}` (s, continuous over the strides), "
+        f"`{TIMELINE_FRAME}` (sample index), "
         f"`{TIMELINE_PERCENT}` (percent of stride × 100, cumulative: 10000 = one stride)",
         "* units: SI, angles in degrees in the plots; signs as in `mjleg.trace` (knee flexion / ankle "
         "dorsiflexion positive, torques along the positive joint angle)",
@@ -466,7 +521,8 @@ def record_stride(
         The path written.
 
     Raises:
-        RecordingError: the file cannot be written (the message names the path), or spawn and connect both set.
+        RecordingError: the file cannot be written (the message names the path), or spawn and connect are
+            both set.
         ValueError: ``strides`` < 1 or the electrical arrays do not match the trace.
     """
     if not isinstance(strides, int) or strides < 1:
@@ -482,12 +538,18 @@ def record_stride(
     rep = lambda a: np.tile(np.asarray(a), strides)  # noqa: E731 - periodic series over the strides
 
     motors = {j: dataclasses.asdict(get_motor(design.joint(j).motor)) for j in JOINTS}
-    versions = {"mjleg": mjleg_version, "rerun-sdk": RERUN_VERSION,
-                **{k: str(v) for k, v in trace.meta.get("versions", {}).items() if k != "mjleg"}}
-    name = (f"mjleg replay: knee {design.knee.config.value}/{design.knee.motor}, "
-            f"ankle {design.ankle.config.value}/{design.ankle.motor}, {strides} stride(s)")
-    recorder = StrideRecorder(path, time=time, period=trace.period, paths=p, recording_name=name, spawn=spawn,
-                              connect=connect)
+    versions = {
+        "mjleg": mjleg_version,
+        "rerun-sdk": RERUN_VERSION,
+        **{k: str(v) for k, v in trace.meta.get("versions", {}).items() if k != "mjleg"},
+    }
+    name = (
+        f"mjleg replay: knee {design.knee.config.value}/{design.knee.motor}, "
+        f"ankle {design.ankle.config.value}/{design.ankle.motor}, {strides} stride(s)"
+    )
+    recorder = StrideRecorder(
+        path, time=time, period=trace.period, paths=p, recording_name=name, spawn=spawn, connect=connect
+    )
     with recorder:
         # ---- 3D scene
         poses = leg_poses(leg_model, trace, gait, strides=strides)
@@ -505,7 +567,9 @@ def record_stride(
         def scalars(group: str, owner: str, sname: str, values: np.ndarray, label: str) -> None:
             ep = p.series(group, owner, sname)
             color = _JOINT_COLORS.get(owner) or _MODE_COLORS.get(owner)
-            recorder.send_scalars(ep, rep(values), name=label, color=None if color is None else _shade(color, sname))
+            recorder.send_scalars(
+                ep, rep(values), name=label, color=None if color is None else _shade(color, sname)
+            )
             series.append(ep)
 
         for j in JOINTS:
@@ -546,23 +610,39 @@ def record_stride(
         _send_events(recorder, trace, strides)
 
         # ---- metadata and layout
-        recorder.log_static(p.meta, rr.TextDocument(
-            _metadata_markdown(trace, design, gait, motors, strides, versions, series), media_type="text/markdown"))
-        recorder.property("mjleg", design_json=json.dumps(design.to_dict()), knee_motor=design.knee.motor,
-                          ankle_motor=design.ankle.motor, gait_source=gait.source, strides=strides,
-                          samples_per_stride=n, period_s=trace.period, **{f"version_{k}": v for k, v in versions.items()})
+        recorder.log_static(
+            p.meta,
+            rr.TextDocument(
+                _metadata_markdown(trace, design, gait, motors, strides, versions, series),
+                media_type="text/markdown",
+            ),
+        )
+        recorder.property(
+            "mjleg",
+            design_json=json.dumps(design.to_dict()),
+            knee_motor=design.knee.motor,
+            ankle_motor=design.ankle.motor,
+            gait_source=gait.source,
+            strides=strides,
+            samples_per_stride=n,
+            period_s=trace.period,
+            **{f"version_{k}": v for k, v in versions.items()},
+        )
         recorder.blueprint = default_blueprint(p, groups, hip_start=tuple(poses.hip[0]))
     return recorder.path
 
 
 def _send_bodies(recorder: StrideRecorder, poses: LegPoses) -> None:
     for i, body in enumerate(poses.bodies):
-        recorder.send(recorder.paths.body(body),
-                      rr.Transform3D.columns(translation=poses.position[:, i], quaternion=poses.quaternion_xyzw[:, i]))
+        recorder.send(
+            recorder.paths.body(body),
+            rr.Transform3D.columns(translation=poses.position[:, i], quaternion=poses.quaternion_xyzw[:, i]),
+        )
 
 
-def _send_contacts(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, leg_model: LegModel,
-                   strides: int) -> None:
+def _send_contacts(
+    recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, leg_model: LegModel, strides: int
+) -> None:
     m = leg_model.model
     prefix = leg_model.prefix[0]
     radii = [float(m.geom_size[m.geom(prefix + g).id][0]) for g in ("heel", "toe")]
@@ -581,16 +661,23 @@ def _send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses,
     for j in JOINTS:
         jt = trace.joint(j)
         code = np.tile(jt.lock_state, strides).astype(int)
-        colors = np.array([LOCK_COLORS.get(int(c), (0, 0, 0, 255)) for c in range(4)], np.uint8)[np.clip(code, 0, 3)]
+        colors = np.array([LOCK_COLORS.get(int(c), (0, 0, 0, 255)) for c in range(4)], np.uint8)[
+            np.clip(code, 0, 3)
+        ]
         load = np.abs(np.tile(jt.parallel_torque, strides))
         peak = float(load.max()) or 1.0
         radii = (0.002 + 0.004 * load / peak).astype(np.float32)
         path = recorder.paths.spring(j)
-        recorder.send(path, rr.LineStrips3D.columns(strips=_zigzag(poses.spring[j]), colors=colors, radii=radii))
+        recorder.send(
+            path, rr.LineStrips3D.columns(strips=_zigzag(poses.spring[j]), colors=colors, radii=radii)
+        )
         # The carriage arm takes the lock colour too (only where the state changes: latest-at holds it).
         changes = _change_frames(code)
-        recorder.send(recorder.paths.geom(f"{j}_carriage", f"{j}_carriage_arm"),
-                      rr.Capsules3D.columns(colors=colors[changes]), frames=changes)
+        recorder.send(
+            recorder.paths.geom(f"{j}_carriage", f"{j}_carriage_arm"),
+            rr.Capsules3D.columns(colors=colors[changes]),
+            frames=changes,
+        )
 
 
 def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> None:
@@ -602,37 +689,62 @@ def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> 
     _, toe_off = _edges(trace.toe_contact)
     for s in range(strides):
         base = s * n
-        rows += [(base + int(k), f"heel contact (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 170, 60, 255))
-                 for k in heel_on]
-        rows += [(base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
-                 for k in toe_off]
+        rows += [
+            (base + int(k), f"heel contact (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 170, 60, 255))
+            for k in heel_on
+        ]
+        rows += [
+            (base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
+            for k in toe_off
+        ]
         for e in trace.events:
             k = min(int(round(e.time / dt)), n - 1)
-            verb = {"armed": "armed", "locked": "locked", "free": "unlocked", "fixed": "fixed"}.get(e.target, e.target)
-            text = (f"{e.joint} lock {verb} ({e.source} → {e.target}: {e.cause}) at {math.degrees(e.angle):.1f}°, "
-                    f"load {e.load:.2f} N·m (stride {s + 1}, {100 * e.time / trace.period:.1f} %)")
+            verb = {"armed": "armed", "locked": "locked", "free": "unlocked", "fixed": "fixed"}.get(
+                e.target, e.target
+            )
+            text = (
+                f"{e.joint} lock {verb} ({e.source} → {e.target}: {e.cause}) "
+                f"at {math.degrees(e.angle):.1f}°, "
+                f"load {e.load:.2f} N·m (stride {s + 1}, {100 * e.time / trace.period:.1f} %)"
+            )
             color = LOCK_COLORS.get(int(LockState[e.target.upper()]), (0, 0, 0, 255))
             rows.append((base + k, text, "INFO", color))
     rows.sort(key=lambda r: r[0])
     if rows:
-        recorder.send(p.events, rr.TextLog.columns(text=[r[1] for r in rows], level=[r[2] for r in rows],
-                                                   color=np.array([r[3] for r in rows], np.uint8)),
-                      frames=np.array([r[0] for r in rows]))
+        recorder.send(
+            p.events,
+            rr.TextLog.columns(
+                text=[r[1] for r in rows],
+                level=[r[2] for r in rows],
+                color=np.array([r[3] for r in rows], np.uint8),
+            ),
+            frames=np.array([r[0] for r in rows]),
+        )
 
     names = [s.name.lower() for s in LockState]
-    lock_cfg = rr.StateConfiguration(values=names, labels=[s.capitalize() for s in names],
-                                     colors=[LOCK_COLORS[int(s)] for s in LockState])
+    lock_cfg = rr.StateConfiguration(
+        values=names, labels=[s.capitalize() for s in names], colors=[LOCK_COLORS[int(s)] for s in LockState]
+    )
     for j in JOINTS:
         code = np.tile(trace.joint(j).lock_state, strides).astype(int)
         changes = _change_frames(code)
         recorder.log_static(p.lock_state(j), lock_cfg)
-        recorder.send(p.lock_state(j), rr.StateChange.columns(state=[names[int(c)] for c in code[changes]]),
-                      frames=changes)
-    contact_cfg = rr.StateConfiguration(values=["on", "off"], labels=["contact", "no contact"],
-                                        colors=[_CONTACT_COLORS[True], (200, 200, 200, 255)])
+        recorder.send(
+            p.lock_state(j),
+            rr.StateChange.columns(state=[names[int(c)] for c in code[changes]]),
+            frames=changes,
+        )
+    contact_cfg = rr.StateConfiguration(
+        values=["on", "off"],
+        labels=["contact", "no contact"],
+        colors=[_CONTACT_COLORS[True], (200, 200, 200, 255)],
+    )
     for point, flag in (("heel", trace.heel_contact), ("toe", trace.toe_contact)):
         f = np.tile(np.asarray(flag, bool), strides)
         changes = _change_frames(f)
         recorder.log_static(p.contact_state(point), contact_cfg)
-        recorder.send(p.contact_state(point), rr.StateChange.columns(state=["on" if v else "off" for v in f[changes]]),
-                      frames=changes)
+        recorder.send(
+            p.contact_state(point),
+            rr.StateChange.columns(state=["on" if v else "off" for v in f[changes]]),
+            frames=changes,
+        )

@@ -38,8 +38,15 @@ def _rerun_executable() -> str:
     return found
 
 
-def screenshot(recording: str | os.PathLike[str], out: str | os.PathLike[str], *, sim_time: float | None = None,
-               size: tuple[int, int] = (1600, 1000), port: int = 9877, settle_s: float = 6.0) -> Path:
+def screenshot(
+    recording: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    sim_time: float | None = None,
+    size: tuple[int, int] = (1600, 1000),
+    port: int = 9877,
+    settle_s: float = 6.0,
+) -> Path:
     """Open ``recording`` in a headless viewer, move the time cursor and save a PNG of the whole viewer.
 
     Args:
@@ -56,8 +63,17 @@ def screenshot(recording: str | os.PathLike[str], out: str | os.PathLike[str], *
     from rerun.experimental import ViewerClient
 
     out = Path(out).resolve()
-    cmd = [_rerun_executable(), "--headless", "--renderer", "vulkan", "--window-size", f"{size[0]}x{size[1]}",
-           "--port", str(port), "--hide-welcome-screen"]
+    cmd = [
+        _rerun_executable(),
+        "--headless",
+        "--renderer",
+        "vulkan",
+        "--window-size",
+        f"{size[0]}x{size[1]}",
+        "--port",
+        str(port),
+        "--hide-welcome-screen",
+    ]
     env = dict(os.environ, RERUN_ANALYTICS="0")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)  # noqa: S603
     try:
