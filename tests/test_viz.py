@@ -18,7 +18,8 @@ from mjleg.gait import default_gait  # noqa: E402
 from mjleg.params import default_design  # noqa: E402
 from mjleg.rollout import simulate_design  # noqa: E402
 from viz import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths, RecordingError, record_stride  # noqa: E402
-from viz.poses import quat_wxyz_to_xyzw, thigh_quaternion  # noqa: E402
+from mjleg.rollout import thigh_pose  # noqa: E402
+from viz.poses import quat_wxyz_to_xyzw  # noqa: E402
 
 STRIDES = 2
 BODIES = ("thigh", "shank", "knee_rotor", "knee_carriage", "ankle_rotor", "ankle_carriage", "foot")
@@ -185,7 +186,7 @@ def test_body_poses_follow_the_gait(recording, replay):
     np.testing.assert_allclose(pos[:n, 2], s.hip_y, atol=1e-6)
     np.testing.assert_allclose(pos[n:, 0] - pos[:n, 0], gait.stride_length, atol=1e-6)  # progression
     q = np.array(quat).reshape(-1, 4)[:n]
-    expected = quat_wxyz_to_xyzw(thigh_quaternion(s.thigh_angle))
+    expected = quat_wxyz_to_xyzw(thigh_pose(s)[1])
     np.testing.assert_allclose(np.abs(np.sum(q * expected, axis=1)), 1.0, atol=1e-6)
 
 

@@ -2,7 +2,7 @@
 
 This module does not import Rerun: it turns a :class:`~mjleg.trace.StrideTrace` and its gait into NumPy arrays
 (one row per sample) that :mod:`viz.recorder` sends column-wise. For every sample of the stride the one-leg
-model is posed as the rollout poses it (thigh mocap body at ``(hip_x, 0, hip_y)`` turned by the thigh angle,
+model is posed as the rollout poses it (thigh mocap pose from :func:`mjleg.rollout.thigh_pose`,
 then the joint, rotor and carriage coordinates from the trace) and ``mj_kinematics`` gives ``xpos``/``xquat``
 of every body.
 
@@ -20,9 +20,10 @@ import numpy as np
 
 from mjleg.gait import Gait
 from mjleg.model import JOINTS, LegModel
+from mjleg.rollout import thigh_pose
 from mjleg.trace import StrideTrace
 
-__all__ = ["WXYZ_TO_XYZW", "SpringAnchors", "LegPoses", "leg_poses", "quat_wxyz_to_xyzw", "thigh_quaternion"]
+__all__ = ["WXYZ_TO_XYZW", "SpringAnchors", "LegPoses", "leg_poses", "quat_wxyz_to_xyzw"]
 
 #: Column order that turns MuJoCo quaternions (w, x, y, z) into Rerun quaternions (x, y, z, w).
 WXYZ_TO_XYZW: tuple[int, int, int, int] = (1, 2, 3, 0)
@@ -31,20 +32,6 @@ WXYZ_TO_XYZW: tuple[int, int, int, int] = (1, 2, 3, 0)
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """Reorder MuJoCo quaternions ``(..., 4)`` in (w, x, y, z) to Rerun's (x, y, z, w)."""
     return np.asarray(q, dtype=float)[..., list(WXYZ_TO_XYZW)]
-
-
-def thigh_quaternion(thigh_angle: np.ndarray) -> np.ndarray:
-    """MuJoCo quaternions (w, x, y, z) of the thigh mocap body, ``(n, 4)``.
-
-    Same convention as the rollout (:mod:`mjleg.rollout`): a rotation about −y by (thigh angle − 90°), the
-    thigh angle being measured from the horizontal [rad]. Re-implemented here so that the viewer does not
-    depend on the rollout's private helpers.
-    """
-    half = 0.5 * (np.asarray(thigh_angle, dtype=float) - 0.5 * np.pi)
-    q = np.zeros((half.size, 4))
-    q[:, 0] = np.cos(half)
-    q[:, 2] = -np.sin(half)
-    return q
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -149,8 +136,7 @@ def leg_poses(
     toe = np.zeros((n, 3))
     spring = {j: np.zeros((n, 2, 3)) for j in JOINTS}
     mocap = leg_model.mocap_ids[0]
-    thigh_pos = np.column_stack([s.hip_x, np.zeros_like(s.hip_x), s.hip_y])
-    thigh_quat = thigh_quaternion(s.thigh_angle)
+    thigh_pos, thigh_quat = thigh_pose(s)
     for k in range(n):
         d.mocap_pos[mocap] = thigh_pos[k]
         d.mocap_quat[mocap] = thigh_quat[k]
