@@ -296,6 +296,39 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     return 0 if result.feasible else 1
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import StudySettings, quick_settings, run_study, write_report
+
+    gait = _load_gait_from_args(args)
+    over: dict[str, Any] = {"workers": args.workers, "seed": args.seed}
+    for key in ("swarm", "iterations"):
+        if getattr(args, key) is not None:
+            over["swarm_size" if key == "swarm" else key] = getattr(args, key)
+    if args.timestep is not None:
+        over["timestep"] = args.timestep
+    if args.motors:
+        over["motors"] = tuple(args.motors)
+    settings = quick_settings(**over) if args.quick else StudySettings(**over)
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=5 * len(settings.motors), desc="study", unit="opt", dynamic_ncols=True)
+
+    def progress(case: Any, done: int, total: int) -> None:
+        if bar is not None:
+            bar.set_postfix_str(f"{case.key} {'ok' if case.result.feasible else 'infeasible'}")
+            bar.update(1)
+
+    result = run_study(gait, settings=settings, on_case=progress)
+    if bar is not None:
+        bar.close()
+    written = write_report(result, args.out)
+    print((Path(args.out) / "report.md").read_text(encoding="utf-8").split("## Why")[0])
+    print(f"report written to {args.out} ({len(written)} files, {result.wall_time_s:.0f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -351,6 +384,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_gait_args(p)
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("study", help="the paper's study: every optimisation, the supply with and without "
+                                     "transfer, tables, figures and the comparison with the paper")
+    p.add_argument("--out", default="study-report", help="report directory (default study-report)")
+    p.add_argument("--quick", action="store_true", help="small swarm (6 x 4 iterations, 2 ms): a smoke run")
+    p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 20; quick 6)")
+    p.add_argument("--iterations", type=int, default=None, help="iterations per optimisation (default 30; quick 4)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=2, help="optimisations run in parallel (default 2)")
+    p.add_argument("--motor", dest="motors", action="append", default=[],
+                   help="only this motor (repeatable; default EC30-4p, EC22-4p, BP3274-4p)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_gait_args(p)
+    p.set_defaults(func=_cmd_study, timestep=None)  # None: the study's own default (1 ms; quick 2 ms)
     return parser
 
 

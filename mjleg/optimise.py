@@ -97,7 +97,7 @@ CONSTRAINTS: tuple[str, ...] = ("voltage", "rms_torque", "motor_speed", "gearhea
 #: Largest relative violation counted per constraint (keeps non-finite metrics ordered).
 _MAX_VIOLATION = 1e3
 #: Thermal model resolution inside the objective: i² is averaged over blocks of about this length [s].
-THERMAL_BLOCK_S = 0.01
+THERMAL_BLOCK_S = 0.05
 
 
 # --------------------------------------------------------------------------------------------------- space
@@ -428,8 +428,8 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
 
     Drivetrain losses (eq. 11), motor current, voltage and power (eqs. 12–17) and the periodic winding
     temperature (two-node thermal network). The thermal network is driven by i² averaged over blocks of
-    about :data:`THERMAL_BLOCK_S` (the winding time constant is seconds; the peak temperature moves by < 0.01 K
-    against the full resolution, see docs/optimise.md), which makes it ~7× faster. A design whose mean-current
+    about :data:`THERMAL_BLOCK_S` (the winding time constants are 2–22 s; the peak temperature moves by
+    < 0.1 K against the full resolution, see docs/optimise.md), which makes it ~25× faster. A design whose mean-current
     steady state is already above :data:`THERMAL_SHORTCUT_FACTOR` × the maximum gets that estimate instead.
 
     Returns:
@@ -557,6 +557,10 @@ def constraint_reports(problem: Problem, metrics: Mapping[str, float]) -> list[C
 MetricFn = Callable[[StrideTrace, LegDesign, str], Mapping[str, float]]
 
 
+#: Contact schedules by (id(gait), timestep); the gait is kept alive with it so the id stays valid.
+_CONTACTS: dict[tuple[int, float], tuple[Gait, Any]] = {}
+
+
 class _Bank:
     """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker)."""
 
@@ -569,7 +573,10 @@ class _Bank:
         self.base_leg = default_design()
         mid = 0.5 * (space.lower + space.upper)
         self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep)
-        self.contacts = contact_schedule(gait, timestep=timestep)
+        key = (id(gait), float(timestep))
+        if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
+            _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))
+        self.contacts = _CONTACTS[key][1]
         self.settings = RolloutSettings(max_strides=max_strides)
 
     def run(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:
@@ -660,6 +667,7 @@ class RolloutEvaluator:
         self.chunk = -(-swarm_size // self.workers)
         args = (problem.space, gait, problem.timestep, problem.max_strides, self.chunk, metric)
         self._local: _Bank | None = None
+        self._single: _Bank | None = None
         self._pool: ProcessPoolExecutor | None = None
         if self.workers == 1:
             self._local = _Bank(*args)
@@ -692,6 +700,27 @@ class RolloutEvaluator:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return evaluate_cost(self.problem, self.metrics(x))[0]
 
+    def evaluate_one(self, x: np.ndarray) -> tuple[dict[str, float], StrideTrace]:
+        """Metrics and stride trace of one design vector (a one-leg bank in this process, built once)."""
+        import warnings
+
+        if self._single is None:
+            p = self.problem
+            self._single = _Bank(p.space, self.gait, p.timestep, p.max_strides, 1, self.metric)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rows, traces = self._single.run(np.asarray(x, dtype=float)[None, :])
+        return rows[0], traces[0]
+
+    def with_problem(self, problem: Problem) -> RolloutEvaluator:
+        """Reuse this evaluator (banks, workers) for a problem with the same design space and rollout settings
+        (e.g. other weights or relaxations)."""
+        p = self.problem
+        if (problem.space, problem.timestep, problem.max_strides) != (p.space, p.timestep, p.max_strides):
+            raise OptimiseError("with_problem: the design space, timestep and max_strides must not change")
+        self.problem = problem
+        return self
+
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
@@ -715,7 +744,8 @@ class PSOSettings:
         seed: seed of the swarm's random state (same seed → same result, bit for bit).
         inertia: w [-]; cognitive: c1 [-]; social: c2 [-].
         velocity_clamp: largest velocity component in units of the bound width [-] (``None``: no clamp).
-        boundary: pyswarms boundary strategy, ``reflective`` (default) or ``nearest``.
+        boundary: pyswarms boundary strategy: ``nearest`` (default: a particle leaving the box lands on the
+            bound, so optima on a bound, e.g. N_red = 150 without gearhead, are reachable) or ``reflective``.
     """
 
     swarm_size: int = 40
@@ -725,7 +755,7 @@ class PSOSettings:
     cognitive: float = 1.49618
     social: float = 1.49618
     velocity_clamp: float | None = 0.25
-    boundary: str = "reflective"
+    boundary: str = "nearest"
 
     def __post_init__(self) -> None:
         for name, low in (("swarm_size", 2), ("iterations", 1), ("seed", 0)):
@@ -1044,7 +1074,8 @@ def _electrical_summary(trace: StrideTrace, design: LegDesign) -> dict[str, Any]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            result = run_electrical(trace, design, stages=("drivetrain", "motor", "thermal", "energy"))
+            # thermal is in the metrics already (and is the slow stage); supply is the study's business
+            result = run_electrical(trace, design, stages=("drivetrain", "motor", "energy"))
         except MjlegError as exc:  # keep the optimisation result even if a stage refuses
             return {"error": str(exc)}
     return _sanitize(summary_dict(result))
@@ -1078,6 +1109,7 @@ def optimise(
     log_path: str | Path | None = None,
     on_iteration: Callable[[IterationRecord], None] | None = None,
     keep_trace: bool = False,
+    evaluator: RolloutEvaluator | None = None,
 ) -> OptimisationResult:
     """Optimise one joint's design on the MuJoCo rollout and report the best design.
 
@@ -1091,6 +1123,8 @@ def optimise(
             history on resume, so it always matches the run).
         on_iteration: progress callback.
         keep_trace: keep the best design's stride trace in the result (for plots).
+        evaluator: an open :class:`RolloutEvaluator` for the same design space to reuse (its banks and workers;
+            it is not closed here); by default one is made and closed.
     """
     t0 = time.perf_counter()
     names = problem.space.names
@@ -1102,21 +1136,21 @@ def optimise(
         if on_iteration is not None:
             on_iteration(rec)
 
-    with RolloutEvaluator(problem, gait, swarm_size=settings.swarm_size, workers=workers) as evaluator:
+    own = evaluator is None
+    ev = (RolloutEvaluator(problem, gait, swarm_size=settings.swarm_size, workers=workers) if own
+          else evaluator.with_problem(problem))
+    try:
         if logp is not None:
             previous = checkpoint_history(checkpoint) if resume and checkpoint is not None else []
             atomic_write_text(logp, "".join(json.dumps(h.to_dict(names)) + "\n" for h in previous))
-        run = run_pso(evaluator, problem.space.lower, problem.space.upper, settings=settings,
+        run = run_pso(ev, problem.space.lower, problem.space.upper, settings=settings,
                       checkpoint=checkpoint, resume=resume, fingerprint=problem.fingerprint(),
                       on_iteration=record if logp is not None or on_iteration is not None else None)
-    best = run.best_position
-    bank = _Bank(problem.space, gait, problem.timestep, problem.max_strides, 1, joint_metrics)
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        rows, traces = bank.run(best[None, :])
-    metrics = rows[0]
+        best = run.best_position
+        metrics, trace = ev.evaluate_one(best)
+    finally:
+        if own:
+            ev.close()
     arrays = {k: np.array([v]) for k, v in metrics.items()}
     cost, objective, _ = evaluate_cost(problem, arrays)
     reports = tuple(constraint_reports(problem, metrics))
@@ -1124,6 +1158,6 @@ def optimise(
     return OptimisationResult(
         problem=problem, settings=settings, design=design, parameters=problem.space.named(best),
         cost=float(cost[0]), objective=float(objective[0]), feasible=all(c.satisfied for c in reports),
-        metrics=metrics, constraints=reports, electrical=_electrical_summary(traces[0], design),
+        metrics=metrics, constraints=reports, electrical=_electrical_summary(trace, design),
         history=run.history, resumed_from=run.resumed_from, wall_time_s=time.perf_counter() - t0,
-        workers=evaluator.workers, trace=traces[0] if keep_trace else None)
+        workers=ev.workers, trace=trace if keep_trace else None)
