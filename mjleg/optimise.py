@@ -397,7 +397,7 @@ def make_problem(
 #: Per-particle metrics produced by :func:`joint_metrics` (all floats, SI units).
 METRICS: tuple[str, ...] = (
     "electrical_energy", "regenerated_energy", "mechanical_energy", "joint_work", "peak_electrical_power",
-    "peak_voltage", "rms_motor_torque", "peak_motor_torque", "peak_motor_speed", "peak_winding_temperature",
+    "peak_electrical_power_raw", "peak_voltage", "rms_motor_torque", "peak_motor_torque", "peak_motor_speed", "peak_winding_temperature",
     "reduction",
 )
 
@@ -413,6 +413,20 @@ def _block_length(n: int, dt: float) -> int:
 #: Skip the periodic thermal solution when the mean-current steady state already exceeds this multiple of the
 #: motor's maximum winding temperature (the design is far infeasible; its value is then that estimate).
 THERMAL_SHORTCUT_FACTOR = 1.5
+
+
+#: Window of the periodic running mean applied to the electrical power before taking its peak [s].
+PEAK_POWER_WINDOW_S = 0.01
+
+
+def _periodic_mean(y: np.ndarray, dt: float, window_s: float) -> np.ndarray:
+    """Centred periodic running mean of ``y`` over ``window_s`` (at least one sample)."""
+    w = max(1, int(round(window_s / dt)))
+    if w == 1:
+        return np.asarray(y, dtype=float)
+    pad = w // 2
+    wrapped = np.concatenate([y[-pad:], y, y[: w - pad - 1]])
+    return np.convolve(wrapped, np.ones(w) / w, mode="valid")
 
 
 def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
@@ -431,6 +445,11 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     about :data:`THERMAL_BLOCK_S` (the winding time constants are 2–22 s; the peak temperature moves by
     < 0.1 K against the full resolution, see docs/optimise.md), which makes it ~25× faster. A design whose mean-current
     steady state is already above :data:`THERMAL_SHORTCUT_FACTOR` × the maximum gets that estimate instead.
+
+    The peak electrical power is taken on the power after a periodic running mean over
+    :data:`PEAK_POWER_WINDOW_S` (10 ms): the raw peak is a spike at the lock transitions whose height grows as the
+    timestep shrinks (18 % median change from 1 ms to 0.5 ms on random designs), the filtered one converges
+    (see docs/optimise.md); the raw value is kept as ``peak_electrical_power_raw``.
 
     Returns:
         ``{metric: value}`` for every name in :data:`METRICS`; non-finite values mark a failed rollout.
@@ -464,7 +483,8 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
         "regenerated_energy": -stride_integral(np.minimum(mot.electrical_power, 0.0), dt),
         "mechanical_energy": stride_integral(drive.mechanical_power, dt),
         "joint_work": stride_integral(jt.gait_torque * jt.velocity, dt),
-        "peak_electrical_power": peak_abs(mot.electrical_power),
+        "peak_electrical_power": peak_abs(_periodic_mean(mot.electrical_power, dt, PEAK_POWER_WINDOW_S)),
+        "peak_electrical_power_raw": peak_abs(mot.electrical_power),
         "peak_voltage": mot.peak_voltage,
         "rms_motor_torque": rms(drive.motor_torque),
         "peak_motor_torque": peak_abs(drive.motor_torque),

@@ -1,0 +1,196 @@
+"""Benchmark of the optimiser's batched rollout against the bare MuJoCo engine loop, and of a whole PSO run.
+
+Run:  python benchmarks/bench_optimise.py [--legs 20 40] [--iterations 100] [--full] [--json out.json]
+
+Figures (printed, and written as JSON with --json):
+
+* particle-strides/s of :func:`mjleg.rollout.simulate` on a bank of N legs (one leg per particle), counting
+  every simulated stride (0.5 warm-up + 1 measuring + ``max_strides`` = 3.5 strides with the optimiser's
+  ``max_strides = 2``), and of the objective (rollout + electrical metrics of every particle);
+* the same figure for a bare loop of ``mj_step`` on the same compiled bank for the same number of steps,
+  contacts disabled as in the rollout (the engine's limit), and the ratio rollout / bare;
+* the wall time of one PSO run of 40 particles × ``--iterations`` with 2 workers: measured when ``--full``
+  is given, otherwise extrapolated from 10 measured iterations (start-up cost + per-iteration cost × n);
+* the 1 ms vs 2 ms timestep check: relative change of the objective's metrics on random designs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+
+import mujoco
+import numpy as np
+
+from mjleg.gait import default_gait
+from mjleg.model import apply_design, build_model
+from mjleg.optimise import PSOSettings, RolloutEvaluator, joint_metrics, make_problem, optimise
+from mjleg.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
+
+STRIDES_PER_ROLLOUT = 3.5  # 0.5 warm-up + 1 measuring + max_strides (2)
+
+
+def _random_designs(problem, n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    s = problem.space
+    return s.lower + rng.uniform(size=(n, s.dimensions)) * (s.upper - s.lower)
+
+
+def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[str, float]:
+    """Rollout, objective and bare-engine particle-strides/s on a bank of ``legs`` ankle-LPS designs."""
+    gait = default_gait()
+    problem = make_problem("ankle", "lps", timestep=timestep)
+    x = _random_designs(problem, legs)
+    designs = [problem.space.to_leg(row) for row in x]
+    lm = build_model(designs, timestep=timestep)
+    contacts = contact_schedule(gait, timestep=timestep)
+    settings = RolloutSettings(max_strides=2)
+    t_roll, t_obj = [], []
+    for _ in range(repeats):
+        for i, d in enumerate(designs):
+            apply_design(lm, i, d)
+        t0 = time.perf_counter()
+        traces = simulate(lm, gait, settings=settings, contacts=contacts)
+        t1 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for tr, d in zip(traces, designs, strict=True):
+                joint_metrics(tr, d, "ankle")
+        t2 = time.perf_counter()
+        t_roll.append(t1 - t0)
+        t_obj.append(t2 - t0)
+    strides_run = traces[0].strides_run + 0.5
+    _, dt = stride_grid(gait, timestep)
+    steps = int(round(strides_run * gait.period / dt))
+    m = lm.model
+    d = mujoco.MjData(m)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    t_bare = []
+    for _ in range(repeats):
+        mujoco.mj_resetData(m, d)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+        t_bare.append(time.perf_counter() - t0)
+    ps = legs * strides_run
+    roll, obj, bare = min(t_roll), min(t_obj), min(t_bare)
+    return {"legs": legs, "timestep_s": timestep, "strides_per_rollout": strides_run, "steps": steps,
+            "rollout_s": roll, "objective_s": obj, "bare_mj_step_s": bare,
+            "rollout_particle_strides_per_s": ps / roll, "objective_particle_strides_per_s": ps / obj,
+            "bare_particle_strides_per_s": ps / bare, "rollout_over_bare": roll / bare,
+            "objective_over_bare": obj / bare}
+
+
+def bench_pso(iterations: int, full: bool, workers: int = 2, swarm: int = 40) -> dict[str, float]:
+    """Wall time of one 40-particle PSO (ankle LPS, EC30-4p, 1 ms) with ``workers`` processes."""
+    gait = default_gait()
+    problem = make_problem("ankle", "lps", "EC30-4p")
+    times: list[float] = []
+    t0 = time.perf_counter()
+    run_iters = iterations if full else min(10, iterations)
+    optimise(problem, gait, settings=PSOSettings(swarm_size=swarm, iterations=run_iters, seed=0), workers=workers,
+             on_iteration=lambda rec: times.append(time.perf_counter()))
+    total = time.perf_counter() - t0
+    per_iter = float(np.median(np.diff(times))) if len(times) > 2 else total / run_iters
+    startup = times[0] - t0 - per_iter
+    tail = t0 + total - times[-1]  # best-design re-evaluation and report after the last iteration
+    wall = total if full else startup + per_iter * iterations + tail
+    return {"swarm": swarm, "workers": workers, "iterations_run": run_iters, "measured_wall_s": total,
+            "startup_s": startup, "per_iteration_s": per_iter, "final_report_s": tail,
+            "wall_s_for_requested": wall, "requested_iterations": iterations, "extrapolated": not full}
+
+
+def timestep_check(n: int = 12) -> dict[str, dict[str, float]]:
+    """Largest and median relative change of each metric, 2 ms against 1 ms, on ``n`` random designs per case."""
+    gait = default_gait()
+    out: dict[str, dict[str, float]] = {}
+    keys = ("electrical_energy", "peak_electrical_power", "peak_voltage", "rms_motor_torque", "peak_motor_speed")
+    for joint, config in (("ankle", "sea"), ("ankle", "lps"), ("knee", "lps")):
+        res = {}
+        x = None
+        for ts in (1e-3, 2e-3):
+            p = make_problem(joint, config, timestep=ts)
+            x = _random_designs(p, n, seed=1) if x is None else x
+            with RolloutEvaluator(p, gait, swarm_size=n) as ev:
+                res[ts] = ev.metrics(x)
+        for k in keys:
+            a, b = res[1e-3][k], res[2e-3][k]
+            rel = np.abs(b - a) / np.maximum(np.abs(a), 1e-9)
+            out.setdefault(f"{joint} {config}", {})[k] = {"max": float(np.max(rel)), "median": float(np.median(rel))}
+    return out
+
+
+def thermal_block_check(n: int = 8) -> dict[str, float]:
+    """Peak winding temperature of the objective (i² averaged over THERMAL_BLOCK_S blocks) against the thermal
+    stage at full resolution, on ``n`` random ankle-LPS designs per motor [K]."""
+    from mjleg.plugins import PipelineContext, resolve_motors
+    from mjleg.thermal import ThermalOptions, thermal_joint
+
+    gait = default_gait()
+    diffs = []
+    for motor in ("EC30-4p", "EC22-4p", "BP3274-4p"):
+        p = make_problem("ankle", "lps", motor)
+        x = _random_designs(p, n, seed=2)
+        designs = [p.space.to_leg(row) for row in x]
+        lm = build_model(designs)
+        traces = simulate(lm, gait, settings=RolloutSettings(max_strides=2), contacts=contact_schedule(gait))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            from mjleg.drivetrain import DrivetrainOptions, drivetrain_joint
+            from mjleg.electrical import MotorModelOptions, motor_electrical
+
+            for tr, d in zip(traces, designs, strict=True):
+                fast = joint_metrics(tr, d, "ankle")["peak_winding_temperature"]
+                mot = resolve_motors(d)
+                ctx = PipelineContext(trace=tr, design=d, motors=mot)
+                drv = drivetrain_joint(ctx, "ankle", DrivetrainOptions())
+                cur = motor_electrical(mot["ankle"], drv.motor_torque, tr.ankle.motor_speed,
+                                       tr.period / tr.time.size, MotorModelOptions()).current
+                full = thermal_joint(mot["ankle"], cur, tr.period / tr.time.size, ThermalOptions())
+                limit = mot["ankle"].max_winding_temperature_C
+                if np.isfinite(full.peak_winding_temperature) and full.peak_winding_temperature < 1.5 * limit:
+                    diffs.append(abs(fast - full.peak_winding_temperature))
+    return {"designs_compared": len(diffs), "max_abs_error_K": float(np.max(diffs)) if diffs else float("nan"),
+            "median_abs_error_K": float(np.median(diffs)) if diffs else float("nan")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--legs", type=int, nargs="+", default=[20, 40])
+    ap.add_argument("--iterations", type=int, default=100)
+    ap.add_argument("--full", action="store_true", help="run the whole PSO instead of extrapolating from 10 it.")
+    ap.add_argument("--skip-timestep-check", action="store_true")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    report: dict[str, object] = {"mujoco": mujoco.__version__}
+    import os
+
+    report["load_average_at_start"] = os.getloadavg()
+    report["rollout"] = [bench_rollout(n) for n in args.legs]
+    for r in report["rollout"]:
+        print(f"bank of {r['legs']:3d} legs: rollout {r['rollout_particle_strides_per_s']:7.1f} particle-strides/s, "
+              f"objective {r['objective_particle_strides_per_s']:7.1f}, bare mj_step "
+              f"{r['bare_particle_strides_per_s']:7.1f}; rollout/bare {r['rollout_over_bare']:.2f}x, "
+              f"objective/bare {r['objective_over_bare']:.2f}x")
+    pso = bench_pso(args.iterations, args.full)
+    report["pso"] = pso
+    print(f"PSO 40 x {args.iterations} (2 workers): {'measured' if args.full else 'extrapolated'} "
+          f"{pso['wall_s_for_requested']:.1f} s (start-up {pso['startup_s']:.2f} s, "
+          f"{pso['per_iteration_s']:.3f} s per iteration)")
+    if not args.skip_timestep_check:
+        report["timestep_check"] = timestep_check()
+        for case, d in report["timestep_check"].items():
+            print(case, {k: f"max {v['max']:.3f} / median {v['median']:.4f}" for k, v in d.items()})
+        report["thermal_block_check"] = thermal_block_check()
+        print("thermal blocks vs full resolution:", report["thermal_block_check"])
+    report["load_average_at_end"] = os.getloadavg()
+    print(f"load average start {report['load_average_at_start']}, end {report['load_average_at_end']}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(report, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
