@@ -76,11 +76,20 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
         t_bare.append(time.perf_counter() - t0)
     ps = legs * strides_run
     roll, obj, bare = min(t_roll), min(t_obj), min(t_bare)
-    return {"legs": legs, "timestep_s": timestep, "strides_per_rollout": strides_run, "steps": steps,
-            "rollout_s": roll, "objective_s": obj, "bare_mj_step_s": bare,
-            "rollout_particle_strides_per_s": ps / roll, "objective_particle_strides_per_s": ps / obj,
-            "bare_particle_strides_per_s": ps / bare, "rollout_over_bare": roll / bare,
-            "objective_over_bare": obj / bare}
+    return {
+        "legs": legs,
+        "timestep_s": timestep,
+        "strides_per_rollout": strides_run,
+        "steps": steps,
+        "rollout_s": roll,
+        "objective_s": obj,
+        "bare_mj_step_s": bare,
+        "rollout_particle_strides_per_s": ps / roll,
+        "objective_particle_strides_per_s": ps / obj,
+        "bare_particle_strides_per_s": ps / bare,
+        "rollout_over_bare": roll / bare,
+        "objective_over_bare": obj / bare,
+    }
 
 
 def bench_pso(iterations: int, full: bool, workers: int = 2, swarm: int = 40) -> dict[str, float]:
@@ -90,23 +99,43 @@ def bench_pso(iterations: int, full: bool, workers: int = 2, swarm: int = 40) ->
     times: list[float] = []
     t0 = time.perf_counter()
     run_iters = iterations if full else min(10, iterations)
-    optimise(problem, gait, settings=PSOSettings(swarm_size=swarm, iterations=run_iters, seed=0), workers=workers,
-             on_iteration=lambda rec: times.append(time.perf_counter()))
+    optimise(
+        problem,
+        gait,
+        settings=PSOSettings(swarm_size=swarm, iterations=run_iters, seed=0),
+        workers=workers,
+        on_iteration=lambda rec: times.append(time.perf_counter()),
+    )
     total = time.perf_counter() - t0
     per_iter = float(np.median(np.diff(times))) if len(times) > 2 else total / run_iters
     startup = times[0] - t0 - per_iter
     tail = t0 + total - times[-1]  # best-design re-evaluation and report after the last iteration
     wall = total if full else startup + per_iter * iterations + tail
-    return {"swarm": swarm, "workers": workers, "iterations_run": run_iters, "measured_wall_s": total,
-            "startup_s": startup, "per_iteration_s": per_iter, "final_report_s": tail,
-            "wall_s_for_requested": wall, "requested_iterations": iterations, "extrapolated": not full}
+    return {
+        "swarm": swarm,
+        "workers": workers,
+        "iterations_run": run_iters,
+        "measured_wall_s": total,
+        "startup_s": startup,
+        "per_iteration_s": per_iter,
+        "final_report_s": tail,
+        "wall_s_for_requested": wall,
+        "requested_iterations": iterations,
+        "extrapolated": not full,
+    }
 
 
 def timestep_check(n: int = 12) -> dict[str, dict[str, float]]:
-    """Largest and median relative change of each metric, 2 ms against 1 ms, on ``n`` random designs per case."""
+    """Largest and median relative change of each metric, 2 ms against 1 ms, on ``n`` random designs."""
     gait = default_gait()
     out: dict[str, dict[str, float]] = {}
-    keys = ("electrical_energy", "peak_electrical_power", "peak_voltage", "rms_motor_torque", "peak_motor_speed")
+    keys = (
+        "electrical_energy",
+        "peak_electrical_power",
+        "peak_voltage",
+        "rms_motor_torque",
+        "peak_motor_speed",
+    )
     for joint, config in (("ankle", "sea"), ("ankle", "lps"), ("knee", "lps")):
         res = {}
         x = None
@@ -118,7 +147,10 @@ def timestep_check(n: int = 12) -> dict[str, dict[str, float]]:
         for k in keys:
             a, b = res[1e-3][k], res[2e-3][k]
             rel = np.abs(b - a) / np.maximum(np.abs(a), 1e-9)
-            out.setdefault(f"{joint} {config}", {})[k] = {"max": float(np.max(rel)), "median": float(np.median(rel))}
+            out.setdefault(f"{joint} {config}", {})[k] = {
+                "max": float(np.max(rel)),
+                "median": float(np.median(rel)),
+            }
     return out
 
 
@@ -146,21 +178,31 @@ def thermal_block_check(n: int = 8) -> dict[str, float]:
                 mot = resolve_motors(d)
                 ctx = PipelineContext(trace=tr, design=d, motors=mot)
                 drv = drivetrain_joint(ctx, "ankle", DrivetrainOptions())
-                cur = motor_electrical(mot["ankle"], drv.motor_torque, tr.ankle.motor_speed,
-                                       tr.period / tr.time.size, MotorModelOptions()).current
+                cur = motor_electrical(
+                    mot["ankle"],
+                    drv.motor_torque,
+                    tr.ankle.motor_speed,
+                    tr.period / tr.time.size,
+                    MotorModelOptions(),
+                ).current
                 full = thermal_joint(mot["ankle"], cur, tr.period / tr.time.size, ThermalOptions())
                 limit = mot["ankle"].max_winding_temperature_C
                 if np.isfinite(full.peak_winding_temperature) and full.peak_winding_temperature < 1.5 * limit:
                     diffs.append(abs(fast - full.peak_winding_temperature))
-    return {"designs_compared": len(diffs), "max_abs_error_K": float(np.max(diffs)) if diffs else float("nan"),
-            "median_abs_error_K": float(np.median(diffs)) if diffs else float("nan")}
+    return {
+        "designs_compared": len(diffs),
+        "max_abs_error_K": float(np.max(diffs)) if diffs else float("nan"),
+        "median_abs_error_K": float(np.median(diffs)) if diffs else float("nan"),
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--legs", type=int, nargs="+", default=[20, 40])
     ap.add_argument("--iterations", type=int, default=100)
-    ap.add_argument("--full", action="store_true", help="run the whole PSO instead of extrapolating from 10 it.")
+    ap.add_argument(
+        "--full", action="store_true", help="run the whole PSO instead of extrapolating from 10 it."
+    )
     ap.add_argument("--skip-timestep-check", action="store_true")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
@@ -170,15 +212,20 @@ def main() -> None:
     report["load_average_at_start"] = os.getloadavg()
     report["rollout"] = [bench_rollout(n) for n in args.legs]
     for r in report["rollout"]:
-        print(f"bank of {r['legs']:3d} legs: rollout {r['rollout_particle_strides_per_s']:7.1f} particle-strides/s, "
-              f"objective {r['objective_particle_strides_per_s']:7.1f}, bare mj_step "
-              f"{r['bare_particle_strides_per_s']:7.1f}; rollout/bare {r['rollout_over_bare']:.2f}x, "
-              f"objective/bare {r['objective_over_bare']:.2f}x")
+        print(
+            f"bank of {r['legs']:3d} legs: rollout {r['rollout_particle_strides_per_s']:7.1f} "
+            "particle-strides/s, "
+            f"objective {r['objective_particle_strides_per_s']:7.1f}, bare mj_step "
+            f"{r['bare_particle_strides_per_s']:7.1f}; rollout/bare {r['rollout_over_bare']:.2f}x, "
+            f"objective/bare {r['objective_over_bare']:.2f}x"
+        )
     pso = bench_pso(args.iterations, args.full)
     report["pso"] = pso
-    print(f"PSO 40 x {args.iterations} (2 workers): {'measured' if args.full else 'extrapolated'} "
-          f"{pso['wall_s_for_requested']:.1f} s (start-up {pso['startup_s']:.2f} s, "
-          f"{pso['per_iteration_s']:.3f} s per iteration)")
+    print(
+        f"PSO 40 x {args.iterations} (2 workers): {'measured' if args.full else 'extrapolated'} "
+        f"{pso['wall_s_for_requested']:.1f} s (start-up {pso['startup_s']:.2f} s, "
+        f"{pso['per_iteration_s']:.3f} s per iteration)"
+    )
     if not args.skip_timestep_check:
         report["timestep_check"] = timestep_check()
         for case, d in report["timestep_check"].items():

@@ -208,7 +208,8 @@ def _parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
         except ValueError:
             factors = []
         if not key or not factors:
-            raise MjlegError(f"{flag} {item!r}: expected CONSTRAINT=FACTOR[,FACTOR...], e.g. rms_torque=1.2,1.4")
+            raise MjlegError(
+                f"{flag} {item!r}: expected CONSTRAINT=FACTOR[,FACTOR...], e.g. rms_torque=1.2,1.4")
         out[key] = factors
     return out
 
@@ -249,12 +250,14 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     gait = _load_gait_from_args(args)
     bounds = dict(parse_bound(b) for b in args.bounds)
     settings = PSOSettings(swarm_size=args.swarm, iterations=args.iterations, seed=args.seed)
-    out = Path(args.out) if args.out is not None else Path(f"optimise-{args.joint}-{args.config}-{args.motor}.json")
+    default_out = f"optimise-{args.joint}-{args.config}-{args.motor}.json"
+    out = Path(args.out) if args.out is not None else Path(default_out)
     log_path = Path(args.log) if args.log is not None else out.with_name(out.name + ".log.jsonl")
     stages = _optimise_stages(args)
-    problems = [make_problem(args.joint, args.config, args.motor, bounds=bounds, energy_weight=args.energy_weight,
-                             power_weight=args.power_weight, supply_voltage=args.supply_voltage, relax=relax,
-                             timestep=args.timestep) for relax in stages]
+    problems = [make_problem(args.joint, args.config, args.motor, bounds=bounds,
+                             energy_weight=args.energy_weight, power_weight=args.power_weight,
+                             supply_voltage=args.supply_voltage, relax=relax, timestep=args.timestep)
+                for relax in stages]
     result = None
     for i, problem in enumerate(problems):
         suffix = "" if i == 0 else f".relax{i}"
@@ -358,8 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "see docs/check-lock.md)")
     p.set_defaults(func=_cmd_check_lock)
 
-    p = sub.add_parser("optimize", help="PSO of one joint's design (configuration, motor) on the MuJoCo rollout; "
-                                        "exit 1 if no feasible design")
+    p = sub.add_parser("optimize", help="PSO of one joint's design (configuration, motor) on the MuJoCo "
+                                        "rollout; exit 1 if no feasible design")
     p.add_argument("--joint", required=True, choices=["knee", "ankle"])
     p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
     p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
@@ -367,7 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=100, help="iterations (default 100)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
     p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
-    p.add_argument("--power-weight", type=float, default=0.01, help="weight of the peak electrical power [1/W]")
+    p.add_argument("--power-weight", type=float, default=0.01,
+                   help="weight of the peak electrical power [1/W]")
     p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
     p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
                    help="override a parameter's bounds (SI units, rad), e.g. ankle.series_stiffness=200:2000")
@@ -390,7 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="study-report", help="report directory (default study-report)")
     p.add_argument("--quick", action="store_true", help="small swarm (6 x 4 iterations, 2 ms): a smoke run")
     p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 20; quick 6)")
-    p.add_argument("--iterations", type=int, default=None, help="iterations per optimisation (default 30; quick 4)")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="iterations per optimisation (default 30; quick 4)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2, help="optimisations run in parallel (default 2)")
     p.add_argument("--motor", dest="motors", action="append", default=[],

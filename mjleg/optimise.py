@@ -93,7 +93,13 @@ DEFAULT_TIMESTEP = 1e-3
 #: Cost offset of an infeasible particle (larger than any feasible objective value).
 PENALTY_OFFSET = 1e6
 #: Constraint names, in report order.
-CONSTRAINTS: tuple[str, ...] = ("voltage", "rms_torque", "motor_speed", "gearhead_speed", "winding_temperature")
+CONSTRAINTS: tuple[str, ...] = (
+    "voltage",
+    "rms_torque",
+    "motor_speed",
+    "gearhead_speed",
+    "winding_temperature",
+)
 #: Largest relative violation counted per constraint (keeps non-finite metrics ordered).
 _MAX_VIOLATION = 1e3
 #: Thermal model resolution inside the objective: i² is averaged over blocks of about this length [s].
@@ -123,27 +129,47 @@ class Parameter:
                 raise OptimiseError(f"bound {self.name}.{side} must be a finite number, got {v!r}")
             object.__setattr__(self, side, float(v))
         if not self.low < self.high:
-            raise OptimiseError(f"bounds of {self.name} are empty or inverted: low = {self.low:g} must be below "
-                                f"high = {self.high:g} [{self.unit}]")
+            raise OptimiseError(
+                f"bounds of {self.name} are empty or inverted: low = {self.low:g} must be below "
+                f"high = {self.high:g} [{self.unit}]"
+            )
 
 
-_UNITS = {"series_stiffness": "N·m/rad", "reduction": "-", "parallel_stiffness": "N·m/rad",
-          "engagement_angle": "rad", "limit_stiffness": "N·m/rad"}
+_UNITS = {
+    "series_stiffness": "N·m/rad",
+    "reduction": "-",
+    "parallel_stiffness": "N·m/rad",
+    "engagement_angle": "rad",
+    "limit_stiffness": "N·m/rad",
+}
 
 #: Default bounds per (joint, config), SI units. Reduction: ball screw 150:1 times a gearhead of 1:1 to 10:1.
 DEFAULT_BOUNDS: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
     ("ankle", "sea"): {"series_stiffness": (100.0, 3000.0), "reduction": (150.0, 1500.0)},
-    ("ankle", "fss"): {"series_stiffness": (100.0, 3000.0), "reduction": (150.0, 1500.0),
-                       "parallel_stiffness": (10.0, 2000.0),
-                       "engagement_angle": (math.radians(-10.0), math.radians(15.0))},
-    ("ankle", "lps"): {"series_stiffness": (100.0, 3000.0), "reduction": (150.0, 1500.0),
-                       "parallel_stiffness": (10.0, 1500.0),
-                       "engagement_angle": (math.radians(-20.0), math.radians(10.0))},
-    ("knee", "sea"): {"series_stiffness": (100.0, 3000.0), "reduction": (150.0, 1500.0),
-                      "limit_stiffness": (10.0, 2000.0)},
-    ("knee", "lps"): {"series_stiffness": (100.0, 3000.0), "reduction": (150.0, 1500.0),
-                      "parallel_stiffness": (10.0, 1500.0),
-                      "engagement_angle": (0.0, math.radians(40.0)), "limit_stiffness": (10.0, 2000.0)},
+    ("ankle", "fss"): {
+        "series_stiffness": (100.0, 3000.0),
+        "reduction": (150.0, 1500.0),
+        "parallel_stiffness": (10.0, 2000.0),
+        "engagement_angle": (math.radians(-10.0), math.radians(15.0)),
+    },
+    ("ankle", "lps"): {
+        "series_stiffness": (100.0, 3000.0),
+        "reduction": (150.0, 1500.0),
+        "parallel_stiffness": (10.0, 1500.0),
+        "engagement_angle": (math.radians(-20.0), math.radians(10.0)),
+    },
+    ("knee", "sea"): {
+        "series_stiffness": (100.0, 3000.0),
+        "reduction": (150.0, 1500.0),
+        "limit_stiffness": (10.0, 2000.0),
+    },
+    ("knee", "lps"): {
+        "series_stiffness": (100.0, 3000.0),
+        "reduction": (150.0, 1500.0),
+        "parallel_stiffness": (10.0, 1500.0),
+        "engagement_angle": (0.0, math.radians(40.0)),
+        "limit_stiffness": (10.0, 2000.0),
+    },
 }
 
 
@@ -203,10 +229,14 @@ class DesignSpace:
         for key, (low, high) in overrides.items():
             joint, dot, name = key.rpartition(".")
             if dot and joint != self.joint.value:
-                raise OptimiseError(f"bound {key!r} names joint {joint!r} but the {self.joint.value} is optimised")
+                raise OptimiseError(
+                    f"bound {key!r} names joint {joint!r} but the {self.joint.value} is optimised"
+                )
             if name not in params:
-                raise OptimiseError(f"bound {key!r}: {name!r} is not optimised for {self.joint.value} "
-                                    f"{self.config.value}; parameters: {list(params)}")
+                raise OptimiseError(
+                    f"bound {key!r}: {name!r} is not optimised for {self.joint.value} "
+                    f"{self.config.value}; parameters: {list(params)}"
+                )
             params[name] = Parameter(name=name, low=low, high=high, unit=params[name].unit)
         space = dataclasses.replace(self, parameters=tuple(params[p.name] for p in self.parameters))
         space.check()
@@ -219,16 +249,24 @@ class DesignSpace:
                 try:
                     self.base.replace(**{p.name: getattr(p, side)})
                 except DesignError as exc:
-                    raise OptimiseError(f"bound {self.joint.value}.{p.name} {side} = {getattr(p, side):g} "
-                                        f"[{p.unit}] is infeasible: {exc}") from None
+                    raise OptimiseError(
+                        f"bound {self.joint.value}.{p.name} {side} = {getattr(p, side):g} "
+                        f"[{p.unit}] is infeasible: {exc}"
+                    ) from None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"joint": self.joint.value, "config": self.config.value, "motor": self.motor,
-                "parameters": [dataclasses.asdict(p) for p in self.parameters], "base": self.base.to_dict()}
+        return {
+            "joint": self.joint.value,
+            "config": self.config.value,
+            "motor": self.motor,
+            "parameters": [dataclasses.asdict(p) for p in self.parameters],
+            "base": self.base.to_dict(),
+        }
 
 
-def default_space(joint: str, config: str, motor: str = "EC30_4p", *,
-                  base: LegDesign | None = None) -> DesignSpace:
+def default_space(
+    joint: str, config: str, motor: str = "EC30_4p", *, base: LegDesign | None = None
+) -> DesignSpace:
     """The default design space of ``joint`` in ``config`` with ``motor`` (bounds :data:`DEFAULT_BOUNDS`).
 
     Raises:
@@ -243,8 +281,10 @@ def default_space(joint: str, config: str, motor: str = "EC30_4p", *,
     except ValueError:
         c = None
     if c not in ALLOWED_CONFIGS[j]:
-        raise OptimiseError(f"config {config!r} is not available for the {j.value}; choose one of "
-                            f"{[v.value for v in ALLOWED_CONFIGS[j]]}")
+        raise OptimiseError(
+            f"config {config!r} is not available for the {j.value}; choose one of "
+            f"{[v.value for v in ALLOWED_CONFIGS[j]]}"
+        )
     try:
         get_motor(motor)
     except MotorError as exc:
@@ -254,11 +294,17 @@ def default_space(joint: str, config: str, motor: str = "EC30_4p", *,
     src = (base or default_design()).joint(j)
     mid = {p.name: 0.5 * (p.low + p.high) for p in params}
     fixed = {"limit_stiffness": 0.0} if j is JointName.ANKLE else {}
-    unit = JointDesign(joint=j, config=c, motor=motor, series_stiffness=mid["series_stiffness"],
-                       reduction=mid["reduction"], parallel_stiffness=mid.get("parallel_stiffness", 0.0),
-                       engagement_angle=mid.get("engagement_angle", src.engagement_angle),
-                       limit_stiffness=mid.get("limit_stiffness", fixed.get("limit_stiffness", src.limit_stiffness)),
-                       limit_angle=src.limit_angle)
+    unit = JointDesign(
+        joint=j,
+        config=c,
+        motor=motor,
+        series_stiffness=mid["series_stiffness"],
+        reduction=mid["reduction"],
+        parallel_stiffness=mid.get("parallel_stiffness", 0.0),
+        engagement_angle=mid.get("engagement_angle", src.engagement_angle),
+        limit_stiffness=mid.get("limit_stiffness", fixed.get("limit_stiffness", src.limit_stiffness)),
+        limit_angle=src.limit_angle,
+    )
     space = DesignSpace(joint=j, config=c, motor=motor, parameters=params, base=unit)
     space.check()
     return space
@@ -269,7 +315,9 @@ def parse_bound(text: str) -> tuple[str, tuple[float, float]]:
     key, sep, rng = text.partition("=")
     low, colon, high = rng.partition(":")
     if not sep or not colon or not key.strip():
-        raise OptimiseError(f"bound {text!r}: expected [JOINT.]NAME=LOW:HIGH, e.g. ankle.series_stiffness=200:2000")
+        raise OptimiseError(
+            f"bound {text!r}: expected [JOINT.]NAME=LOW:HIGH, e.g. ankle.series_stiffness=200:2000"
+        )
     try:
         return key.strip(), (float(low), float(high))
     except ValueError:
@@ -317,17 +365,25 @@ class Problem:
             "voltage": np.full(red.shape, self.supply_voltage),
             "rms_torque": np.full(red.shape, m.nominal_torque_Nm),
             "motor_speed": np.full(red.shape, m.max_speed_rad_s),
-            "gearhead_speed": np.where(red / BALL_SCREW_REDUCTION > 1.0 + 1e-12, _gearhead_input_limit(), np.inf),
+            "gearhead_speed": np.where(
+                red / BALL_SCREW_REDUCTION > 1.0 + 1e-12, _gearhead_input_limit(), np.inf
+            ),
             "winding_temperature": np.full(red.shape, m.max_winding_temperature_C),
         }
         return {k: v * self.relax.get(k, 1.0) for k, v in raw.items()}
 
     def fingerprint(self) -> str:
         """Hash of everything that changes the optimisation's result (for resuming)."""
-        payload = {"space": self.space.to_dict(), "energy_weight": self.energy_weight,
-                   "power_weight": self.power_weight, "supply_voltage": self.supply_voltage,
-                   "relax": dict(sorted(self.relax.items())), "penalty": self.penalty, "timestep": self.timestep,
-                   "max_strides": self.max_strides}
+        payload = {
+            "space": self.space.to_dict(),
+            "energy_weight": self.energy_weight,
+            "power_weight": self.power_weight,
+            "supply_voltage": self.supply_voltage,
+            "relax": dict(sorted(self.relax.items())),
+            "penalty": self.penalty,
+            "timestep": self.timestep,
+            "max_strides": self.max_strides,
+        }
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -389,15 +445,32 @@ def make_problem(
         raise OptimiseError(f"timestep = {timestep!r} s is out of range [0.0001, 0.005]")
     if not isinstance(max_strides, int) or max_strides < 2:
         raise OptimiseError(f"max_strides must be an int ≥ 2, got {max_strides!r}")
-    return Problem(space=space, energy_weight=ew, power_weight=pw, supply_voltage=sv, relax=rel, penalty=pen,
-                   timestep=float(timestep), max_strides=max_strides)
+    return Problem(
+        space=space,
+        energy_weight=ew,
+        power_weight=pw,
+        supply_voltage=sv,
+        relax=rel,
+        penalty=pen,
+        timestep=float(timestep),
+        max_strides=max_strides,
+    )
 
 
 # ------------------------------------------------------------------------------------------------- metrics
 #: Per-particle metrics produced by :func:`joint_metrics` (all floats, SI units).
 METRICS: tuple[str, ...] = (
-    "electrical_energy", "regenerated_energy", "mechanical_energy", "joint_work", "peak_electrical_power",
-    "peak_electrical_power_raw", "peak_voltage", "rms_motor_torque", "peak_motor_torque", "peak_motor_speed", "peak_winding_temperature",
+    "electrical_energy",
+    "regenerated_energy",
+    "mechanical_energy",
+    "joint_work",
+    "peak_electrical_power",
+    "peak_electrical_power_raw",
+    "peak_voltage",
+    "rms_motor_torque",
+    "peak_motor_torque",
+    "peak_motor_speed",
+    "peak_winding_temperature",
     "reduction",
 )
 
@@ -438,16 +511,18 @@ def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
 
 
 def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str, float]:
-    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions (default options).
+    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions (defaults).
 
     Drivetrain losses (eq. 11), motor current, voltage and power (eqs. 12–17) and the periodic winding
     temperature (two-node thermal network). The thermal network is driven by i² averaged over blocks of
     about :data:`THERMAL_BLOCK_S` (the winding time constants are 2–22 s; the peak temperature moves by
-    < 0.1 K against the full resolution, see docs/optimise.md), which makes it ~25× faster. A design whose mean-current
+    < 0.1 K against the full resolution, see docs/optimise.md), which makes it ~25× faster. A design whose
+    mean-current
     steady state is already above :data:`THERMAL_SHORTCUT_FACTOR` × the maximum gets that estimate instead.
 
     The peak electrical power is taken on the power after a periodic running mean over
-    :data:`PEAK_POWER_WINDOW_S` (10 ms): the raw peak is a spike at the lock transitions whose height grows as the
+    :data:`PEAK_POWER_WINDOW_S` (10 ms): the raw peak is a spike at the lock transitions whose height grows as
+    the
     timestep shrinks (18 % median change from 1 ms to 0.5 ms on random designs), the filtered one converges
     (see docs/optimise.md); the raw value is kept as ``peak_electrical_power_raw``.
 
@@ -475,8 +550,9 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     q = np.square(mot.current).reshape(-1, b).mean(axis=1)
     t_peak = _mean_winding_temperature(net, float(np.mean(q)))
     if t_peak <= THERMAL_SHORTCUT_FACTOR * motors[joint].max_winding_temperature_C:
-        orbit = periodic_steady_state(net, q, dt * b, start=np.full(net.size, topts.ambient_C),
-                                      tolerance=topts.settle_tolerance_K)
+        orbit = periodic_steady_state(
+            net, q, dt * b, start=np.full(net.size, topts.ambient_C), tolerance=topts.settle_tolerance_K
+        )
         t_peak = math.inf if orbit.spectral_radius >= 1.0 - 1e-12 else float(np.max(orbit.states[:, 0]))
     return {
         "electrical_energy": stride_integral(mot.electrical_power, dt),
@@ -494,10 +570,20 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     }
 
 
-_CONSTRAINT_METRIC = {"voltage": "peak_voltage", "rms_torque": "rms_motor_torque", "motor_speed": "peak_motor_speed",
-                      "gearhead_speed": "peak_motor_speed", "winding_temperature": "peak_winding_temperature"}
-_CONSTRAINT_UNIT = {"voltage": "V", "rms_torque": "N·m", "motor_speed": "rad/s", "gearhead_speed": "rad/s",
-                    "winding_temperature": "°C"}
+_CONSTRAINT_METRIC = {
+    "voltage": "peak_voltage",
+    "rms_torque": "rms_motor_torque",
+    "motor_speed": "peak_motor_speed",
+    "gearhead_speed": "peak_motor_speed",
+    "winding_temperature": "peak_winding_temperature",
+}
+_CONSTRAINT_UNIT = {
+    "voltage": "V",
+    "rms_torque": "N·m",
+    "motor_speed": "rad/s",
+    "gearhead_speed": "rad/s",
+    "winding_temperature": "°C",
+}
 
 
 def _violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -517,7 +603,9 @@ def _violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str
     return out
 
 
-def evaluate_cost(problem: Problem, metrics: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def evaluate_cost(
+    problem: Problem, metrics: Mapping[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cost, objective and summed relative violation of every particle.
 
     Returns:
@@ -566,10 +654,18 @@ def constraint_reports(problem: Problem, metrics: Mapping[str, float]) -> list[C
     for c in CONSTRAINTS:
         value, limit = float(metrics[_CONSTRAINT_METRIC[c]]), float(limits[c])
         margin = limit - value
-        out.append(ConstraintReport(name=c, value=value, limit=limit, margin=margin,
-                                    relative_margin=margin / limit if math.isfinite(limit) else math.inf,
-                                    satisfied=bool(value <= limit), relaxation=problem.relax.get(c, 1.0),
-                                    unit=_CONSTRAINT_UNIT[c]))
+        out.append(
+            ConstraintReport(
+                name=c,
+                value=value,
+                limit=limit,
+                margin=margin,
+                relative_margin=margin / limit if math.isfinite(limit) else math.inf,
+                satisfied=bool(value <= limit),
+                relaxation=problem.relax.get(c, 1.0),
+                unit=_CONSTRAINT_UNIT[c],
+            )
+        )
     return out
 
 
@@ -584,8 +680,9 @@ _CONTACTS: dict[tuple[int, float], tuple[Gait, Any]] = {}
 class _Bank:
     """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker)."""
 
-    def __init__(self, space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int,
-                 metric: MetricFn) -> None:
+    def __init__(
+        self, space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int, metric: MetricFn
+    ) -> None:
         from .model import build_model
         from .rollout import RolloutSettings, contact_schedule
 
@@ -608,7 +705,9 @@ class _Bank:
         padded = designs + [designs[-1]] * (size - len(designs))
         for i, d in enumerate(padded):
             apply_design(self.model, i, d)  # also resets the lock anchors the previous rollout left
-        traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)[: len(designs)]
+        traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)[
+            : len(designs)
+        ]
         joint = self.space.joint.value
         return [dict(self.metric(t, d, joint)) for t, d in zip(traces, designs, strict=True)], traces
 
@@ -616,8 +715,9 @@ class _Bank:
 _WORKER_BANK: _Bank | None = None
 
 
-def _worker_init(space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int,
-                 metric: MetricFn) -> None:
+def _worker_init(
+    space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int, metric: MetricFn
+) -> None:
     global _WORKER_BANK
     import signal
     import warnings
@@ -678,8 +778,15 @@ class RolloutEvaluator:
     Use as a context manager (or call :meth:`close`) to stop the workers.
     """
 
-    def __init__(self, problem: Problem, gait: Gait, *, swarm_size: int, workers: int = 1,
-                 metric: MetricFn = joint_metrics) -> None:
+    def __init__(
+        self,
+        problem: Problem,
+        gait: Gait,
+        *,
+        swarm_size: int,
+        workers: int = 1,
+        metric: MetricFn = joint_metrics,
+    ) -> None:
         if not isinstance(workers, int) or workers < 1:
             raise OptimiseError(f"workers must be an int ≥ 1, got {workers!r}")
         self.problem, self.gait, self.metric = problem, gait, metric
@@ -693,15 +800,19 @@ class RolloutEvaluator:
             self._local = _Bank(*args)
         else:
             with _single_threaded_children():
-                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context(),
-                                                 initializer=_worker_init, initargs=args)
+                self._pool = ProcessPoolExecutor(
+                    max_workers=self.workers,
+                    mp_context=_mp_context(),
+                    initializer=_worker_init,
+                    initargs=args,
+                )
                 # Start every worker now (building its bank), while the environment says one thread each.
                 list(self._pool.map(_worker_ready, range(self.workers)))
 
     def metrics(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Metrics of every row of ``x`` (physical units, shape ``(n, d)``) as arrays ``(n,)``."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        chunks = [x[i:i + self.chunk] for i in range(0, len(x), self.chunk)]
+        chunks = [x[i : i + self.chunk] for i in range(0, len(x), self.chunk)]
         rows: list[dict[str, float]] = []
         if self._pool is None:
             assert self._local is not None
@@ -856,30 +967,52 @@ def _rng_scope(holder: list[Any]) -> Iterator[None]:
         np.random.set_state(saved)
 
 
-def _save_checkpoint(path: Path, swarm: Any, iteration: int, rng: Any, history: Sequence[IterationRecord],
-                     fingerprint: str) -> None:
+def _save_checkpoint(
+    path: Path, swarm: Any, iteration: int, rng: Any, history: Sequence[IterationRecord], fingerprint: str
+) -> None:
     name, keys, pos, has_gauss, cached = rng
-    header = {"fingerprint": fingerprint, "iteration": iteration, "rng_name": name, "rng_pos": int(pos),
-              "rng_has_gauss": int(has_gauss), "rng_cached": float(cached),
-              "history": [dataclasses.asdict(h) for h in history]}
+    header = {
+        "fingerprint": fingerprint,
+        "iteration": iteration,
+        "rng_name": name,
+        "rng_pos": int(pos),
+        "rng_has_gauss": int(has_gauss),
+        "rng_cached": float(cached),
+        "history": [dataclasses.asdict(h) for h in history],
+    }
     buf = io.BytesIO()
-    np.savez(buf, position=swarm.position, velocity=swarm.velocity, pbest_pos=swarm.pbest_pos,
-             pbest_cost=swarm.pbest_cost, best_pos=swarm.best_pos, best_cost=np.array([swarm.best_cost]),
-             rng_keys=np.asarray(keys, dtype=np.uint32),
-             header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8))
+    np.savez(
+        buf,
+        position=swarm.position,
+        velocity=swarm.velocity,
+        pbest_pos=swarm.pbest_pos,
+        pbest_cost=swarm.pbest_cost,
+        best_pos=swarm.best_pos,
+        best_cost=np.array([swarm.best_cost]),
+        rng_keys=np.asarray(keys, dtype=np.uint32),
+        header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+    )
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, Any]:
+def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and JSON header of a checkpoint file."""
     try:
         with np.load(path) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
+        header = json.loads(bytes(data.pop("header")).decode())
+    except (OSError, ValueError, KeyError) as exc:
         raise OptimiseError(f"{path}: cannot read checkpoint ({exc})") from None
-    header = json.loads(bytes(data.pop("header")).decode())
+    return data, header
+
+
+def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, Any]:
+    data, header = _read_checkpoint(path)
     if header["fingerprint"] != fingerprint:
-        raise OptimiseError(f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
-                            f"{header['fingerprint']}, this run {fingerprint}); delete it or drop --resume")
+        raise OptimiseError(
+            f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
+            f"{header['fingerprint']}, this run {fingerprint}); delete it or drop --resume"
+        )
     if data["position"].shape != (n, d):
         raise OptimiseError(f"{path}: checkpoint swarm has shape {data['position'].shape}, expected {(n, d)}")
     data["header"] = header
@@ -891,12 +1024,11 @@ def checkpoint_history(path: str | Path) -> list[IterationRecord]:
     p = Path(path)
     if not p.exists():
         return []
-    try:
-        with np.load(p) as z:
-            header = json.loads(bytes(z["header"]).decode())
-    except (OSError, ValueError, KeyError) as exc:
-        raise OptimiseError(f"{p}: cannot read checkpoint ({exc})") from None
-    return [IterationRecord(**{**r, "best_position": tuple(r["best_position"])}) for r in header["history"]]
+    return _records(_read_checkpoint(p)[1]["history"])
+
+
+def _records(rows: Sequence[Mapping[str, Any]]) -> list[IterationRecord]:
+    return [IterationRecord(**{**r, "best_position": tuple(r["best_position"])}) for r in rows]
 
 
 def run_pso(
@@ -935,8 +1067,11 @@ def run_pso(
     if lo.shape != hi.shape or lo.ndim != 1 or not np.all(np.isfinite(lo)) or not np.all(lo < hi):
         raise OptimiseError(f"bounds must be finite 1-D arrays with lower < upper, got {lo} and {hi}")
     n, d = settings.swarm_size, lo.size
-    fp = hashlib.sha256(json.dumps([fingerprint, lo.tolist(), hi.tolist(), settings.fingerprint_dict()],
-                                   sort_keys=True).encode()).hexdigest()[:16]
+    fp = hashlib.sha256(
+        json.dumps(
+            [fingerprint, lo.tolist(), hi.tolist(), settings.fingerprint_dict()], sort_keys=True
+        ).encode()
+    ).hexdigest()[:16]
     unit = (np.zeros(d), np.ones(d))
     vmax = settings.velocity_clamp
     clamp = None if vmax is None else (-float(vmax), float(vmax))
@@ -958,7 +1093,7 @@ def run_pso(
         swarm.pbest_pos, swarm.pbest_cost = data["pbest_pos"], data["pbest_cost"]
         swarm.best_pos, swarm.best_cost = data["best_pos"], float(data["best_cost"][0])
         start_iteration = int(h["iteration"])
-        history = [IterationRecord(**{**r, "best_position": tuple(r["best_position"])}) for r in h["history"]]
+        history = _records(h["history"])
         log.info("resuming from %s at iteration %d", ckpt, start_iteration)
     else:
         rng = [np.random.RandomState(settings.seed).get_state()]
@@ -981,20 +1116,27 @@ def run_pso(
             swarm.velocity = topology.compute_velocity(swarm, clamp=clamp, vh=vh, bounds=unit)
             swarm.position = topology.compute_position(swarm, bounds=unit, bh=bh)
         record = IterationRecord(
-            iteration=iteration + 1, best_cost=float(swarm.best_cost),
+            iteration=iteration + 1,
+            best_cost=float(swarm.best_cost),
             best_position=tuple(float(v) for v in lo + swarm.best_pos * (hi - lo)),
             iteration_best_cost=float(np.min(swarm.current_cost)),
             feasible_fraction=float(np.mean(swarm.current_cost < PENALTY_OFFSET)),
-            elapsed_s=time.perf_counter() - t_start)
+            elapsed_s=time.perf_counter() - t_start,
+        )
         history.append(record)
         if ckpt is not None:
             _save_checkpoint(ckpt, swarm, iteration + 1, rng[0], history, fp)
         if on_iteration is not None:
             on_iteration(record)
 
-    return PSORun(best_position=lo + swarm.best_pos * (hi - lo), best_cost=float(swarm.best_cost),
-                  history=tuple(history), iterations=max(settings.iterations, start_iteration),
-                  resumed_from=start_iteration, wall_time_s=time.perf_counter() - t_start)
+    return PSORun(
+        best_position=lo + swarm.best_pos * (hi - lo),
+        best_cost=float(swarm.best_cost),
+        history=tuple(history),
+        iterations=max(settings.iterations, start_iteration),
+        resumed_from=start_iteration,
+        wall_time_s=time.perf_counter() - t_start,
+    )
 
 
 # ------------------------------------------------------------------------------------------------ optimise
@@ -1011,7 +1153,7 @@ class OptimisationResult:
         feasible: every constraint satisfied at the best design.
         metrics: the best design's figures (:data:`METRICS`).
         constraints: per-constraint report.
-        electrical: summary of the electrical pipeline (drivetrain, motor, thermal, energy) at the best design.
+        electrical: summary of the electrical pipeline (drivetrain, motor, energy) at the best design.
         history: per-iteration records.
         resumed_from: iteration a resumed run started at (0 = fresh).
         wall_time_s: wall time of this call [s]; evaluations: objective evaluations in this call.
@@ -1040,8 +1182,10 @@ class OptimisationResult:
             return "feasible design found"
         bad = [c.name for c in self.constraints if not c.satisfied]
         relax = ", ".join(f"{k} ×{v:g}" for k, v in self.problem.relax.items()) or "none"
-        return (f"NO FEASIBLE DESIGN: the best design still violates {bad} (relaxation: {relax}); "
-                "relax a limit (e.g. --relax rms_torque=1.2), widen the bounds or choose a larger motor")
+        return (
+            f"NO FEASIBLE DESIGN: the best design still violates {bad} (relaxation: {relax}); "
+            "relax a limit (e.g. --relax rms_torque=1.2), widen the bounds or choose a larger motor"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able result (design, objective, energies, constraints, seed, versions, wall time)."""
@@ -1051,27 +1195,47 @@ class OptimisationResult:
         from . import __version__
 
         return {
-            "joint": self.problem.joint, "config": self.problem.space.config.value,
-            "motor": self.problem.space.motor, "feasible": self.feasible, "message": self.message,
-            "design": self.design.to_dict(), "parameters": self.parameters,
+            "joint": self.problem.joint,
+            "config": self.problem.space.config.value,
+            "motor": self.problem.space.motor,
+            "feasible": self.feasible,
+            "message": self.message,
+            "design": self.design.to_dict(),
+            "parameters": self.parameters,
             "bounds": {p.name: [p.low, p.high, p.unit] for p in self.problem.space.parameters},
-            "objective": {"cost": _json_float(self.cost), "value": _json_float(self.objective),
-                          "energy_weight_per_J": self.problem.energy_weight,
-                          "power_weight_per_W": self.problem.power_weight,
-                          "electrical_energy_J": _json_float(self.metrics["electrical_energy"]),
-                          "peak_electrical_power_W": _json_float(self.metrics["peak_electrical_power"]),
-                          "penalty": self.problem.penalty, "penalty_offset": PENALTY_OFFSET},
+            "objective": {
+                "cost": _json_float(self.cost),
+                "value": _json_float(self.objective),
+                "energy_weight_per_J": self.problem.energy_weight,
+                "power_weight_per_W": self.problem.power_weight,
+                "electrical_energy_J": _json_float(self.metrics["electrical_energy"]),
+                "peak_electrical_power_W": _json_float(self.metrics["peak_electrical_power"]),
+                "penalty": self.problem.penalty,
+                "penalty_offset": PENALTY_OFFSET,
+            },
             "metrics": {k: _json_float(v) for k, v in self.metrics.items()},
-            "constraints": [{k: _json_float(v) for k, v in dataclasses.asdict(c).items()} for c in self.constraints],
-            "relax": dict(self.problem.relax), "supply_voltage_V": self.problem.supply_voltage,
+            "constraints": [
+                {k: _json_float(v) for k, v in dataclasses.asdict(c).items()} for c in self.constraints
+            ],
+            "relax": dict(self.problem.relax),
+            "supply_voltage_V": self.problem.supply_voltage,
             "electrical": self.electrical,
-            "pso": {**dataclasses.asdict(self.settings), "workers": self.workers, "resumed_from": self.resumed_from,
-                    "timestep_s": self.problem.timestep, "max_strides": self.problem.max_strides,
-                    "fingerprint": self.problem.fingerprint()},
+            "pso": {
+                **dataclasses.asdict(self.settings),
+                "workers": self.workers,
+                "resumed_from": self.resumed_from,
+                "timestep_s": self.problem.timestep,
+                "max_strides": self.problem.max_strides,
+                "fingerprint": self.problem.fingerprint(),
+            },
             "seed": self.settings.seed,
             "history": [h.to_dict(self.problem.space.names) for h in self.history],
-            "versions": {"mjleg": __version__, "mujoco": mujoco.__version__, "pyswarms": pyswarms.__version__,
-                         "numpy": np.__version__},
+            "versions": {
+                "mjleg": __version__,
+                "mujoco": mujoco.__version__,
+                "pyswarms": pyswarms.__version__,
+                "numpy": np.__version__,
+            },
             "wall_time_s": self.wall_time_s,
         }
 
@@ -1143,7 +1307,7 @@ def optimise(
             history on resume, so it always matches the run).
         on_iteration: progress callback.
         keep_trace: keep the best design's stride trace in the result (for plots).
-        evaluator: an open :class:`RolloutEvaluator` for the same design space to reuse (its banks and workers;
+        evaluator: an open :class:`RolloutEvaluator` for the same design space to reuse (banks, workers;
             it is not closed here); by default one is made and closed.
     """
     t0 = time.perf_counter()
@@ -1157,15 +1321,25 @@ def optimise(
             on_iteration(rec)
 
     own = evaluator is None
-    ev = (RolloutEvaluator(problem, gait, swarm_size=settings.swarm_size, workers=workers) if own
-          else evaluator.with_problem(problem))
+    ev = (
+        RolloutEvaluator(problem, gait, swarm_size=settings.swarm_size, workers=workers)
+        if own
+        else evaluator.with_problem(problem)
+    )
     try:
         if logp is not None:
             previous = checkpoint_history(checkpoint) if resume and checkpoint is not None else []
             atomic_write_text(logp, "".join(json.dumps(h.to_dict(names)) + "\n" for h in previous))
-        run = run_pso(ev, problem.space.lower, problem.space.upper, settings=settings,
-                      checkpoint=checkpoint, resume=resume, fingerprint=problem.fingerprint(),
-                      on_iteration=record if logp is not None or on_iteration is not None else None)
+        run = run_pso(
+            ev,
+            problem.space.lower,
+            problem.space.upper,
+            settings=settings,
+            checkpoint=checkpoint,
+            resume=resume,
+            fingerprint=problem.fingerprint(),
+            on_iteration=record if logp is not None or on_iteration is not None else None,
+        )
         best = run.best_position
         metrics, trace = ev.evaluate_one(best)
     finally:
@@ -1176,8 +1350,19 @@ def optimise(
     reports = tuple(constraint_reports(problem, metrics))
     design = problem.space.to_leg(best)
     return OptimisationResult(
-        problem=problem, settings=settings, design=design, parameters=problem.space.named(best),
-        cost=float(cost[0]), objective=float(objective[0]), feasible=all(c.satisfied for c in reports),
-        metrics=metrics, constraints=reports, electrical=_electrical_summary(trace, design),
-        history=run.history, resumed_from=run.resumed_from, wall_time_s=time.perf_counter() - t0,
-        workers=ev.workers, trace=trace if keep_trace else None)
+        problem=problem,
+        settings=settings,
+        design=design,
+        parameters=problem.space.named(best),
+        cost=float(cost[0]),
+        objective=float(objective[0]),
+        feasible=all(c.satisfied for c in reports),
+        metrics=metrics,
+        constraints=reports,
+        electrical=_electrical_summary(trace, design),
+        history=run.history,
+        resumed_from=run.resumed_from,
+        wall_time_s=time.perf_counter() - t0,
+        workers=ev.workers,
+        trace=trace if keep_trace else None,
+    )

@@ -3,7 +3,8 @@
 :func:`run_study` runs the optimisations of Tables II and III on one gait (ankle: SEA, FSS+SEA, LPS+SEA; knee:
 SEA+FSS, i.e. our knee ``sea`` with the K_p2 stop, and LPS+SEA; each with EC30-4p, EC22-4p and BP3274-4p),
 independent optimisations in parallel worker processes (one optimisation per process, one core each). An
-optimisation with no feasible design is rerun with the RMS-torque limit relaxed step by step (the paper's +20 %
+optimisation with no feasible design is rerun with the RMS-torque limit relaxed step by step (the paper's
++20 %
 and +40 %, :attr:`StudySettings.relax_steps`); the report says which relaxation each design needed, and flags
 designs that stay infeasible (the least-violating design is then reported).
 
@@ -13,7 +14,8 @@ SEA+FSS), FSS (ankle FSS+SEA + knee SEA+FSS) and LPS (ankle LPS+SEA + knee LPS+S
 transfer.
 
 :func:`write_report` writes a directory with ``table2_ankle.{md,csv}``, ``table3_knee.{md,csv}``,
-``supply.{md,csv}``, ``comparison.{md,csv}`` (ratios against the paper's headline figures), ``fig8_ankle.png``,
+``supply.{md,csv}``, ``comparison.{md,csv}`` (ratios against the paper's headline figures),
+``fig8_ankle.png``,
 ``fig9_knee.png``, ``fig10_battery_current.png``, ``fig11_total_energy.png``, ``report.md`` (all of it, with
 the notes on why absolute values differ) and ``study.json`` (every optimisation result).
 """
@@ -49,8 +51,17 @@ from .optimise import (
 from .params import LegDesign
 from .trace import StrideTrace, atomic_write_bytes, atomic_write_text
 
-__all__ = ["StudySettings", "StudyCase", "StudyResult", "PAPER", "CASES", "MOTORS", "run_study", "write_report",
-           "quick_settings"]
+__all__ = [
+    "StudySettings",
+    "StudyCase",
+    "StudyResult",
+    "PAPER",
+    "CASES",
+    "MOTORS",
+    "run_study",
+    "write_report",
+    "quick_settings",
+]
 
 log = logging.getLogger(__name__)
 
@@ -58,11 +69,18 @@ log = logging.getLogger(__name__)
 MOTORS: tuple[str, ...] = ("EC30-4p", "EC22-4p", "BP3274-4p")
 #: (joint, config, paper's label) of every optimisation.
 CASES: tuple[tuple[str, str, str], ...] = (
-    ("ankle", "sea", "SEA"), ("ankle", "fss", "FSS+SEA"), ("ankle", "lps", "LPS+SEA"),
-    ("knee", "sea", "SEA+FSS"), ("knee", "lps", "LPS+SEA"),
+    ("ankle", "sea", "SEA"),
+    ("ankle", "fss", "FSS+SEA"),
+    ("ankle", "lps", "LPS+SEA"),
+    ("knee", "sea", "SEA+FSS"),
+    ("knee", "lps", "LPS+SEA"),
 )
 #: Supply combinations: name → (ankle config, knee config).
-COMBINATIONS: dict[str, tuple[str, str]] = {"SEA": ("sea", "sea"), "FSS": ("fss", "sea"), "LPS": ("lps", "lps")}
+COMBINATIONS: dict[str, tuple[str, str]] = {
+    "SEA": ("sea", "sea"),
+    "FSS": ("fss", "sea"),
+    "LPS": ("lps", "lps"),
+}
 #: Motor of the supply combinations and the torque/power figures (the paper's Fig. 8–11 use the EC30 4-pole).
 FIGURE_MOTOR = "EC30-4p"
 
@@ -121,15 +139,28 @@ class StudySettings:
         for m in self.motors:
             make_problem("ankle", "sea", m)  # refuses unknown motors by name
         for step in self.relax_steps:
-            make_problem("ankle", "sea", relax=step, energy_weight=self.energy_weight,
-                         power_weight=self.power_weight, timestep=self.timestep)
+            make_problem(
+                "ankle",
+                "sea",
+                relax=step,
+                energy_weight=self.energy_weight,
+                power_weight=self.power_weight,
+                timestep=self.timestep,
+            )
 
 
 def quick_settings(**overrides: Any) -> StudySettings:
     """The ``--quick`` study: 6 particles × 4 iterations at a 2 ms timestep, one relaxation step (RMS torque
     +40 %) (for tests and smoke runs; far from converged)."""
-    return StudySettings(**{"swarm_size": 6, "iterations": 4, "timestep": 2e-3,
-                            "relax_steps": ({}, {"rms_torque": 1.4}), **overrides})
+    return StudySettings(
+        **{
+            "swarm_size": 6,
+            "iterations": 4,
+            "timestep": 2e-3,
+            "relax_steps": ({}, {"rms_torque": 1.4}),
+            **overrides,
+        }
+    )
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -201,15 +232,26 @@ class StudyResult:
 
 
 # ----------------------------------------------------------------------------------------------- running
-def _run_case(joint: str, config: str, label: str, motor: str, gait: Gait, settings: StudySettings) -> StudyCase:
+def _run_case(
+    joint: str, config: str, label: str, motor: str, gait: Gait, settings: StudySettings
+) -> StudyCase:
     """One optimisation with the relaxation steps (runs in a worker process)."""
     warnings.simplefilter("ignore", RuntimeWarning)
     attempts = []
     result = None
     pso = PSOSettings(swarm_size=settings.swarm_size, iterations=settings.iterations, seed=settings.seed)
-    problems = [make_problem(joint, config, motor, relax=step, energy_weight=settings.energy_weight,
-                             power_weight=settings.power_weight, timestep=settings.timestep)
-                for step in settings.relax_steps]
+    problems = [
+        make_problem(
+            joint,
+            config,
+            motor,
+            relax=step,
+            energy_weight=settings.energy_weight,
+            power_weight=settings.power_weight,
+            timestep=settings.timestep,
+        )
+        for step in settings.relax_steps
+    ]
     with RolloutEvaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
         for step, problem in zip(settings.relax_steps, problems, strict=True):
             result = optimise(problem, gait, settings=pso, keep_trace=True, evaluator=evaluator)
@@ -217,7 +259,9 @@ def _run_case(joint: str, config: str, label: str, motor: str, gait: Gait, setti
             if result.feasible:
                 break
     assert result is not None
-    return StudyCase(joint=joint, config=config, label=label, motor=motor, result=result, attempts=tuple(attempts))
+    return StudyCase(
+        joint=joint, config=config, label=label, motor=motor, result=result, attempts=tuple(attempts)
+    )
 
 
 def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait) -> SupplyCase:
@@ -227,13 +271,20 @@ def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult,
     design = LegDesign(knee=knee.design.knee, ankle=ankle.design.ankle)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        trace = simulate_design(design, gait, timestep=DEFAULT_TIMESTEP, settings=RolloutSettings(max_strides=2))
+        trace = simulate_design(
+            design, gait, timestep=DEFAULT_TIMESTEP, settings=RolloutSettings(max_strides=2)
+        )
         result = run_electrical(trace, design)
     sup, mot, drv = result["supply"], result["motor"], result["drivetrain"]
     return SupplyCase(
-        name=name, design=design, summary=summary_dict(result), trace=trace,
-        battery_current={"with_transfer": sup.with_transfer.battery_current,
-                         "without_transfer": sup.without_transfer.battery_current},
+        name=name,
+        design=design,
+        summary=summary_dict(result),
+        trace=trace,
+        battery_current={
+            "with_transfer": sup.with_transfer.battery_current,
+            "without_transfer": sup.without_transfer.battery_current,
+        },
         electrical_power={j: mot.joint(j).electrical_power for j in ("knee", "ankle")},
         mechanical_power={j: drv.joint(j).mechanical_power for j in ("knee", "ankle")},
     )
@@ -264,7 +315,9 @@ def run_study(
             if on_case is not None:
                 on_case(case, len(done), len(jobs))
     else:
-        with ProcessPoolExecutor(max_workers=min(settings.workers, len(jobs)), mp_context=_mp_context()) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(settings.workers, len(jobs)), mp_context=_mp_context()
+        ) as pool:
             futures = {pool.submit(_run_case, *job, gait, settings): job for job in jobs}
             for fut in as_completed(futures):
                 job = futures[fut]
@@ -277,13 +330,27 @@ def run_study(
     supply = []
     motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
     for name, (ankle_cfg, knee_cfg) in COMBINATIONS.items():
-        supply.append(_supply_case(name, by_key[("ankle", ankle_cfg, motor)].result,
-                                   by_key[("knee", knee_cfg, motor)].result, gait))
+        supply.append(
+            _supply_case(
+                name,
+                by_key[("ankle", ankle_cfg, motor)].result,
+                by_key[("knee", knee_cfg, motor)].result,
+                gait,
+            )
+        )
     ref = supply[0].trace  # 1 ms rollout: the gait's net joint work does not depend on the design
-    net = {j: float(np.sum(ref.joint(j).gait_torque * ref.joint(j).velocity) * ref.period / ref.time.size)
-           for j in ("ankle", "knee")}
-    return StudyResult(settings=settings, cases=cases, supply=tuple(supply), wall_time_s=time.perf_counter() - t0,
-                       gait_source=str(gait.source), net_work=net)
+    net = {
+        j: float(np.sum(ref.joint(j).gait_torque * ref.joint(j).velocity) * ref.period / ref.time.size)
+        for j in ("ankle", "knee")
+    }
+    return StudyResult(
+        settings=settings,
+        cases=cases,
+        supply=tuple(supply),
+        wall_time_s=time.perf_counter() - t0,
+        gait_source=str(gait.source),
+        net_work=net,
+    )
 
 
 # ------------------------------------------------------------------------------------------------ tables
@@ -301,7 +368,16 @@ def _relax_text(case: StudyCase) -> str:
 
 
 def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[str]]]:
-    header = ["config", "motor", "E_elec J", "peak P_e W", "K_s N·m/rad", "N_red", "K_p N·m/rad", "theta_r deg"]
+    header = [
+        "config",
+        "motor",
+        "E_elec J",
+        "peak P_e W",
+        "K_s N·m/rad",
+        "N_red",
+        "K_p N·m/rad",
+        "theta_r deg",
+    ]
     if joint == "knee":
         header.append("K_p2 N·m/rad")
     header += ["RMS tau_m mN·m", "peak u V", "peak w rad/s", "T_w peak C", "feasible", "relaxation"]
@@ -311,30 +387,58 @@ def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[s
             continue
         r, m = c.result, c.result.metrics
         p = r.design.joint(joint)
-        row = [c.label, c.motor, _fmt(m["electrical_energy"], ".2f"), _fmt(m["peak_electrical_power"], ".0f"),
-               _fmt(p.series_stiffness, ".0f"), _fmt(p.reduction, ".0f"),
-               _fmt(p.parallel_stiffness, ".0f") if p.has_parallel_spring else "-",
-               _fmt(math.degrees(p.engagement_angle), ".1f") if p.has_parallel_spring else "-"]
+        row = [
+            c.label,
+            c.motor,
+            _fmt(m["electrical_energy"], ".2f"),
+            _fmt(m["peak_electrical_power"], ".0f"),
+            _fmt(p.series_stiffness, ".0f"),
+            _fmt(p.reduction, ".0f"),
+            _fmt(p.parallel_stiffness, ".0f") if p.has_parallel_spring else "-",
+            _fmt(math.degrees(p.engagement_angle), ".1f") if p.has_parallel_spring else "-",
+        ]
         if joint == "knee":
             row.append(_fmt(p.limit_stiffness, ".0f"))
-        row += [_fmt(1e3 * m["rms_motor_torque"], ".1f"), _fmt(m["peak_voltage"], ".1f"),
-                _fmt(m["peak_motor_speed"], ".0f"), _fmt(m["peak_winding_temperature"], ".1f"),
-                "yes" if r.feasible else "NO", _relax_text(c)]
+        row += [
+            _fmt(1e3 * m["rms_motor_torque"], ".1f"),
+            _fmt(m["peak_voltage"], ".1f"),
+            _fmt(m["peak_motor_speed"], ".0f"),
+            _fmt(m["peak_winding_temperature"], ".1f"),
+            "yes" if r.feasible else "NO",
+            _relax_text(c),
+        ]
         rows.append(row)
     return header, rows
 
 
 def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
-    header = ["combination", "mode", "E_batt J", "RMS i_batt A", "peak i_batt A", "dumped J", "E_elec total J",
-              "steady"]
+    header = [
+        "combination",
+        "mode",
+        "E_batt J",
+        "RMS i_batt A",
+        "peak i_batt A",
+        "dumped J",
+        "E_elec total J",
+        "steady",
+    ]
     rows = []
     for s in result.supply:
         total = s.summary["energy"]["total_electrical_energy"]
         for key, label in (("with_transfer", "with transfer"), ("without_transfer", "without transfer")):
             m = s.summary["supply"][key]
-            rows.append([s.name, label, _fmt(m["battery_energy"], ".2f"), _fmt(m["battery_rms_current"], ".3f"),
-                         _fmt(m["battery_peak_current"], ".2f"), _fmt(m["dumped_energy"], ".2f"), _fmt(total, ".2f"),
-                         "yes" if m["converged"] else "NO"])
+            rows.append(
+                [
+                    s.name,
+                    label,
+                    _fmt(m["battery_energy"], ".2f"),
+                    _fmt(m["battery_rms_current"], ".3f"),
+                    _fmt(m["battery_peak_current"], ".2f"),
+                    _fmt(m["dumped_energy"], ".2f"),
+                    _fmt(total, ".2f"),
+                    "yes" if m["converged"] else "NO",
+                ]
+            )
     return header, rows
 
 
@@ -359,28 +463,57 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
         "ankle_energy_lps_vs_sea": (e[("ankle", "sea")], e[("ankle", "lps")], "J"),
         "ankle_energy_lps_vs_fss": (e[("ankle", "fss")], e[("ankle", "lps")], "J"),
         "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")], "J harvested"),
-        "ankle_peak_torque_lps_vs_sea": (_peak_reflected_torque(res("ankle", "sea").trace, "ankle"),
-                                         _peak_reflected_torque(res("ankle", "lps").trace, "ankle"), "N·m"),
-        "ankle_peak_power_lps_vs_sea": (res("ankle", "sea").metrics["peak_electrical_power"],
-                                        res("ankle", "lps").metrics["peak_electrical_power"], "W"),
-        "knee_peak_torque_lps_vs_sea": (_peak_reflected_torque(res("knee", "sea").trace, "knee"),
-                                        _peak_reflected_torque(res("knee", "lps").trace, "knee"), "N·m"),
-        "battery_rms_current_lps_vs_sea": (sup["SEA"]["with_transfer"]["battery_rms_current"],
-                                           sup["LPS"]["with_transfer"]["battery_rms_current"], "A"),
-        "total_energy_transfer_lps_vs_sea": (sup["SEA"]["with_transfer"]["battery_energy"],
-                                             sup["LPS"]["with_transfer"]["battery_energy"], "J"),
-        "total_energy_transfer_fss_vs_sea": (sup["SEA"]["with_transfer"]["battery_energy"],
-                                             sup["FSS"]["with_transfer"]["battery_energy"], "J"),
+        "ankle_peak_torque_lps_vs_sea": (
+            _peak_reflected_torque(res("ankle", "sea").trace, "ankle"),
+            _peak_reflected_torque(res("ankle", "lps").trace, "ankle"),
+            "N·m",
+        ),
+        "ankle_peak_power_lps_vs_sea": (
+            res("ankle", "sea").metrics["peak_electrical_power"],
+            res("ankle", "lps").metrics["peak_electrical_power"],
+            "W",
+        ),
+        "knee_peak_torque_lps_vs_sea": (
+            _peak_reflected_torque(res("knee", "sea").trace, "knee"),
+            _peak_reflected_torque(res("knee", "lps").trace, "knee"),
+            "N·m",
+        ),
+        "battery_rms_current_lps_vs_sea": (
+            sup["SEA"]["with_transfer"]["battery_rms_current"],
+            sup["LPS"]["with_transfer"]["battery_rms_current"],
+            "A",
+        ),
+        "total_energy_transfer_lps_vs_sea": (
+            sup["SEA"]["with_transfer"]["battery_energy"],
+            sup["LPS"]["with_transfer"]["battery_energy"],
+            "J",
+        ),
+        "total_energy_transfer_fss_vs_sea": (
+            sup["SEA"]["with_transfer"]["battery_energy"],
+            sup["FSS"]["with_transfer"]["battery_energy"],
+            "J",
+        ),
     }
     rows = []
     for key, paper in PAPER.items():
         ref, new, unit = ours[key]
-        ratio = new / ref - 1.0 if ref and math.isfinite(ref) and math.isfinite(new) and ref != 0 else math.nan
+        ratio = (
+            new / ref - 1.0 if ref and math.isfinite(ref) and math.isfinite(new) and ref != 0 else math.nan
+        )
         pa = PAPER_ABSOLUTE.get(key)
-        rows.append({"figure": key, "paper_change": paper, "our_change": ratio,
-                     "our_reference": ref, "our_value": new, "unit": unit,
-                     "paper_reference": pa[0] if pa else None, "paper_value": pa[1] if pa else None,
-                     "same_sign": bool(math.isfinite(ratio) and np.sign(ratio) == np.sign(paper))})
+        rows.append(
+            {
+                "figure": key,
+                "paper_change": paper,
+                "our_change": ratio,
+                "our_reference": ref,
+                "our_value": new,
+                "unit": unit,
+                "paper_reference": pa[0] if pa else None,
+                "paper_value": pa[1] if pa else None,
+                "same_sign": bool(math.isfinite(ratio) and np.sign(ratio) == np.sign(paper)),
+            }
+        )
     return rows
 
 
@@ -403,20 +536,22 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
     out = []
     for r in rows:
         pv = "-" if r["paper_reference"] is None else f"{r['paper_reference']:g} -> {r['paper_value']:g}"
-        out.append([r["figure"], f"{100 * r['paper_change']:+.0f} %",
-                    "-" if not math.isfinite(r["our_change"]) else f"{100 * r['our_change']:+.0f} %",
-                    f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}", pv,
-                    "yes" if r["same_sign"] else "no"])
+        out.append(
+            [
+                r["figure"],
+                f"{100 * r['paper_change']:+.0f} %",
+                "-" if not math.isfinite(r["our_change"]) else f"{100 * r['our_change']:+.0f} %",
+                f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}",
+                pv,
+                "yes" if r["same_sign"] else "no",
+            ]
+        )
     return header, out
 
 
 # ----------------------------------------------------------------------------------------------- figures
 def _plot_joint(path: Path, result: StudyResult, joint: str, configs: Sequence[tuple[str, str]]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     from .energy import run_electrical
 
     fig, axes = plt.subplots(2, len(configs), figsize=(5.5 * len(configs), 7), sharex=True, squeeze=False)
@@ -454,9 +589,18 @@ def _plot_joint(path: Path, result: StudyResult, joint: str, configs: Sequence[t
     _save_fig(fig, path)
 
 
-def _save_fig(fig: Any, path: Path) -> None:
+def _pyplot() -> Any:
+    """``matplotlib.pyplot`` on the non-interactive Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save_fig(fig: Any, path: Path) -> None:
+    plt = _pyplot()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
@@ -464,14 +608,12 @@ def _save_fig(fig: Any, path: Path) -> None:
 
 
 def _plot_battery(path: Path, result: StudyResult) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for ax, key, title in ((axes[0], "with_transfer", "with energy transfer"),
-                           (axes[1], "without_transfer", "without energy transfer")):
+    for ax, key, title in (
+        (axes[0], "with_transfer", "with energy transfer"),
+        (axes[1], "without_transfer", "without energy transfer"),
+    ):
         for s in result.supply:
             rms = s.summary["supply"][key]["battery_rms_current"]
             ax.plot(s.trace.percent_stride, s.battery_current[key], label=f"{s.name} (RMS {rms:.2f} A)")
@@ -485,11 +627,7 @@ def _plot_battery(path: Path, result: StudyResult) -> None:
 
 
 def _plot_total_energy(path: Path, result: StudyResult) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     names = [s.name for s in result.supply]
     with_t = [s.summary["supply"]["with_transfer"]["battery_energy"] for s in result.supply]
     without = [s.summary["supply"]["without_transfer"]["battery_energy"] for s in result.supply]
@@ -517,22 +655,28 @@ def _notes(result: StudyResult) -> str:
     w = result.net_work
     return (
         "## Why absolute values differ from the paper\n\n"
-        f"* Gait data: our stride ({result.gait_source}) needs a net ankle work of {w['ankle']:+.1f} J and a net "
-        f"knee work of {w['knee']:+.1f} J per stride at 75 kg; the paper's data need +{PAPER_NET_WORK['ankle']:g} J "
+        f"* Gait data: our stride ({result.gait_source}) needs a net ankle work of {w['ankle']:+.1f} J and a "
+        f"net knee work of {w['knee']:+.1f} J per stride at 75 kg; the paper's data need "
+        f"+{PAPER_NET_WORK['ankle']:g} J "
         f"and {PAPER_NET_WORK['knee']:g} J. The ankle must therefore deliver ~"
-        f"{100 * (w['ankle'] / PAPER_NET_WORK['ankle'] - 1):.0f} % more net work, which raises its energy, RMS "
+        f"{100 * (w['ankle'] / PAPER_NET_WORK['ankle'] - 1):.0f} % more net work, which raises its energy, "
+        "RMS "
         "torque and temperature and makes the motor constraints harder to meet; the knee has more energy "
         "available to harvest. Compare the ratios, not the joules.\n"
-        "* Physics: our rollout is a MuJoCo simulation (SEA controller with feedback, lock state machine driven "
+        "* Physics: our rollout is a MuJoCo simulation (SEA controller with feedback, lock state machine "
+        "driven "
         "by MuJoCo contacts, discrete-time springs), not the paper's closed-form model; lock timing and the "
         "spring engagement therefore differ in detail.\n"
-        "* Constraints: we add the winding temperature and the gearhead input speed (maxon GP 32 HP, 8000 rpm, "
+        "* Constraints: we add the winding temperature and the gearhead input speed (maxon GP 32 HP, "
+        "8000 rpm, "
         "applied when N_red > 150) to the paper's voltage, RMS torque and speed limits, so fewer designs are "
         "feasible; designs marked NO are the least-violating ones found.\n"
-        "* Budget: the study's swarm and iteration counts are given in the header; the quick mode is far from "
+        "* Budget: the study's swarm and iteration counts are given in the header; the quick mode is far "
+        "from "
         "converged and its numbers only show that the pipeline works.\n"
         "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|; the "
-        "peak power is the peak absolute electrical power of the joint's motor.\n")
+        "peak power is the peak absolute electrical power of the joint's motor.\n"
+    )
 
 
 def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
@@ -544,8 +688,11 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     def put(name: str, text: str) -> None:
         written[name] = atomic_write_text(out / name, text)
 
-    tables = {"table2_ankle": _joint_rows(result, "ankle"), "table3_knee": _joint_rows(result, "knee"),
-              "supply": _supply_rows(result)}
+    tables = {
+        "table2_ankle": _joint_rows(result, "ankle"),
+        "table3_knee": _joint_rows(result, "knee"),
+        "supply": _supply_rows(result),
+    }
     comp_rows = comparison(result)
     tables["comparison"] = _comparison_table(comp_rows)
     for name, (header, rows) in tables.items():
@@ -559,31 +706,56 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     written.update({f: out / f for f in FIGURES})
     s = result.settings
     infeasible = [c.key for c in result.cases if not c.result.feasible]
-    relaxed = [f"{c.key} ({_relax_text(c)})" for c in result.cases if c.result.problem.relax and c.result.feasible]
+    relaxed = [
+        f"{c.key} ({_relax_text(c)})" for c in result.cases if c.result.problem.relax and c.result.feasible
+    ]
     parts = [
         "# mjleg study: the paper's optimisations and supply comparison\n",
-        f"PSO {s.swarm_size} particles × {s.iterations} iterations, seed {s.seed}, timestep {1e3 * s.timestep:g} ms, "
-        f"weights {s.energy_weight:g}/J and {s.power_weight:g}/W; relaxation steps {list(map(dict, s.relax_steps))}; "
+        f"PSO {s.swarm_size} particles × {s.iterations} iterations, seed {s.seed}, timestep "
+        f"{1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and {s.power_weight:g}/W; relaxation steps "
+        f"{list(map(dict, s.relax_steps))}; "
         f"wall time {result.wall_time_s:.0f} s.\n",
         f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
         f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
-        "## Table II equivalent: ankle (energy consumed per stride)\n", _markdown(*tables["table2_ankle"]),
-        "## Table III equivalent: knee (negative energy = harvested)\n", _markdown(*tables["table3_knee"]),
-        "## Supply (EC30-4p at both joints)\n", _markdown(*tables["supply"]),
-        "## Comparison with the paper's headline figures\n", _markdown(*tables["comparison"]),
+        "## Table II equivalent: ankle (energy consumed per stride)\n",
+        _markdown(*tables["table2_ankle"]),
+        "## Table III equivalent: knee (negative energy = harvested)\n",
+        _markdown(*tables["table3_knee"]),
+        "## Supply (EC30-4p at both joints)\n",
+        _markdown(*tables["supply"]),
+        "## Comparison with the paper's headline figures\n",
+        _markdown(*tables["comparison"]),
         _notes(result),
-        "## Figures\n", *(f"![{f}]({f})\n" for f in FIGURES),
+        "## Figures\n",
+        *(f"![{f}]({f})\n" for f in FIGURES),
     ]
     put("report.md", "\n".join(parts))
-    payload = {"settings": {**dataclasses.asdict(s), "relax_steps": [dict(r) for r in s.relax_steps]},
-               "wall_time_s": result.wall_time_s, "net_work_J": result.net_work,
-               "cases": [{"joint": c.joint, "config": c.config, "label": c.label, "motor": c.motor,
-                          "attempts": [{"relax": a, "feasible": f} for a, f in c.attempts],
-                          "result": c.result.to_dict()} for c in result.cases],
-               "supply": [{"name": sc.name, "design": sc.design.to_dict(),
-                           "supply": _clean(sc.summary.get("supply", {})),
-                           "energy": _clean(sc.summary.get("energy", {}))} for sc in result.supply],
-               "comparison": [_clean(r) for r in comp_rows]}
+    payload = {
+        "settings": {**dataclasses.asdict(s), "relax_steps": [dict(r) for r in s.relax_steps]},
+        "wall_time_s": result.wall_time_s,
+        "net_work_J": result.net_work,
+        "cases": [
+            {
+                "joint": c.joint,
+                "config": c.config,
+                "label": c.label,
+                "motor": c.motor,
+                "attempts": [{"relax": a, "feasible": f} for a, f in c.attempts],
+                "result": c.result.to_dict(),
+            }
+            for c in result.cases
+        ],
+        "supply": [
+            {
+                "name": sc.name,
+                "design": sc.design.to_dict(),
+                "supply": _clean(sc.summary.get("supply", {})),
+                "energy": _clean(sc.summary.get("energy", {})),
+            }
+            for sc in result.supply
+        ],
+        "comparison": [_clean(r) for r in comp_rows],
+    }
     put("study.json", json.dumps(payload, indent=2, allow_nan=False))
     return written
 

@@ -40,8 +40,13 @@ def gait():
 # ------------------------------------------------------------------------------------------ design space
 def test_space_vector_roundtrip_and_bound_override():
     space = default_space("knee", "lps", "EC22-4p")
-    assert space.names == ("series_stiffness", "reduction", "parallel_stiffness", "engagement_angle",
-                           "limit_stiffness")
+    assert space.names == (
+        "series_stiffness",
+        "reduction",
+        "parallel_stiffness",
+        "engagement_angle",
+        "limit_stiffness",
+    )
     x = 0.3 * space.lower + 0.7 * space.upper
     unit = space.to_design(x)
     assert unit.config is Config.LPS and unit.joint is JointName.KNEE and unit.motor == "EC22-4p"
@@ -54,16 +59,19 @@ def test_space_vector_roundtrip_and_bound_override():
     assert "limit_stiffness" in default_space("knee", "sea").names
 
 
-@pytest.mark.parametrize(("bounds", "match"), [
-    ({"series_stiffness": (2000.0, 200.0)}, r"series_stiffness .*inverted"),
-    ({"series_stiffness": (500.0, 500.0)}, r"series_stiffness .*empty"),
-    ({"parallel_stiffness": (0.0, 100.0)}, r"parallel_stiffness low = 0 .*infeasible"),
-    ({"reduction": (1.0, 100.0)}, r"reduction low = 1 .*infeasible"),
-    ({"engagement_angle": (0.0, 3.0)}, r"engagement_angle high = 3 .*infeasible"),
-    ({"limit_stiffness": (1.0, 2.0)}, r"'limit_stiffness' is not optimised"),
-    ({"knee.series_stiffness": (100.0, 200.0)}, r"names joint 'knee'"),
-    ({"series_stiffness": (float("nan"), 200.0)}, r"series_stiffness.low must be a finite"),
-])
+@pytest.mark.parametrize(
+    ("bounds", "match"),
+    [
+        ({"series_stiffness": (2000.0, 200.0)}, r"series_stiffness .*inverted"),
+        ({"series_stiffness": (500.0, 500.0)}, r"series_stiffness .*empty"),
+        ({"parallel_stiffness": (0.0, 100.0)}, r"parallel_stiffness low = 0 .*infeasible"),
+        ({"reduction": (1.0, 100.0)}, r"reduction low = 1 .*infeasible"),
+        ({"engagement_angle": (0.0, 3.0)}, r"engagement_angle high = 3 .*infeasible"),
+        ({"limit_stiffness": (1.0, 2.0)}, r"'limit_stiffness' is not optimised"),
+        ({"knee.series_stiffness": (100.0, 200.0)}, r"names joint 'knee'"),
+        ({"series_stiffness": (float("nan"), 200.0)}, r"series_stiffness.low must be a finite"),
+    ],
+)
 def test_bad_bounds_are_refused_by_name(bounds, match):
     with pytest.raises(OptimiseError, match=match):
         make_problem("ankle", "lps", bounds=bounds)
@@ -75,16 +83,19 @@ def test_parse_bound_refuses_malformed(text):
         parse_bound(text)
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    (dict(energy_weight=-1.0), "energy_weight must be finite and ≥ 0"),
-    (dict(power_weight=float("nan")), "power_weight must be finite"),
-    (dict(energy_weight=0.0, power_weight=0.0), "both 0"),
-    (dict(energy_weight="heavy"), "energy_weight must be a number"),
-    (dict(relax={"torque": 1.2}), "unknown constraint 'torque'"),
-    (dict(relax={"rms_torque": 0.8}), r"relax.rms_torque = 0.8 must be ≥ 1"),
-    (dict(supply_voltage=0.0), "supply_voltage"),
-    (dict(timestep=0.1), "timestep"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(energy_weight=-1.0), "energy_weight must be finite and ≥ 0"),
+        (dict(power_weight=float("nan")), "power_weight must be finite"),
+        (dict(energy_weight=0.0, power_weight=0.0), "both 0"),
+        (dict(energy_weight="heavy"), "energy_weight must be a number"),
+        (dict(relax={"torque": 1.2}), "unknown constraint 'torque'"),
+        (dict(relax={"rms_torque": 0.8}), r"relax.rms_torque = 0.8 must be ≥ 1"),
+        (dict(supply_voltage=0.0), "supply_voltage"),
+        (dict(timestep=0.1), "timestep"),
+    ],
+)
 def test_bad_settings_are_refused(kwargs, match):
     with pytest.raises(OptimiseError, match=match):
         make_problem("ankle", "sea", **kwargs)
@@ -103,9 +114,15 @@ def test_unknown_motor_joint_and_config_are_refused():
 
 # ----------------------------------------------------------------------------------------- cost/penalty
 def _metrics(**over):
-    base = dict(electrical_energy=[50.0], peak_electrical_power=[300.0], peak_voltage=[20.0],
-                rms_motor_torque=[0.05], peak_motor_speed=[700.0], peak_winding_temperature=[80.0],
-                reduction=[300.0])
+    base = dict(
+        electrical_energy=[50.0],
+        peak_electrical_power=[300.0],
+        peak_voltage=[20.0],
+        rms_motor_torque=[0.05],
+        peak_motor_speed=[700.0],
+        peak_winding_temperature=[80.0],
+        reduction=[300.0],
+    )
     base.update(over)
     return {k: np.asarray(v, dtype=float) for k, v in base.items()}
 
@@ -137,6 +154,7 @@ def test_cost_is_objective_when_feasible_and_penalised_otherwise():
 def _sphere(optimum):
     def f(x):
         return np.sum((x - optimum) ** 2, axis=1)
+
     return f
 
 
@@ -197,20 +215,36 @@ def test_pso_on_rollout_finds_closed_form_parallel_spring(gait):
     """
     theta_r = 0.05
     base = default_space("ankle", "fss").base.replace(engagement_angle=theta_r)
-    space = DesignSpace(joint=JointName.ANKLE, config=Config.FSS, motor="EC30_4p",
-                        parameters=(Parameter(name="parallel_stiffness", low=10.0, high=2000.0, unit="N·m/rad"),),
-                        base=base)
+    space = DesignSpace(
+        joint=JointName.ANKLE,
+        config=Config.FSS,
+        motor="EC30_4p",
+        parameters=(Parameter(name="parallel_stiffness", low=10.0, high=2000.0, unit="N·m/rad"),),
+        base=base,
+    )
     problem = Problem(space=space, timestep=FAST_TS)
 
     def residual(trace, design, joint):
         jt = trace.joint(joint)
-        return {"residual": float(np.sqrt(np.mean((jt.gait_torque - jt.parallel_torque) ** 2))),
-                "phi_check": float(np.max(np.abs(jt.parallel_torque / design.ankle.parallel_stiffness
-                                                 + np.maximum(jt.angle - theta_r, 0.0))))}
+        return {
+            "residual": float(np.sqrt(np.mean((jt.gait_torque - jt.parallel_torque) ** 2))),
+            "phi_check": float(
+                np.max(
+                    np.abs(
+                        jt.parallel_torque / design.ankle.parallel_stiffness
+                        + np.maximum(jt.angle - theta_r, 0.0)
+                    )
+                )
+            ),
+        }
 
     with RolloutEvaluator(problem, gait, swarm_size=6, metric=residual) as ev:
-        run = run_pso(lambda x: ev.metrics(x)["residual"], space.lower, space.upper,
-                      settings=PSOSettings(swarm_size=6, iterations=12, seed=0))
+        run = run_pso(
+            lambda x: ev.metrics(x)["residual"],
+            space.lower,
+            space.upper,
+            settings=PSOSettings(swarm_size=6, iterations=12, seed=0),
+        )
         check = ev.metrics(run.best_position[None, :])["phi_check"][0]
     from mjleg.rollout import stride_grid
 
@@ -241,18 +275,50 @@ def test_optimise_small_run_reports_and_is_worker_independent(gait, tmp_path):
     assert set(json.loads(lines[-1])["best_design"]) == set(problem.space.names)
     out = one.write_json(tmp_path / "r.json")
     data = json.loads(out.read_text())
-    for key in ("design", "objective", "metrics", "constraints", "seed", "versions", "wall_time_s", "electrical"):
+    for key in (
+        "design",
+        "objective",
+        "metrics",
+        "constraints",
+        "seed",
+        "versions",
+        "wall_time_s",
+        "electrical",
+    ):
         assert key in data
     assert data["design"]["ankle"]["series_stiffness"] == one.parameters["series_stiffness"]
     assert data["electrical"]["energy"]["ankle"]["electrical_energy"] == pytest.approx(
-        one.metrics["electrical_energy"], rel=1e-3)
+        one.metrics["electrical_energy"], rel=1e-3
+    )
 
 
 # ------------------------------------------------------------------------------------------------- CLI
 def _cli(tmp_path, *extra):
-    return main(["optimize", "--joint", "knee", "--config", "sea", "--motor", "EC22-4p", "--swarm", "4",
-                 "--iterations", "3", "--seed", "2", "--timestep", str(FAST_TS), "--workers", "1",
-                 "--no-progress", "--out", str(tmp_path / "knee.json"), *extra])
+    return main(
+        [
+            "optimize",
+            "--joint",
+            "knee",
+            "--config",
+            "sea",
+            "--motor",
+            "EC22-4p",
+            "--swarm",
+            "4",
+            "--iterations",
+            "3",
+            "--seed",
+            "2",
+            "--timestep",
+            str(FAST_TS),
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(tmp_path / "knee.json"),
+            *extra,
+        ]
+    )
 
 
 def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkeypatch, capsys):
@@ -287,12 +353,54 @@ def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkey
 
 
 def test_cli_optimize_refuses_bad_input(tmp_path, capsys):
-    assert main(["optimize", "--joint", "ankle", "--config", "sea", "--motor", "EC99", "--out",
-                 str(tmp_path / "x.json")]) == 2
+    assert (
+        main(
+            [
+                "optimize",
+                "--joint",
+                "ankle",
+                "--config",
+                "sea",
+                "--motor",
+                "EC99",
+                "--out",
+                str(tmp_path / "x.json"),
+            ]
+        )
+        == 2
+    )
     assert "unknown motor 'EC99'" in capsys.readouterr().err
-    assert main(["optimize", "--joint", "ankle", "--config", "sea", "--bound", "series_stiffness=900:100",
-                 "--out", str(tmp_path / "x.json")]) == 2
+    assert (
+        main(
+            [
+                "optimize",
+                "--joint",
+                "ankle",
+                "--config",
+                "sea",
+                "--bound",
+                "series_stiffness=900:100",
+                "--out",
+                str(tmp_path / "x.json"),
+            ]
+        )
+        == 2
+    )
     assert "inverted" in capsys.readouterr().err
-    assert main(["optimize", "--joint", "ankle", "--config", "sea", "--power-weight", "-1",
-                 "--out", str(tmp_path / "x.json")]) == 2
+    assert (
+        main(
+            [
+                "optimize",
+                "--joint",
+                "ankle",
+                "--config",
+                "sea",
+                "--power-weight",
+                "-1",
+                "--out",
+                str(tmp_path / "x.json"),
+            ]
+        )
+        == 2
+    )
     assert "power_weight" in capsys.readouterr().err

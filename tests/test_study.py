@@ -11,7 +11,17 @@ import pytest
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
 from mjleg.gait import default_gait
-from mjleg.study import CASES, FIGURES, MOTORS, PAPER, TABLES, StudySettings, quick_settings, run_study, write_report
+from mjleg.study import (
+    CASES,
+    FIGURES,
+    MOTORS,
+    PAPER,
+    TABLES,
+    StudySettings,
+    quick_settings,
+    run_study,
+    write_report,
+)
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +33,9 @@ def report(tmp_path_factory):
 
 def test_quick_study_runs_every_optimisation_and_supply_combination(report):
     result, _, _ = report
-    assert {(c.joint, c.config, c.motor) for c in result.cases} == {(j, c, m) for j, c, _ in CASES for m in MOTORS}
+    assert {(c.joint, c.config, c.motor) for c in result.cases} == {
+        (j, c, m) for j, c, _ in CASES for m in MOTORS
+    }
     assert [s.name for s in result.supply] == ["SEA", "FSS", "LPS"]
     for c in result.cases:
         assert c.result.trace is not None
@@ -57,7 +69,14 @@ def test_report_has_every_table_and_figure(report):
         data = (out / fig).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     text = (out / "report.md").read_text()
-    for needle in ("Table II", "Table III", "Supply", "Comparison", "Why absolute values differ", "net ankle work"):
+    for needle in (
+        "Table II",
+        "Table III",
+        "Supply",
+        "Comparison",
+        "Why absolute values differ",
+        "net ankle work",
+    ):
         assert needle in text
     comp = (out / "comparison.md").read_text()
     for key in PAPER:
@@ -80,8 +99,24 @@ def test_study_settings_refuse_bad_input():
 
 
 def test_cli_study_quick_one_motor(tmp_path, capsys):
-    assert main(["study", "--quick", "--motor", "EC30-4p", "--swarm", "2", "--iterations", "1", "--no-progress",
-                 "--out", str(tmp_path / "r")]) == 0
+    assert (
+        main(
+            [
+                "study",
+                "--quick",
+                "--motor",
+                "EC30-4p",
+                "--swarm",
+                "2",
+                "--iterations",
+                "1",
+                "--no-progress",
+                "--out",
+                str(tmp_path / "r"),
+            ]
+        )
+        == 0
+    )
     assert "report written to" in capsys.readouterr().out
     assert (tmp_path / "r" / "report.md").exists()
     assert all((tmp_path / "r" / f).exists() for f in FIGURES)
