@@ -20,7 +20,8 @@ time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the p
 the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper.
 
 Schedule: half a stride of warm-up (the knee locks in late swing, so the locks are in their periodic state at
-t = 0), one stride that measures the parallel and limit torques, then measured strides until two consecutive
+t = 0), one stride that measures the parallel and limit torques (its last ``settle_time`` already runs on the
+final reference, so the controller's reset transient has decayed), then measured strides until two consecutive
 strides agree (``periodic_tolerance``) or ``max_strides`` is reached. The last stride is returned.
 Foot–floor contacts come from MuJoCo collision detection on the same prescribed kinematics (design independent,
 computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed leg receives
@@ -54,20 +55,25 @@ class RolloutSettings:
             before they enter the motor reference [s] (the paper's running-mean filter); 0 disables it.
         periodic_tolerance: two consecutive strides whose motor torques differ by less than this count as
             periodic [N·m].
-        max_strides: most measured strides to run (≥ 2).
+        max_strides: most measured strides to run (≥ 1). With 1 the periodicity is not checked (the
+            residual is reported as NaN); the optimiser uses that, the replay the default.
+        settle_time: the rotors are reset onto the final motor reference this long before the measured strides,
+            so that the controller's reset transient has decayed when they start [s].
         lock: thresholds of the overcenter lock.
     """
 
     smoothing_window: float = 0.01
     periodic_tolerance: float = 1e-6
     max_strides: int = 4
+    settle_time: float = 0.1
     lock: LockSettings = dataclasses.field(default_factory=LockSettings)
 
     def __post_init__(self) -> None:
         check_range("smoothing_window", self.smoothing_window, low=0.0, high=0.2)
         check_range("periodic_tolerance", self.periodic_tolerance, low=0.0, low_inclusive=False)
-        if not isinstance(self.max_strides, int) or self.max_strides < 2:
-            raise ValueError(f"max_strides must be an int ≥ 2, got {self.max_strides!r}")
+        check_range("settle_time", self.settle_time, low=0.0, high=0.5, low_inclusive=False)
+        if not isinstance(self.max_strides, int) or self.max_strides < 1:
+            raise ValueError(f"max_strides must be an int ≥ 1, got {self.max_strides!r}")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -274,7 +280,7 @@ def simulate(
         "angle_next")}
     rec["mode"] = np.zeros(shape, np.int8)
     previous_motor_torque: np.ndarray | None = None
-    residual = math.inf
+    residual = math.nan
     events: list[LockEvent] = []
     unit_joint = [j for j in JOINTS for _ in range(legs)]
     unit_leg = np.tile(np.arange(legs), 2)
@@ -354,20 +360,26 @@ def simulate(
                     events_leg.append(int(unit_leg[u]))
 
     events_leg: list[int] = []
-    run(start, n, -gait.period, False, -gait.stride_length)
-    # Stride 1: measure the parallel and limit torques the motor reference needs.
-    run(0, n, 0.0, True, 0.0)
+    settle = min(max(int(round(settings.settle_time / dt)), 1), n - start)
+    # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the end of the stride.
+    run(start, n, -gait.period, True, -gait.stride_length)
+    tail = (rec["tau_ps"] + rec["tau_lim"])[n - settle:].copy()
+    # Stride 1: measure the parallel and limit torques the motor reference needs ...
+    run(0, n - settle, 0.0, True, 0.0)
     parallel = rec["tau_ps"] + rec["tau_lim"]
+    parallel[n - settle:] = tail
     width = int(round(settings.smoothing_window / dt))
     refs = references(_running_mean(parallel, width))
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
-    set_rotors(refs, 0)
+    # ... and settle the rotors on the new reference before the measured strides start.
+    set_rotors(refs, n - settle)
+    run(n - settle, n, 0.0, True, 0.0)
     strides = 1
-    while strides < 1 + settings.max_strides:
+    for measured in range(1, settings.max_strides + 1):
         events.clear()
         events_leg.clear()
         strides += 1
-        run(0, n, 0.0, True, (strides - 1) * gait.stride_length)
+        run(0, n, 0.0, True, measured * gait.stride_length)
         if previous_motor_torque is not None:
             residual = float(np.max(np.abs(rec["force"] - previous_motor_torque)))
             if residual < settings.periodic_tolerance:
