@@ -5,8 +5,8 @@ Run:  python benchmarks/bench_optimise.py [--legs 20 40] [--iterations 100] [--f
 Figures (printed, and written as JSON with --json):
 
 * particle-strides/s of :func:`mjleg.rollout.simulate` on a bank of N legs (one leg per particle), counting
-  every simulated stride (0.5 warm-up + 1 measuring + ``max_strides`` = 3.5 strides with the optimiser's
-  ``max_strides = 2``), and of the objective (rollout + electrical metrics of every particle);
+  every simulated stride (0.5 warm-up + 1 measuring + ``max_strides`` = 2.5 strides with the optimiser's
+  ``max_strides = 1``), and of the objective (rollout + electrical metrics of every particle);
 * the same figure for a bare loop of ``mj_step`` on the same compiled bank for the same number of steps,
   contacts disabled as in the rollout (the engine's limit), and the ratio rollout / bare;
 * the wall time of one PSO run of 40 particles × ``--iterations`` with 2 workers: measured when ``--full``
@@ -29,7 +29,6 @@ from mjleg.model import apply_design, build_model
 from mjleg.optimise import PSOSettings, RolloutEvaluator, joint_metrics, make_problem, optimise
 from mjleg.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
 
-STRIDES_PER_ROLLOUT = 3.5  # 0.5 warm-up + 1 measuring + max_strides (2)
 
 
 def _random_designs(problem, n: int, seed: int = 0) -> np.ndarray:
@@ -46,7 +45,7 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
     designs = [problem.space.to_leg(row) for row in x]
     lm = build_model(designs, timestep=timestep)
     contacts = contact_schedule(gait, timestep=timestep)
-    settings = RolloutSettings(max_strides=2)
+    settings = RolloutSettings(max_strides=problem.max_strides)
     t_roll, t_obj = [], []
     for _ in range(repeats):
         for i, d in enumerate(designs):

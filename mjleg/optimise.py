@@ -337,7 +337,9 @@ class Problem:
         relax: ``{constraint name: factor ≥ 1}`` multiplying that constraint's limit.
         penalty: weight of the summed relative violation of an infeasible particle [-].
         timestep: MuJoCo timestep of the rollouts [s].
-        max_strides: measured strides of each rollout (:class:`~mjleg.rollout.RolloutSettings`).
+        max_strides: measured strides of each rollout (:class:`~mjleg.rollout.RolloutSettings`); 1 (default):
+            0.5 warm-up + 1 measuring + 1 measured stride, which the rollout makes periodic to 1e-10 N·m
+            (metrics equal to those with 2 measured strides to 1e-9 relative, ~1.4× faster).
     """
 
     space: DesignSpace
@@ -347,7 +349,7 @@ class Problem:
     relax: Mapping[str, float] = dataclasses.field(default_factory=dict)
     penalty: float = 100.0
     timestep: float = DEFAULT_TIMESTEP
-    max_strides: int = 2
+    max_strides: int = 1
 
     @property
     def joint(self) -> str:
@@ -415,7 +417,7 @@ def make_problem(
     relax: Mapping[str, float] | None = None,
     penalty: float = 100.0,
     timestep: float = DEFAULT_TIMESTEP,
-    max_strides: int = 2,
+    max_strides: int = 1,
 ) -> Problem:
     """Validated :class:`Problem` for one joint, configuration and motor.
 
@@ -443,8 +445,8 @@ def make_problem(
     pen = _check_weight("penalty", penalty)
     if not 1e-4 <= float(timestep) <= 5e-3:
         raise OptimiseError(f"timestep = {timestep!r} s is out of range [0.0001, 0.005]")
-    if not isinstance(max_strides, int) or max_strides < 2:
-        raise OptimiseError(f"max_strides must be an int ≥ 2, got {max_strides!r}")
+    if not isinstance(max_strides, int) or max_strides < 1:
+        raise OptimiseError(f"max_strides must be an int ≥ 1, got {max_strides!r}")
     return Problem(
         space=space,
         energy_weight=ew,

@@ -120,8 +120,8 @@ class StudySettings:
         motors: motors to run (default all three of the paper).
     """
 
-    swarm_size: int = 20
-    iterations: int = 30
+    swarm_size: int = 16
+    iterations: int = 25
     seed: int = 0
     timestep: float = DEFAULT_TIMESTEP
     workers: int = 2
