@@ -30,7 +30,6 @@ from mjleg.optimise import PSOSettings, RolloutEvaluator, joint_metrics, make_pr
 from mjleg.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
 
 
-
 def _random_designs(problem, n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     s = problem.space
