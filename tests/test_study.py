@@ -98,25 +98,37 @@ def test_study_settings_refuse_bad_input():
         StudySettings(power_weight=-1.0)
 
 
-def test_cli_study_quick_one_motor(tmp_path, capsys):
-    assert (
-        main(
-            [
-                "study",
-                "--quick",
-                "--motor",
-                "EC30-4p",
-                "--swarm",
-                "2",
-                "--iterations",
-                "1",
-                "--no-progress",
-                "--out",
-                str(tmp_path / "r"),
-            ]
-        )
-        == 0
-    )
+def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, monkeypatch, capsys):
+    """``mjleg study --quick``: the CLI builds the quick settings and writes the report (the study itself is
+    the module fixture's, so the suite runs the quick study once)."""
+    import mjleg.study as study
+
+    result, _, _ = report
+    seen = {}
+
+    def fake_run_study(gait, *, settings, on_case=None):
+        seen["settings"] = settings
+        return result
+
+    monkeypatch.setattr(study, "run_study", fake_run_study)
+    argv = [
+        "study",
+        "--quick",
+        "--motor",
+        "EC30-4p",
+        "--motor",
+        "EC22-4p",
+        "--motor",
+        "BP3274-4p",
+        "--seed",
+        "3",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "r"),
+    ]
+    assert main(argv) == 0
+    assert seen["settings"] == quick_settings(seed=3, workers=2, motors=tuple(MOTORS))
     assert "report written to" in capsys.readouterr().out
-    assert (tmp_path / "r" / "report.md").exists()
     assert all((tmp_path / "r" / f).exists() for f in FIGURES)
+    assert main(["study", "--quick", "--motor", "EC99", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown motor 'EC99'" in capsys.readouterr().err
