@@ -675,7 +675,10 @@ def _notes(result: StudyResult) -> str:
         "from "
         "converged and its numbers only show that the pipeline works.\n"
         "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|; the "
-        "peak power is the peak absolute electrical power of the joint's motor.\n"
+        "peak power is the peak absolute electrical power of the joint's motor (10 ms running mean).\n"
+        "* The knee-harvest ratio is only meaningful when both knee designs harvest (negative E_elec); when "
+        "the SEA+FSS design consumes, or harvests almost nothing, the percentage is not comparable with the "
+        "paper's +38 %.\n"
     )
 
 

@@ -352,55 +352,16 @@ def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkey
     assert [json.loads(x)["iteration"] for x in log_lines] == [1, 2, 3]
 
 
-def test_cli_optimize_refuses_bad_input(tmp_path, capsys):
-    assert (
-        main(
-            [
-                "optimize",
-                "--joint",
-                "ankle",
-                "--config",
-                "sea",
-                "--motor",
-                "EC99",
-                "--out",
-                str(tmp_path / "x.json"),
-            ]
-        )
-        == 2
-    )
-    assert "unknown motor 'EC99'" in capsys.readouterr().err
-    assert (
-        main(
-            [
-                "optimize",
-                "--joint",
-                "ankle",
-                "--config",
-                "sea",
-                "--bound",
-                "series_stiffness=900:100",
-                "--out",
-                str(tmp_path / "x.json"),
-            ]
-        )
-        == 2
-    )
-    assert "inverted" in capsys.readouterr().err
-    assert (
-        main(
-            [
-                "optimize",
-                "--joint",
-                "ankle",
-                "--config",
-                "sea",
-                "--power-weight",
-                "-1",
-                "--out",
-                str(tmp_path / "x.json"),
-            ]
-        )
-        == 2
-    )
-    assert "power_weight" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--motor", "EC99"], "unknown motor 'EC99'"),
+        (["--bound", "series_stiffness=900:100"], "inverted"),
+        (["--power-weight", "-1"], "power_weight"),
+        (["--relax", "torque=1.2"], "unknown constraint 'torque'"),
+    ],
+)
+def test_cli_optimize_refuses_bad_input(tmp_path, capsys, extra, message):
+    argv = ["optimize", "--joint", "ankle", "--config", "sea", "--out", str(tmp_path / "x.json"), *extra]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
