@@ -957,6 +957,40 @@ class PSORun:
     wall_time_s: float
 
 
+_NO_LOGGING_CONFIG: str | None = None
+
+
+@contextlib.contextmanager
+def _pyswarms_logging_untouched() -> Iterator[None]:
+    """Import and instantiate pyswarms objects without their logging side effects.
+
+    Every pyswarms ``Reporter`` (created at import and by ``Star()`` and the handlers) calls
+    ``logging.config.dictConfig`` on the *root* logger: INFO level, a stderr handler and a ``report.log`` file
+    in the current directory. pyswarms reads the configuration from the file named by ``$LOG_CFG`` instead
+    when it exists, so we point it at an incremental, empty configuration for the duration.
+    """
+    global _NO_LOGGING_CONFIG
+    import tempfile
+
+    if _NO_LOGGING_CONFIG is None or not os.path.exists(_NO_LOGGING_CONFIG):
+        fd, path = tempfile.mkstemp(prefix="mjleg-pyswarms-logging-", suffix=".yaml")
+        with os.fdopen(fd, "w") as fh:
+            fh.write("version: 1\nincremental: true\n")
+        _NO_LOGGING_CONFIG = path
+        import atexit
+
+        atexit.register(lambda: os.path.exists(path) and os.unlink(path))
+    saved = os.environ.get("LOG_CFG")
+    os.environ["LOG_CFG"] = _NO_LOGGING_CONFIG
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("LOG_CFG", None)
+        else:
+            os.environ["LOG_CFG"] = saved
+
+
 @contextlib.contextmanager
 def _rng_scope(holder: list[Any]) -> Iterator[None]:
     """Run pyswarms with the private state ``holder[0]`` as NumPy's global state; store the advanced state."""
@@ -1059,10 +1093,11 @@ def run_pso(
     Raises:
         OptimiseError: bad bounds or a checkpoint that does not match.
     """
-    from pyswarms.backend.generators import create_swarm
-    from pyswarms.backend.handlers import BoundaryHandler, VelocityHandler
-    from pyswarms.backend.operators import compute_pbest
-    from pyswarms.backend.topology import Star
+    with _pyswarms_logging_untouched():
+        from pyswarms.backend.generators import create_swarm
+        from pyswarms.backend.handlers import BoundaryHandler, VelocityHandler
+        from pyswarms.backend.operators import compute_pbest
+        from pyswarms.backend.topology import Star
 
     t_start = time.perf_counter()
     lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -1078,8 +1113,9 @@ def run_pso(
     vmax = settings.velocity_clamp
     clamp = None if vmax is None else (-float(vmax), float(vmax))
     options = {"c1": settings.cognitive, "c2": settings.social, "w": settings.inertia}
-    topology = Star()
-    bh, vh = BoundaryHandler(strategy=settings.boundary), VelocityHandler(strategy="unmodified")
+    with _pyswarms_logging_untouched():
+        topology = Star()
+        bh, vh = BoundaryHandler(strategy=settings.boundary), VelocityHandler(strategy="unmodified")
     ckpt = Path(checkpoint) if checkpoint is not None else None
 
     history: list[IterationRecord] = []
@@ -1191,8 +1227,9 @@ class OptimisationResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able result (design, objective, energies, constraints, seed, versions, wall time)."""
+        from importlib.metadata import version
+
         import mujoco
-        import pyswarms
 
         from . import __version__
 
@@ -1235,7 +1272,7 @@ class OptimisationResult:
             "versions": {
                 "mjleg": __version__,
                 "mujoco": mujoco.__version__,
-                "pyswarms": pyswarms.__version__,
+                "pyswarms": version("pyswarms"),
                 "numpy": np.__version__,
             },
             "wall_time_s": self.wall_time_s,

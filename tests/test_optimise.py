@@ -365,3 +365,21 @@ def test_cli_optimize_refuses_bad_input(tmp_path, capsys, extra, message):
     argv = ["optimize", "--joint", "ankle", "--config", "sea", "--out", str(tmp_path / "x.json"), *extra]
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_pyswarms_does_not_touch_logging_or_the_working_directory(tmp_path):
+    """pyswarms' Reporter reconfigures the root logger and opens ./report.log unless kept out of it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import logging, os\n"
+        "logging.basicConfig(level=logging.WARNING)\n"
+        "handlers = list(logging.getLogger().handlers)\n"
+        "from mjleg.optimise import PSOSettings, run_pso\n"
+        "run_pso(lambda x: (x**2).sum(axis=1), [-1], [1], settings=PSOSettings(swarm_size=3, iterations=2))\n"
+        "assert logging.getLogger().level == logging.WARNING\n"
+        "assert logging.getLogger().handlers == handlers\n"
+        "assert not os.path.exists('report.log')\n"
+    )
+    subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True, timeout=120)
