@@ -142,3 +142,15 @@ def test_bank_legs_match_single_leg_rollouts(gait):
         for joint in ("knee", "ankle"):
             np.testing.assert_allclose(trace.joint(joint).motor_torque, single.joint(joint).motor_torque,
                                        rtol=0, atol=1e-9)
+
+
+def test_bank_of_one_leg_computes_its_own_contacts(gait):
+    from mjleg.model import build_model
+    from mjleg.rollout import contact_schedule, simulate
+
+    bank = build_model([default_design()])
+    assert bank.prefix == ("p0/",)
+    trace = simulate(bank, gait)[0]
+    reference = contact_schedule(gait)
+    np.testing.assert_array_equal(trace.heel_contact, reference.heel)
+    np.testing.assert_array_equal(trace.toe_contact, reference.toe)
