@@ -47,6 +47,8 @@ _FREE, _ARMED, _LOCKED, _FIXED = (int(s) for s in LockState)
 
 
 def _flags(value: bool | np.ndarray, n: int) -> np.ndarray:
+    if isinstance(value, np.ndarray) and value.dtype == bool and value.shape == (n,):
+        return value
     arr = np.asarray(value, dtype=bool)
     return arr if arr.shape == (n,) else np.full(n, bool(arr))
 

@@ -194,7 +194,6 @@ def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, paralle
     return _Reference(tau_ss, motor_angle, motor_speed, motor_acc, ctrl)
 
 
-_LIMIT = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
 #: Dead-band length of a free (unlocked) parallel spring [rad]: beyond any joint excursion, so it is slack.
 FREE_SLACK = 3.0
 
@@ -246,8 +245,6 @@ def simulate(
     lockable = np.array([c is Config.LPS for c in configs])
     engagement = np.array([d_.joint(j).engagement_angle for j in JOINTS for d_ in leg_model.designs])
     is_knee = np.repeat([True, False], legs)
-    knee_joint_to_leg = np.full(m.njnt, -1)
-    knee_joint_to_leg[ua["knee"]["joint_id"]] = np.arange(legs)
 
     ref_angle = np.concatenate([np.repeat(s.angle(j)[:, None], legs, 1) for j in JOINTS], axis=1)
     ref_vel = np.concatenate([np.repeat(s.velocity(j)[:, None], legs, 1) for j in JOINTS], axis=1)
@@ -288,6 +285,9 @@ def simulate(
 
     thigh_pos, thigh_quat = thigh_pose(s)
     mocap = leg_model.mocap_ids
+    q_rotor_carriage = np.concatenate([rq, cq])
+    dof_rotor_carriage = np.concatenate([rv, cv])
+    dof_carriage_joint = np.concatenate([cv, jv])
     heel_flags = np.repeat(contacts.heel[:, None], n_units, axis=1)
     toe_flags = np.repeat(contacts.toe[:, None], n_units, axis=1)
 
@@ -301,30 +301,25 @@ def simulate(
             d.qvel[jv] = ref_vel[k]
             m.eq_data[follow_eq, 0] = ref_angle[k]
             d.ctrl[act] = ctrl[k]
-            rec_q = d.qpos[rq].copy() if record else None
-            rec_v = d.qvel[rv].copy() if record else None
-            carriage = d.qpos[cq].copy()
+            q_before = d.qpos[q_rotor_carriage]  # fancy indexing copies
+            v_before = d.qvel[rv]
             mujoco.mj_step1(m, d)
             d.qfrc_applied[jv] = d.qfrc_bias[jv] - d.qfrc_passive[jv]
             mujoco.mj_step2(m, d)
-            tau_ps = -d.qfrc_spring[cv]
+            spring = d.qfrc_spring[dof_rotor_carriage]
+            tau_ps = -spring[n_units:]
             if record:
-                rec["rotor_q"][k] = rec_q
-                rec["rotor_v"][k] = rec_v
+                rec["rotor_q"][k] = q_before[:n_units]
+                rec["carriage"][k] = q_before[n_units:]
+                rec["rotor_v"][k] = v_before
                 rec["rotor_a"][k] = d.qacc[rv]
                 rec["force"][k] = d.actuator_force[act]
-                rec["tau_ss"][k] = -d.qfrc_spring[rv]
+                rec["tau_ss"][k] = -spring[:n_units]
                 rec["tau_ps"][k] = tau_ps
-                lim = np.zeros(n_units)
-                nefc = d.nefc
-                rows = np.flatnonzero(d.efc_type[:nefc] == _LIMIT)
-                if rows.size:
-                    leg_of = knee_joint_to_leg[d.efc_id[rows]]
-                    ok = leg_of >= 0
-                    lim[leg_of[ok]] = d.efc_force[rows[ok]]
-                rec["tau_lim"][k] = lim
-                rec["lock_force"][k] = d.qfrc_constraint[cv]
-                rec["carriage"][k] = carriage
+                # Only the lock/follow equalities act on a carriage, only the knee stop on a joint.
+                constraint = d.qfrc_constraint[dof_carriage_joint]
+                rec["lock_force"][k] = constraint[:n_units]
+                rec["tau_lim"][k] = constraint[n_units:]
                 rec["angle_next"][k] = d.qpos[jq]
                 rec["mode"][k] = machine.mode
             if not lockable.any():
