@@ -34,7 +34,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .errors import GaitError
-from .params import check_range
+from .params import check_range, read_text_file
 
 __all__ = [
     "Gait",
@@ -316,10 +316,7 @@ def load_gait(
             data_mass_kg = WINTER_MASS_KG
     else:
         src = Path(path)
-        try:
-            text = src.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise GaitError(f"{src}: cannot read gait file ({exc.strerror})") from None
+        text = read_text_file(src, what="gait file", error=GaitError)
     header, data, meta = _read_csv(src, text)
     if data.shape[0] < MIN_SAMPLES:
         raise GaitError(f"{src}: {data.shape[0]} samples; a stride needs at least {MIN_SAMPLES}")

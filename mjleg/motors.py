@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import MotorError
-from .params import check_range
+from .params import check_range, read_text_file
 
 __all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor"]
 
@@ -128,12 +128,8 @@ def load_catalogue(path: str | Path | None = None) -> dict[str, Motor]:
         text = resources.files("mjleg").joinpath("data/motors.toml").read_text(encoding="utf-8")
         source = "built-in motors.toml"
     else:
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise MotorError(f"{p}: cannot read motor file ({exc.strerror})") from None
-        source = str(p)
+        text = read_text_file(path, what="motor file", error=MotorError)
+        source = str(Path(path))
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

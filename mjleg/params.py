@@ -37,6 +37,7 @@ __all__ = [
     "default_design",
     "load_design",
     "check_range",
+    "read_text_file",
     "BALL_SCREW_REDUCTION",
 ]
 
@@ -88,6 +89,15 @@ def check_range(
     if high is not None and (v > high or (v == high and not high_inclusive)):
         raise error(f"{name} = {v:g} is out of range {rng}")
     return v
+
+
+def read_text_file(path: str | Path, *, what: str, error: type[Exception] = DesignError) -> str:
+    """Read a UTF-8 file, or raise ``error`` naming the path and ``what`` it should have been."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise error(f"{p}: cannot read {what} ({exc.strerror})") from None
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -256,10 +266,7 @@ def load_design(path: str | Path) -> LegDesign:
     import json
 
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DesignError(f"{p}: cannot read design file ({exc.strerror})") from None
+    text = read_text_file(p, what="design file")
     try:
         data = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:

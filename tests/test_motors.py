@@ -94,3 +94,13 @@ def test_bad_motor_file_is_refused_naming_the_field(tmp_path, edit, field):
 def test_unknown_motor_is_refused():
     with pytest.raises(MotorError, match="unknown motor 'EC99'"):
         get_motor("EC99")
+
+
+def test_unreadable_motor_file_is_named(tmp_path):
+    import pytest as _pytest
+
+    from mjleg.errors import MotorError
+    from mjleg.motors import load_catalogue
+
+    with _pytest.raises(MotorError, match=r"nope.toml: cannot read motor file"):
+        load_catalogue(tmp_path / "nope.toml")
