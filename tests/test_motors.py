@@ -97,10 +97,5 @@ def test_unknown_motor_is_refused():
 
 
 def test_unreadable_motor_file_is_named(tmp_path):
-    import pytest as _pytest
-
-    from mjleg.errors import MotorError
-    from mjleg.motors import load_catalogue
-
-    with _pytest.raises(MotorError, match=r"nope.toml: cannot read motor file"):
+    with pytest.raises(MotorError, match=r"nope.toml: cannot read motor file"):
         load_catalogue(tmp_path / "nope.toml")
