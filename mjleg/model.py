@@ -75,6 +75,11 @@ class ControllerSettings:
         check_range("bandwidth_hz", self.bandwidth_hz, low=1.0, high=200.0)
         check_range("damping_ratio", self.damping_ratio, low=0.1, high=5.0)
 
+    def gains(self, rotor_inertia: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray]:
+        """PD gains ``(kp [N·m/rad], kd [N·m·s/rad])`` on the motor shaft for a rotor inertia [kg·m²]."""
+        wn = 2.0 * math.pi * self.bandwidth_hz
+        return rotor_inertia * wn * wn, 2.0 * self.damping_ratio * rotor_inertia * wn
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class LegGeometry:
@@ -157,7 +162,7 @@ def _taper(mesh: trimesh.Trimesh, top_scale: float, bottom_scale: float) -> trim
 
 def segment_meshes(geometry: LegGeometry) -> dict[str, trimesh.Trimesh]:
     """Watertight meshes of the segments in their body frames [m]."""
-    lt, ls = geometry.thigh_length, geometry.shank_length
+    ls = geometry.shank_length
     socket = trimesh.creation.cylinder(radius=0.065, height=0.22, sections=32)
     socket = _taper(socket, 1.0, 0.7)
     socket.apply_translation([0.0, 0.0, -0.03 - 0.11])
@@ -346,7 +351,6 @@ def apply_design(leg_model: LegModel, leg: int, design: LegDesign, *,
         raise IndexError(f"leg must be in [0, {leg_model.n_legs}), got {leg}")
     m = leg_model.model
     ctrl = leg_model.controller
-    wn = 2.0 * math.pi * ctrl.bandwidth_hz
     motors = _resolve_motors(design, catalogue)
     for j in JOINTS:
         unit = design.joint(j)
@@ -360,8 +364,8 @@ def apply_design(leg_model: LegModel, leg: int, design: LegDesign, *,
         m.tendon_lengthspring[idx.lps_tendon] = (-10.0, slack)
         m.dof_armature[idx.rotor_dof] = motor.rotor_inertia_kg_m2 * n * n
         m.actuator_gear[idx.actuator, 0] = n
-        i_mot = motor.rotor_inertia_kg_m2
-        m.actuator_biasprm[idx.actuator, :3] = (0.0, -i_mot * wn * wn, -2.0 * ctrl.damping_ratio * i_mot * wn)
+        kp, kd = ctrl.gains(motor.rotor_inertia_kg_m2)
+        m.actuator_biasprm[idx.actuator, :3] = (0.0, -kp, -kd)
         m.eq_data[idx.lock_eq, 0] = 0.0
         if j == JointName.KNEE.value:
             k2 = unit.limit_stiffness

@@ -90,11 +90,6 @@ class Motor:
         )
 
     @property
-    def speed_per_volt_rad_s_per_V(self) -> float:
-        """Back-EMF speed per volt, 1/K [rad/s/V]."""
-        return 1.0 / self.torque_constant_Nm_per_A
-
-    @property
     def thermal_capacitance_winding_J_per_K(self) -> float:
         return self.thermal_time_constant_winding_s / self.thermal_resistance_winding_housing_K_per_W
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -83,10 +84,6 @@ class ContactSchedule:
     time: np.ndarray
     heel: np.ndarray
     toe: np.ndarray
-
-    @property
-    def foot(self) -> np.ndarray:
-        return self.heel | self.toe
 
 
 def stride_grid(gait: Gait, timestep: float) -> tuple[np.ndarray, float]:
@@ -164,10 +161,8 @@ def _running_mean(y: np.ndarray, width: int) -> np.ndarray:
 class _Reference:
     """Motor reference per step of the stride grid; arrays ``(n, legs)``."""
 
-    tau_ss: np.ndarray
     motor_angle: np.ndarray
     motor_speed: np.ndarray
-    motor_acceleration: np.ndarray
     ctrl: np.ndarray
 
 
@@ -186,12 +181,10 @@ def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, paralle
     motor_angle = red * (theta + tau_ss / ks)
     motor_speed = red * (s.velocity(joint)[:, None] + dtau / ks)
     motor_acc = red * (s.acceleration(joint)[:, None] + ddtau / ks)
-    wn = 2.0 * math.pi * lm.controller.bandwidth_hz
-    kp = inertia * wn * wn
-    kd = 2.0 * lm.controller.damping_ratio * inertia * wn
+    kp, kd = lm.controller.gains(inertia)
     ff = inertia * motor_acc + tau_ss / red
     ctrl = ff + kp * motor_angle + kd * motor_speed
-    return _Reference(tau_ss, motor_angle, motor_speed, motor_acc, ctrl)
+    return _Reference(motor_angle, motor_speed, ctrl)
 
 
 #: Dead-band length of a free (unlocked) parallel spring [rad]: beyond any joint excursion, so it is slack.
@@ -253,8 +246,9 @@ def simulate(
         return [_motor_reference(leg_model, j, s, dt, parallel[:, i * legs:(i + 1) * legs])
                 for i, j in enumerate(JOINTS)]
 
+    red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in JOINTS])
+
     def set_rotors(refs: list[_Reference], k: int) -> None:
-        red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in JOINTS])
         d.qpos[rq] = np.concatenate([r.motor_angle[k] for r in refs]) / red
         d.qvel[rv] = np.concatenate([r.motor_speed[k] for r in refs]) / red
 
@@ -279,7 +273,7 @@ def simulate(
     rec["mode"] = np.zeros(shape, np.int8)
     previous_motor_torque: np.ndarray | None = None
     residual = math.nan
-    events: list[LockEvent] = []
+    events: list[tuple[int, LockEvent]] = []  # (leg, event) of the stride being recorded
     unit_joint = [j for j in JOINTS for _ in range(legs)]
     unit_leg = np.tile(np.arange(legs), 2)
 
@@ -348,14 +342,12 @@ def simulate(
                     m.tendon_lengthspring[lps_tendon[u], 1] = FREE_SLACK
                     d.eq_active[lock_id], d.eq_active[follow_id] = False, True
                 if record:
-                    events.append(LockEvent(
+                    events.append((int(unit_leg[u]), LockEvent(
                         time=float(t[k]), joint=unit_joint[u], source=LockState(src).name.lower(),
                         target=LockState(dst).name.lower(), cause=cause,
                         load=float(abs(d.qfrc_constraint[cv[u]])), angle=float(ref_angle[k, u]),
-                    ))
-                    events_leg.append(int(unit_leg[u]))
+                    )))
 
-    events_leg: list[int] = []
     settle = min(max(int(round(settings.settle_time / dt)), 1), n - start)
     # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the end of the stride.
     run(start, n, -gait.period, True, -gait.stride_length)
@@ -373,7 +365,6 @@ def simulate(
     strides = 1
     for measured in range(1, settings.max_strides + 1):
         events.clear()
-        events_leg.clear()
         strides += 1
         run(0, n, 0.0, True, measured * gait.stride_length)
         if previous_motor_torque is not None:
@@ -417,7 +408,7 @@ def simulate(
             ankle=joints["ankle"],
             heel_contact=contacts.heel.copy(),
             toe_contact=contacts.toe.copy(),
-            events=tuple(e for e, lg in zip(events, events_leg, strict=True) if lg == leg),
+            events=tuple(e for lg, e in events if lg == leg),
             strides_run=strides,
             periodicity_residual=residual,
             meta={
