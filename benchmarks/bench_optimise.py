@@ -42,7 +42,7 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
     problem = make_problem("ankle", "lps", timestep=timestep)
     x = _random_designs(problem, legs)
     designs = [problem.space.to_leg(row) for row in x]
-    lm = build_model(designs, timestep=timestep)
+    lm = build_model(designs, timestep=timestep, dynamics_only=True)
     contacts = contact_schedule(gait, timestep=timestep)
     settings = RolloutSettings(max_strides=problem.max_strides)
     t_roll, t_obj = [], []

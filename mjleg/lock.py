@@ -20,6 +20,11 @@ States (paper, Figs. 4–5 and section III.A):
 ``LOCKED`` returns to ``FREE`` when the spring has carried load (``engage_load``) and is unloaded again
 (``unload_load``): ankle push-off, knee after the initial load. If the spring never loaded it is released at
 toe-off (the falling edge of the toe contact; cause ``"toe-off, never loaded"``) so that swing stays free.
+
+Skipping quiet observations: most observations change nothing. :func:`wake` says, from the machine alone, which
+conditions could change it at the next :func:`step` (a contact edge, a unit's angle/velocity cue from
+:func:`kinematic_cues`, a load leaving a window); when none holds (:func:`needs_step` is ``False``) the step
+would return the same machine and no transition, so a caller may skip it. The rollout does, exactly.
 """
 
 from __future__ import annotations
@@ -32,7 +37,10 @@ import numpy as np
 from .errors import DesignError
 from .params import check_range
 
-__all__ = ["LockState", "LockSettings", "LockMachine", "Transition", "step", "initial_machine"]
+__all__ = [
+    "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "step", "initial_machine", "kinematic_cues",
+    "wake", "needs_step",
+]
 
 
 class LockState(IntEnum):
@@ -201,3 +209,86 @@ def step(
     return new_machine, Transition(
         time=time, units=changed, source=mode[changed].copy(), target=new_mode[changed].copy(), cause=tuple(causes)
     )
+
+
+# Bits of kinematic_cues(): the angle/velocity part of each transition condition of step().
+CUE_SWING = 1  # knee flexed past knee_swing_angle (records a swing)
+CUE_ARM_ZONE = 2  # knee extending below knee_arm_angle (arms a free knee that has seen a swing)
+CUE_ENGAGE = 4  # velocity ≥ 0, towards the spring (locks an armed unit)
+
+
+def kinematic_cues(
+    *, is_knee: np.ndarray, angle: np.ndarray, velocity: np.ndarray, settings: LockSettings
+) -> np.ndarray:
+    """Bit mask (``CUE_*``) of the angle/velocity conditions of :func:`step` for each observation and unit.
+
+    Args:
+        is_knee: ``(n,)`` unit drives a knee.
+        angle: joint angles [rad], ``(..., n)`` (e.g. a whole stride at once).
+        velocity: joint velocities [rad/s], same shape as ``angle``.
+        settings: thresholds.
+
+    Returns:
+        ``uint8`` array of the shape of ``angle``.
+    """
+    angle, velocity = np.asarray(angle, float), np.asarray(velocity, float)
+    if angle.shape != velocity.shape or angle.shape[-1:] != np.shape(is_knee):
+        raise ValueError(f"angle {angle.shape} and velocity {velocity.shape} must be (..., {np.size(is_knee)})")
+    knee = np.asarray(is_knee, bool)
+    cues = np.where(knee & (angle > settings.knee_swing_angle), CUE_SWING, 0)
+    cues |= np.where(knee & (velocity < 0.0) & (angle < settings.knee_arm_angle), CUE_ARM_ZONE, 0)
+    cues |= np.where(velocity >= 0.0, CUE_ENGAGE, 0)
+    return cues.astype(np.uint8)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Wake:
+    """What can change a machine at its next :func:`step` (from :func:`wake`); arrays ``(n,)``.
+
+    Attributes:
+        cues: per unit, the ``CUE_*`` bits that would change it.
+        load_low, load_high: a step is needed when a unit's load leaves ``[load_low, load_high]`` [N·m]
+            (±inf where the load does not matter).
+        watch_load: some unit is ``LOCKED`` (else the load never matters).
+    """
+
+    cues: np.ndarray
+    load_low: np.ndarray
+    load_high: np.ndarray
+    watch_load: bool
+
+    def hits(self, cues: np.ndarray) -> np.ndarray:
+        """Whether observations with :func:`kinematic_cues` ``cues`` (``(..., n)``) can change the machine."""
+        return (np.asarray(cues) & self.cues).any(axis=-1)
+
+
+def wake(machine: LockMachine, settings: LockSettings) -> Wake:
+    """The conditions under which the next :func:`step` of ``machine`` is not a no-op (besides a contact edge)."""
+    mode, knee = machine.mode, machine.is_knee
+    locked = mode == _LOCKED
+    cues = np.where(knee & ~machine.swing_seen, CUE_SWING, 0)
+    cues |= np.where(knee & (mode == _FREE) & machine.swing_seen, CUE_ARM_ZONE, 0)
+    cues |= np.where(mode == _ARMED, CUE_ENGAGE, 0)
+    return Wake(
+        cues=cues.astype(np.uint8),
+        load_low=np.where(locked & machine.loaded, settings.unload_load, -np.inf),
+        load_high=np.where(locked & ~machine.loaded, settings.engage_load, np.inf),
+        watch_load=bool(locked.any()),
+    )
+
+
+def needs_step(w: Wake, *, contact_changed: bool, cue_hit: bool, load: np.ndarray) -> bool:
+    """Whether the next :func:`step` can change the machine ``w`` was computed from.
+
+    Args:
+        w: :func:`wake` of the machine's current state.
+        contact_changed: the heel or toe contact differs from the machine's last observation.
+        cue_hit: ``w.hits(cues)`` for this observation's :func:`kinematic_cues` (a caller that knows the
+            cues in advance evaluates them for a whole stride at once).
+        load: parallel-spring load of this observation [N·m], ``(n,)``.
+
+    ``False`` means :func:`step` would return an identical machine and no transition.
+    """
+    if contact_changed or cue_hit:
+        return True
+    return w.watch_load and bool(((load < w.load_low) | (load > w.load_high)).any())

@@ -134,6 +134,8 @@ class LegModel:
         body_names: names of the bodies of leg 0 (for visualisation).
         limit_inverse_inertia: A of the knee-limit row of each leg (``(n_legs,)``) used to calibrate K_p2.
         controller: SEA controller gains in use.
+        prefix: name prefix of each leg's elements (``""`` for a single leg, ``p<i>/`` in a bank).
+        dynamics_only: the legs have no geoms or sites (see :func:`build_model`).
     """
 
     model: mujoco.MjModel
@@ -145,6 +147,7 @@ class LegModel:
     limit_inverse_inertia: np.ndarray
     controller: ControllerSettings
     prefix: tuple[str, ...]
+    dynamics_only: bool = False
 
     def unit_array(self, field: str, joint: str) -> np.ndarray:
         """``field`` of ``joint`` for every leg, as an int array ``(n_legs,)``."""
@@ -208,7 +211,7 @@ def _set_inertial(body: mujoco.MjsBody, mass: float, com: np.ndarray, inertia: n
     body.explicitinertial = True
 
 
-def _leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor]) -> mujoco.MjSpec:
+def _leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor], *, dynamics_only: bool = False) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(model_xml_path()))
     meshes = segment_meshes(geometry)
     for name, mesh in meshes.items():
@@ -230,6 +233,9 @@ def _leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor]) -> mujoco.MjSp
         ),
     )
     _set_inertial(spec.body("foot"), *_mass_properties([(meshes["foot_shell"], geometry.foot_mass)]))
+    if dynamics_only:  # the inertias above are explicit, so the geoms carry nothing the dynamics needs
+        for element in [*(g for g in spec.geoms if g.name != "floor"), *spec.sites, *spec.meshes]:
+            spec.delete(element)
     return spec
 
 
@@ -244,6 +250,7 @@ def build_model(
     geometry: LegGeometry | None = None,
     controller: ControllerSettings | None = None,
     catalogue: Mapping[str, Motor] | None = None,
+    dynamics_only: bool = False,
 ) -> LegModel:
     """Compile a model holding one leg per design and write the designs into it.
 
@@ -253,6 +260,9 @@ def build_model(
         geometry: segment geometry; default :class:`LegGeometry`.
         controller: SEA controller settings; default :class:`ControllerSettings`.
         catalogue: motor catalogue; default the built-in one.
+        dynamics_only: leave out the legs' geoms and sites (visual meshes, heel/toe contact spheres). The
+            dynamics are identical (inertias are explicit, the rollout disables contacts) and a step is ~25 %
+            cheaper; the optimiser's banks use it. Such a model cannot give the contact schedule or be drawn.
 
     Raises:
         DesignError: a design is invalid or names an unknown motor.
@@ -268,7 +278,7 @@ def build_model(
     motors = [_resolve_motors(d, catalogue) for d in design_list]
 
     if single:
-        spec = _leg_spec(geometry, motors[0])
+        spec = _leg_spec(geometry, motors[0], dynamics_only=dynamics_only)
         prefixes: tuple[str, ...] = ("",)
     else:
         spec = mujoco.MjSpec.from_file(str(model_xml_path()))
@@ -278,7 +288,7 @@ def build_model(
         spec.delete(spec.body("thigh"))
         prefixes = tuple(f"p{i}/" for i in range(len(design_list)))
         for prefix, mot in zip(prefixes, motors, strict=True):
-            child = _leg_spec(geometry, mot)
+            child = _leg_spec(geometry, mot, dynamics_only=dynamics_only)
             frame = spec.worldbody.add_frame()
             frame.attach_body(child.body("thigh"), prefix, "")
     spec.option.timestep = timestep
@@ -335,6 +345,7 @@ def build_model(
         limit_inverse_inertia=a_inv,
         controller=controller,
         prefix=prefixes,
+        dynamics_only=dynamics_only,
     )
     for i, d in enumerate(design_list):
         apply_design(leg_model, i, d, catalogue=catalogue)

@@ -691,7 +691,8 @@ class _Bank:
         self.space, self.gait, self.metric = space, gait, metric
         self.base_leg = default_design()
         mid = 0.5 * (space.lower + space.upper)
-        self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep)
+        self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
+                                 dynamics_only=True)
         key = (id(gait), float(timestep))
         if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
             _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))

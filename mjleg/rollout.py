@@ -39,7 +39,7 @@ from scipy.interpolate import CubicSpline
 
 from . import __version__
 from .gait import Gait, GaitSample
-from .lock import LockSettings, LockState, initial_machine, step
+from .lock import LockSettings, LockState, Transition, initial_machine, kinematic_cues, needs_step, step, wake
 from .model import JOINTS, LegModel, build_model
 from .params import Config, LegDesign, check_range
 from .trace import JointTrace, LockEvent, StrideTrace
@@ -115,7 +115,7 @@ def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel 
     class of ``leg.xml``: 15 mm), which absorbs the centimetre-level foot height error of rigid-segment
     kinematics driven by tabulated joint angles.
     """
-    lm = leg_model if leg_model is not None and leg_model.n_legs == 1 else None
+    lm = leg_model if leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only else None
     if lm is None:
         from .params import default_design
 
@@ -214,8 +214,7 @@ def simulate(
     t, dt = stride_grid(gait, m.opt.timestep)
     n = t.size
     if contacts is None:
-        contacts = contact_schedule(gait, timestep=m.opt.timestep,
-                                    leg_model=leg_model if leg_model.n_legs == 1 else None)
+        contacts = contact_schedule(gait, timestep=m.opt.timestep, leg_model=leg_model)
     if contacts.time.size != n:
         raise ValueError(f"contacts has {contacts.time.size} samples, the stride grid {n}")
     s = gait.sample(t)
@@ -266,11 +265,11 @@ def simulate(
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
 
     n_units = 2 * legs
-    shape = (n, n_units)
-    rec = {name: np.zeros(shape) for name in (
-        "rotor_q", "rotor_v", "rotor_a", "force", "tau_ss", "tau_ps", "tau_lim", "lock_force", "carriage",
-        "angle_next")}
-    rec["mode"] = np.zeros(shape, np.int8)
+    # Whole rows of MuJoCo arrays are recorded every step (one contiguous copy each) and split afterwards.
+    rec_qpos, rec_qnext = np.zeros((n, m.nq)), np.zeros((n, m.nq))
+    rec_qvel, rec_qacc, rec_spring, rec_constraint = (np.zeros((n, m.nv)) for _ in range(4))
+    rec_force = np.zeros((n, m.nu))
+    rec_mode = np.zeros((n, n_units), np.int8)
     previous_motor_torque: np.ndarray | None = None
     residual = math.nan
     events: list[tuple[int, LockEvent]] = []  # (leg, event) of the stride being recorded
@@ -279,99 +278,108 @@ def simulate(
 
     thigh_pos, thigh_quat = thigh_pose(s)
     mocap = leg_model.mocap_ids
-    q_rotor_carriage = np.concatenate([rq, cq])
-    dof_rotor_carriage = np.concatenate([rv, cv])
-    dof_carriage_joint = np.concatenate([cv, jv])
-    heel_flags = np.repeat(contacts.heel[:, None], n_units, axis=1)
-    toe_flags = np.repeat(contacts.toe[:, None], n_units, axis=1)
+    cues = kinematic_cues(is_knee=is_knee, angle=ref_angle, velocity=ref_vel, settings=settings.lock)
+    heel_flags, toe_flags = contacts.heel.tolist(), contacts.toe.tolist()
+    # Views into the MuJoCo buffers (attribute access creates a new view each time).
+    qpos, qvel, qacc, ctrl_in, qfrc_applied = d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied
+    qfrc_bias, qfrc_passive, qfrc_spring, qfrc_constraint = d.qfrc_bias, d.qfrc_passive, d.qfrc_spring, \
+        d.qfrc_constraint
+    actuator_force, mocap_pos, mocap_quat, eq_data, eq_active = d.actuator_force, d.mocap_pos, d.mocap_quat, \
+        m.eq_data, d.eq_active
+    spring_length = m.tendon_lengthspring
+    lock_ids, follow_ids = cat["lock_eq"], cat["follow_eq"]
+    watch = wake(machine, settings.lock)
+    cue_hits = watch.hits(cues).tolist()
+    seen_contacts = (bool(machine.heel_before[0]), bool(machine.toe_before[0])) if lockable.any() else None
 
-    def run(k0: int, k1: int, stride_time0: float, record: bool, progression: float) -> None:
-        nonlocal machine
-        offset = np.array([progression, 0.0, 0.0])
+    def toggle(tr: Transition, k: int) -> None:
+        """Turn the machine's transitions into MuJoCo equality toggles (and events of the recorded stride)."""
+        for u, src, dst, cause in zip(tr.units, tr.source, tr.target, tr.cause, strict=True):
+            if dst == LockState.LOCKED:
+                anchor = float(qpos[cq[u]])
+                eq_data[lock_ids[u], 0] = anchor
+                spring_length[lps_tendon[u], 1] = max(engagement[u] - anchor, 0.0)
+                eq_active[lock_ids[u]], eq_active[follow_ids[u]] = True, False
+            else:
+                spring_length[lps_tendon[u], 1] = FREE_SLACK
+                eq_active[lock_ids[u]], eq_active[follow_ids[u]] = False, True
+            events.append((int(unit_leg[u]), LockEvent(
+                time=float(t[k]), joint=unit_joint[u], source=LockState(src).name.lower(),
+                target=LockState(dst).name.lower(), cause=cause,
+                load=float(abs(qfrc_constraint[cv[u]])), angle=float(ref_angle[k, u]),
+            )))
+
+    def run(k0: int, k1: int, stride_time0: float, progression: float) -> None:
+        nonlocal machine, watch, cue_hits, seen_contacts
+        positions = thigh_pos + np.array([progression, 0.0, 0.0])
         for k in range(k0, k1):
-            d.mocap_pos[mocap] = thigh_pos[k] + offset
-            d.mocap_quat[mocap] = thigh_quat[k]
-            d.qpos[jq] = ref_angle[k]
-            d.qvel[jv] = ref_vel[k]
-            m.eq_data[follow_eq, 0] = ref_angle[k]
-            d.ctrl[act] = ctrl[k]
-            q_before = d.qpos[q_rotor_carriage]  # fancy indexing copies
-            v_before = d.qvel[rv]
+            mocap_pos[mocap] = positions[k]
+            mocap_quat[mocap] = thigh_quat[k]
+            qpos[jq] = ref_angle[k]
+            qvel[jv] = ref_vel[k]
+            eq_data[follow_eq, 0] = ref_angle[k]
+            ctrl_in[act] = ctrl[k]
+            rec_qpos[k] = qpos
+            rec_qvel[k] = qvel
             mujoco.mj_step1(m, d)
-            d.qfrc_applied[jv] = d.qfrc_bias[jv] - d.qfrc_passive[jv]
+            qfrc_applied[jv] = qfrc_bias[jv] - qfrc_passive[jv]
             mujoco.mj_step2(m, d)
-            spring = d.qfrc_spring[dof_rotor_carriage]
-            tau_ps = -spring[n_units:]
-            if record:
-                rec["rotor_q"][k] = q_before[:n_units]
-                rec["carriage"][k] = q_before[n_units:]
-                rec["rotor_v"][k] = v_before
-                rec["rotor_a"][k] = d.qacc[rv]
-                rec["force"][k] = d.actuator_force[act]
-                rec["tau_ss"][k] = -spring[:n_units]
-                rec["tau_ps"][k] = tau_ps
-                # Only the lock/follow equalities act on a carriage, only the knee stop on a joint.
-                constraint = d.qfrc_constraint[dof_carriage_joint]
-                rec["lock_force"][k] = constraint[:n_units]
-                rec["tau_lim"][k] = constraint[n_units:]
-                rec["angle_next"][k] = d.qpos[jq]
-                rec["mode"][k] = machine.mode
-            if not lockable.any():
+            rec_qnext[k] = qpos
+            rec_qacc[k] = qacc
+            rec_spring[k] = qfrc_spring
+            rec_constraint[k] = qfrc_constraint
+            rec_force[k] = actuator_force
+            rec_mode[k] = machine.mode
+            if seen_contacts is None:
                 continue
-            machine_new, tr = step(
-                machine,
-                time=stride_time0 + t[k],
-                heel_contact=heel_flags[k],
-                toe_contact=toe_flags[k],
-                angle=ref_angle[k],
-                velocity=ref_vel[k],
-                load=np.abs(tau_ps),
-                settings=settings.lock,
-            )
-            machine = machine_new
-            if tr is None:
+            contact = (heel_flags[k], toe_flags[k])
+            load = np.abs(qfrc_spring[cv])  # the parallel spring's force on its carriage
+            if not needs_step(watch, contact_changed=contact != seen_contacts, cue_hit=cue_hits[k], load=load):
                 continue
-            for u, src, dst, cause in zip(tr.units, tr.source, tr.target, tr.cause, strict=True):
-                lock_id, follow_id = cat["lock_eq"][u], cat["follow_eq"][u]
-                if dst == LockState.LOCKED:
-                    anchor = float(d.qpos[cq[u]])
-                    m.eq_data[lock_id, 0] = anchor
-                    m.tendon_lengthspring[lps_tendon[u], 1] = max(engagement[u] - anchor, 0.0)
-                    d.eq_active[lock_id], d.eq_active[follow_id] = True, False
-                else:
-                    m.tendon_lengthspring[lps_tendon[u], 1] = FREE_SLACK
-                    d.eq_active[lock_id], d.eq_active[follow_id] = False, True
-                if record:
-                    events.append((int(unit_leg[u]), LockEvent(
-                        time=float(t[k]), joint=unit_joint[u], source=LockState(src).name.lower(),
-                        target=LockState(dst).name.lower(), cause=cause,
-                        load=float(abs(d.qfrc_constraint[cv[u]])), angle=float(ref_angle[k, u]),
-                    )))
+            seen_contacts = contact
+            machine, tr = step(machine, time=stride_time0 + t[k], heel_contact=contact[0],
+                               toe_contact=contact[1], angle=ref_angle[k], velocity=ref_vel[k], load=load,
+                               settings=settings.lock)
+            watch = wake(machine, settings.lock)
+            cue_hits = watch.hits(cues).tolist()
+            if tr is not None:
+                toggle(tr, k)
+
+    def column(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
+        return rows[:, index]
 
     settle = min(max(int(round(settings.settle_time / dt)), 1), n - start)
     # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the end of the stride.
-    run(start, n, -gait.period, True, -gait.stride_length)
-    tail = (rec["tau_ps"] + rec["tau_lim"])[n - settle:].copy()
+    run(start, n, -gait.period, -gait.stride_length)
+    tail = (column(rec_constraint, jv) - column(rec_spring, cv))[n - settle:]
     # Stride 1: measure the parallel and limit torques the motor reference needs ...
-    run(0, n - settle, 0.0, True, 0.0)
-    parallel = rec["tau_ps"] + rec["tau_lim"]
+    run(0, n - settle, 0.0, 0.0)
+    parallel = column(rec_constraint, jv) - column(rec_spring, cv)
     parallel[n - settle:] = tail
     width = int(round(settings.smoothing_window / dt))
     refs = references(_running_mean(parallel, width))
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
     # ... and settle the rotors on the new reference before the measured strides start.
     set_rotors(refs, n - settle)
-    run(n - settle, n, 0.0, True, 0.0)
+    run(n - settle, n, 0.0, 0.0)
     strides = 1
     for measured in range(1, settings.max_strides + 1):
         events.clear()
         strides += 1
-        run(0, n, 0.0, True, measured * gait.stride_length)
+        run(0, n, 0.0, measured * gait.stride_length)
+        motor_torque = column(rec_force, act)
         if previous_motor_torque is not None:
-            residual = float(np.max(np.abs(rec["force"] - previous_motor_torque)))
+            residual = float(np.max(np.abs(motor_torque - previous_motor_torque)))
             if residual < settings.periodic_tolerance:
                 break
-        previous_motor_torque = rec["force"].copy()
+        previous_motor_torque = motor_torque
+
+    rec = {
+        "rotor_q": column(rec_qpos, rq), "carriage": column(rec_qpos, cq), "rotor_v": column(rec_qvel, rv),
+        "rotor_a": column(rec_qacc, rv), "force": column(rec_force, act), "tau_ss": -column(rec_spring, rv),
+        "tau_ps": -column(rec_spring, cv), "lock_force": column(rec_constraint, cv),
+        "tau_lim": column(rec_constraint, jv), "angle_next": column(rec_qnext, jq), "mode": rec_mode,
+    }
 
     traces = []
     for leg in range(legs):

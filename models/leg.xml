@@ -25,7 +25,7 @@
 -->
 <mujoco model="mjleg-transfemoral-leg">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="0.001" integrator="Euler" gravity="0 0 -9.81" solver="Newton" iterations="50" tolerance="1e-10"/>
+  <option timestep="0.001" integrator="Euler" gravity="0 0 -9.81" solver="PGS" iterations="50" tolerance="1e-10"/>
 
   <default>
     <joint type="hinge" damping="0"/>

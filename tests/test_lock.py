@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjleg.errors import DesignError
-from mjleg.lock import LockSettings, LockState, initial_machine, step
+from mjleg.lock import LockSettings, LockState, initial_machine, kinematic_cues, needs_step, step, wake
 
 S = LockSettings()
 
@@ -65,3 +65,52 @@ def test_shape_and_settings_are_checked():
              load=np.zeros(1), settings=S)
     with pytest.raises(DesignError, match="unload_load"):
         LockSettings(engage_load=1.0, unload_load=2.0)
+
+
+def _machine_fields(m):
+    return [m.mode, m.loaded, m.heel_before, m.toe_before, m.swing_seen]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_skipping_quiet_observations_is_exact(seed):
+    """A caller that steps only when needs_step says so sees the same machines and transitions as one that
+    steps every observation (random walks through all states, knees and ankles, lockable and fixed)."""
+    rng = np.random.default_rng(seed)
+    n_units, n_obs = 6, 3000
+    is_knee = np.array([True, True, True, False, False, False])
+    lockable = np.array([True, True, False, True, True, False])
+    t = np.arange(n_obs) * 0.01
+    angle = 0.6 + 0.7 * np.sin(2 * np.pi * t[:, None] / 1.1 + rng.uniform(0, 6, n_units))
+    velocity = np.gradient(angle, axis=0) / 0.01 + rng.normal(0, 0.3, angle.shape)
+    load = np.abs(rng.normal(0, 3, angle.shape)) * (rng.uniform(size=angle.shape) < 0.7)
+    heel = (np.sin(2 * np.pi * t / 1.1) > 0.1)
+    toe = (np.sin(2 * np.pi * t / 1.1 - 1.5) > 0.0)
+    cues = kinematic_cues(is_knee=is_knee, angle=angle, velocity=velocity, settings=S)
+    every = gated = initial_machine(is_knee=is_knee, lockable=lockable)
+    w = wake(gated, S)
+    seen = (False, False)
+    every_events, gated_events, steps = [], [], 0
+    for k in range(n_obs):
+        obs = dict(time=t[k], heel_contact=bool(heel[k]), toe_contact=bool(toe[k]), angle=angle[k],
+                   velocity=velocity[k], load=load[k], settings=S)
+        every, tr = step(every, **obs)
+        if tr is not None:
+            every_events.append((k, tr.units.tolist(), tr.target.tolist(), tr.cause))
+        contact = (bool(heel[k]), bool(toe[k]))
+        if needs_step(w, contact_changed=contact != seen, cue_hit=bool(w.hits(cues[k])), load=load[k]):
+            steps += 1
+            seen = contact
+            gated, tr = step(gated, **obs)
+            w = wake(gated, S)
+            if tr is not None:
+                gated_events.append((k, tr.units.tolist(), tr.target.tolist(), tr.cause))
+        for a, b in zip(_machine_fields(every), _machine_fields(gated), strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=f"observation {k}")
+    assert gated_events == every_events
+    assert {LockState.ARMED, LockState.LOCKED, LockState.FREE} <= {s for e in every_events for s in e[2]}
+    assert steps < n_obs  # the skipping is not vacuous
+
+
+def test_kinematic_cues_shape_is_checked():
+    with pytest.raises(ValueError, match="angle"):
+        kinematic_cues(is_knee=np.array([True]), angle=np.zeros((4, 2)), velocity=np.zeros((4, 2)), settings=S)
