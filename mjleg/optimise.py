@@ -552,9 +552,7 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     q = np.square(mot.current).reshape(-1, b).mean(axis=1)
     t_peak = _mean_winding_temperature(net, float(np.mean(q)))
     if t_peak <= THERMAL_SHORTCUT_FACTOR * motors[joint].max_winding_temperature_C:
-        orbit = periodic_steady_state(
-            net, q, dt * b, start=np.full(net.size, topts.ambient_C), tolerance=topts.settle_tolerance_K
-        )
+        orbit = periodic_steady_state(net, q, dt * b, start=np.full(net.size, topts.ambient_C), tolerance=None)
         t_peak = math.inf if orbit.spectral_radius >= 1.0 - 1e-12 else float(np.max(orbit.states[:, 0]))
     return {
         "electrical_energy": stride_integral(mot.electrical_power, dt),
@@ -722,18 +720,34 @@ def _worker_init(
     space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int, metric: MetricFn
 ) -> None:
     global _WORKER_BANK
-    import signal
     import warnings
 
-    # Ctrl-C goes to the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent
-    # dies (kill) is terminated by the kernel instead of lingering (Linux prctl PR_SET_PDEATHSIG).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    prepare_worker_process()
+    warnings.simplefilter("ignore", RuntimeWarning)
+    _WORKER_BANK = _Bank(space, gait, timestep, max_strides, size, metric)
+
+
+def prepare_worker_process(*, ignore_interrupt: bool = True) -> None:
+    """Set up a worker process (pool initializer): one BLAS thread, Ctrl-C left to the parent (if
+    ``ignore_interrupt``), die with the parent.
+
+    A forked worker inherits the parent's BLAS thread pool (environment variables set after NumPy was imported
+    do not change it); two workers with two BLAS threads each on two cores slowed a PSO iteration 3.8× through
+    oversubscription (0.66 s → 2.5 s mean per iteration, 40 particles), hence ``threadpoolctl``. Ctrl-C goes to
+    the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent dies (kill) is
+    terminated by the kernel instead of lingering (Linux ``prctl(PR_SET_PDEATHSIG)``).
+    """
+    import signal
+
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    if ignore_interrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     with contextlib.suppress(Exception):
         import ctypes
 
         ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
-    warnings.simplefilter("ignore", RuntimeWarning)
-    _WORKER_BANK = _Bank(space, gait, timestep, max_strides, size, metric)
 
 
 def _worker_run(x: np.ndarray) -> list[dict[str, float]]:

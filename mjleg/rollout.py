@@ -19,10 +19,10 @@ tau_ss*/N`` (eq. 10) are computed on the stride grid; PD feedback on the motor s
 time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the previous stride (they depend on
 the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper.
 
-Schedule: half a stride of warm-up (the knee locks in late swing, so the locks are in their periodic state at
-t = 0), one stride that measures the parallel and limit torques (its last ``settle_time`` already runs on the
-final reference, so the controller's reset transient has decayed), then measured strides until two consecutive
-strides agree (``periodic_tolerance``) or ``max_strides`` is reached. The last stride is returned.
+Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the locks
+are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel and limit
+torques (its last ``settle_time`` already runs on the final reference, so the controller's reset transient has
+decayed), then measured strides until two consecutive strides agree (``periodic_tolerance``) or ``max_strides`` is reached. The last stride is returned.
 Foot–floor contacts come from MuJoCo collision detection on the same prescribed kinematics (design independent,
 computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed leg receives
 no contact forces.
@@ -187,6 +187,18 @@ def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, paralle
     return _Reference(motor_angle, motor_speed, ctrl)
 
 
+def _warmup_start(s: GaitSample, latest: int) -> int:
+    """Sample where the warm-up starts: the swing's peak knee flexion (the stride's maximum), or mid-stride if
+    that comes after ``latest``.
+
+    From the peak of swing every lock reaches its periodic state by the end of the stride whatever the design:
+    the ankle is free in swing (its spring, anchored at the plantarflexion minimum after heel strike, is
+    unloaded beyond toe-off), and the knee has seen its swing flexion, so it arms and locks in late swing.
+    """
+    peak = int(np.argmax(s.knee_angle))
+    return peak if peak < latest else s.time.size // 2
+
+
 #: Dead-band length of a free (unlocked) parallel spring [rad]: beyond any joint excursion, so it is slack.
 FREE_SLACK = 3.0
 
@@ -253,7 +265,8 @@ def simulate(
 
     # Initial state: joints on the gait, carriages on their anchors, locks free.
     machine = initial_machine(is_knee=is_knee, lockable=lockable)
-    start = n // 2  # warm-up starts at mid-stride of the previous stride
+    settle = min(max(int(round(settings.settle_time / dt)), 1), n // 2)
+    start = _warmup_start(s, n - settle)
     d.qpos[jq] = ref_angle[start]
     d.qpos[cq] = np.where(lockable, ref_angle[start], 0.0)
     d.eq_active[cat["lock_eq"]] = ~lockable
@@ -348,7 +361,6 @@ def simulate(
     def column(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
         return rows[:, index]
 
-    settle = min(max(int(round(settings.settle_time / dt)), 1), n - start)
     # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the end of the stride.
     run(start, n, -gait.period, -gait.stride_length)
     tail = (column(rec_constraint, jv) - column(rec_spring, cv))[n - settle:]

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import json
 import logging
@@ -45,6 +46,7 @@ from .optimise import (
     PSOSettings,
     RolloutEvaluator,
     _mp_context,
+    prepare_worker_process,
     make_problem,
     optimise,
 )
@@ -316,7 +318,8 @@ def run_study(
                 on_case(case, len(done), len(jobs))
     else:
         with ProcessPoolExecutor(
-            max_workers=min(settings.workers, len(jobs)), mp_context=_mp_context()
+            max_workers=min(settings.workers, len(jobs)), mp_context=_mp_context(),
+            initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
         ) as pool:
             futures = {pool.submit(_run_case, *job, gait, settings): job for job in jobs}
             for fut in as_completed(futures):

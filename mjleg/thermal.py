@@ -163,7 +163,8 @@ class PeriodicOrbit:
         states: node temperatures at the stride's samples, shape ``(n, m)`` [°C] (inf on runaway).
         spectral_radius: of the stride monodromy Phi [-] (>= 1: runaway).
         residual: max |x(period) - x(0)| after integrating the orbit once more [K].
-        strides_to_settle: strides from all nodes at ambient until within the tolerance of the orbit.
+        strides_to_settle: strides from all nodes at ambient until within the tolerance of the orbit (-1: runaway
+            or not counted).
     """
 
     states: np.ndarray
@@ -173,7 +174,7 @@ class PeriodicOrbit:
 
 
 def periodic_steady_state(
-    network: ThermalNetwork, current_sq: np.ndarray, dt: float, *, start: np.ndarray, tolerance: float
+    network: ThermalNetwork, current_sq: np.ndarray, dt: float, *, start: np.ndarray, tolerance: float | None
 ) -> PeriodicOrbit:
     """Periodic orbit of ``network`` driven by the stride-periodic i² profile ``current_sq`` [A²].
 
@@ -182,7 +183,7 @@ def periodic_steady_state(
         current_sq: i² at each sample of the stride [A²].
         dt: sample spacing [s].
         start: cold-start state (all nodes at ambient) for the settle count [°C].
-        tolerance: settle tolerance [K].
+        tolerance: settle tolerance [K]; ``None`` skips the settle count (``strides_to_settle = -1``).
     """
     phi, gamma = network.step_maps(current_sq, dt)
     m = network.size
@@ -207,7 +208,7 @@ def periodic_steady_state(
         states=x[:-1],
         spectral_radius=rho,
         residual=float(np.max(np.abs(x[-1] - x0))),
-        strides_to_settle=_strides_to_settle(mono, np.asarray(start) - x0, tolerance),
+        strides_to_settle=-1 if tolerance is None else _strides_to_settle(mono, np.asarray(start) - x0, tolerance),
     )
 
 
