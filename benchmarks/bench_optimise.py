@@ -59,9 +59,9 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
         t2 = time.perf_counter()
         t_roll.append(t1 - t0)
         t_obj.append(t2 - t0)
-    strides_run = traces[0].strides_run + 0.5
+    steps = traces[0].steps_simulated
     _, dt = stride_grid(gait, timestep)
-    steps = int(round(strides_run * gait.period / dt))
+    strides_run = steps * dt / gait.period
     m = lm.model
     d = mujoco.MjData(m)
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)

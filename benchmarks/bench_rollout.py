@@ -1,8 +1,9 @@
 """Benchmark: rollout wall time per simulated stride vs a bare ``mj_step`` loop on the same model.
 
 Run: ``python benchmarks/bench_rollout.py``. Both figures are measured in the same run on the same compiled
-model and number of steps; their ratio is the Python overhead of the rollout (kinematic prescription, force
-cancellation, lock machine, recording) over the engine's own cost.
+model and number of steps, contacts disabled in both (the rollout's dynamic steps run without them); their ratio
+is the cost of the rollout's per-step Python (kinematic prescription, force cancellation, lock machine,
+recording) and of its constraint work over the engine's own loop.
 """
 
 from __future__ import annotations
@@ -28,10 +29,11 @@ def main(repeats: int = 3) -> None:
             t0 = time.perf_counter()
             traces = simulate(lm, gait, contacts=contacts, settings=settings)
             best = min(best, time.perf_counter() - t0)
-        strides = traces[0].strides_run + 0.5  # plus the half-stride warm-up
+        steps = traces[0].steps_simulated  # warm-up included
         _, dt = stride_grid(gait, lm.model.opt.timestep)
-        steps = int(round(strides * gait.period / dt))
+        strides = steps * dt / gait.period
         d = mujoco.MjData(lm.model)
+        lm.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         bare = float("inf")
         for _ in range(repeats):
             t0 = time.perf_counter()

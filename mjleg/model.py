@@ -326,7 +326,10 @@ def build_model(
 
     # Inverse inertia of each knee's limit row at the reference pose (joint armature dominates it).
     data = mujoco.MjData(model)
+    flags = model.opt.disableflags
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # the legs of a bank overlap
     mujoco.mj_forward(model, data)
+    model.opt.disableflags = flags
     inv_m = np.zeros(model.nv)
     a_inv = np.zeros(len(prefixes))
     for i, u in enumerate(units):

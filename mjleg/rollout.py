@@ -220,6 +220,9 @@ def simulate(
 
     Returns:
         One :class:`~mjleg.trace.StrideTrace` per leg, in the model's leg order.
+
+    The model is left set up for rollouts: timestep on the stride grid, contacts disabled, lock anchors and
+    dead bands as the last step left them (:func:`mjleg.model.apply_design` resets the anchors).
     """
     settings = settings or RolloutSettings()
     m = leg_model.model
@@ -322,8 +325,11 @@ def simulate(
                 load=float(abs(qfrc_constraint[cv[u]])), angle=float(ref_angle[k, u]),
             )))
 
+    steps = 0
+
     def run(k0: int, k1: int, stride_time0: float, progression: float) -> None:
-        nonlocal machine, watch, cue_hits, seen_contacts
+        nonlocal machine, watch, cue_hits, seen_contacts, steps
+        steps += k1 - k0
         positions = thigh_pos + np.array([progression, 0.0, 0.0])
         for k in range(k0, k1):
             mocap_pos[mocap] = positions[k]
@@ -431,6 +437,7 @@ def simulate(
             events=tuple(e for lg, e in events if lg == leg),
             strides_run=strides,
             periodicity_residual=residual,
+            steps_simulated=steps,
             meta={
                 "design": leg_model.designs[leg].to_dict(),
                 "gait": {"source": gait.source, "period_s": gait.period, "subject_mass_kg": gait.subject_mass_kg,

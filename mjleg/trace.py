@@ -117,6 +117,7 @@ class StrideTrace:
         events: lock transitions during this stride, in time order.
         strides_run: strides simulated to reach the periodic state (this one included).
         periodicity_residual: max abs change of the motor torque between the last two strides [N·m].
+        steps_simulated: MuJoCo steps the rollout took, warm-up included (0: unknown, e.g. an older file).
         meta: provenance (design, gait source, versions); JSON-serialisable.
     """
 
@@ -130,6 +131,7 @@ class StrideTrace:
     events: tuple[LockEvent, ...]
     strides_run: int
     periodicity_residual: float
+    steps_simulated: int = 0
     meta: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def joint(self, name: str) -> JointTrace:
@@ -160,6 +162,7 @@ class StrideTrace:
             "timestep": self.timestep,
             "strides_run": self.strides_run,
             "periodicity_residual": self.periodicity_residual,
+            "steps_simulated": self.steps_simulated,
             "reduction": {"knee": self.knee.reduction, "ankle": self.ankle.reduction},
             "events": [dataclasses.asdict(e) for e in self.events],
             "meta": self.meta,
@@ -196,6 +199,7 @@ class StrideTrace:
                 events=tuple(LockEvent(**e) for e in header["events"]),
                 strides_run=int(header["strides_run"]),
                 periodicity_residual=float(header["periodicity_residual"]),
+                steps_simulated=int(header.get("steps_simulated", 0)),
                 meta=header["meta"],
             )
 
