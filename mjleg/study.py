@@ -122,8 +122,8 @@ class StudySettings:
         motors: motors to run (default all three of the paper).
     """
 
-    swarm_size: int = 16
-    iterations: int = 25
+    swarm_size: int = 32
+    iterations: int = 40
     seed: int = 0
     timestep: float = DEFAULT_TIMESTEP
     workers: int = 2
