@@ -4,11 +4,15 @@ Run:  python benchmarks/bench_optimise.py [--legs 20 40] [--iterations 100] [--f
 
 Figures (printed, and written as JSON with --json):
 
-* particle-strides/s of :func:`mjleg.rollout.simulate` on a bank of N legs (one leg per particle), counting
-  every simulated stride (0.5 warm-up + 1 measuring + ``max_strides`` = 2.5 strides with the optimiser's
-  ``max_strides = 1``), and of the objective (rollout + electrical metrics of every particle);
-* the same figure for a bare loop of ``mj_step`` on the same compiled bank for the same number of steps,
-  contacts disabled as in the rollout (the engine's limit), and the ratio rollout / bare;
+* particle-strides/s of :func:`mjleg.rollout.simulate` on a bank of N legs (one leg per particle, built as the
+  optimiser builds it: no geoms, only the ankle's actuation unit), counting every simulated stride (warm-up
+  from the swing peak + 1 measuring + ``max_strides`` = 2.3 strides with the optimiser's ``max_strides = 1``),
+  and of the objective (rollout + electrical metrics of every particle);
+* the same figure for a bare loop of ``mj_step`` on the same compiled bank for the same number of steps, from
+  ``mj_resetData``, contacts disabled as in the rollout (the engine's limit), and the ratio rollout / bare;
+* the engine's share of the rollout's own time (cProfile of ``mj_step1``/``mj_step2`` inside one rollout):
+  the bare loop from rest has fewer active constraints and no solver iterations, the rollout's engine work
+  does not, so rollout / own-engine-time is the state-matched measure of the Python overhead;
 * the wall time of one PSO run of 40 particles × ``--iterations`` with 2 workers: measured when ``--full``
   is given, otherwise extrapolated from 10 measured iterations (start-up cost + per-iteration cost × n);
 * the 1 ms vs 2 ms timestep check: relative change of the objective's metrics on random designs.
@@ -17,7 +21,9 @@ Figures (printed, and written as JSON with --json):
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import time
 import warnings
 
@@ -42,7 +48,7 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
     problem = make_problem("ankle", "lps", timestep=timestep)
     x = _random_designs(problem, legs)
     designs = [problem.space.to_leg(row) for row in x]
-    lm = build_model(designs, timestep=timestep, dynamics_only=True)
+    lm = build_model(designs, timestep=timestep, dynamics_only=True, joints=("ankle",))
     contacts = contact_schedule(gait, timestep=timestep)
     settings = RolloutSettings(max_strides=problem.max_strides)
     t_roll, t_obj = [], []
@@ -72,6 +78,16 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
         for _ in range(steps):
             mujoco.mj_step(m, d)
         t_bare.append(time.perf_counter() - t0)
+    # The engine's share of the rollout itself (same states, same constraint work): time inside
+    # mj_step1/mj_step2 during one rollout, from cProfile (the profiler inflates the Python side a little).
+    profile = cProfile.Profile()
+    profile.enable()
+    simulate(lm, gait, settings=settings, contacts=contacts)
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    engine = sum(v[2] for k, v in stats.items() if k[2] in ("mj_step1", "mj_step2")
+                 or str(k[2]).endswith(("mj_step1>", "mj_step2>")))
+    profiled = sum(v[3] for k, v in stats.items() if k[2] == "simulate")
     ps = legs * strides_run
     roll, obj, bare = min(t_roll), min(t_obj), min(t_bare)
     return {
@@ -87,6 +103,8 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
         "bare_particle_strides_per_s": ps / bare,
         "rollout_over_bare": roll / bare,
         "objective_over_bare": obj / bare,
+        "engine_share_of_rollout": engine / profiled if profiled else float("nan"),
+        "rollout_over_engine_in_rollout": profiled / engine if engine else float("nan"),
     }
 
 
@@ -215,7 +233,9 @@ def main() -> None:
             "particle-strides/s, "
             f"objective {r['objective_particle_strides_per_s']:7.1f}, bare mj_step "
             f"{r['bare_particle_strides_per_s']:7.1f}; rollout/bare {r['rollout_over_bare']:.2f}x, "
-            f"objective/bare {r['objective_over_bare']:.2f}x"
+            f"objective/bare {r['objective_over_bare']:.2f}x; engine share of the rollout "
+            f"{100 * r['engine_share_of_rollout']:.0f} % (rollout / its own engine time "
+            f"{r['rollout_over_engine_in_rollout']:.2f}x)"
         )
     pso = bench_pso(args.iterations, args.full)
     report["pso"] = pso

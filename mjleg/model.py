@@ -136,6 +136,8 @@ class LegModel:
         controller: SEA controller gains in use.
         prefix: name prefix of each leg's elements (``""`` for a single leg, ``p<i>/`` in a bank).
         dynamics_only: the legs have no geoms or sites (see :func:`build_model`).
+        joints: joints that have an actuation unit (``units[leg]`` holds only these; see :func:`build_model`).
+        hinges: ``hinges[leg][joint]`` = (qpos address, dof address) of both prosthesis joints of each leg.
     """
 
     model: mujoco.MjModel
@@ -148,10 +150,17 @@ class LegModel:
     controller: ControllerSettings
     prefix: tuple[str, ...]
     dynamics_only: bool = False
+    joints: tuple[str, ...] = JOINTS
+    hinges: tuple[dict[str, tuple[int, int]], ...] = ()
 
     def unit_array(self, field: str, joint: str) -> np.ndarray:
         """``field`` of ``joint`` for every leg, as an int array ``(n_legs,)``."""
         return np.array([getattr(u[joint], field) for u in self.units], dtype=int)
+
+    def hinge_array(self, which: str, joint: str) -> np.ndarray:
+        """``"qpos"`` or ``"dof"`` address of ``joint`` (unit or not) for every leg, ``(n_legs,)``."""
+        col = {"qpos": 0, "dof": 1}[which]
+        return np.array([h[joint][col] for h in self.hinges], dtype=int)
 
 
 def _taper(mesh: trimesh.Trimesh, top_scale: float, bottom_scale: float) -> trimesh.Trimesh:
@@ -211,7 +220,13 @@ def _set_inertial(body: mujoco.MjsBody, mass: float, com: np.ndarray, inertia: n
     body.explicitinertial = True
 
 
-def _leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor], *, dynamics_only: bool = False) -> mujoco.MjSpec:
+def _leg_spec(
+    geometry: LegGeometry,
+    motors: Mapping[str, Motor],
+    *,
+    dynamics_only: bool = False,
+    joints: Sequence[str] = JOINTS,
+) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(model_xml_path()))
     meshes = segment_meshes(geometry)
     for name, mesh in meshes.items():
@@ -236,6 +251,15 @@ def _leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor], *, dynamics_on
     if dynamics_only:  # the inertias above are explicit, so the geoms carry nothing the dynamics needs
         for element in [*(g for g in spec.geoms if g.name != "floor"), *spec.sites, *spec.meshes]:
             spec.delete(element)
+    for j in JOINTS:
+        if j in joints:
+            continue
+        # Drop the unit: the hinge stays (prescribed), with no rotor, carriage, springs, motor or stop.
+        for element in (spec.tendon(f"{j}_sea"), spec.tendon(f"{j}_lps"), spec.equality(f"{j}_lock"),
+                        spec.equality(f"{j}_follow"), spec.actuator(f"{j}_motor"), spec.body(f"{j}_rotor"),
+                        spec.body(f"{j}_carriage")):
+            spec.delete(element)
+        spec.joint(j).limited = mujoco.mjtLimited.mjLIMITED_FALSE
     return spec
 
 
@@ -251,6 +275,7 @@ def build_model(
     controller: ControllerSettings | None = None,
     catalogue: Mapping[str, Motor] | None = None,
     dynamics_only: bool = False,
+    joints: Sequence[str] = JOINTS,
 ) -> LegModel:
     """Compile a model holding one leg per design and write the designs into it.
 
@@ -263,6 +288,12 @@ def build_model(
         dynamics_only: leave out the legs' geoms and sites (visual meshes, heel/toe contact spheres). The
             dynamics are identical (inertias are explicit, the rollout disables contacts) and a step is ~25 %
             cheaper; the optimiser's banks use it. Such a model cannot give the contact schedule or be drawn.
+        joints: joints that get their actuation unit (rotor, carriage, springs, lock, motor; the knee also its
+            stop). The others remain prescribed hinges without one, and the rollout returns no trace for them.
+            The optimiser simulates only the joint it optimises: the units of the two joints do not interact
+            (the joints are prescribed), so the optimised joint's metrics are the same (ankle to round-off,
+            knee to ≤ 1e-8 relative through the tiny inertias the ankle unit adds to the shank;
+            ``tests/test_optimise.py``) at ~35 % less engine time.
 
     Raises:
         DesignError: a design is invalid or names an unknown motor.
@@ -273,12 +304,15 @@ def build_model(
     if not design_list:
         raise DesignError("build_model needs at least one design")
     timestep = check_range("timestep", timestep, low=1e-4, high=5e-3)
+    if isinstance(joints, str) or not joints or any(j not in JOINTS for j in joints):
+        raise DesignError(f"joints must be a non-empty subset of {JOINTS}, got {joints!r}")
+    joints = tuple(j for j in JOINTS if j in joints)
     geometry = geometry or LegGeometry()
     controller = controller or ControllerSettings()
     motors = [_resolve_motors(d, catalogue) for d in design_list]
 
     if single:
-        spec = _leg_spec(geometry, motors[0], dynamics_only=dynamics_only)
+        spec = _leg_spec(geometry, motors[0], dynamics_only=dynamics_only, joints=joints)
         prefixes: tuple[str, ...] = ("",)
     else:
         spec = mujoco.MjSpec.from_file(str(model_xml_path()))
@@ -288,7 +322,7 @@ def build_model(
         spec.delete(spec.body("thigh"))
         prefixes = tuple(f"p{i}/" for i in range(len(design_list)))
         for prefix, mot in zip(prefixes, motors, strict=True):
-            child = _leg_spec(geometry, mot, dynamics_only=dynamics_only)
+            child = _leg_spec(geometry, mot, dynamics_only=dynamics_only, joints=joints)
             frame = spec.worldbody.add_frame()
             frame.attach_body(child.body("thigh"), prefix, "")
     spec.option.timestep = timestep
@@ -298,11 +332,16 @@ def build_model(
         raise ModelError(f"cannot compile {model_xml_path()}: {exc}") from None
 
     units = []
+    hinges = []
     for prefix in prefixes:
         per_joint = {}
+        hinge = {}
         for j in JOINTS:
+            jid = model.joint(prefix + j).id
+            hinge[j] = (int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid]))
+            if j not in joints:
+                continue
             try:
-                jid = model.joint(prefix + j).id
                 rid = model.joint(f"{prefix}{j}_rotor").id
                 cid = model.joint(f"{prefix}{j}_carriage").id
                 per_joint[j] = UnitIndex(
@@ -322,6 +361,7 @@ def build_model(
             except KeyError as exc:
                 raise ModelError(f"{model_xml_path()}: missing element {exc}") from None
         units.append(per_joint)
+        hinges.append(hinge)
     mocap_ids = np.array([model.body_mocapid[model.body(p + "thigh").id] for p in prefixes], dtype=int)
 
     # Inverse inertia of each knee's limit row at the reference pose (joint armature dominates it).
@@ -332,11 +372,11 @@ def build_model(
     model.opt.disableflags = flags
     inv_m = np.zeros(model.nv)
     a_inv = np.zeros(len(prefixes))
-    for i, u in enumerate(units):
+    for i, h in enumerate(hinges):
         e = np.zeros(model.nv)
-        e[u["knee"].joint_dof] = 1.0
+        e[h["knee"][1]] = 1.0
         mujoco.mj_solveM(model, data, inv_m.reshape(1, -1), e.reshape(1, -1))
-        a_inv[i] = inv_m[u["knee"].joint_dof]
+        a_inv[i] = inv_m[h["knee"][1]]
 
     leg_model = LegModel(
         model=model,
@@ -349,6 +389,8 @@ def build_model(
         controller=controller,
         prefix=prefixes,
         dynamics_only=dynamics_only,
+        joints=joints,
+        hinges=tuple(hinges),
     )
     for i, d in enumerate(design_list):
         apply_design(leg_model, i, d, catalogue=catalogue)
@@ -366,7 +408,7 @@ def apply_design(leg_model: LegModel, leg: int, design: LegDesign, *,
     m = leg_model.model
     ctrl = leg_model.controller
     motors = _resolve_motors(design, catalogue)
-    for j in JOINTS:
+    for j in leg_model.joints:
         unit = design.joint(j)
         idx = leg_model.units[leg][j]
         motor = motors[j]

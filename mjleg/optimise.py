@@ -678,10 +678,23 @@ _CONTACTS: dict[tuple[int, float], tuple[Gait, Any]] = {}
 
 
 class _Bank:
-    """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker)."""
+    """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker).
+
+    By default only the optimised joint gets its actuation unit (``build_model(joints=...)``): the other unit
+    does not act on it and would cost ~35 % of the engine time; ``whole_leg`` builds both (for the report of
+    the best design, whose electrical summary covers both joints).
+    """
 
     def __init__(
-        self, space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int, metric: MetricFn
+        self,
+        space: DesignSpace,
+        gait: Gait,
+        timestep: float,
+        max_strides: int,
+        size: int,
+        metric: MetricFn,
+        *,
+        whole_leg: bool = False,
     ) -> None:
         from .model import build_model
         from .rollout import RolloutSettings, contact_schedule
@@ -689,8 +702,9 @@ class _Bank:
         self.space, self.gait, self.metric = space, gait, metric
         self.base_leg = default_design()
         mid = 0.5 * (space.lower + space.upper)
+        joints = ("knee", "ankle") if whole_leg else (space.joint.value,)
         self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
-                                 dynamics_only=True)
+                                 dynamics_only=True, joints=joints)
         key = (id(gait), float(timestep))
         if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
             _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))
@@ -849,12 +863,13 @@ class RolloutEvaluator:
         return evaluate_cost(self.problem, self.metrics(x))[0]
 
     def evaluate_one(self, x: np.ndarray) -> tuple[dict[str, float], StrideTrace]:
-        """Metrics and stride trace of one design vector (a one-leg bank in this process, built once)."""
+        """Metrics and stride trace (both joints) of one design vector (a one-leg bank in this process, built
+        once)."""
         import warnings
 
         if self._single is None:
             p = self.problem
-            self._single = _Bank(p.space, self.gait, p.timestep, p.max_strides, 1, self.metric)
+            self._single = _Bank(p.space, self.gait, p.timestep, p.max_strides, 1, self.metric, whole_leg=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             rows, traces = self._single.run(np.asarray(x, dtype=float)[None, :])

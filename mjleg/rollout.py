@@ -127,7 +127,7 @@ def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel 
     floor = m.geom("floor").id
     prefix = lm.prefix[0]
     heel_id, toe_id = m.geom(prefix + "heel").id, m.geom(prefix + "toe").id
-    u = lm.units[0]
+    knee_q, ankle_q = lm.hinges[0]["knee"][0], lm.hinges[0]["ankle"][0]
     heel = np.zeros(t.size, bool)
     toe = np.zeros(t.size, bool)
     pos, quat = thigh_pose(s)
@@ -135,8 +135,8 @@ def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel 
     for k in range(t.size):
         d.mocap_pos[mocap] = pos[k]
         d.mocap_quat[mocap] = quat[k]
-        d.qpos[u["knee"].joint_qpos] = s.knee_angle[k]
-        d.qpos[u["ankle"].joint_qpos] = s.ankle_angle[k]
+        d.qpos[knee_q] = s.knee_angle[k]
+        d.qpos[ankle_q] = s.ankle_angle[k]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         for c in d.contact[: d.ncon]:
@@ -237,30 +237,36 @@ def simulate(
     m.opt.timestep = dt
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     d = mujoco.MjData(m)
+    unit_joints = leg_model.joints
 
     ua = {j: {f: leg_model.unit_array(f, j) for f in (
         "joint_qpos", "joint_dof", "rotor_qpos", "rotor_dof", "carriage_qpos", "carriage_dof", "lps_tendon",
-        "lock_eq", "follow_eq", "actuator", "joint_id")} for j in JOINTS}
-    # Units ordered (knee of every leg, then ankle of every leg).
-    cat = {f: np.concatenate([ua[j][f] for j in JOINTS]) for f in ua["knee"]}
+        "lock_eq", "follow_eq", "actuator", "joint_id")} for j in unit_joints}
+    # Units ordered by joint (knee of every leg, then ankle of every leg; only the joints with a unit).
+    cat = {f: np.concatenate([ua[j][f] for j in unit_joints]) for f in ua[unit_joints[0]]}
     jq, jv = cat["joint_qpos"], cat["joint_dof"]
+    # Both hinges of every leg are prescribed, whether or not they have a unit.
+    hq = np.concatenate([leg_model.hinge_array("qpos", j) for j in JOINTS])
+    hv = np.concatenate([leg_model.hinge_array("dof", j) for j in JOINTS])
+    hinge_angle = np.concatenate([np.repeat(s.angle(j)[:, None], legs, 1) for j in JOINTS], axis=1)
+    hinge_vel = np.concatenate([np.repeat(s.velocity(j)[:, None], legs, 1) for j in JOINTS], axis=1)
     rq, rv = cat["rotor_qpos"], cat["rotor_dof"]
     cq, cv = cat["carriage_qpos"], cat["carriage_dof"]
     act = cat["actuator"]
     follow_eq, lps_tendon = cat["follow_eq"], cat["lps_tendon"]
-    configs = [d_.joint(j).config for j in JOINTS for d_ in leg_model.designs]
+    configs = [d_.joint(j).config for j in unit_joints for d_ in leg_model.designs]
     lockable = np.array([c is Config.LPS for c in configs])
-    engagement = np.array([d_.joint(j).engagement_angle for j in JOINTS for d_ in leg_model.designs])
-    is_knee = np.repeat([True, False], legs)
+    engagement = np.array([d_.joint(j).engagement_angle for j in unit_joints for d_ in leg_model.designs])
+    is_knee = np.repeat([j == "knee" for j in unit_joints], legs)
 
-    ref_angle = np.concatenate([np.repeat(s.angle(j)[:, None], legs, 1) for j in JOINTS], axis=1)
-    ref_vel = np.concatenate([np.repeat(s.velocity(j)[:, None], legs, 1) for j in JOINTS], axis=1)
+    ref_angle = np.concatenate([np.repeat(s.angle(j)[:, None], legs, 1) for j in unit_joints], axis=1)
+    ref_vel = np.concatenate([np.repeat(s.velocity(j)[:, None], legs, 1) for j in unit_joints], axis=1)
 
     def references(parallel: np.ndarray) -> list[_Reference]:
         return [_motor_reference(leg_model, j, s, dt, parallel[:, i * legs:(i + 1) * legs])
-                for i, j in enumerate(JOINTS)]
+                for i, j in enumerate(unit_joints)]
 
-    red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in JOINTS])
+    red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in unit_joints])
 
     def set_rotors(refs: list[_Reference], k: int) -> None:
         d.qpos[rq] = np.concatenate([r.motor_angle[k] for r in refs]) / red
@@ -270,17 +276,17 @@ def simulate(
     machine = initial_machine(is_knee=is_knee, lockable=lockable)
     settle = min(max(int(round(settings.settle_time / dt)), 1), n // 2)
     start = _warmup_start(s, n - settle)
-    d.qpos[jq] = ref_angle[start]
+    d.qpos[hq] = hinge_angle[start]
     d.qpos[cq] = np.where(lockable, ref_angle[start], 0.0)
     d.eq_active[cat["lock_eq"]] = ~lockable
     d.eq_active[cat["follow_eq"]] = lockable
     m.eq_data[cat["lock_eq"], 0] = 0.0
     m.tendon_lengthspring[lps_tendon[lockable], 1] = FREE_SLACK
-    refs = references(np.zeros((n, 2 * legs)))
+    n_units = len(unit_joints) * legs
+    refs = references(np.zeros((n, n_units)))
     set_rotors(refs, start)
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
 
-    n_units = 2 * legs
     # Whole rows of MuJoCo arrays are recorded every step (one contiguous copy each) and split afterwards.
     rec_qpos, rec_qnext = np.zeros((n, m.nq)), np.zeros((n, m.nq))
     rec_qvel, rec_qacc, rec_spring, rec_constraint = (np.zeros((n, m.nv)) for _ in range(4))
@@ -289,8 +295,8 @@ def simulate(
     previous_motor_torque: np.ndarray | None = None
     residual = math.nan
     events: list[tuple[int, LockEvent]] = []  # (leg, event) of the stride being recorded
-    unit_joint = [j for j in JOINTS for _ in range(legs)]
-    unit_leg = np.tile(np.arange(legs), 2)
+    unit_joint = [j for j in unit_joints for _ in range(legs)]
+    unit_leg = np.tile(np.arange(legs), len(unit_joints))
 
     thigh_pos, thigh_quat = thigh_pose(s)
     mocap = leg_model.mocap_ids
@@ -334,14 +340,14 @@ def simulate(
         for k in range(k0, k1):
             mocap_pos[mocap] = positions[k]
             mocap_quat[mocap] = thigh_quat[k]
-            qpos[jq] = ref_angle[k]
-            qvel[jv] = ref_vel[k]
+            qpos[hq] = hinge_angle[k]
+            qvel[hv] = hinge_vel[k]
             eq_data[follow_eq, 0] = ref_angle[k]
             ctrl_in[act] = ctrl[k]
             rec_qpos[k] = qpos
             rec_qvel[k] = qvel
             mujoco.mj_step1(m, d)
-            qfrc_applied[jv] = qfrc_bias[jv] - qfrc_passive[jv]
+            qfrc_applied[hv] = qfrc_bias[hv] - qfrc_passive[hv]
             mujoco.mj_step2(m, d)
             rec_qnext[k] = qpos
             rec_qacc[k] = qacc
@@ -401,8 +407,8 @@ def simulate(
 
     traces = []
     for leg in range(legs):
-        joints = {}
-        for i, j in enumerate(JOINTS):
+        joints: dict[str, JointTrace | None] = dict.fromkeys(JOINTS)
+        for i, j in enumerate(unit_joints):
             u = i * legs + leg
             red = leg_model.designs[leg].joint(j).reduction
             delivered = rec["tau_ss"][:, u] + rec["tau_ps"][:, u] + rec["tau_lim"][:, u]

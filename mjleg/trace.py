@@ -112,7 +112,8 @@ class StrideTrace:
         time: sample times from the start (heel contact of the gait data) of the stride [s], shape ``(n,)``.
         period: stride period [s].
         timestep: MuJoCo timestep [s].
-        knee, ankle: per-joint series.
+        knee, ankle: per-joint series; ``None`` for a joint the model had no actuation unit for
+            (:func:`mjleg.model.build_model` ``joints=``, as in the optimiser's banks).
         heel_contact, toe_contact: foot–floor contact flags from MuJoCo collision detection, shape ``(n,)``.
         events: lock transitions during this stride, in time order.
         strides_run: strides simulated to reach the periodic state (this one included).
@@ -124,8 +125,8 @@ class StrideTrace:
     time: np.ndarray
     period: float
     timestep: float
-    knee: JointTrace
-    ankle: JointTrace
+    knee: JointTrace | None
+    ankle: JointTrace | None
     heel_contact: np.ndarray
     toe_contact: np.ndarray
     events: tuple[LockEvent, ...]
@@ -135,11 +136,17 @@ class StrideTrace:
     meta: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def joint(self, name: str) -> JointTrace:
-        if name == "knee":
-            return self.knee
-        if name == "ankle":
-            return self.ankle
-        raise KeyError(f"unknown joint {name!r}; expected 'knee' or 'ankle'")
+        if name not in ("knee", "ankle"):
+            raise KeyError(f"unknown joint {name!r}; expected 'knee' or 'ankle'")
+        trace = self.knee if name == "knee" else self.ankle
+        if trace is None:
+            raise KeyError(f"this stride has no {name} trace (the model had no {name} actuation unit)")
+        return trace
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """Joints this stride has a trace for."""
+        return tuple(j for j, tr in (("knee", self.knee), ("ankle", self.ankle)) if tr is not None)
 
     @property
     def percent_stride(self) -> np.ndarray:
@@ -152,7 +159,7 @@ class StrideTrace:
             "heel_contact": self.heel_contact,
             "toe_contact": self.toe_contact,
         }
-        for jn in ("knee", "ankle"):
+        for jn in self.joints:
             for name, arr in self.joint(jn).arrays():
                 arrays[f"{jn}/{name}"] = arr
         for key, arr in (extra or {}).items():
@@ -163,7 +170,7 @@ class StrideTrace:
             "strides_run": self.strides_run,
             "periodicity_residual": self.periodicity_residual,
             "steps_simulated": self.steps_simulated,
-            "reduction": {"knee": self.knee.reduction, "ankle": self.ankle.reduction},
+            "reduction": {jn: self.joint(jn).reduction for jn in self.joints},
             "events": [dataclasses.asdict(e) for e in self.events],
             "meta": self.meta,
         }
@@ -181,8 +188,11 @@ class StrideTrace:
         """Read a trace written by :meth:`save` (extra arrays are ignored)."""
         with np.load(Path(path)) as z:
             header = json.loads(bytes(z["header_json"]).decode("utf-8"))
-            joints = {}
+            joints: dict[str, JointTrace | None] = {}
             for jn in ("knee", "ankle"):
+                if jn not in header["reduction"]:
+                    joints[jn] = None
+                    continue
                 kwargs: dict[str, Any] = {
                     f.name: z[f"{jn}/{f.name}"] for f in dataclasses.fields(JointTrace) if f.name != "reduction"
                 }

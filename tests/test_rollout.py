@@ -11,6 +11,7 @@ from conftest import config_designs, sea_design
 from mjleg.lock import LockSettings, LockState
 from mjleg.motors import get_motor
 from mjleg.params import default_design
+from mjleg.rollout import RolloutSettings
 
 
 @pytest.mark.parametrize("name", list(config_designs()))
@@ -154,3 +155,53 @@ def test_bank_of_one_leg_computes_its_own_contacts(gait):
     reference = contact_schedule(gait)
     np.testing.assert_array_equal(trace.heel_contact, reference.heel)
     np.testing.assert_array_equal(trace.toe_contact, reference.toe)
+
+
+def test_lean_banks_give_the_same_strides(gait):
+    """The optimiser's banks: no geoms (bit-identical) and only one joint's actuation unit (the other joint's
+    unit does not act on it: the ankle to round-off, the knee to ≤ 1e-8 relative)."""
+    from mjleg.model import build_model
+    from mjleg.rollout import contact_schedule, simulate
+
+    contacts = contact_schedule(gait)
+    designs = list(config_designs().values())[:4]
+    full = simulate(build_model(designs), gait, contacts=contacts)
+    lean = simulate(build_model(designs, dynamics_only=True), gait, contacts=contacts)
+    for a, b in zip(full, lean, strict=True):
+        for joint in ("knee", "ankle"):
+            for (name, x), (_, y) in zip(a.joint(joint).arrays(), b.joint(joint).arrays(), strict=True):
+                assert np.array_equal(x, y), f"{joint}.{name} differs without geoms"
+    for joint, rtol in (("ankle", 1e-12), ("knee", 1e-8)):
+        alone = simulate(build_model(designs, dynamics_only=True, joints=(joint,)), gait, contacts=contacts)
+        for a, b in zip(full, alone, strict=True):
+            assert b.joints == (joint,)
+            with pytest.raises(KeyError, match="no .* trace"):
+                b.joint("knee" if joint == "ankle" else "ankle")
+            x, y = a.joint(joint), b.joint(joint)
+            scale = np.max(np.abs(x.motor_torque))
+            assert np.max(np.abs(x.motor_torque - y.motor_torque)) <= rtol * scale
+            assert np.max(np.abs(x.motor_speed - y.motor_speed)) <= rtol * np.max(np.abs(x.motor_speed))
+            np.testing.assert_array_equal(x.lock_state, y.lock_state)
+            timing = [(e.time, e.source, e.target, e.cause) for e in a.events if e.joint == joint]
+            assert timing == [(e.time, e.source, e.target, e.cause) for e in b.events]
+
+
+def test_single_joint_trace_round_trips(gait, tmp_path):
+    from mjleg.model import build_model
+    from mjleg.rollout import simulate
+    from mjleg.trace import StrideTrace
+
+    trace = simulate(build_model(default_design(), joints=("ankle",)), gait,
+                     settings=RolloutSettings(max_strides=1))[0]
+    back = StrideTrace.load(trace.save(tmp_path / "ankle.npz"))
+    assert back.knee is None and back.joints == ("ankle",)
+    np.testing.assert_array_equal(back.ankle.motor_torque, trace.ankle.motor_torque)
+
+
+def test_build_model_refuses_bad_joints():
+    from mjleg.errors import DesignError
+    from mjleg.model import build_model
+
+    for joints in ((), ("hip",), "knee"):
+        with pytest.raises(DesignError, match="joints must be"):
+            build_model(default_design(), joints=joints)
