@@ -393,9 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "transfer, tables, figures and the comparison with the paper")
     p.add_argument("--out", default="study-report", help="report directory (default study-report)")
     p.add_argument("--quick", action="store_true", help="small swarm (6 x 4 iterations, 2 ms): a smoke run")
-    p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 32; quick 6)")
+    p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 40; quick 6)")
     p.add_argument("--iterations", type=int, default=None,
-                   help="iterations per optimisation (default 40; quick 4)")
+                   help="iterations per optimisation (default 50; quick 4)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2, help="optimisations run in parallel (default 2)")
     p.add_argument("--motor", dest="motors", action="append", default=[],

@@ -122,8 +122,8 @@ class StudySettings:
         motors: motors to run (default all three of the paper).
     """
 
-    swarm_size: int = 32
-    iterations: int = 40
+    swarm_size: int = 40
+    iterations: int = 50
     seed: int = 0
     timestep: float = DEFAULT_TIMESTEP
     workers: int = 2
