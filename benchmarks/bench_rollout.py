@@ -1,8 +1,8 @@
 """Benchmark: rollout wall time per simulated stride vs a bare ``mj_step`` loop on the same model.
 
 Run: ``python benchmarks/bench_rollout.py``. Both figures are measured in the same run on the same compiled
-model and number of steps, contacts disabled in both (the rollout's dynamic steps run without them); their ratio
-is the cost of the rollout's per-step Python (kinematic prescription, force cancellation, lock machine,
+model and number of steps, contacts disabled in both (the rollout's dynamic steps run without them); their
+ratio is the cost of the rollout's per-step Python (kinematic prescription, force cancellation, lock machine,
 recording) and of its constraint work over the engine's own loop.
 """
 

@@ -21,8 +21,8 @@ States (paper, Figs. 4–5 and section III.A):
 (``unload_load``): ankle push-off, knee after the initial load. If the spring never loaded it is released at
 toe-off (the falling edge of the toe contact; cause ``"toe-off, never loaded"``) so that swing stays free.
 
-Skipping quiet observations: most observations change nothing. :func:`wake` says, from the machine alone, which
-conditions could change it at the next :func:`step` (a contact edge, a unit's angle/velocity cue from
+Skipping quiet observations: most observations change nothing. :func:`wake` says, from the machine alone,
+which conditions could change it at the next :func:`step` (a contact edge, a unit's angle/velocity cue from
 :func:`kinematic_cues`, a load leaving a window); when none holds (:func:`needs_step` is ``False``) the step
 would return the same machine and no transition, so a caller may skip it. The rollout does, exactly.
 """
@@ -38,8 +38,8 @@ from .errors import DesignError
 from .params import check_range
 
 __all__ = [
-    "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "step", "initial_machine", "kinematic_cues",
-    "wake", "needs_step",
+    "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "step", "initial_machine",
+    "kinematic_cues", "wake", "needs_step",
 ]
 
 
@@ -233,7 +233,9 @@ def kinematic_cues(
     """
     angle, velocity = np.asarray(angle, float), np.asarray(velocity, float)
     if angle.shape != velocity.shape or angle.shape[-1:] != np.shape(is_knee):
-        raise ValueError(f"angle {angle.shape} and velocity {velocity.shape} must be (..., {np.size(is_knee)})")
+        raise ValueError(
+            f"angle {angle.shape} and velocity {velocity.shape} must be (..., {np.size(is_knee)})"
+        )
     knee = np.asarray(is_knee, bool)
     cues = np.where(knee & (angle > settings.knee_swing_angle), CUE_SWING, 0)
     cues |= np.where(knee & (velocity < 0.0) & (angle < settings.knee_arm_angle), CUE_ARM_ZONE, 0)
@@ -263,7 +265,7 @@ class Wake:
 
 
 def wake(machine: LockMachine, settings: LockSettings) -> Wake:
-    """The conditions under which the next :func:`step` of ``machine`` is not a no-op (besides a contact edge)."""
+    """When the next :func:`step` of ``machine`` is not a no-op (besides a contact edge)."""
     mode, knee = machine.mode, machine.is_knee
     locked = mode == _LOCKED
     cues = np.where(knee & ~machine.swing_seen, CUE_SWING, 0)

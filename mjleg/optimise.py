@@ -552,7 +552,8 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     q = np.square(mot.current).reshape(-1, b).mean(axis=1)
     t_peak = _mean_winding_temperature(net, float(np.mean(q)))
     if t_peak <= THERMAL_SHORTCUT_FACTOR * motors[joint].max_winding_temperature_C:
-        orbit = periodic_steady_state(net, q, dt * b, start=np.full(net.size, topts.ambient_C), tolerance=None)
+        start = np.full(net.size, topts.ambient_C)
+        orbit = periodic_steady_state(net, q, dt * b, start=start, tolerance=None)
         t_peak = math.inf if orbit.spectral_radius >= 1.0 - 1e-12 else float(np.max(orbit.states[:, 0]))
     return {
         "electrical_energy": stride_integral(mot.electrical_power, dt),
@@ -746,10 +747,10 @@ def prepare_worker_process(*, ignore_interrupt: bool = True) -> None:
     ``ignore_interrupt``), die with the parent.
 
     A forked worker inherits the parent's BLAS thread pool (environment variables set after NumPy was imported
-    do not change it); two workers with two BLAS threads each on two cores slowed a PSO iteration 3.8× through
-    oversubscription (0.66 s → 2.5 s mean per iteration, 40 particles), hence ``threadpoolctl``. Ctrl-C goes to
-    the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent dies (kill) is
-    terminated by the kernel instead of lingering (Linux ``prctl(PR_SET_PDEATHSIG)``).
+    do not change it); two workers with two BLAS threads each on two cores slowed a PSO iteration 3.8×
+    through oversubscription (0.66 s → 2.5 s mean per iteration, 40 particles), hence ``threadpoolctl``.
+    Ctrl-C goes to the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent
+    dies (kill) is terminated by the kernel instead of lingering (Linux ``prctl(PR_SET_PDEATHSIG)``).
     """
     import signal
 
@@ -869,7 +870,9 @@ class RolloutEvaluator:
 
         if self._single is None:
             p = self.problem
-            self._single = _Bank(p.space, self.gait, p.timestep, p.max_strides, 1, self.metric, whole_leg=True)
+            self._single = _Bank(
+                p.space, self.gait, p.timestep, p.max_strides, 1, self.metric, whole_leg=True
+            )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             rows, traces = self._single.run(np.asarray(x, dtype=float)[None, :])

@@ -19,10 +19,11 @@ tau_ss*/N`` (eq. 10) are computed on the stride grid; PD feedback on the motor s
 time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the previous stride (they depend on
 the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper.
 
-Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the locks
-are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel and limit
-torques (its last ``settle_time`` already runs on the final reference, so the controller's reset transient has
-decayed), then measured strides until two consecutive strides agree (``periodic_tolerance``) or ``max_strides`` is reached. The last stride is returned.
+Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the
+locks are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel
+and limit torques (its last ``settle_time`` already runs on the final reference, so the controller's reset
+transient has decayed), then measured strides until two consecutive strides agree (``periodic_tolerance``) or
+``max_strides`` is reached. The last stride is returned.
 Foot–floor contacts come from MuJoCo collision detection on the same prescribed kinematics (design independent,
 computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed leg receives
 no contact forces.
@@ -115,7 +116,8 @@ def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel 
     class of ``leg.xml``: 15 mm), which absorbs the centimetre-level foot height error of rigid-segment
     kinematics driven by tabulated joint angles.
     """
-    lm = leg_model if leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only else None
+    usable = leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only
+    lm = leg_model if usable else None
     if lm is None:
         from .params import default_design
 
@@ -359,7 +361,8 @@ def simulate(
                 continue
             contact = (heel_flags[k], toe_flags[k])
             load = np.abs(qfrc_spring[cv])  # the parallel spring's force on its carriage
-            if not needs_step(watch, contact_changed=contact != seen_contacts, cue_hit=cue_hits[k], load=load):
+            changed = contact != seen_contacts
+            if not needs_step(watch, contact_changed=changed, cue_hit=cue_hits[k], load=load):
                 continue
             seen_contacts = contact
             machine, tr = step(machine, time=stride_time0 + t[k], heel_contact=contact[0],

@@ -46,9 +46,9 @@ from .optimise import (
     PSOSettings,
     RolloutEvaluator,
     _mp_context,
-    prepare_worker_process,
     make_problem,
     optimise,
+    prepare_worker_process,
 )
 from .params import LegDesign
 from .trace import StrideTrace, atomic_write_bytes, atomic_write_text

@@ -163,8 +163,8 @@ class PeriodicOrbit:
         states: node temperatures at the stride's samples, shape ``(n, m)`` [°C] (inf on runaway).
         spectral_radius: of the stride monodromy Phi [-] (>= 1: runaway).
         residual: max |x(period) - x(0)| after integrating the orbit once more [K].
-        strides_to_settle: strides from all nodes at ambient until within the tolerance of the orbit (-1: runaway
-            or not counted).
+        strides_to_settle: strides from all nodes at ambient until within the tolerance of the orbit
+            (-1: runaway or not counted).
     """
 
     states: np.ndarray
@@ -208,7 +208,9 @@ def periodic_steady_state(
         states=x[:-1],
         spectral_radius=rho,
         residual=float(np.max(np.abs(x[-1] - x0))),
-        strides_to_settle=-1 if tolerance is None else _strides_to_settle(mono, np.asarray(start) - x0, tolerance),
+        strides_to_settle=(
+            -1 if tolerance is None else _strides_to_settle(mono, np.asarray(start) - x0, tolerance)
+        ),
     )
 
 

@@ -16,7 +16,7 @@ def gait():
     return default_gait()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _rollout(design: LegDesign):
     return simulate_design(design, default_gait())
 

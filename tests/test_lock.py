@@ -113,4 +113,5 @@ def test_skipping_quiet_observations_is_exact(seed):
 
 def test_kinematic_cues_shape_is_checked():
     with pytest.raises(ValueError, match="angle"):
-        kinematic_cues(is_knee=np.array([True]), angle=np.zeros((4, 2)), velocity=np.zeros((4, 2)), settings=S)
+        kinematic_cues(is_knee=np.array([True]), angle=np.zeros((4, 2)), velocity=np.zeros((4, 2)),
+                       settings=S)
