@@ -11,6 +11,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -332,6 +333,14 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+
+def _cpus() -> int:
+    """CPUs this process may run on (the default worker count)."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # not Linux
+        return max(os.cpu_count() or 1, 1)
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -380,7 +389,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--relax-if-infeasible", action="append", default=[], metavar="CONSTRAINT=F1[,F2...]",
                    help="if no feasible design is found, rerun with these relaxations in turn (e.g. "
                         "rms_torque=1.2,1.4, as the paper did for the ankle SEA)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2; result independent)")
+    p.add_argument("--workers", type=int, default=_cpus(),
+                   help=f"worker processes (default: the CPUs available, here {_cpus()}; result independent)")
     p.add_argument("--out", default=None, help="result JSON (default optimise-JOINT-CONFIG-MOTOR.json)")
     p.add_argument("--checkpoint", default=None, help="checkpoint file (default OUT.ckpt.npz)")
     p.add_argument("--log", default=None, help="per-iteration JSON-lines log (default OUT.log.jsonl)")
@@ -397,7 +407,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=None,
                    help="iterations per optimisation (default 50; quick 4)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=2, help="optimisations run in parallel (default 2)")
+    p.add_argument("--workers", type=int, default=_cpus(),
+                   help=f"optimisations run in parallel (default: the CPUs available, here {_cpus()})")
     p.add_argument("--motor", dest="motors", action="append", default=[],
                    help="only this motor (repeatable; default EC30-4p, EC22-4p, BP3274-4p)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
