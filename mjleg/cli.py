@@ -154,14 +154,20 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(summary, indent=2))
         print(f"summary written to {args.json}")
     if args.rrd is not None:
-        try:
-            from viz.recorder import record_stride
-        except ImportError as exc:
-            raise MjlegError(f"--rrd needs the viz package and rerun-sdk ({exc})") from None
-        record_stride(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
-                      connect=args.connect)
+        record = _recorder()
+        record(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
+               connect=args.connect)
         print(f"recording written to {args.rrd}")
     return 0
+
+
+def _recorder() -> Any:
+    """:func:`viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing."""
+    try:
+        from viz.recorder import record_stride
+    except ImportError as exc:
+        raise MjlegError(f"--rrd needs the viz package and rerun-sdk ({exc})") from None
+    return record_stride
 
 
 def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
@@ -196,6 +202,12 @@ def _cmd_check_lock(args: argparse.Namespace) -> int:
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))
         print(f"report written to {args.json}")
+    if args.rrd is not None:
+        from .checklock import rerun_entries
+
+        record = _recorder()
+        record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report))
+        print(f"recording written to {args.rrd}")
     return 0 if report.passed else 1
 
 
@@ -363,6 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design_args(p)
     _add_gait_args(p)
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
+    p.add_argument("--rrd", type=Path, default=None,
+                   help="write a Rerun recording of the checked stride with the check's events here")
     p.add_argument("--shift-ms", type=float, default=10.0,
                    help="rerun with the heel-contact signal advanced and delayed by this [ms] (default 10; 0: off)")
     p.add_argument("--threshold", dest="thresholds", action="append", default=[], metavar="NAME=VALUE",

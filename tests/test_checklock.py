@@ -318,7 +318,11 @@ def test_settings_are_validated(kwargs):
 
 def test_cli_writes_json_and_exits_0_when_the_design_passes(tmp_path, capsys):
     out = tmp_path / "lock.json"
-    assert main(["check-lock", "--shift-ms", "0", "--json", str(out)]) == 0
+    rrd = tmp_path / "check.rrd"
+    assert main(["check-lock", "--shift-ms", "0", "--json", str(out), "--rrd", str(rrd)]) == 0
+    chunk_module = pytest.importorskip("rerun.chunk")
+    entities = {c.entity_path for c in chunk_module.RrdReader(rrd).store().stream()}
+    assert {"/events/foot", "/events/lock/ankle", "/events/lock/knee"} <= entities
     data = json.loads(out.read_text(encoding="utf-8"))
     assert data["passed"] is True and data["sensitivity"] == []
     assert "PASS" in capsys.readouterr().out

@@ -257,3 +257,29 @@ def test_core_never_imports_rerun():
         "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if 'rerun' in m)"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_notes_are_logged_per_path_in_every_stride(replay, tmp_path):
+    import dataclasses
+
+    @dataclasses.dataclass(frozen=True)
+    class Note:
+        time: float
+        path: str
+        text: str
+        level: str
+
+    design, gait, trace, _ = replay
+    notes = [Note(0.5 * trace.period, "events/check/ankle", "FAIL something", "WARN"),
+             Note(0.1, "events/foot", "heel contact (MuJoCo contact)", "INFO")]
+    out = record_stride(tmp_path / "notes.rrd", trace, design=design, gait=gait, strides=STRIDES, notes=notes)
+    store = RrdReader(out).store()
+    t, text = _column(store, "/events/check/ankle", "TextLog:text")
+    assert [row[0] if isinstance(row, list) else row for row in text] == ["FAIL something"] * STRIDES
+    seconds = lambda times: times.astype("timedelta64[ns]").astype(np.int64) * 1e-9  # noqa: E731
+    np.testing.assert_allclose(seconds(t), 0.5 * trace.period + np.arange(STRIDES) * trace.period,
+                               atol=trace.timestep)
+    _, level = _column(store, "/events/check/ankle", "TextLog:level")
+    assert {row[0] if isinstance(row, list) else row for row in level} == {"WARN"}
+    t, _ = _column(store, "/events/foot", "TextLog:text")
+    np.testing.assert_allclose(seconds(t), 0.1 + np.arange(STRIDES) * trace.period, atol=trace.timestep)

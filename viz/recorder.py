@@ -500,6 +500,7 @@ def record_stride(
     leg_model: LegModel | None = None,
     geometry: LegGeometry | None = None,
     paths: EntityPaths | None = None,
+    notes: Sequence[Any] = (),
 ) -> Path:
     """Write a Rerun recording of ``trace`` repeated ``strides`` times to ``path`` (no viewer needed).
 
@@ -516,6 +517,9 @@ def record_stride(
         leg_model: a one-leg model of ``design`` (built with the trace's timestep if omitted).
         geometry: segment geometry the model was built with; default :class:`mjleg.model.LegGeometry`.
         paths: entity paths; default :class:`~viz.paths.EntityPaths`.
+        notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]), ``path``
+            (entity path), ``text`` and ``level`` attributes, e.g. :func:`mjleg.checklock.rerun_entries`;
+            logged as ``TextLog`` rows in every recorded stride.
 
     Returns:
         The path written.
@@ -560,6 +564,7 @@ def record_stride(
         _send_bodies(recorder, poses)
         _send_contacts(recorder, trace, poses, leg_model, strides)
         _send_springs(recorder, trace, poses, strides)
+        _send_notes(recorder, trace, notes, strides)
 
         # ---- time series
         series: list[str] = []
@@ -677,6 +682,23 @@ def _send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses,
             recorder.paths.geom(f"{j}_carriage", f"{j}_carriage_arm"),
             rr.Capsules3D.columns(colors=colors[changes]),
             frames=changes,
+        )
+
+
+def _send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[Any], strides: int) -> None:
+    """Log each note at its sample in every stride, one ``TextLog`` column per entity path."""
+    n = trace.time.size
+    by_path: dict[str, list[tuple[int, str, str]]] = {}
+    for note in notes:
+        k = min(max(int(round(float(note.time) / trace.period * n)), 0), n - 1)
+        rows = by_path.setdefault(str(note.path), [])
+        rows += [(s * n + k, str(note.text), str(note.level)) for s in range(strides)]
+    for path, rows in by_path.items():
+        rows.sort(key=lambda r: r[0])
+        recorder.send(
+            path,
+            rr.TextLog.columns(text=[r[1] for r in rows], level=[r[2] for r in rows]),
+            frames=np.array([r[0] for r in rows]),
         )
 
 
