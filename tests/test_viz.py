@@ -16,10 +16,7 @@ from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path
 from mjleg.errors import MjlegError  # noqa: E402
 from mjleg.gait import default_gait  # noqa: E402
 from mjleg.params import default_design  # noqa: E402
-from mjleg.rollout import (
-    simulate_design,  # noqa: E402
-    thigh_pose,  # noqa: E402
-)
+from mjleg.rollout import simulate_design, thigh_pose  # noqa: E402
 from viz import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths, RecordingError, record_stride  # noqa: E402
 from viz.poses import quat_wxyz_to_xyzw  # noqa: E402
 
