@@ -8,6 +8,7 @@ Only this module configures logging; the library logs through per-module loggers
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import math
@@ -325,6 +326,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.motors:
         over["motors"] = tuple(args.motors)
     settings = quick_settings(**over) if args.quick else StudySettings(**over)
+    base = {k: v[-1] for k, v in _parse_relax(args.relax, "--relax").items()}
+    if base:  # on top of every relaxation step; a factor the step also sets multiplies it
+        steps = tuple({k: base.get(k, 1.0) * step.get(k, 1.0) for k in {**base, **step}}
+                      for step in settings.relax_steps)
+        settings = dataclasses.replace(settings, relax_steps=steps)
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -423,6 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=_cpus(),
                    help=f"optimisations run in parallel (default: the CPUs available, here {_cpus()})")
+    p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
+                   help="multiply a constraint's limit in every optimisation, on top of the RMS-torque "
+                        "relaxation steps, e.g. gearhead_speed=1.5 (repeatable)")
     p.add_argument("--motor", dest="motors", action="append", default=[],
                    help="only this motor (repeatable; default EC30-4p, EC22-4p, BP3274-4p)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -122,6 +122,8 @@ def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, 
         "BP3274-4p",
         "--seed",
         "3",
+        "--workers",
+        "2",
         "--no-progress",
         "--out",
         str(tmp_path / "r"),
@@ -132,3 +134,9 @@ def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, 
     assert all((tmp_path / "r" / f).exists() for f in FIGURES)
     assert main(["study", "--quick", "--motor", "EC99", "--out", str(tmp_path / "x")]) == 2
     assert "unknown motor 'EC99'" in capsys.readouterr().err
+    # --relax applies to every step; a factor the step also relaxes multiplies it.
+    assert main([*argv, "--relax", "gearhead_speed=2", "--relax", "rms_torque=1.1"]) == 0
+    steps = seen["settings"].relax_steps
+    assert steps == ({"gearhead_speed": 2.0, "rms_torque": 1.1}, {"gearhead_speed": 2.0, "rms_torque": 1.1 * 1.4})
+    assert main(["study", "--quick", "--relax", "bogus=2", "--out", str(tmp_path / "y")]) == 2
+    assert "unknown constraint 'bogus'" in capsys.readouterr().err
