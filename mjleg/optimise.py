@@ -494,14 +494,11 @@ THERMAL_SHORTCUT_FACTOR = 1.5
 PEAK_POWER_WINDOW_S = 0.01
 
 
-def _periodic_mean(y: np.ndarray, dt: float, window_s: float) -> np.ndarray:
-    """Centred periodic running mean of ``y`` over ``window_s`` (at least one sample)."""
-    w = max(1, int(round(window_s / dt)))
-    if w == 1:
-        return np.asarray(y, dtype=float)
-    pad = w // 2
-    wrapped = np.concatenate([y[-pad:], y, y[: w - pad - 1]])
-    return np.convolve(wrapped, np.ones(w) / w, mode="valid")
+def peak_filtered(values: np.ndarray, dt: float, window_s: float = PEAK_POWER_WINDOW_S) -> float:
+    """Peak |value| after a centred periodic running mean over ``window_s`` (at least one sample of ``dt``)."""
+    from .signals import peak_abs, periodic_running_mean
+
+    return peak_abs(periodic_running_mean(values, max(1, int(round(window_s / dt)))))
 
 
 def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
@@ -560,7 +557,7 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
         "regenerated_energy": -stride_integral(np.minimum(mot.electrical_power, 0.0), dt),
         "mechanical_energy": stride_integral(drive.mechanical_power, dt),
         "joint_work": stride_integral(jt.gait_torque * jt.velocity, dt),
-        "peak_electrical_power": peak_abs(_periodic_mean(mot.electrical_power, dt, PEAK_POWER_WINDOW_S)),
+        "peak_electrical_power": peak_filtered(mot.electrical_power, dt),
         "peak_electrical_power_raw": peak_abs(mot.electrical_power),
         "peak_voltage": mot.peak_voltage,
         "rms_motor_torque": rms(drive.motor_torque),

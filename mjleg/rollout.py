@@ -43,6 +43,7 @@ from .gait import Gait, GaitSample
 from .lock import LockSettings, LockState, Transition, initial_machine, kinematic_cues, needs_step, step, wake
 from .model import JOINTS, LegModel, build_model
 from .params import Config, LegDesign, check_range
+from .signals import periodic_running_mean
 from .trace import JointTrace, LockEvent, StrideTrace
 
 __all__ = ["RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid"]
@@ -147,16 +148,6 @@ def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel 
                 heel[k] |= heel_id in pair
                 toe[k] |= toe_id in pair
     return ContactSchedule(time=t, heel=heel, toe=toe)
-
-
-def _running_mean(y: np.ndarray, width: int) -> np.ndarray:
-    """Periodic running mean over ``width`` samples along axis 0."""
-    if width <= 1:
-        return y
-    kernel = np.ones(width) / width
-    pad = width // 2
-    wrapped = np.concatenate([y[-pad:], y, y[: width - pad - 1]], axis=0)
-    return np.apply_along_axis(lambda col: np.convolve(col, kernel, mode="valid"), 0, wrapped)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,7 +375,7 @@ def simulate(
     parallel = column(rec_constraint, jv) - column(rec_spring, cv)
     parallel[n - settle:] = tail
     width = int(round(settings.smoothing_window / dt))
-    refs = references(_running_mean(parallel, width))
+    refs = references(periodic_running_mean(parallel, width))
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
     # ... and settle the rotors on the new reference before the measured strides start.
     set_rotors(refs, n - settle)

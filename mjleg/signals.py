@@ -12,7 +12,7 @@ import numpy as np
 
 from .errors import PluginError
 
-__all__ = ["periodic_grid", "stride_integral", "periodic_derivative", "rms", "peak_abs"]
+__all__ = ["periodic_grid", "stride_integral", "periodic_derivative", "periodic_running_mean", "rms", "peak_abs"]
 
 
 def periodic_grid(time: np.ndarray, period: float, *, rtol: float = 1e-6) -> tuple[float, int]:
@@ -45,6 +45,22 @@ def stride_integral(values: np.ndarray, dt: float) -> float:
 def periodic_derivative(values: np.ndarray, dt: float) -> np.ndarray:
     """Second-order centred difference of a periodic sampled signal [unit/s]."""
     return (np.roll(values, -1) - np.roll(values, 1)) / (2.0 * dt)
+
+
+def periodic_running_mean(values: np.ndarray, width: int) -> np.ndarray:
+    """Centred running mean over ``width`` samples of a periodic signal, along axis 0 (1-D or 2-D) [unit].
+
+    The window wraps around the stride; ``width ≤ 1`` returns the values unchanged.
+    """
+    y = np.asarray(values, dtype=float)
+    if width <= 1:
+        return y
+    kernel = np.ones(width) / width
+    pad = width // 2
+    wrapped = np.concatenate([y[-pad:], y, y[: width - pad - 1]], axis=0)
+    if y.ndim == 1:
+        return np.convolve(wrapped, kernel, mode="valid")
+    return np.apply_along_axis(lambda col: np.convolve(col, kernel, mode="valid"), 0, wrapped)
 
 
 def rms(values: np.ndarray) -> float:

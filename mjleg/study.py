@@ -48,6 +48,7 @@ from .optimise import (
     _mp_context,
     make_problem,
     optimise,
+    peak_filtered,
     prepare_worker_process,
 )
 from .params import LegDesign
@@ -446,11 +447,14 @@ def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
 
 
 def _peak_reflected_torque(trace: StrideTrace | None, joint: str) -> float:
-    """Peak motor torque reflected to the joint, max |tau_mot · N_red| [N·m] (the paper's Fig. 8–9 torque)."""
+    """Peak motor torque reflected to the joint, max |tau_mot · N_red| after the 10 ms periodic running mean
+    the peak power gets (:func:`mjleg.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque). Unfiltered,
+    it is a spike of a few ms where a parallel spring's torque has a kink (the SEA feedforward accelerates the
+    rotor through its reflected inertia)."""
     if trace is None:
         return math.nan
     jt = trace.joint(joint)
-    return float(np.max(np.abs(jt.motor_torque * jt.reduction)))
+    return peak_filtered(jt.motor_torque * jt.reduction, trace.period / trace.time.size)
 
 
 def comparison(result: StudyResult) -> list[dict[str, Any]]:
@@ -677,8 +681,10 @@ def _notes(result: StudyResult) -> str:
         "* Budget: the study's swarm and iteration counts are given in the header; the quick mode is far "
         "from "
         "converged and its numbers only show that the pipeline works.\n"
-        "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|; the "
-        "peak power is the peak absolute electrical power of the joint's motor (10 ms running mean).\n"
+        "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|, and the "
+        "peak power the peak absolute electrical power of the joint's motor, both after a 10 ms periodic "
+        "running mean (unfiltered, the torque is dominated by spikes of a few ms where a parallel spring's "
+        "torque has a kink).\n"
         "* The knee-harvest ratio is only meaningful when both knee designs harvest (negative E_elec); when "
         "the SEA+FSS design consumes, or harvests almost nothing, the percentage is not comparable with the "
         "paper's +38 %.\n"
