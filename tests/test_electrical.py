@@ -236,3 +236,18 @@ def test_inductive_voltage_matches_mujoco_dcmotor_current_dynamics():
         errors.append(np.max(np.abs(current - np.roll(i_ref, -1))))
     assert errors[0] < bound
     assert errors[1] > 10 * bound
+
+
+@pytest.mark.parametrize("width", [1, 2, 7, 10])
+def test_periodic_running_mean_is_a_circular_window_average(width):
+    from mjleg.signals import periodic_running_mean
+
+    rng = np.random.default_rng(width)
+    y = rng.normal(size=(50, 3))
+    got = periodic_running_mean(y, width)
+    pad = width // 2
+    brute = np.array([[np.mean([y[(k - pad + i) % 50, c] for i in range(width)]) for c in range(3)]
+                      for k in range(50)])
+    np.testing.assert_allclose(got, brute, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.mean(axis=0), y.mean(axis=0), atol=1e-12)  # the stride mean is kept
+    np.testing.assert_allclose(periodic_running_mean(y[:, 0], width), got[:, 0], atol=0)
