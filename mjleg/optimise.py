@@ -338,8 +338,8 @@ class Problem:
         penalty: weight of the summed relative violation of an infeasible particle [-].
         timestep: MuJoCo timestep of the rollouts [s].
         max_strides: measured strides of each rollout (:class:`~mjleg.rollout.RolloutSettings`); 1 (default):
-            0.5 warm-up + 1 measuring + 1 measured stride, which the rollout makes periodic to 1e-10 N·m
-            (metrics equal to those with 2 measured strides to 1e-9 relative, ~1.4× faster).
+            a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
+            makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
     """
 
     space: DesignSpace
