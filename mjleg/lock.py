@@ -120,7 +120,8 @@ def initial_machine(*, is_knee: np.ndarray, lockable: np.ndarray) -> LockMachine
     """All lockable units ``FREE``, the others ``FIXED``; no contact seen yet (so t = 0 can be a heel strike).
 
     Start a rollout before the first stride of interest, no later than a sample where the knee is flexed past
-    ``knee_swing_angle`` in swing (the rollout starts at the swing's peak knee flexion), so the knee sees a swing.
+    ``knee_swing_angle`` in swing (the rollout starts at the swing's peak knee flexion), so the knee sees a
+    swing.
     """
     is_knee = np.asarray(is_knee, dtype=bool)
     lockable = np.asarray(lockable, dtype=bool)

@@ -495,7 +495,7 @@ PEAK_POWER_WINDOW_S = 0.01
 
 
 def peak_filtered(values: np.ndarray, dt: float, window_s: float = PEAK_POWER_WINDOW_S) -> float:
-    """Peak |value| after a centred periodic running mean over ``window_s`` (at least one sample of ``dt``)."""
+    """Peak |value| after a centred periodic running mean over ``window_s`` (at least one sample ``dt``)."""
     from .signals import peak_abs, periodic_running_mean
 
     return peak_abs(periodic_running_mean(values, max(1, int(round(window_s / dt)))))
