@@ -79,8 +79,10 @@ class LockSettings:
 
     def __post_init__(self) -> None:
         check_range("knee_swing_angle", self.knee_swing_angle, low=0.0, high=2.0, error=DesignError)
-        check_range("knee_arm_angle", self.knee_arm_angle, low=0.0, high=self.knee_swing_angle, error=DesignError)
-        check_range("engage_load", self.engage_load, low=0.0, low_inclusive=False, high=1e3, error=DesignError)
+        check_range("knee_arm_angle", self.knee_arm_angle, low=0.0, high=self.knee_swing_angle,
+                    error=DesignError)
+        check_range("engage_load", self.engage_load, low=0.0, low_inclusive=False, high=1e3,
+                    error=DesignError)
         check_range("unload_load", self.unload_load, low=0.0, high=self.engage_load, high_inclusive=False,
                     error=DesignError)
 
@@ -126,7 +128,9 @@ def initial_machine(*, is_knee: np.ndarray, lockable: np.ndarray) -> LockMachine
     is_knee = np.asarray(is_knee, dtype=bool)
     lockable = np.asarray(lockable, dtype=bool)
     if is_knee.shape != lockable.shape or is_knee.ndim != 1:
-        raise ValueError(f"is_knee and lockable must be 1-D of equal shape, got {is_knee.shape}, {lockable.shape}")
+        raise ValueError(
+            f"is_knee and lockable must be 1-D of equal shape, got {is_knee.shape}, {lockable.shape}"
+        )
     mode = np.where(lockable, _FREE, _FIXED).astype(np.int8)
     n = is_knee.size
     zeros = np.zeros(n, bool)
@@ -209,7 +213,8 @@ def step(
         else:
             causes.append("toe-off, never loaded")
     return new_machine, Transition(
-        time=time, units=changed, source=mode[changed].copy(), target=new_mode[changed].copy(), cause=tuple(causes)
+        time=time, units=changed, source=mode[changed].copy(), target=new_mode[changed].copy(),
+        cause=tuple(causes),
     )
 
 

@@ -188,7 +188,9 @@ def segment_meshes(geometry: LegGeometry) -> dict[str, trimesh.Trimesh]:
     tx, tz = geometry.toe_point
     outline = np.array([[hx - 0.01, hz - 0.025], [tx + 0.01, tz - 0.018], [tx + 0.01, tz + 0.012],
                         [0.05, 0.0], [-0.02, 0.02], [hx - 0.01, hz + 0.02]])
-    points = np.concatenate([np.c_[outline[:, 0], np.full(len(outline), y), outline[:, 1]] for y in (-0.045, 0.045)])
+    points = np.concatenate(
+        [np.c_[outline[:, 0], np.full(len(outline), y), outline[:, 1]] for y in (-0.045, 0.045)]
+    )
     foot = trimesh.convex.convex_hull(points)
     return {"socket": socket, "pylon": pylon, "knee_housing": knee_housing, "ankle_housing": ankle_housing,
             "foot_shell": foot}
@@ -216,7 +218,9 @@ def _mass_properties(parts: Sequence[tuple[trimesh.Trimesh, float]],
 def _set_inertial(body: mujoco.MjsBody, mass: float, com: np.ndarray, inertia: np.ndarray) -> None:
     body.mass = mass
     body.ipos = com
-    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    body.fullinertia = [
+        inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2],
+    ]
     body.explicitinertial = True
 
 

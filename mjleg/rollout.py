@@ -46,7 +46,9 @@ from .params import Config, LegDesign, check_range
 from .signals import periodic_running_mean
 from .trace import JointTrace, LockEvent, StrideTrace
 
-__all__ = ["RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid"]
+__all__ = [
+    "RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid",
+]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -110,7 +112,9 @@ def thigh_pose(s: GaitSample) -> tuple[np.ndarray, np.ndarray]:
     return pos, _thigh_quat(s.thigh_angle)
 
 
-def contact_schedule(gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel | None = None) -> ContactSchedule:
+def contact_schedule(
+    gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel | None = None
+) -> ContactSchedule:
     """Heel and toe contact over one stride from MuJoCo collision detection on the prescribed kinematics.
 
     A geom is in contact when MuJoCo reports a contact with the floor, i.e. within its margin (the ``contact``
@@ -367,7 +371,7 @@ def simulate(
     def column(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
         return rows[:, index]
 
-    # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the end of the stride.
+    # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the stride's end.
     run(start, n, -gait.period, -gait.stride_length)
     tail = (column(rec_constraint, jv) - column(rec_spring, cv))[n - settle:]
     # Stride 1: measure the parallel and limit torques the motor reference needs ...
@@ -440,7 +444,8 @@ def simulate(
             steps_simulated=steps,
             meta={
                 "design": leg_model.designs[leg].to_dict(),
-                "gait": {"source": gait.source, "period_s": gait.period, "subject_mass_kg": gait.subject_mass_kg,
+                "gait": {"source": gait.source, "period_s": gait.period,
+                         "subject_mass_kg": gait.subject_mass_kg,
                          "cutoff_hz": gait.cutoff_hz, "derivative": gait.derivative},
                 "versions": {"mjleg": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__},
                 "timestep": dt,

@@ -12,7 +12,9 @@ import numpy as np
 
 from .errors import PluginError
 
-__all__ = ["periodic_grid", "stride_integral", "periodic_derivative", "periodic_running_mean", "rms", "peak_abs"]
+__all__ = [
+    "periodic_grid", "stride_integral", "periodic_derivative", "periodic_running_mean", "rms", "peak_abs",
+]
 
 
 def periodic_grid(time: np.ndarray, period: float, *, rtol: float = 1e-6) -> tuple[float, int]:

@@ -194,7 +194,9 @@ class StrideTrace:
                     joints[jn] = None
                     continue
                 kwargs: dict[str, Any] = {
-                    f.name: z[f"{jn}/{f.name}"] for f in dataclasses.fields(JointTrace) if f.name != "reduction"
+                    f.name: z[f"{jn}/{f.name}"]
+                    for f in dataclasses.fields(JointTrace)
+                    if f.name != "reduction"
                 }
                 kwargs["reduction"] = float(header["reduction"][jn])
                 joints[jn] = JointTrace(**kwargs)
