@@ -383,3 +383,33 @@ def test_pyswarms_does_not_touch_logging_or_the_working_directory(tmp_path):
         "assert not os.path.exists('report.log')\n"
     )
     subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True, timeout=120)
+
+
+def test_objective_metrics_agree_with_the_electrical_plugins(rollout):
+    """The objective's figures are the plugin pipeline's (default options), except the thermal network, which
+    the objective drives with 50 ms block means of i² (≤ 0.01 K here)."""
+    import warnings
+
+    from mjleg.energy import run_electrical
+    from mjleg.optimise import joint_metrics
+    from mjleg.params import default_design
+    from mjleg.signals import peak_abs, rms, stride_integral
+
+    design = default_design()
+    trace = rollout(design)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full = run_electrical(trace, design)
+    dt = trace.period / trace.time.size
+    for joint in ("knee", "ankle"):
+        m = joint_metrics(trace, design, joint)
+        motor, drive = full["motor"].joint(joint), full["drivetrain"].joint(joint)
+        assert m["electrical_energy"] == pytest.approx(stride_integral(motor.electrical_power, dt), rel=1e-12)
+        assert m["mechanical_energy"] == pytest.approx(stride_integral(drive.mechanical_power, dt), rel=1e-12)
+        assert m["peak_voltage"] == pytest.approx(peak_abs(motor.voltage), rel=1e-12)
+        assert m["rms_motor_torque"] == pytest.approx(rms(drive.motor_torque), rel=1e-12)
+        assert m["peak_motor_speed"] == pytest.approx(peak_abs(trace.joint(joint).motor_speed), rel=1e-12)
+        assert m["peak_electrical_power_raw"] == pytest.approx(peak_abs(motor.electrical_power), rel=1e-12)
+        assert m["peak_electrical_power"] <= m["peak_electrical_power_raw"]
+        thermal = full["thermal"].joint(joint).peak_winding_temperature
+        assert abs(m["peak_winding_temperature"] - thermal) < 0.01
