@@ -1,7 +1,8 @@
 """Command line: ``mjleg replay`` and the other subcommands.
 
 Each subcommand is a ``_cmd_<name>(args) -> int`` function registered in :func:`build_parser`. Exit codes:
-0 success, 1 a check failed (e.g. ``check-lock`` criteria), 2 bad input (an :class:`~mjleg.errors.MjlegError`).
+0 success, 1 a check failed (e.g. ``check-lock`` criteria), 2 bad input (a
+:class:`~mjleg.errors.MjlegError`).
 Only this module configures logging; the library logs through per-module loggers.
 """
 
@@ -29,7 +30,8 @@ log = logging.getLogger("mjleg")
 
 
 def _add_gait_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--gait", type=Path, default=None, help="stride CSV (default: embedded Winter 2009 stride)")
+    p.add_argument("--gait", type=Path, default=None,
+                   help="stride CSV (default: embedded Winter 2009 stride)")
     p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
     p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
@@ -40,7 +42,8 @@ def _add_gait_args(p: argparse.ArgumentParser) -> None:
 
 def _add_design_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("design", nargs="?", type=Path, default=None,
-                   help="design file (TOML or JSON with [knee] and [ankle] tables; default: built-in LPS design)")
+                   help="design file (TOML or JSON with [knee] and [ankle] tables; "
+                        "default: built-in LPS design)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
                    help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
 
@@ -80,7 +83,7 @@ def _load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns 
 
 
 def replay_summary(trace: Any) -> dict[str, Any]:
-    """Per-joint summary of a stride: peak/RMS motor torque, peak speed, torque delivery error, lock timing."""
+    """Per-joint summary of a stride: peak/RMS motor torque, peak speed, torque-delivery error, locks."""
     out: dict[str, Any] = {"period_s": trace.period, "strides_run": trace.strides_run,
                            "periodicity_residual_Nm": trace.periodicity_residual, "joints": {}}
     for name in ("knee", "ankle"):
@@ -371,20 +374,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
     p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
     p.add_argument("--spawn", action="store_true",
-                   help="with --rrd: also spawn a Rerun viewer and stream the recording to it (needs a display)")
+                   help="with --rrd: also spawn a Rerun viewer and stream the recording to it "
+                        "(needs a display)")
     p.add_argument("--connect", default=None, metavar="URL",
                    help="with --rrd: also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     p.set_defaults(func=_cmd_replay)
 
-    p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; exit 1 "
-                                          "if a criterion fails")
+    p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; "
+                                          "exit 1 if a criterion fails")
     _add_design_args(p)
     _add_gait_args(p)
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--rrd", type=Path, default=None,
                    help="write a Rerun recording of the checked stride with the check's events here")
     p.add_argument("--shift-ms", type=float, default=10.0,
-                   help="rerun with the heel-contact signal advanced and delayed by this [ms] (default 10; 0: off)")
+                   help="rerun with the heel-contact signal advanced and delayed by this [ms] "
+                        "(default 10; 0: off)")
     p.add_argument("--threshold", dest="thresholds", action="append", default=[], metavar="NAME=VALUE",
                    help="override a criterion threshold, e.g. --threshold unload_threshold=2 (repeatable; "
                         "see docs/check-lock.md)")
@@ -443,7 +448,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+                        format="%(levelname)s: %(message)s")
     logging.captureWarnings(True)  # physics warnings (overheating, driver saturation) as one-line log records
     warnings.formatwarning = lambda message, category, *_: f"{category.__name__}: {message}"
     try:

@@ -6,7 +6,9 @@ message names the file, field or parameter at fault and, where there is one, the
 
 from __future__ import annotations
 
-__all__ = ["MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError"]
+__all__ = [
+    "MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError",
+]
 
 
 class MjlegError(Exception):

@@ -1,8 +1,9 @@
 """Reference gait: load, validate, scale and interpolate one periodic walking stride.
 
 The embedded default is one normal stride of Winter (2009), Appendix A (``mjleg/data/winter2009_stride.csv``,
-provenance in ``mjleg/data/winter2009_README.md``). A user's CSV must use **named columns whose names carry the
-unit and the sign convention** (see :data:`COLUMN_SPECS`); it starts at heel contact and ends at the next one.
+provenance in ``mjleg/data/winter2009_README.md``). A user's CSV must use **named columns whose names carry
+the unit and the sign convention** (see :data:`COLUMN_SPECS`); it starts at heel contact and ends at the next
+one.
 
 Processing, in order:
 
@@ -61,8 +62,8 @@ MIN_SAMPLES = 20
 Derivative = Literal["spline", "central"]
 
 # Channel name -> list of (column name, factor to SI generalised convention, needs mass scaling, per-kg).
-# Angles: factor converts to rad with flexion/dorsiflexion positive. Moments: factor converts to the torque the
-# prosthesis applies along the positive angle (so an extensor/plantarflexor moment gets -1).
+# Angles: factor converts to rad with flexion/dorsiflexion positive. Moments: factor converts to the torque
+# the prosthesis applies along the positive angle (so an extensor/plantarflexor moment gets -1).
 _DEG = math.pi / 180.0
 COLUMN_SPECS: dict[str, tuple[tuple[str, float, bool], ...]] = {
     "knee_angle": (("knee_flexion_deg", _DEG, False), ("knee_flexion_rad", 1.0, False),
@@ -70,8 +71,10 @@ COLUMN_SPECS: dict[str, tuple[tuple[str, float, bool], ...]] = {
     "ankle_angle": (("ankle_dorsiflexion_deg", _DEG, False), ("ankle_dorsiflexion_rad", 1.0, False),
                     ("ankle_plantarflexion_deg", -_DEG, False), ("ankle_plantarflexion_rad", -1.0, False)),
     "knee_torque": (("knee_extensor_moment_Nm", -1.0, True), ("knee_flexor_moment_Nm", 1.0, True),
-                    ("knee_extensor_moment_Nm_per_kg", -1.0, True), ("knee_flexor_moment_Nm_per_kg", 1.0, True)),
-    "ankle_torque": (("ankle_plantarflexor_moment_Nm", -1.0, True), ("ankle_dorsiflexor_moment_Nm", 1.0, True),
+                    ("knee_extensor_moment_Nm_per_kg", -1.0, True),
+                    ("knee_flexor_moment_Nm_per_kg", 1.0, True)),
+    "ankle_torque": (("ankle_plantarflexor_moment_Nm", -1.0, True),
+                     ("ankle_dorsiflexor_moment_Nm", 1.0, True),
                      ("ankle_plantarflexor_moment_Nm_per_kg", -1.0, True),
                      ("ankle_dorsiflexor_moment_Nm_per_kg", 1.0, True)),
     "thigh_angle": (("thigh_angle_deg", _DEG, False), ("thigh_angle_rad", 1.0, False)),
@@ -213,8 +216,8 @@ def close_periodic(t: np.ndarray, y: np.ndarray, *, fraction: float) -> np.ndarr
 def periodic_lowpass(y: np.ndarray, *, sample_rate_hz: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
     """Zero-phase periodic Butterworth low-pass of uniformly sampled periodic ``y`` (no repeated end sample).
 
-    The response |H(f)|² = 1 / (1 + (f/fc)^(2·order)) is that of a forward-backward (filtfilt) Butterworth filter
-    of the given order, applied on the circle, so the stride's start and end join without transients.
+    The response |H(f)|² = 1 / (1 + (f/fc)^(2·order)) is that of a forward-backward (filtfilt) Butterworth
+    filter of the given order, applied on the circle, so the stride's start and end join without transients.
     """
     n = y.size
     f = np.fft.rfftfreq(n, d=1.0 / sample_rate_hz)
@@ -270,7 +273,9 @@ def _pick(path: Path, header: list[str], channel: str) -> tuple[int, float, bool
 def _check_column(path: Path, col: str, y: np.ndarray, row_offset: int = 2) -> None:
     bad = np.flatnonzero(~np.isfinite(y))
     if bad.size:
-        raise GaitError(f"{path}: column {col!r} has a missing or non-finite value at row {bad[0] + row_offset}")
+        raise GaitError(
+            f"{path}: column {col!r} has a missing or non-finite value at row {bad[0] + row_offset}"
+        )
 
 
 def load_gait(
@@ -291,13 +296,17 @@ def load_gait(
         subject_mass_kg: mass to scale the moments to [kg], in (20, 250).
         period_s: stride period to scale time to [s], in (0.4, 3).
         data_mass_kg: the data subject's mass [kg], if not in the file (needed for moments in N·m).
-        cutoff_hz: zero-phase periodic low-pass cut-off on the scaled time base [Hz], or ``None`` for no filter.
-        derivative: ``"spline"`` (analytic spline derivatives) or ``"central"`` (2nd-order centred difference).
-        closure_fraction: fraction of the stride over which each end is blended to close the loop, in (0, 0.25].
+        cutoff_hz: zero-phase periodic low-pass cut-off on the scaled time base [Hz], or ``None`` for no
+            filter.
+        derivative: ``"spline"`` (analytic spline derivatives) or ``"central"`` (2nd-order centred
+            difference).
+        closure_fraction: fraction of the stride over which each end is blended to close the loop, in
+            (0, 0.25].
 
     Raises:
-        GaitError: the file is unreadable, a column is missing or has no sign convention in its name, time is not
-            increasing, a value is NaN, or there are fewer than 20 samples. The message names file, column, row.
+        GaitError: the file is unreadable, a column is missing or has no sign convention in its name, time is
+            not increasing, a value is NaN, or there are fewer than 20 samples. The message names file, column
+            and row.
     """
     subject_mass_kg = check_range("subject_mass_kg", subject_mass_kg, low=20.0, high=250.0, error=GaitError)
     period_s = check_range("period_s", period_s, low=0.4, high=3.0, error=GaitError)
@@ -350,7 +359,9 @@ def load_gait(
         try:
             data_mass_kg = float(meta["subject_mass_kg"])
         except ValueError:
-            raise GaitError(f"{src}: metadata subject_mass_kg = {meta['subject_mass_kg']!r} is not a number") from None
+            raise GaitError(
+                f"{src}: metadata subject_mass_kg = {meta['subject_mass_kg']!r} is not a number"
+            ) from None
 
     channels: dict[str, np.ndarray] = {}
     for channel in COLUMN_SPECS:
@@ -364,8 +375,8 @@ def load_gait(
             else:
                 if data_mass_kg is None:
                     raise GaitError(
-                        f"{src}: moments are in N·m but the data subject's mass is unknown; pass data_mass_kg or "
-                        "add '# subject_mass_kg = <kg>' to the file"
+                        f"{src}: moments are in N·m but the data subject's mass is unknown; pass "
+                        "data_mass_kg or add '# subject_mass_kg = <kg>' to the file"
                     )
                 check_range("data_mass_kg", data_mass_kg, low=20.0, high=250.0, error=GaitError)
                 y *= subject_mass_kg / data_mass_kg
@@ -407,5 +418,6 @@ def load_gait(
 
 
 def default_gait(**kwargs: object) -> Gait:
-    """The embedded Winter (2009) stride scaled to the paper's 75 kg and 1.06 s (keywords as :func:`load_gait`)."""
+    """The embedded Winter (2009) stride, scaled to the paper's 75 kg and 1.06 s (keywords as
+    :func:`load_gait`)."""
     return load_gait(None, **kwargs)  # type: ignore[arg-type]

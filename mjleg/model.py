@@ -11,9 +11,9 @@ The XML holds the structure (bodies, joints, tendons, equalities, actuators). At
 
 The knee hyperextension stop is a MuJoCo joint limit with direct (negative) ``solref``. MuJoCo's direct
 stiffness is a reference acceleration: the force is ``k · r / A`` with ``A`` the constraint's inverse inertia.
-We therefore write ``k = K_p2 · A`` (A from the compiled model), which makes the limit torque K_p2 × penetration
-provided the joint's unconstrained acceleration is zero in the solve; the rollout guarantees that by cancelling
-the smooth forces on the prescribed joints (see :mod:`mjleg.rollout`).
+We therefore write ``k = K_p2 · A`` (A from the compiled model), which makes the limit torque
+K_p2 × penetration provided the joint's unconstrained acceleration is zero in the solve; the rollout
+guarantees that by cancelling the smooth forces on the prescribed joints (see :mod:`mjleg.rollout`).
 """
 
 from __future__ import annotations

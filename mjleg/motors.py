@@ -1,8 +1,8 @@
 """Motor catalogue: validated datasheet constants of the brushless DC motors (SI units).
 
 The built-in catalogue ``mjleg/data/motors.toml`` holds the paper's three motors (Table I) with every figure's
-source (see ``mjleg/data/motors-sources.md``; estimates are marked ESTIMATE there). Users add motors from their
-own TOML file with the same keys.
+source (see ``mjleg/data/motors-sources.md``; estimates are marked ESTIMATE there). Users add motors from
+their own TOML file with the same keys.
 """
 
 from __future__ import annotations

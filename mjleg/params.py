@@ -13,8 +13,8 @@ With that convention the paper's equations read (eq. 2 corrected, eqs. 5 and 10 
     tau_mot = I_mot * dd(theta_mot) + tau_ss / N_red                  # eq. 10 without efficiency
     tau_ps  = -K_p * (theta_j - theta_anchor - slack)  if positive    # parallel spring, eq. 3
 
-Both parallel springs resist the positive direction (ankle dorsiflexion, knee flexion); the knee hyperextension
-limit pushes towards flexion below ``limit_angle``.
+Both parallel springs resist the positive direction (ankle dorsiflexion, knee flexion); the knee
+hyperextension limit pushes towards flexion below ``limit_angle``.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ class JointName(StrEnum):
 class Config(StrEnum):
     """Actuation configuration of one joint."""
 
-    SEA = "sea"  #: series elastic actuator only (knee: plus the K_p2 hyperextension limit, the paper's SEA+FSS)
+    #: series elastic actuator only (knee: plus the K_p2 hyperextension limit, the paper's SEA+FSS)
+    SEA = "sea"
     FSS = "fss"  #: SEA plus a fixed-stiffness parallel spring engaging past theta_r (ankle only)
     LPS = "lps"  #: SEA plus the lockable parallel spring switched by the overcenter lock
 
@@ -131,13 +132,16 @@ class JointDesign:
         try:
             joint = JointName(self.joint)
         except ValueError:
-            raise DesignError(f"joint must be one of {[j.value for j in JointName]}, got {self.joint!r}") from None
+            raise DesignError(
+                f"joint must be one of {[j.value for j in JointName]}, got {self.joint!r}"
+            ) from None
         object.__setattr__(self, "joint", joint)
         try:
             config = Config(self.config)
         except ValueError:
             raise DesignError(
-                f"{joint}.config must be one of {[c.value for c in ALLOWED_CONFIGS[joint]]}, got {self.config!r}"
+                f"{joint}.config must be one of {[c.value for c in ALLOWED_CONFIGS[joint]]}, "
+                f"got {self.config!r}"
             ) from None
         if config not in ALLOWED_CONFIGS[joint]:
             raise DesignError(
@@ -160,7 +164,9 @@ class JointDesign:
         if joint is JointName.ANKLE and self.limit_stiffness != 0.0:
             raise DesignError("ankle.limit_stiffness must be 0: the hyperextension stop is a knee feature")
         if config is not Config.SEA and self.parallel_stiffness == 0.0:
-            raise DesignError(f"{p}parallel_stiffness must be > 0 for config {config.value!r} (range (0, 1e+06])")
+            raise DesignError(
+                f"{p}parallel_stiffness must be > 0 for config {config.value!r} (range (0, 1e+06])"
+            )
 
     @property
     def has_parallel_spring(self) -> bool:
@@ -201,7 +207,8 @@ class LegDesign:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "design") -> LegDesign:
-        """Build from ``{"knee": {...}, "ankle": {...}}``; unknown keys are refused, missing joints default."""
+        """Build from ``{"knee": {...}, "ankle": {...}}``; unknown keys are refused, missing joints default.
+        """
         unknown = set(data) - {"knee", "ankle"}
         if unknown:
             raise DesignError(f"{source}: unknown section(s) {sorted(unknown)}; allowed: ['ankle', 'knee']")
@@ -221,7 +228,9 @@ class LegDesign:
                 raise DesignError(f"{source}: [{name}] has joint = {joint_key!r}; it must be {name!r}")
             bad = set(section) - fields
             if bad:
-                raise DesignError(f"{source}: [{name}] has unknown key(s) {sorted(bad)}; allowed: {sorted(fields)}")
+                raise DesignError(
+                    f"{source}: [{name}] has unknown key(s) {sorted(bad)}; allowed: {sorted(fields)}"
+                )
             defaults = base.joint(name)
             if "config" in section and section["config"] != defaults.config.value:
                 # A new configuration starts from neutral spring values, not the default unit's.
@@ -270,7 +279,8 @@ def load_design(path: str | Path) -> LegDesign:
     try:
         data = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:
-        raise DesignError(f"{p}: not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
+        kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
+        raise DesignError(f"{p}: not valid {kind}: {exc}") from None
     if "design" in data and isinstance(data["design"], Mapping):  # an optimiser result file
         data = data["design"]
     try:

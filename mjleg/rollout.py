@@ -24,9 +24,9 @@ locks are in their periodic state at t = 0, see :func:`_warmup_start`), one stri
 and limit torques (its last ``settle_time`` already runs on the final reference, so the controller's reset
 transient has decayed), then measured strides until two consecutive strides agree (``periodic_tolerance``) or
 ``max_strides`` is reached. The last stride is returned.
-Foot–floor contacts come from MuJoCo collision detection on the same prescribed kinematics (design independent,
-computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed leg receives
-no contact forces.
+Foot–floor contacts come from MuJoCo collision detection on the same prescribed kinematics (design
+independent, computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed
+leg receives no contact forces.
 """
 
 from __future__ import annotations
@@ -56,14 +56,15 @@ class RolloutSettings:
     """Settings of the stride rollout.
 
     Attributes:
-        smoothing_window: width of the periodic running mean applied to the measured parallel and limit torques
-            before they enter the motor reference [s] (the paper's running-mean filter); 0 disables it.
+        smoothing_window: width of the periodic running mean applied to the measured parallel and limit
+            torques before they enter the motor reference [s] (the paper's running-mean filter); 0 disables
+            it.
         periodic_tolerance: two consecutive strides whose motor torques differ by less than this count as
             periodic [N·m].
         max_strides: most measured strides to run (≥ 1). With 1 the periodicity is not checked (the
             residual is reported as NaN); the optimiser uses that, the replay the default.
-        settle_time: the rotors are reset onto the final motor reference this long before the measured strides,
-            so that the controller's reset transient has decayed when they start [s].
+        settle_time: the rotors are reset onto the final motor reference this long before the measured
+            strides, so that the controller's reset transient has decayed when they start [s].
         lock: thresholds of the overcenter lock.
     """
 

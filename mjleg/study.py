@@ -448,9 +448,9 @@ def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
 
 def _peak_reflected_torque(trace: StrideTrace | None, joint: str) -> float:
     """Peak motor torque reflected to the joint, max |tau_mot · N_red| after the 10 ms periodic running mean
-    the peak power gets (:func:`mjleg.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque). Unfiltered,
-    it is a spike of a few ms where a parallel spring's torque has a kink (the SEA feedforward accelerates the
-    rotor through its reflected inertia)."""
+    the peak power gets (:func:`mjleg.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque).
+    Unfiltered, it is a spike of a few ms where a parallel spring's torque has a kink (the SEA feedforward
+    accelerates the rotor through its reflected inertia)."""
     if trace is None:
         return math.nan
     jt = trace.joint(joint)
@@ -681,8 +681,8 @@ def _notes(result: StudyResult) -> str:
         "* Budget: the study's swarm and iteration counts are given in the header; the quick mode is far "
         "from "
         "converged and its numbers only show that the pipeline works.\n"
-        "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|, and the "
-        "peak power the peak absolute electrical power of the joint's motor, both after a 10 ms periodic "
+        "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|, and "
+        "the peak power the peak absolute electrical power of the joint's motor, both after a 10 ms periodic "
         "running mean (unfiltered, the torque is dominated by spikes of a few ms where a parallel spring's "
         "torque has a kink).\n"
         "* The knee-harvest ratio is only meaningful when both knee designs harvest (negative E_elec); when "

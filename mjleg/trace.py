@@ -34,7 +34,8 @@ class JointTrace:
         gait_torque: torque the gait requires at the joint [N·m] (= minus the extensor/plantarflexor moment).
         series_torque: tau_ss, series-spring torque on the joint from the MuJoCo tendon [N·m].
         parallel_torque: tau_ps, parallel-spring torque on the joint from the MuJoCo tendon [N·m].
-        limit_torque: hyperextension-stop torque from the MuJoCo joint-limit constraint [N·m] (0 at the ankle).
+        limit_torque: hyperextension-stop torque from the MuJoCo joint-limit constraint [N·m] (0 at the
+            ankle).
         delivered_torque: series + parallel + limit torque [N·m].
         motor_angle: theta_mot on the motor shaft [rad].
         motor_speed: motor shaft speed [rad/s].
@@ -90,7 +91,8 @@ class LockEvent:
         time: time since the start of the stride [s].
         joint: ``"knee"`` or ``"ankle"``.
         source, target: lock state names before and after.
-        cause: what triggered it (e.g. ``"heel contact"``, ``"maximum plantarflexion"``, ``"spring unloaded"``).
+        cause: what triggered it (e.g. ``"heel contact"``, ``"maximum plantarflexion"``,
+            ``"spring unloaded"``).
         load: lock constraint force at that instant [N·m] (generalised, on the carriage).
         angle: joint angle at that instant [rad].
     """
@@ -153,7 +155,8 @@ class StrideTrace:
         return 100.0 * self.time / self.period
 
     def to_npz_bytes(self, extra: dict[str, np.ndarray] | None = None) -> bytes:
-        """Serialise to ``.npz`` bytes: ``time``, ``knee/<field>``, ``ankle/<field>``, contacts, events (JSON)."""
+        """Serialise to ``.npz`` bytes: ``time``, ``knee/<field>``, ``ankle/<field>``, contacts, events
+        (JSON)."""
         arrays: dict[str, np.ndarray] = {
             "time": self.time,
             "heel_contact": self.heel_contact,
@@ -180,7 +183,8 @@ class StrideTrace:
         return buf.getvalue()
 
     def save(self, path: str | Path, extra: dict[str, np.ndarray] | None = None) -> Path:
-        """Write the trace to ``path`` (``.npz``) atomically; ``extra`` adds named arrays (e.g. plugin output)."""
+        """Write the trace to ``path`` (``.npz``) atomically; ``extra`` adds named arrays (e.g. plugin
+        output)."""
         return atomic_write_bytes(path, self.to_npz_bytes(extra))
 
     @classmethod

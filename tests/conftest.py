@@ -42,7 +42,8 @@ def config_designs() -> dict[str, LegDesign]:
     out = {}
     for kc in (Config.SEA, Config.LPS):
         for ac in (Config.SEA, Config.FSS, Config.LPS):
-            knee = base.knee.replace(config=kc, parallel_stiffness=base.knee.parallel_stiffness if kc != Config.SEA else 0.0)
+            kp = base.knee.parallel_stiffness if kc != Config.SEA else 0.0
+            knee = base.knee.replace(config=kc, parallel_stiffness=kp)
             ankle = base.ankle.replace(
                 config=ac,
                 parallel_stiffness=0.0 if ac == Config.SEA else base.ankle.parallel_stiffness,

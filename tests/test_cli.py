@@ -47,7 +47,8 @@ def test_bad_gait_file_exits_2(tmp_path, capsys):
 
 
 def test_core_modules_do_not_import_rerun_or_viz():
-    code = ("import sys, mjleg, mjleg.gait, mjleg.model, mjleg.lock, mjleg.rollout, mjleg.params, mjleg.trace; "
+    code = ("import sys, mjleg, mjleg.gait, mjleg.model, mjleg.lock, mjleg.rollout, mjleg.params, "
+            "mjleg.trace; "
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rerun', 'viz')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
 

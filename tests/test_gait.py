@@ -41,7 +41,8 @@ def test_default_gait_reproduces_the_data_readme_figures():
 def test_moments_scale_with_mass_and_time_with_period():
     a = load_gait(cutoff_hz=None, subject_mass_kg=75.0, period_s=1.06)
     b = load_gait(cutoff_hz=None, subject_mass_kg=150.0, period_s=2.12)
-    np.testing.assert_allclose(b.sample(2 * a.knots).ankle_torque, 2 * a.sample(a.knots).ankle_torque, rtol=1e-9)
+    np.testing.assert_allclose(b.sample(2 * a.knots).ankle_torque, 2 * a.sample(a.knots).ankle_torque,
+                               rtol=1e-9)
     np.testing.assert_allclose(b.sample(2 * a.knots).knee_velocity, 0.5 * a.sample(a.knots).knee_velocity,
                                rtol=1e-6, atol=1e-9)
     assert b.net_work("ankle") == pytest.approx(2 * a.net_work("ankle"), rel=1e-6)
@@ -64,7 +65,8 @@ def test_central_difference_agrees_with_spline_derivatives():
     t = np.arange(0, 1.06, 1e-3)
     a, b = spline.sample(t), central.sample(t, dt=1e-4)
     np.testing.assert_allclose(b.ankle_velocity, a.ankle_velocity, atol=1e-3 * np.abs(a.ankle_velocity).max())
-    np.testing.assert_allclose(b.knee_acceleration, a.knee_acceleration, atol=1e-2 * np.abs(a.knee_acceleration).max())
+    np.testing.assert_allclose(b.knee_acceleration, a.knee_acceleration,
+                               atol=1e-2 * np.abs(a.knee_acceleration).max())
 
 
 def test_lowpass_removes_frame_noise_but_keeps_the_work():
@@ -88,7 +90,8 @@ def test_missing_column_is_named(tmp_path):
     header, rows = _winter_rows()
     k = header.index("ankle_plantarflexor_moment_Nm")
     path = _write(tmp_path, header[:k] + header[k + 1:], [r[:k] + r[k + 1:] for r in rows])
-    with pytest.raises(GaitError, match=r"stride.csv: missing column for ankle torque.*ankle_plantarflexor_moment_Nm"):
+    message = r"stride.csv: missing column for ankle torque.*ankle_plantarflexor_moment_Nm"
+    with pytest.raises(GaitError, match=message):
         load_gait(path)
 
 
@@ -105,7 +108,8 @@ def test_nan_names_column_and_row(tmp_path):
     header, rows = _winter_rows()
     rows = [list(r) for r in rows]
     rows[5][header.index("knee_flexion_deg")] = "nan"
-    with pytest.raises(GaitError, match=r"column 'knee_flexion_deg' has a missing or non-finite value at row 7"):
+    message = r"column 'knee_flexion_deg' has a missing or non-finite value at row 7"
+    with pytest.raises(GaitError, match=message):
         load_gait(_write(tmp_path, header, rows))
 
 

@@ -46,7 +46,8 @@ def test_knee_arms_only_after_swing_flexion_and_locks_at_extension():
 
 def test_never_loaded_lock_is_released_at_toe_off():
     m = initial_machine(is_knee=np.array([False]), lockable=np.array([True]))
-    _, events = _run(m, np.zeros(5), [-1.0, 0.5, 0.5, 0.5, 0.5], np.zeros(5), [1, 1, 1, 0, 0], [0, 1, 1, 0, 0])
+    velocity, heel, toe = [-1.0, 0.5, 0.5, 0.5, 0.5], [1, 1, 1, 0, 0], [0, 1, 1, 0, 0]
+    _, events = _run(m, np.zeros(5), velocity, np.zeros(5), heel, toe)
     assert events[-1] == (3, "FREE", "toe-off, never loaded")
 
 

@@ -40,7 +40,8 @@ def test_fss_is_ankle_only():
 
 def test_unknown_motor_is_refused_when_building():
     design = default_design().replace_joint(default_design().ankle.replace(motor="EC99"))
-    with pytest.raises(MotorError, match=r"unknown motor 'EC99'; known motors: \['EC22_4p', 'EC30_4p', 'FH3274_BP4'\]"):
+    message = r"unknown motor 'EC99'; known motors: \['EC22_4p', 'EC30_4p', 'FH3274_BP4'\]"
+    with pytest.raises(MotorError, match=message):
         build_model(design)
 
 

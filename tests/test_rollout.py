@@ -22,7 +22,8 @@ def test_delivered_torque_matches_gait_moment(rollout, name):
         peak = np.max(np.abs(jt.gait_torque))
         assert jt.torque_error_rms < 0.01 * peak, f"{name} {joint}: {jt.torque_error_rms:.3f} N·m RMS"
         # The delivered torque is the sum of what MuJoCo computed, nothing else.
-        np.testing.assert_array_equal(jt.delivered_torque, jt.series_torque + jt.parallel_torque + jt.limit_torque)
+        np.testing.assert_array_equal(jt.delivered_torque,
+                                      jt.series_torque + jt.parallel_torque + jt.limit_torque)
 
 
 def test_joint_tracking_error_is_below_0_05_deg_rms(rollout):
@@ -37,7 +38,8 @@ def _periodic_derivative(x: np.ndarray, dt: float) -> np.ndarray:
 
 @pytest.mark.parametrize("joint", ["knee", "ankle"])
 def test_sea_rollout_agrees_with_closed_form(rollout, joint):
-    """Eqs. 2, 5, 7 and 10 (without efficiency) against the MuJoCo rollout, within 2 % of each signal's peak."""
+    """Eqs. 2, 5, 7 and 10 (without efficiency) against the MuJoCo rollout, within 2 % of each signal's
+    peak."""
     design = sea_design()
     trace = rollout(design)
     jt = trace.joint(joint)

@@ -137,6 +137,7 @@ def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, 
     # --relax applies to every step; a factor the step also relaxes multiplies it.
     assert main([*argv, "--relax", "gearhead_speed=2", "--relax", "rms_torque=1.1"]) == 0
     steps = seen["settings"].relax_steps
-    assert steps == ({"gearhead_speed": 2.0, "rms_torque": 1.1}, {"gearhead_speed": 2.0, "rms_torque": 1.1 * 1.4})
+    assert steps == ({"gearhead_speed": 2.0, "rms_torque": 1.1},
+                     {"gearhead_speed": 2.0, "rms_torque": 1.1 * 1.4})
     assert main(["study", "--quick", "--relax", "bogus=2", "--out", str(tmp_path / "y")]) == 2
     assert "unknown constraint 'bogus'" in capsys.readouterr().err

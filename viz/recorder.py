@@ -517,9 +517,9 @@ def record_stride(
         leg_model: a one-leg model of ``design`` (built with the trace's timestep if omitted).
         geometry: segment geometry the model was built with; default :class:`mjleg.model.LegGeometry`.
         paths: entity paths; default :class:`~viz.paths.EntityPaths`.
-        notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]), ``path``
-            (entity path), ``text`` and ``level`` attributes, e.g. :func:`mjleg.checklock.rerun_entries`;
-            logged as ``TextLog`` rows in every recorded stride.
+        notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]),
+            ``path`` (entity path), ``text`` and ``level`` attributes, e.g.
+            :func:`mjleg.checklock.rerun_entries`; logged as ``TextLog`` rows in every recorded stride.
 
     Returns:
         The path written.
