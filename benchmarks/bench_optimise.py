@@ -85,8 +85,7 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
     simulate(lm, gait, settings=settings, contacts=contacts)
     profile.disable()
     stats = pstats.Stats(profile).stats
-    engine = sum(v[2] for k, v in stats.items() if k[2] in ("mj_step1", "mj_step2")
-                 or str(k[2]).endswith(("mj_step1>", "mj_step2>")))
+    engine = sum(v[2] for k, v in stats.items() if k[2].endswith(("mj_step1>", "mj_step2>")))  # builtins
     profiled = sum(v[3] for k, v in stats.items() if k[2] == "simulate")
     ps = legs * strides_run
     roll, obj, bare = min(t_roll), min(t_obj), min(t_bare)

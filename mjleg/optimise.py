@@ -779,24 +779,6 @@ def _mp_context() -> Any:
     return get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
 
 
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextlib.contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """Make spawned workers use one BLAS/OpenMP thread each (one process per core, no oversubscription)."""
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    os.environ.update({k: "1" for k in _THREAD_VARS})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 class RolloutEvaluator:
     """Vectorised physics objective: metrics of a whole swarm from batched MuJoCo rollouts.
 
@@ -828,15 +810,14 @@ class RolloutEvaluator:
         if self.workers == 1:
             self._local = _Bank(*args)
         else:
-            with _single_threaded_children():
-                self._pool = ProcessPoolExecutor(
-                    max_workers=self.workers,
-                    mp_context=_mp_context(),
-                    initializer=_worker_init,
-                    initargs=args,
-                )
-                # Start every worker now (building its bank), while the environment says one thread each.
-                list(self._pool.map(_worker_ready, range(self.workers)))
+            # Each worker limits itself to one BLAS thread (prepare_worker_process), forked or spawned.
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=_mp_context(),
+                initializer=_worker_init,
+                initargs=args,
+            )
+            list(self._pool.map(_worker_ready, range(self.workers)))  # start every worker (its bank) now
 
     def metrics(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Metrics of every row of ``x`` (physical units, shape ``(n, d)``) as arrays ``(n,)``."""
