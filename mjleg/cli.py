@@ -9,7 +9,6 @@ Only this module configures logging; the library logs through per-module loggers
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import logging
 import math
@@ -329,11 +328,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.motors:
         over["motors"] = tuple(args.motors)
     settings = quick_settings(**over) if args.quick else StudySettings(**over)
-    base = {k: v[-1] for k, v in _parse_relax(args.relax, "--relax").items()}
-    if base:  # on top of every relaxation step; a factor the step also sets multiplies it
-        steps = tuple({k: base.get(k, 1.0) * step.get(k, 1.0) for k in {**base, **step}}
-                      for step in settings.relax_steps)
-        settings = dataclasses.replace(settings, relax_steps=steps)
+    relax = {k: v[-1] for k, v in _parse_relax(args.relax, "--relax").items()}
+    if relax:
+        settings = settings.relaxed(relax)
     bar = None
     if not args.no_progress:
         from tqdm import tqdm

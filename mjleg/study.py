@@ -151,6 +151,13 @@ class StudySettings:
                 timestep=self.timestep,
             )
 
+    def relaxed(self, relax: Mapping[str, float]) -> StudySettings:
+        """These settings with ``relax`` ({constraint: factor ≥ 1}) applied on top of every relaxation step; a
+        factor a step also sets multiplies it (e.g. ``rms_torque`` 1.1 on the ×1.4 step gives ×1.54)."""
+        steps = tuple({k: relax.get(k, 1.0) * step.get(k, 1.0) for k in {**relax, **step}}
+                      for step in self.relax_steps)
+        return dataclasses.replace(self, relax_steps=steps)
+
 
 def quick_settings(**overrides: Any) -> StudySettings:
     """The ``--quick`` study: 6 particles × 4 iterations at a 2 ms timestep, one relaxation step (RMS torque
