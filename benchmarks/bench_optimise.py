@@ -4,7 +4,7 @@ Run:  python benchmarks/bench_optimise.py [--legs 20 40] [--iterations 100] [--f
 
 Figures (printed, and written as JSON with --json):
 
-* particle-strides/s of :func:`mjleg.rollout.simulate` on a bank of N legs (one leg per particle, built as the
+* particle-strides/s of :func:`mjleg.sim.rollout.simulate` on a bank of N legs (one leg per particle, built as the
   optimiser builds it: no geoms, only the ankle's actuation unit), counting every simulated stride (warm-up
   from the swing peak + 1 measuring + ``max_strides`` = 2.3 strides with the optimiser's ``max_strides = 1``),
   and of the objective (rollout + electrical metrics of every particle);
@@ -30,10 +30,10 @@ import warnings
 import mujoco
 import numpy as np
 
-from mjleg.gait import default_gait
-from mjleg.model import apply_design, build_model
-from mjleg.optimise import PSOSettings, RolloutEvaluator, joint_metrics, make_problem, optimise
-from mjleg.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
+from mjleg.sim.gait import default_gait
+from mjleg.sim.model import apply_design, build_model
+from mjleg.search.optimise import PSOSettings, RolloutEvaluator, joint_metrics, make_problem, optimise
+from mjleg.sim.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
 
 
 def _random_designs(problem, n: int, seed: int = 0) -> np.ndarray:
@@ -172,8 +172,8 @@ def timestep_check(n: int = 12) -> dict[str, dict[str, float]]:
 def thermal_block_check(n: int = 8) -> dict[str, float]:
     """Peak winding temperature of the objective (i² averaged over THERMAL_BLOCK_S blocks) against the thermal
     stage at full resolution, on ``n`` random ankle-LPS designs per motor [K]."""
-    from mjleg.plugins import PipelineContext, resolve_motors
-    from mjleg.thermal import ThermalOptions, thermal_joint
+    from mjleg.electrical.pipeline import PipelineContext, resolve_motors
+    from mjleg.electrical.thermal import ThermalOptions, thermal_joint
 
     gait = default_gait()
     diffs = []
@@ -185,8 +185,8 @@ def thermal_block_check(n: int = 8) -> dict[str, float]:
         traces = simulate(lm, gait, settings=RolloutSettings(max_strides=2), contacts=contact_schedule(gait))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            from mjleg.drivetrain import DrivetrainOptions, drivetrain_joint
-            from mjleg.electrical import MotorModelOptions, motor_electrical
+            from mjleg.electrical.drivetrain import DrivetrainOptions, drivetrain_joint
+            from mjleg.electrical.motor import MotorModelOptions, motor_electrical
 
             for tr, d in zip(traces, designs, strict=True):
                 fast = joint_metrics(tr, d, "ankle")["peak_winding_temperature"]

@@ -12,10 +12,10 @@ import time
 
 import mujoco
 
-from mjleg.gait import default_gait
-from mjleg.model import build_model
+from mjleg.sim.gait import default_gait
+from mjleg.sim.model import build_model
 from mjleg.params import default_design
-from mjleg.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
+from mjleg.sim.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
 
 
 def main(repeats: int = 3) -> None:

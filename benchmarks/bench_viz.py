@@ -16,9 +16,9 @@ import time
 import warnings
 from pathlib import Path
 
-from mjleg.gait import default_gait
+from mjleg.sim.gait import default_gait
 from mjleg.params import default_design
-from mjleg.rollout import simulate_design
+from mjleg.sim.rollout import simulate_design
 from viz import RERUN_VERSION, record_stride
 
 
@@ -36,7 +36,7 @@ def main() -> None:
     trace = simulate_design(design, gait)
     electrical = None
     if not args.no_electrical:
-        from mjleg.energy import run_electrical
+        from mjleg.electrical.energy import run_electrical
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import MjlegError
+from mjleg.errors import MjlegError
 
 __all__ = ["main", "build_parser", "replay_summary", "format_replay_table"]
 
@@ -47,8 +47,8 @@ def _add_design_args(p: argparse.ArgumentParser) -> None:
                    help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
 
 
-def _load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.gait.Gait
-    from .gait import DEFAULT_CUTOFF_HZ, load_gait
+def _load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
+    from mjleg.sim.gait import DEFAULT_CUTOFF_HZ, load_gait
 
     cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
     return load_gait(args.gait, subject_mass_kg=args.mass, period_s=args.period, data_mass_kg=args.data_mass,
@@ -63,7 +63,7 @@ def _parse_value(text: str) -> Any:
 
 
 def _load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.params.LegDesign
-    from .params import LegDesign, default_design, load_design
+    from mjleg.params import LegDesign, default_design, load_design
 
     design = default_design() if args.design is None else load_design(args.design)
     if args.overrides:
@@ -138,14 +138,14 @@ def format_replay_table(summary: dict[str, Any]) -> str:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .rollout import simulate_design
-    from .trace import atomic_write_text
+    from mjleg.sim.rollout import simulate_design
+    from mjleg.files import atomic_write_text
 
     gait = _load_gait_from_args(args)
     design = _load_design_from_args(args)
     trace = simulate_design(design, gait, timestep=args.timestep)
     summary = replay_summary(trace)
-    from .energy import format_energy_table, run_electrical, summary_dict, trace_extra
+    from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
 
     electrical = run_electrical(trace, design)
     summary["electrical"] = summary_dict(electrical)
@@ -174,10 +174,10 @@ def _recorder() -> Any:
 
 
 def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
-    """``NAME=VALUE`` pairs of :class:`mjleg.checklock.CheckLockSettings` fields."""
+    """``NAME=VALUE`` pairs of :class:`mjleg.checks.lock_timing.CheckLockSettings` fields."""
     import dataclasses
 
-    from .checklock import CheckLockSettings
+    from mjleg.checks.lock_timing import CheckLockSettings
 
     fields = {f.name for f in dataclasses.fields(CheckLockSettings)}
     out: dict[str, Any] = {}
@@ -190,8 +190,8 @@ def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
 
 
 def _cmd_check_lock(args: argparse.Namespace) -> int:
-    from .checklock import CheckLockSettings, check_lock, format_report, report_dict
-    from .trace import atomic_write_text
+    from mjleg.checks.lock_timing import CheckLockSettings, check_lock, format_report, report_dict
+    from mjleg.files import atomic_write_text
 
     gait = _load_gait_from_args(args)
     design = _load_design_from_args(args)
@@ -206,7 +206,7 @@ def _cmd_check_lock(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))
         print(f"report written to {args.json}")
     if args.rrd is not None:
-        from .checklock import rerun_entries
+        from mjleg.checks.lock_timing import rerun_entries
 
         record = _recorder()
         record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report))
@@ -241,7 +241,7 @@ def _optimise_stages(args: argparse.Namespace) -> list[dict[str, float]]:
 
 
 def format_optimisation(result: Any) -> str:
-    """Plain-text summary of an :class:`~mjleg.optimise.OptimisationResult`."""
+    """Plain-text summary of an :class:`~mjleg.search.optimise.OptimisationResult`."""
     p = result.problem
     lines = [f"{p.joint} {p.space.config.value} with {p.space.motor}: {result.message}",
              f"  cost {result.cost:.6g} (objective {result.objective:.6g} = {p.energy_weight:g}/J x E "
@@ -261,7 +261,7 @@ def format_optimisation(result: Any) -> str:
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
-    from .optimise import PSOSettings, make_problem, optimise, parse_bound
+    from mjleg.search.optimise import PSOSettings, make_problem, optimise, parse_bound
 
     gait = _load_gait_from_args(args)
     bounds = dict(parse_bound(b) for b in args.bounds)
@@ -316,7 +316,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .study import StudySettings, quick_settings, run_study, write_report
+    from mjleg.search.study import StudySettings, quick_settings, run_study, write_report
 
     gait = _load_gait_from_args(args)
     over: dict[str, Any] = {"workers": args.workers, "seed": args.seed}

@@ -14,8 +14,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import MotorError
-from .params import check_range, read_text_file
+from mjleg.errors import MotorError
+from mjleg.params import check_range, read_text_file
 
 __all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor"]
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Any, TypeVar
 
-from .errors import DesignError
-from .params import check_range
+from mjleg.errors import DesignError
+from mjleg.params import check_range
 
 __all__ = ["set_choice", "set_range", "set_flag"]
 

@@ -27,7 +27,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from .errors import DesignError
+from mjleg.errors import DesignError
 
 __all__ = [
     "Config",

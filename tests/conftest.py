@@ -6,9 +6,9 @@ import functools
 
 import pytest
 
-from mjleg.gait import default_gait
+from mjleg.sim.gait import default_gait
 from mjleg.params import Config, LegDesign, default_design
-from mjleg.rollout import simulate_design
+from mjleg.sim.rollout import simulate_design
 
 
 @pytest.fixture(scope="session")

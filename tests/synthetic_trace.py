@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from mjleg.params import default_design
-from mjleg.trace import JointTrace, StrideTrace
+from mjleg.sim.trace import JointTrace, StrideTrace
 
 PERIOD = 1.06
 N_SAMPLES = 1060

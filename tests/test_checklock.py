@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjleg.checklock import (
+from mjleg.checks.lock_timing import (
     CheckLockSettings,
     check_lock,
     evaluate_criteria,
@@ -22,11 +22,11 @@ from mjleg.checklock import (
 )
 from mjleg.cli import main
 from mjleg.errors import DesignError
-from mjleg.gait import default_gait
-from mjleg.lock import LockSettings
+from mjleg.sim.gait import default_gait
+from mjleg.sim.lock import LockSettings
 from mjleg.params import Config, LegDesign, default_design
-from mjleg.rollout import ContactSchedule, RolloutSettings
-from mjleg.trace import LockEvent
+from mjleg.sim.rollout import ContactSchedule, RolloutSettings
+from mjleg.sim.trace import LockEvent
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "check-lock.md"
 LOCK_CRITERIA = ("lock_at_extremum", "unlock_unloaded", "transitions_per_stride")
@@ -148,7 +148,7 @@ def test_energy_per_stride(report):
     e = report.energy
     assert e.motor_mechanical >= e.motor_positive_work > 0.0
     try:
-        from mjleg.energy import run_electrical  # noqa: F401
+        from mjleg.electrical.energy import run_electrical  # noqa: F401
     except ImportError:
         assert e.electrical is None and e.note
     else:

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from mjleg.cli import main
-from mjleg.trace import StrideTrace
+from mjleg.sim.trace import StrideTrace
 
 
 def test_replay_writes_summary_and_trace(tmp_path, capsys):
@@ -47,12 +47,12 @@ def test_bad_gait_file_exits_2(tmp_path, capsys):
 
 
 def test_core_modules_do_not_import_rerun_or_viz():
-    code = ("import sys, mjleg, mjleg.gait, mjleg.model, mjleg.lock, mjleg.rollout, mjleg.params, "
-            "mjleg.trace; "
+    code = ("import sys, mjleg, mjleg.sim.gait, mjleg.sim.model, mjleg.sim.lock, mjleg.sim.rollout, mjleg.params, "
+            "mjleg.sim.trace; "
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rerun', 'viz')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_lock_module_does_not_import_mujoco():
-    code = "import sys, mjleg.lock; assert 'mujoco' not in sys.modules"
+    code = "import sys, mjleg.sim.lock; assert 'mujoco' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)

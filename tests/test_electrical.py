@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from synthetic_trace import design, grid, joint_trace, stride, zero_joint
 
-from mjleg.drivetrain import DrivetrainOptions, gearhead_efficiency
-from mjleg.electrical import COPPER_ALPHA_PER_K, MotorModelOptions, motor_electrical, resistance_at
-from mjleg.energy import run_electrical
+from mjleg.electrical.drivetrain import DrivetrainOptions, gearhead_efficiency
+from mjleg.electrical.motor import COPPER_ALPHA_PER_K, MotorModelOptions, motor_electrical, resistance_at
+from mjleg.electrical.energy import run_electrical
 from mjleg.errors import DesignError
 from mjleg.motors import get_motor
-from mjleg.signals import stride_integral
+from mjleg.sim.signals import stride_integral
 
 DT = stride().period / stride().time.size
 
@@ -240,7 +240,7 @@ def test_inductive_voltage_matches_mujoco_dcmotor_current_dynamics():
 
 @pytest.mark.parametrize("width", [1, 2, 7, 10])
 def test_periodic_running_mean_is_a_circular_window_average(width):
-    from mjleg.signals import periodic_running_mean
+    from mjleg.sim.signals import periodic_running_mean
 
     rng = np.random.default_rng(width)
     y = rng.normal(size=(50, 3))

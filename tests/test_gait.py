@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjleg.errors import GaitError
-from mjleg.gait import WINTER_MASS_KG, default_gait, load_gait
+from mjleg.sim.gait import WINTER_MASS_KG, default_gait, load_gait
 
 
 def _winter_rows() -> tuple[list[str], list[list[str]]]:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjleg.errors import DesignError
-from mjleg.lock import LockSettings, LockState, initial_machine, kinematic_cues, needs_step, step, wake
+from mjleg.sim.lock import LockSettings, LockState, initial_machine, kinematic_cues, needs_step, step, wake
 
 S = LockSettings()
 

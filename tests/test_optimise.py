@@ -1,4 +1,4 @@
-"""Tests of the PSO design optimiser (mjleg.optimise) and the ``mjleg optimize`` command."""
+"""Tests of the PSO design optimiser (mjleg.search.optimise) and the ``mjleg optimize`` command."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.gait import default_gait
-from mjleg.optimise import (
+from mjleg.sim.gait import default_gait
+from mjleg.search.optimise import (
     CONSTRAINTS,
     PENALTY_OFFSET,
     DesignSpace,
@@ -246,7 +246,7 @@ def test_pso_on_rollout_finds_closed_form_parallel_spring(gait):
             settings=PSOSettings(swarm_size=6, iterations=12, seed=0),
         )
         check = ev.metrics(run.best_position[None, :])["phi_check"][0]
-    from mjleg.rollout import stride_grid
+    from mjleg.sim.rollout import stride_grid
 
     t, _ = stride_grid(gait, FAST_TS)
     s = gait.sample(t)
@@ -327,7 +327,7 @@ def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkey
     assert _cli(straight_dir) in (0, 1)
     straight = json.loads((straight_dir / "knee.json").read_text())
 
-    import mjleg.optimise as opt
+    import mjleg.search.optimise as opt
 
     real = opt._append_log
     calls = {"n": 0}
@@ -376,7 +376,7 @@ def test_pyswarms_does_not_touch_logging_or_the_working_directory(tmp_path):
         "import logging, os\n"
         "logging.basicConfig(level=logging.WARNING)\n"
         "handlers = list(logging.getLogger().handlers)\n"
-        "from mjleg.optimise import PSOSettings, run_pso\n"
+        "from mjleg.search.optimise import PSOSettings, run_pso\n"
         "run_pso(lambda x: (x**2).sum(axis=1), [-1], [1], settings=PSOSettings(swarm_size=3, iterations=2))\n"
         "assert logging.getLogger().level == logging.WARNING\n"
         "assert logging.getLogger().handlers == handlers\n"
@@ -390,10 +390,10 @@ def test_objective_metrics_agree_with_the_electrical_plugins(rollout):
     the objective drives with 50 ms block means of i² (≤ 0.01 K here)."""
     import warnings
 
-    from mjleg.energy import run_electrical
-    from mjleg.optimise import joint_metrics
+    from mjleg.electrical.energy import run_electrical
+    from mjleg.search.optimise import joint_metrics
     from mjleg.params import default_design
-    from mjleg.signals import peak_abs, rms, stride_integral
+    from mjleg.sim.signals import peak_abs, rms, stride_integral
 
     design = default_design()
     trace = rollout(design)

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from mjleg.errors import DesignError, MotorError
-from mjleg.model import build_model
+from mjleg.sim.model import build_model
 from mjleg.params import Config, JointDesign, LegDesign, default_design, load_design
 
 

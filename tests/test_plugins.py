@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from synthetic_trace import design, stride
 
-from mjleg import plugins
-from mjleg.energy import (
+from mjleg.electrical import pipeline as plugins
+from mjleg.electrical.energy import (
     DEFAULT_STAGES,
     SUMMARY_KEY,
     format_energy_table,
@@ -22,8 +22,8 @@ from mjleg.energy import (
     trace_extra,
 )
 from mjleg.errors import MotorError, PluginError
-from mjleg.plugins import PipelineContext, ResultBase, StageBase
-from mjleg.trace import StrideTrace
+from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
+from mjleg.sim.trace import StrideTrace
 
 BUILTIN = {"drivetrain", "motor", "thermal", "supply", "energy"}
 
@@ -71,9 +71,9 @@ def test_builtin_stages_come_from_the_entry_point_group():
 
 def test_core_imports_no_stage_by_name():
     code = (
-        "import sys, mjleg.plugins, mjleg.energy; "
-        "print([m for m in ('mjleg.drivetrain','mjleg.electrical','mjleg.thermal','mjleg.supply',"
-        "'mjleg.metrics') if m in sys.modules])"
+        "import sys, mjleg.electrical.pipeline, mjleg.electrical.energy; "
+        "print([m for m in ('mjleg.electrical.drivetrain','mjleg.electrical.motor','mjleg.electrical.thermal','mjleg.electrical.supply',"
+        "'mjleg.electrical.metrics') if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
@@ -141,7 +141,7 @@ def test_wrong_options_are_refused(toy):
 def test_entry_point_discovery_of_a_third_party_package(tmp_path, monkeypatch):
     pkg = tmp_path / "thirdparty_battery.py"
     pkg.write_text(
-        "from mjleg.plugins import StageBase\n"
+        "from mjleg.electrical.pipeline import StageBase\n"
         "class Stage(StageBase):\n"
         "    name = 'ext_battery'\n"
         "    requires = ('motor',)\n"

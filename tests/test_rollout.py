@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import config_designs, sea_design
 
-from mjleg.lock import LockSettings, LockState
+from mjleg.sim.lock import LockSettings, LockState
 from mjleg.motors import get_motor
 from mjleg.params import default_design
-from mjleg.rollout import RolloutSettings
+from mjleg.sim.rollout import RolloutSettings
 
 
 @pytest.mark.parametrize("name", list(config_designs()))
@@ -117,7 +117,7 @@ def test_knee_stop_torque_is_kp2_times_penetration(rollout):
 
 
 def test_rollout_is_bit_for_bit_deterministic(gait):
-    from mjleg.rollout import simulate_design
+    from mjleg.sim.rollout import simulate_design
 
     a = simulate_design(default_design(), gait)
     b = simulate_design(default_design(), gait)
@@ -135,8 +135,8 @@ def test_rollout_reaches_periodic_state(rollout):
 
 def test_bank_legs_match_single_leg_rollouts(gait):
     """A bank (one leg per design, one MjModel) gives each leg the same stride as its own model."""
-    from mjleg.model import build_model
-    from mjleg.rollout import simulate, simulate_design
+    from mjleg.sim.model import build_model
+    from mjleg.sim.rollout import simulate, simulate_design
 
     designs = [default_design(), sea_design()]
     bank = simulate(build_model(designs), gait)
@@ -148,8 +148,8 @@ def test_bank_legs_match_single_leg_rollouts(gait):
 
 
 def test_bank_of_one_leg_computes_its_own_contacts(gait):
-    from mjleg.model import build_model
-    from mjleg.rollout import contact_schedule, simulate
+    from mjleg.sim.model import build_model
+    from mjleg.sim.rollout import contact_schedule, simulate
 
     bank = build_model([default_design()])
     assert bank.prefix == ("p0/",)
@@ -162,8 +162,8 @@ def test_bank_of_one_leg_computes_its_own_contacts(gait):
 def test_lean_banks_give_the_same_strides(gait):
     """The optimiser's banks: no geoms (bit-identical) and only one joint's actuation unit (the other joint's
     unit does not act on it: the ankle to round-off, the knee to ≤ 1e-8 relative)."""
-    from mjleg.model import build_model
-    from mjleg.rollout import contact_schedule, simulate
+    from mjleg.sim.model import build_model
+    from mjleg.sim.rollout import contact_schedule, simulate
 
     contacts = contact_schedule(gait)
     designs = list(config_designs().values())[:4]
@@ -189,9 +189,9 @@ def test_lean_banks_give_the_same_strides(gait):
 
 
 def test_single_joint_trace_round_trips(gait, tmp_path):
-    from mjleg.model import build_model
-    from mjleg.rollout import simulate
-    from mjleg.trace import StrideTrace
+    from mjleg.sim.model import build_model
+    from mjleg.sim.rollout import simulate
+    from mjleg.sim.trace import StrideTrace
 
     trace = simulate(build_model(default_design(), joints=("ankle",)), gait,
                      settings=RolloutSettings(max_strides=1))[0]
@@ -202,7 +202,7 @@ def test_single_joint_trace_round_trips(gait, tmp_path):
 
 def test_build_model_refuses_bad_joints():
     from mjleg.errors import DesignError
-    from mjleg.model import build_model
+    from mjleg.sim.model import build_model
 
     for joints in ((), ("hip",), "knee"):
         with pytest.raises(DesignError, match="joints must be"):

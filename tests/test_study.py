@@ -1,4 +1,4 @@
-"""Tests of the paper's study (mjleg.study) in its quick mode, and of ``mjleg study``."""
+"""Tests of the paper's study (mjleg.search.study) in its quick mode, and of ``mjleg study``."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.gait import default_gait
-from mjleg.study import (
+from mjleg.sim.gait import default_gait
+from mjleg.search.study import (
     CASES,
     FIGURES,
     MOTORS,
@@ -101,7 +101,7 @@ def test_study_settings_refuse_bad_input():
 def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, monkeypatch, capsys):
     """``mjleg study --quick``: the CLI builds the quick settings and writes the report (the study itself is
     the module fixture's, so the suite runs the quick study once)."""
-    import mjleg.study as study
+    import mjleg.search.study as study
 
     result, _, _ = report
     seen = {}

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from synthetic_trace import design, stride
 
-from mjleg.energy import run_electrical
+from mjleg.electrical.energy import run_electrical
 from mjleg.errors import DesignError
-from mjleg.supply import (
+from mjleg.electrical.supply import (
     CapacitorOvervoltageWarning,
     SupplyNotSteadyWarning,
     SupplyOptions,
@@ -127,7 +127,7 @@ def test_bad_supply_parameters_name_the_field(kwargs, field):
 
 
 def test_driver_saturation_warns():
-    from mjleg.supply import DriverSaturationWarning
+    from mjleg.electrical.supply import DriverSaturationWarning
 
     with pytest.warns(DriverSaturationWarning, match=r"knee 1\.19"):
         simulate_without_transfer(

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 
 from mjleg.errors import DesignError
 from mjleg.motors import get_motor
-from mjleg.thermal import (
+from mjleg.electrical.thermal import (
     ThermalNetwork,
     ThermalOptions,
     ThermalRunawayWarning,

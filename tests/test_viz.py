@@ -14,9 +14,9 @@ rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path).store() -> LazyStore
 
 from mjleg.errors import MjlegError  # noqa: E402
-from mjleg.gait import default_gait  # noqa: E402
+from mjleg.sim.gait import default_gait  # noqa: E402
 from mjleg.params import default_design  # noqa: E402
-from mjleg.rollout import simulate_design, thigh_pose  # noqa: E402
+from mjleg.sim.rollout import simulate_design, thigh_pose  # noqa: E402
 from viz import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths, RecordingError, record_stride  # noqa: E402
 from viz.poses import quat_wxyz_to_xyzw  # noqa: E402
 
@@ -29,7 +29,7 @@ def replay():
     design, gait = default_design(), default_gait()
     trace = simulate_design(design, gait)
     try:
-        from mjleg.energy import run_electrical
+        from mjleg.electrical.energy import run_electrical
     except ImportError:  # electrical pipeline not in this build
         electrical = None
     else:
@@ -250,7 +250,7 @@ def test_bad_options(replay, tmp_path):
 
 def test_core_never_imports_rerun():
     code = (
-        "import sys, mjleg, mjleg.rollout, mjleg.model, mjleg.gait, mjleg.lock, mjleg.trace, mjleg.cli; "
+        "import sys, mjleg, mjleg.sim.rollout, mjleg.sim.model, mjleg.sim.gait, mjleg.sim.lock, mjleg.sim.trace, mjleg.cli; "
         "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if 'rerun' in m)"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -1,8 +1,8 @@
 """World poses of the leg's bodies and marker points over a recorded stride, from MuJoCo kinematics.
 
-This module does not import Rerun: it turns a :class:`~mjleg.trace.StrideTrace` and its gait into NumPy arrays
+This module does not import Rerun: it turns a :class:`~mjleg.sim.trace.StrideTrace` and its gait into NumPy arrays
 (one row per sample) that :mod:`viz.recorder` sends column-wise. For every sample of the stride the one-leg
-model is posed as the rollout poses it (thigh mocap pose from :func:`mjleg.rollout.thigh_pose`,
+model is posed as the rollout poses it (thigh mocap pose from :func:`mjleg.sim.rollout.thigh_pose`,
 then the joint, rotor and carriage coordinates from the trace) and ``mj_kinematics`` gives ``xpos``/``xquat``
 of every body.
 
@@ -18,10 +18,10 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from mjleg.gait import Gait
-from mjleg.model import JOINTS, LegModel
-from mjleg.rollout import thigh_pose
-from mjleg.trace import StrideTrace
+from mjleg.sim.gait import Gait
+from mjleg.sim.model import JOINTS, LegModel
+from mjleg.sim.rollout import thigh_pose
+from mjleg.sim.trace import StrideTrace
 
 __all__ = ["WXYZ_TO_XYZW", "SpringAnchors", "LegPoses", "leg_poses", "quat_wxyz_to_xyzw"]
 
@@ -106,7 +106,7 @@ def leg_poses(
 
     Args:
         leg_model: a one-leg model of the design the trace was simulated with
-            (:func:`mjleg.model.build_model`).
+            (:func:`mjleg.sim.model.build_model`).
         trace: the periodic stride.
         gait: the gait the trace was simulated on (thigh pose and hip progression).
         strides: strides to lay end to end (>= 1); stride ``s`` is shifted by ``s × stride_length`` along +x.

@@ -42,12 +42,12 @@ import rerun.blueprint as rrb
 
 from mjleg import __version__ as mjleg_version
 from mjleg.errors import MjlegError
-from mjleg.gait import Gait
-from mjleg.lock import LockState
-from mjleg.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
+from mjleg.sim.gait import Gait
+from mjleg.sim.lock import LockState
+from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
 from mjleg.motors import get_motor
 from mjleg.params import LegDesign
-from mjleg.trace import StrideTrace
+from mjleg.sim.trace import StrideTrace
 
 from .layout import default_blueprint
 from .paths import PIPELINE_QUANTITIES, TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths
@@ -292,7 +292,7 @@ def pipeline_arrays(electrical: Any) -> dict[str, np.ndarray]:
     """Named arrays of a plugin-pipeline result, found defensively.
 
     Accepts ``None`` (no arrays), a mapping ``{name: array}``, or any object with an ``arrays()`` method (the
-    :class:`mjleg.plugins.PipelineResult` gives ``"<stage>/<joint or mode>/<quantity>"``) or an ``arrays``
+    :class:`mjleg.electrical.pipeline.PipelineResult` gives ``"<stage>/<joint or mode>/<quantity>"``) or an ``arrays``
     mapping attribute. Anything else gives no arrays (logged at WARNING level).
     """
     if electrical is None:
@@ -465,7 +465,7 @@ def _metadata_markdown(
         f"* timelines: `{TIMELINE_TIME}` (s, continuous over the strides), "
         f"`{TIMELINE_FRAME}` (sample index), "
         f"`{TIMELINE_PERCENT}` (percent of stride × 100, cumulative: 10000 = one stride)",
-        "* units: SI, angles in degrees in the plots; signs as in `mjleg.trace` (knee flexion / ankle "
+        "* units: SI, angles in degrees in the plots; signs as in `mjleg.sim.trace` (knee flexion / ankle "
         "dorsiflexion positive, torques along the positive joint angle)",
         "",
         "## Design",
@@ -506,20 +506,20 @@ def record_stride(
 
     Args:
         path: ``.rrd`` file to write (parent folders are created); written atomically.
-        trace: one periodic stride from :func:`mjleg.rollout.simulate_design`.
+        trace: one periodic stride from :func:`mjleg.sim.rollout.simulate_design`.
         design: the design the trace was simulated with (model, metadata).
         gait: the gait it was simulated on (thigh pose, hip progression, source).
-        electrical: plugin-pipeline result (e.g. :func:`mjleg.energy.run_electrical`), a mapping of arrays, or
+        electrical: plugin-pipeline result (e.g. :func:`mjleg.electrical.energy.run_electrical`), a mapping of arrays, or
             ``None``; its per-joint arrays are recorded when present (see :func:`pipeline_arrays`).
         strides: strides laid end to end (>= 1); the 3D leg advances ``gait.stride_length`` per stride.
         spawn: also spawn a local viewer and stream to it (needs a display).
         connect: also stream to the viewer at this gRPC URL, e.g. ``rerun+http://127.0.0.1:9876/proxy``.
         leg_model: a one-leg model of ``design`` (built with the trace's timestep if omitted).
-        geometry: segment geometry the model was built with; default :class:`mjleg.model.LegGeometry`.
+        geometry: segment geometry the model was built with; default :class:`mjleg.sim.model.LegGeometry`.
         paths: entity paths; default :class:`~viz.paths.EntityPaths`.
         notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]),
             ``path`` (entity path), ``text`` and ``level`` attributes, e.g.
-            :func:`mjleg.checklock.rerun_entries`; logged as ``TextLog`` rows in every recorded stride.
+            :func:`mjleg.checks.lock_timing.rerun_entries`; logged as ``TextLog`` rows in every recorded stride.
 
     Returns:
         The path written.

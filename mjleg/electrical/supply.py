@@ -37,10 +37,10 @@ import warnings
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import DesignError, PluginError
-from .options import set_range
-from .plugins import JOINTS, PipelineContext, ResultBase, StageBase
-from .signals import rms, stride_integral
+from mjleg.errors import DesignError, PluginError
+from mjleg.options import set_range
+from mjleg.electrical.pipeline import JOINTS, PipelineContext, ResultBase, StageBase
+from mjleg.sim.signals import rms, stride_integral
 
 __all__ = [
     "SupplyOptions",

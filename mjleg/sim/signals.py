@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import PluginError
+from mjleg.errors import PluginError
 
 __all__ = [
     "periodic_grid", "stride_integral", "periodic_derivative", "periodic_running_mean", "rms", "peak_abs",

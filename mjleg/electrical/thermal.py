@@ -25,10 +25,10 @@ from enum import StrEnum
 import numpy as np
 from scipy.linalg import expm
 
-from .electrical import COPPER_ALPHA_PER_K
-from .motors import Motor
-from .options import set_choice, set_flag, set_range
-from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.electrical.motor import COPPER_ALPHA_PER_K
+from mjleg.motors import Motor
+from mjleg.options import set_choice, set_flag, set_range
+from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 
 __all__ = [
     "ThermalModel",

@@ -8,7 +8,7 @@ optimisation with no feasible design is rerun with the RMS-torque limit relaxed 
 and +40 %, :attr:`StudySettings.relax_steps`); the report says which relaxation each design needed, and flags
 designs that stay infeasible (the least-violating design is then reported).
 
-Then the supply model (:mod:`mjleg.supply`, through :func:`mjleg.energy.run_electrical`) runs on the
+Then the supply model (:mod:`mjleg.electrical.supply`, through :func:`mjleg.electrical.energy.run_electrical`) runs on the
 combinations of best designs with the EC30-4p at both joints (the paper's Fig. 10–11): SEA (ankle SEA + knee
 SEA+FSS), FSS (ankle FSS+SEA + knee SEA+FSS) and LPS (ankle LPS+SEA + knee LPS+SEA), with and without energy
 transfer.
@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import OptimiseError
-from .gait import Gait
-from .optimise import (
+from mjleg.errors import OptimiseError
+from mjleg.sim.gait import Gait
+from mjleg.search.optimise import (
     DEFAULT_TIMESTEP,
     OptimisationResult,
     PSOSettings,
@@ -51,8 +51,9 @@ from .optimise import (
     peak_filtered,
     prepare_worker_process,
 )
-from .params import LegDesign
-from .trace import StrideTrace, atomic_write_bytes, atomic_write_text
+from mjleg.params import LegDesign
+from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.sim.trace import StrideTrace
 
 __all__ = [
     "StudySettings",
@@ -202,7 +203,7 @@ class SupplyCase:
     Attributes:
         name: ``SEA``, ``FSS`` or ``LPS``.
         design: the combined leg design.
-        summary: :func:`mjleg.energy.summary_dict` of the full pipeline.
+        summary: :func:`mjleg.electrical.energy.summary_dict` of the full pipeline.
         trace: the stride of the combined design.
         battery_current: ``{"with_transfer": i_d, "without_transfer": i_d}`` over the stride [A].
         electrical_power: ``{"knee": p_e, "ankle": p_e}`` [W].
@@ -275,8 +276,8 @@ def _run_case(
 
 
 def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait) -> SupplyCase:
-    from .energy import run_electrical, summary_dict
-    from .rollout import RolloutSettings, simulate_design
+    from mjleg.electrical.energy import run_electrical, summary_dict
+    from mjleg.sim.rollout import RolloutSettings, simulate_design
 
     design = LegDesign(knee=knee.design.knee, ankle=ankle.design.ankle)
     with warnings.catch_warnings():
@@ -313,7 +314,7 @@ def run_study(
         settings: study settings.
         on_case: called as ``on_case(case, done, total)`` when an optimisation finishes (progress).
     """
-    from .energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
+    from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
     t0 = time.perf_counter()
     jobs = [(j, c, label, m) for j, c, label in CASES for m in settings.motors]
@@ -455,7 +456,7 @@ def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
 
 def _peak_reflected_torque(trace: StrideTrace | None, joint: str) -> float:
     """Peak motor torque reflected to the joint, max |tau_mot · N_red| after the 10 ms periodic running mean
-    the peak power gets (:func:`mjleg.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque).
+    the peak power gets (:func:`mjleg.search.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque).
     Unfiltered, it is a spike of a few ms where a parallel spring's torque has a kink (the SEA feedforward
     accelerates the rotor through its reflected inertia)."""
     if trace is None:
@@ -566,7 +567,7 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
 # ----------------------------------------------------------------------------------------------- figures
 def _plot_joint(path: Path, result: StudyResult, joint: str, configs: Sequence[tuple[str, str]]) -> None:
     plt = _pyplot()
-    from .energy import run_electrical
+    from mjleg.electrical.energy import run_electrical
 
     fig, axes = plt.subplots(2, len(configs), figsize=(5.5 * len(configs), 7), sharex=True, squeeze=False)
     motor = FIGURE_MOTOR if FIGURE_MOTOR in result.settings.motors else result.settings.motors[0]

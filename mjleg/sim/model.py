@@ -13,7 +13,7 @@ The knee hyperextension stop is a MuJoCo joint limit with direct (negative) ``so
 stiffness is a reference acceleration: the force is ``k · r / A`` with ``A`` the constraint's inverse inertia.
 We therefore write ``k = K_p2 · A`` (A from the compiled model), which makes the limit torque
 K_p2 × penetration provided the joint's unconstrained acceleration is zero in the solve; the rollout
-guarantees that by cancelling the smooth forces on the prescribed joints (see :mod:`mjleg.rollout`).
+guarantees that by cancelling the smooth forces on the prescribed joints (see :mod:`mjleg.sim.rollout`).
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ import mujoco
 import numpy as np
 import trimesh
 
-from .errors import DesignError, ModelError
-from .motors import Motor, get_motor
-from .params import Config, JointName, LegDesign, check_range
+from mjleg.errors import DesignError, ModelError
+from mjleg.motors import Motor, get_motor
+from mjleg.params import Config, JointName, LegDesign, check_range
 
 __all__ = [
     "ControllerSettings",
@@ -49,8 +49,8 @@ JOINTS: tuple[str, str] = ("knee", "ankle")
 
 def model_xml_path() -> Path:
     """Path of ``leg.xml``: the repository's ``models/`` in a source checkout, else the copy in the wheel."""
-    here = Path(__file__).resolve().parent
-    checkout = here.parent / "models" / "leg.xml"
+    package = Path(__file__).resolve().parents[1]
+    checkout = package.parent / "models" / "leg.xml"
     if checkout.is_file():
         return checkout
     bundled = Path(str(resources.files("mjleg").joinpath("_models/leg.xml")))

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
-from .signals import peak_abs, rms, stride_integral
+from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.sim.signals import peak_abs, rms, stride_integral
 
 __all__ = ["EnergyJoint", "EnergyResult", "EnergyStage"]
 

@@ -10,15 +10,15 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["JointTrace", "LockEvent", "StrideTrace", "atomic_write_bytes", "atomic_write_text"]
+from mjleg.files import atomic_write_bytes
+
+__all__ = ["JointTrace", "LockEvent", "StrideTrace"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -41,7 +41,7 @@ class JointTrace:
         motor_speed: motor shaft speed [rad/s].
         motor_acceleration: motor shaft acceleration [rad/s²].
         motor_torque: MuJoCo actuator force = motor shaft torque tau_mot [N·m].
-        lock_state: overcenter lock state code per sample (see :class:`mjleg.lock.LockState`).
+        lock_state: overcenter lock state code per sample (see :class:`mjleg.sim.lock.LockState`).
         lock_force: generalised force of the lock/follow equality on the spring carriage [N·m].
         carriage_angle: parallel-spring anchor (carriage) angle [rad].
         reduction: N_red [-].
@@ -115,7 +115,7 @@ class StrideTrace:
         period: stride period [s].
         timestep: MuJoCo timestep [s].
         knee, ankle: per-joint series; ``None`` for a joint the model had no actuation unit for
-            (:func:`mjleg.model.build_model` ``joints=``, as in the optimiser's banks).
+            (:func:`mjleg.sim.model.build_model` ``joints=``, as in the optimiser's banks).
         heel_contact, toe_contact: foot–floor contact flags from MuJoCo collision detection, shape ``(n,)``.
         events: lock transitions during this stride, in time order.
         strides_run: strides simulated to reach the periodic state (this one included).
@@ -218,28 +218,3 @@ class StrideTrace:
                 steps_simulated=int(header.get("steps_simulated", 0)),
                 meta=header["meta"],
             )
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return p
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Text variant of :func:`atomic_write_bytes` (UTF-8)."""
-    return atomic_write_bytes(path, text.encode("utf-8"))

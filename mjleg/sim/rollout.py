@@ -6,10 +6,10 @@ Per MuJoCo step (all legs of a bank at once):
 2. ``mj_step1`` computes positions, velocities and the passive (spring) forces;
 3. the smooth forces on the prescribed joints are cancelled through ``qfrc_applied`` so their unconstrained
    acceleration is zero; the knee-stop constraint then produces exactly K_p2 × penetration (see
-   :mod:`mjleg.model`);
+   :mod:`mjleg.sim.model`);
 4. ``mj_step2`` solves the constraints (lock/follow equalities, knee stop), applies the motor actuator
    (feedforward + PD, see below) and integrates the rotors and carriages;
-5. the overcenter-lock machine (:mod:`mjleg.lock`) sees the MuJoCo foot–floor contact, the joint motion and
+5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the joint motion and
    the spring load, and toggles the equalities (``data.eq_active``) for the next step.
 
 Motor controller (an SEA torque controller): the series spring must deliver
@@ -38,13 +38,13 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from . import __version__
-from .gait import Gait, GaitSample
-from .lock import LockSettings, LockState, Transition, initial_machine, kinematic_cues, needs_step, step, wake
-from .model import JOINTS, LegModel, build_model
-from .params import Config, LegDesign, check_range
-from .signals import periodic_running_mean
-from .trace import JointTrace, LockEvent, StrideTrace
+from mjleg import __version__
+from mjleg.sim.gait import Gait, GaitSample
+from mjleg.sim.lock import LockSettings, LockState, Transition, initial_machine, kinematic_cues, needs_step, step, wake
+from mjleg.sim.model import JOINTS, LegModel, build_model
+from mjleg.params import Config, LegDesign, check_range
+from mjleg.sim.signals import periodic_running_mean
+from mjleg.sim.trace import JointTrace, LockEvent, StrideTrace
 
 __all__ = [
     "RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid",
@@ -125,7 +125,7 @@ def contact_schedule(
     usable = leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only
     lm = leg_model if usable else None
     if lm is None:
-        from .params import default_design
+        from mjleg.params import default_design
 
         lm = build_model(default_design(), timestep=timestep)
     m = lm.model
@@ -211,16 +211,16 @@ def simulate(
     """Run every leg of ``leg_model`` on ``gait`` to the periodic state; return the last stride of each leg.
 
     Args:
-        leg_model: a model from :func:`mjleg.model.build_model` (one leg, or a bank).
+        leg_model: a model from :func:`mjleg.sim.model.build_model` (one leg, or a bank).
         gait: the reference stride.
         settings: rollout settings; default :class:`RolloutSettings`.
         contacts: contact schedule on this gait's grid; computed with MuJoCo if omitted.
 
     Returns:
-        One :class:`~mjleg.trace.StrideTrace` per leg, in the model's leg order.
+        One :class:`~mjleg.sim.trace.StrideTrace` per leg, in the model's leg order.
 
     The model is left set up for rollouts: timestep on the stride grid, contacts disabled, lock anchors and
-    dead bands as the last step left them (:func:`mjleg.model.apply_design` resets the anchors).
+    dead bands as the last step left them (:func:`mjleg.sim.model.apply_design` resets the anchors).
     """
     settings = settings or RolloutSettings()
     m = leg_model.model

@@ -1,7 +1,7 @@
 """The overcenter lock of the lockable parallel spring (LPS) as a small, vectorised finite-state machine.
 
 Pure NumPy: a function of the lock state, one observation per unit and the simulation time; no MuJoCo. The
-rollout turns the transitions into MuJoCo equality toggles (:mod:`mjleg.rollout`).
+rollout turns the transitions into MuJoCo equality toggles (:mod:`mjleg.sim.rollout`).
 
 States (paper, Figs. 4–5 and section III.A):
 
@@ -34,8 +34,8 @@ from enum import IntEnum
 
 import numpy as np
 
-from .errors import DesignError
-from .params import check_range
+from mjleg.errors import DesignError
+from mjleg.params import check_range
 
 __all__ = [
     "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "step", "initial_machine",

@@ -34,8 +34,8 @@ from typing import Literal
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .errors import GaitError
-from .params import check_range, read_text_file
+from mjleg.errors import GaitError
+from mjleg.params import check_range, read_text_file
 
 __all__ = [
     "Gait",

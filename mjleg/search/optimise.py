@@ -1,8 +1,8 @@
 """Particle Swarm Optimisation of one joint's actuation unit on the MuJoCo rollout (paper sections IV.C, V.A).
 
 Every particle's cost is a physics rollout: the whole swarm is written into one batched MuJoCo model (one leg
-per particle, :func:`mjleg.model.apply_design`, no recompilation) and simulated together by
-:func:`mjleg.rollout.simulate`; the swarm is split into contiguous chunks evaluated in worker processes (one
+per particle, :func:`mjleg.sim.model.apply_design`, no recompilation) and simulated together by
+:func:`mjleg.sim.rollout.simulate`; the swarm is split into contiguous chunks evaluated in worker processes (one
 bank per worker, built once). The electrical figures of each particle come from the electrical plugins'
 functions (drivetrain, motor, thermal; the supply ODE is not run inside the objective).
 
@@ -48,10 +48,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DesignError, MjlegError, MotorError, OptimiseError
-from .gait import Gait
-from .motors import Motor, get_motor
-from .params import (
+from mjleg.errors import DesignError, MjlegError, MotorError, OptimiseError
+from mjleg.sim.gait import Gait
+from mjleg.motors import Motor, get_motor
+from mjleg.params import (
     ALLOWED_CONFIGS,
     BALL_SCREW_REDUCTION,
     Config,
@@ -60,7 +60,8 @@ from .params import (
     LegDesign,
     default_design,
 )
-from .trace import StrideTrace, atomic_write_bytes, atomic_write_text
+from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.sim.trace import StrideTrace
 
 __all__ = [
     "Parameter",
@@ -337,7 +338,7 @@ class Problem:
         relax: ``{constraint name: factor ≥ 1}`` multiplying that constraint's limit.
         penalty: weight of the summed relative violation of an infeasible particle [-].
         timestep: MuJoCo timestep of the rollouts [s].
-        max_strides: measured strides of each rollout (:class:`~mjleg.rollout.RolloutSettings`); 1 (default):
+        max_strides: measured strides of each rollout (:class:`~mjleg.sim.rollout.RolloutSettings`); 1 (default):
             a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
             makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
     """
@@ -390,7 +391,7 @@ class Problem:
 
 
 def _gearhead_input_limit() -> float:
-    from .drivetrain import gearhead_data
+    from mjleg.electrical.drivetrain import gearhead_data
 
     return float(gearhead_data()["reference_gearhead"]["max_input_speed_rad_s"])
 
@@ -496,7 +497,7 @@ PEAK_POWER_WINDOW_S = 0.01
 
 def peak_filtered(values: np.ndarray, dt: float, window_s: float = PEAK_POWER_WINDOW_S) -> float:
     """Peak |value| after a centred periodic running mean over ``window_s`` (at least one sample ``dt``)."""
-    from .signals import peak_abs, periodic_running_mean
+    from mjleg.sim.signals import peak_abs, periodic_running_mean
 
     return peak_abs(periodic_running_mean(values, max(1, int(round(window_s / dt)))))
 
@@ -528,11 +529,11 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     Returns:
         ``{metric: value}`` for every name in :data:`METRICS`; non-finite values mark a failed rollout.
     """
-    from .drivetrain import DrivetrainOptions, drivetrain_joint
-    from .electrical import MotorModelOptions, motor_electrical
-    from .plugins import PipelineContext, resolve_motors
-    from .signals import peak_abs, rms, stride_integral
-    from .thermal import ThermalNetwork, ThermalOptions, periodic_steady_state
+    from mjleg.electrical.drivetrain import DrivetrainOptions, drivetrain_joint
+    from mjleg.electrical.motor import MotorModelOptions, motor_electrical
+    from mjleg.electrical.pipeline import PipelineContext, resolve_motors
+    from mjleg.sim.signals import peak_abs, rms, stride_integral
+    from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, periodic_steady_state
 
     jt = trace.joint(joint)
     n = trace.time.size
@@ -694,8 +695,8 @@ class _Bank:
         *,
         whole_leg: bool = False,
     ) -> None:
-        from .model import build_model
-        from .rollout import RolloutSettings, contact_schedule
+        from mjleg.sim.model import build_model
+        from mjleg.sim.rollout import RolloutSettings, contact_schedule
 
         self.space, self.gait, self.metric = space, gait, metric
         self.base_leg = default_design()
@@ -710,8 +711,8 @@ class _Bank:
         self.settings = RolloutSettings(max_strides=max_strides)
 
     def run(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:
-        from .model import apply_design
-        from .rollout import simulate
+        from mjleg.sim.model import apply_design
+        from mjleg.sim.rollout import simulate
 
         size = self.model.n_legs
         designs = [self.space.to_leg(row, self.base_leg) for row in x]
@@ -1242,7 +1243,7 @@ class OptimisationResult:
 
         import mujoco
 
-        from . import __version__
+        from mjleg import __version__
 
         return {
             "joint": self.problem.joint,
@@ -1303,7 +1304,7 @@ def _json_float(v: Any) -> Any:
 def _electrical_summary(trace: StrideTrace, design: LegDesign) -> dict[str, Any]:
     import warnings
 
-    from .energy import run_electrical, summary_dict
+    from mjleg.electrical.energy import run_electrical, summary_dict
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

@@ -17,11 +17,11 @@ import dataclasses
 
 import numpy as np
 
-from .errors import DesignError
-from .motors import Motor
-from .options import set_flag, set_range
-from .plugins import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
-from .signals import peak_abs, periodic_derivative, rms
+from mjleg.errors import DesignError
+from mjleg.motors import Motor
+from mjleg.options import set_flag, set_range
+from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.sim.signals import peak_abs, periodic_derivative, rms
 
 __all__ = [
     "COPPER_ALPHA_PER_K",

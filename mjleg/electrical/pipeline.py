@@ -1,6 +1,6 @@
 """Plugin pipeline that post-processes a rollout trace: stage protocol, registry, discovery and runner.
 
-A *stage* reads the :class:`~mjleg.trace.StrideTrace`, the :class:`~mjleg.params.LegDesign`, the joint motors
+A *stage* reads the :class:`~mjleg.sim.trace.StrideTrace`, the :class:`~mjleg.params.LegDesign`, the joint motors
 and the results of the stages it requires, and returns its own frozen result dataclass. Stages are found in
 a process-wide registry that is filled from the Python entry-point group ``mjleg.plugins`` (the built-in
 stages are registered through this project's own ``pyproject.toml``), so a user's package can add or replace a
@@ -22,11 +22,11 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import MotorError, PluginError
-from .motors import Motor, builtin_catalogue, get_motor
-from .params import LegDesign
-from .signals import periodic_grid
-from .trace import StrideTrace
+from mjleg.errors import MotorError, PluginError
+from mjleg.motors import Motor, builtin_catalogue, get_motor
+from mjleg.params import LegDesign
+from mjleg.sim.signals import periodic_grid
+from mjleg.sim.trace import StrideTrace
 
 __all__ = [
     "ENTRY_POINT_GROUP",

@@ -1,7 +1,7 @@
 """Electrical energy report: run the default post-processing pipeline on a trace and present its figures.
 
 This is the entry point for the CLI (``mjleg replay``). The stages are chosen by *name* from the plugin
-registry (:mod:`mjleg.plugins`); the report reads results through their summary dictionaries, so a stage
+registry (:mod:`mjleg.electrical.pipeline`); the report reads results through their summary dictionaries, so a stage
 replaced by a user's plugin with the same summary keys is reported the same way.
 """
 
@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from .motors import Motor
-from .params import LegDesign
-from .plugins import JOINTS, PipelineResult, run_pipeline
-from .trace import StrideTrace
+from mjleg.motors import Motor
+from mjleg.params import LegDesign
+from mjleg.electrical.pipeline import JOINTS, PipelineResult, run_pipeline
+from mjleg.sim.trace import StrideTrace
 
 __all__ = [
     "DEFAULT_STAGES",

@@ -1,6 +1,6 @@
 """Contact timing of the overcenter lock: does the lock toggle at the right moments of the stride?
 
-The check runs the physics rollout (:func:`mjleg.rollout.simulate`) of a design on a gait and compares the
+The check runs the physics rollout (:func:`mjleg.sim.rollout.simulate`) of a design on a gait and compares the
 lock transitions with the foot–floor contact MuJoCo detects on the prescribed kinematics, with the joint
 kinematics and with the events of the gait data. It measures the criteria of the paper's mechanism
 (section III.A, Figs. 4–5), each pass/fail with its value and threshold (:class:`CheckLockSettings`):
@@ -36,12 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DesignError, MjlegError
-from .gait import Gait
-from .model import JOINTS, build_model
-from .params import Config, LegDesign, check_range
-from .rollout import ContactSchedule, RolloutSettings, contact_schedule, simulate
-from .trace import LockEvent, StrideTrace
+from mjleg.errors import DesignError, MjlegError
+from mjleg.sim.gait import Gait
+from mjleg.sim.model import JOINTS, build_model
+from mjleg.params import Config, LegDesign, check_range
+from mjleg.sim.rollout import ContactSchedule, RolloutSettings, contact_schedule, simulate
+from mjleg.sim.trace import LockEvent, StrideTrace
 
 __all__ = [
     "CheckLockSettings",
@@ -181,7 +181,7 @@ class LockTransition:
     """A lock transition with the gait event it belongs to.
 
     Attributes:
-        joint, source, target, cause: as :class:`mjleg.trace.LockEvent`.
+        joint, source, target, cause: as :class:`mjleg.sim.trace.LockEvent`.
         time: time of the transition [s] (the sample whose observation triggered it).
         angle: joint angle at that instant [rad].
         load: lock constraint load at that instant [N·m].
@@ -680,10 +680,10 @@ def arming_window(
 def _electrical_energy(trace: StrideTrace, design: LegDesign) -> tuple[float | None, str]:
     """E_tot of the electrical pipeline (stages drivetrain, motor, energy) [J], or ``None`` and a note."""
     try:
-        from .energy import run_electrical
+        from mjleg.electrical.energy import run_electrical
     except ImportError:
         try:
-            from .electrical import run_electrical  # type: ignore[attr-defined,no-redef]
+            from mjleg.electrical.motor import run_electrical  # type: ignore[attr-defined,no-redef]
         except ImportError:
             return None, "electrical pipeline not available (no run_electrical)"
     try:
@@ -763,7 +763,7 @@ def check_lock(
         design: the design to check.
         gait: the reference stride.
         settings: thresholds; default :class:`CheckLockSettings`.
-        rollout_settings: rollout and lock-logic settings; default :class:`~mjleg.rollout.RolloutSettings`.
+        rollout_settings: rollout and lock-logic settings; default :class:`~mjleg.sim.rollout.RolloutSettings`.
         shifts_ms: heel-contact signal shifts for the sensitivity rows [ms] (positive: delayed); ``()`` skips.
         heel_shift_ms: shift of the heel-contact signal the lock sees in the checked rollout itself [ms], e.g.
             to model a late contact detector; the criteria are judged against the unshifted MuJoCo contact.
