@@ -12,9 +12,9 @@ import time
 
 import mujoco
 
+from mjleg.params import default_design
 from mjleg.sim.gait import default_gait
 from mjleg.sim.model import build_model
-from mjleg.params import default_design
 from mjleg.sim.rollout import RolloutSettings, contact_schedule, simulate, stride_grid
 
 

@@ -16,8 +16,8 @@ import time
 import warnings
 from pathlib import Path
 
-from mjleg.sim.gait import default_gait
 from mjleg.params import default_design
+from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
 from viz import RERUN_VERSION, record_stride
 

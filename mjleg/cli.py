@@ -138,8 +138,8 @@ def format_replay_table(summary: dict[str, Any]) -> str:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from mjleg.sim.rollout import simulate_design
     from mjleg.files import atomic_write_text
+    from mjleg.sim.rollout import simulate_design
 
     gait = _load_gait_from_args(args)
     design = _load_design_from_args(args)

@@ -6,8 +6,8 @@ import functools
 
 import pytest
 
-from mjleg.sim.gait import default_gait
 from mjleg.params import Config, LegDesign, default_design
+from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
 
 

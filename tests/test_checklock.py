@@ -22,9 +22,9 @@ from mjleg.checks.lock_timing import (
 )
 from mjleg.cli import main
 from mjleg.errors import DesignError
+from mjleg.params import Config, LegDesign, default_design
 from mjleg.sim.gait import default_gait
 from mjleg.sim.lock import LockSettings
-from mjleg.params import Config, LegDesign, default_design
 from mjleg.sim.rollout import ContactSchedule, RolloutSettings
 from mjleg.sim.trace import LockEvent
 

@@ -10,8 +10,8 @@ import pytest
 from synthetic_trace import design, grid, joint_trace, stride, zero_joint
 
 from mjleg.electrical.drivetrain import DrivetrainOptions, gearhead_efficiency
-from mjleg.electrical.motor import COPPER_ALPHA_PER_K, MotorModelOptions, motor_electrical, resistance_at
 from mjleg.electrical.energy import run_electrical
+from mjleg.electrical.motor import COPPER_ALPHA_PER_K, MotorModelOptions, motor_electrical, resistance_at
 from mjleg.errors import DesignError
 from mjleg.motors import get_motor
 from mjleg.sim.signals import stride_integral

@@ -10,7 +10,7 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.sim.gait import default_gait
+from mjleg.params import Config, JointName
 from mjleg.search.optimise import (
     CONSTRAINTS,
     PENALTY_OFFSET,
@@ -27,7 +27,7 @@ from mjleg.search.optimise import (
     parse_bound,
     run_pso,
 )
-from mjleg.params import Config, JointName
+from mjleg.sim.gait import default_gait
 
 FAST_TS = 2e-3  # tests only: a 2 ms timestep halves the rollouts (the library default is 1 ms)
 
@@ -391,8 +391,8 @@ def test_objective_metrics_agree_with_the_electrical_plugins(rollout):
     import warnings
 
     from mjleg.electrical.energy import run_electrical
-    from mjleg.search.optimise import joint_metrics
     from mjleg.params import default_design
+    from mjleg.search.optimise import joint_metrics
     from mjleg.sim.signals import peak_abs, rms, stride_integral
 
     design = default_design()

@@ -7,8 +7,8 @@ import math
 import pytest
 
 from mjleg.errors import DesignError, MotorError
-from mjleg.sim.model import build_model
 from mjleg.params import Config, JointDesign, LegDesign, default_design, load_design
+from mjleg.sim.model import build_model
 
 
 def test_default_design_is_lps_at_both_joints():

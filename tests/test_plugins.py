@@ -21,8 +21,8 @@ from mjleg.electrical.energy import (
     summary_dict,
     trace_extra,
 )
-from mjleg.errors import MotorError, PluginError
 from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
+from mjleg.errors import MotorError, PluginError
 from mjleg.sim.trace import StrideTrace
 
 BUILTIN = {"drivetrain", "motor", "thermal", "supply", "energy"}

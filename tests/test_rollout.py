@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import config_designs, sea_design
 
-from mjleg.sim.lock import LockSettings, LockState
 from mjleg.motors import get_motor
 from mjleg.params import default_design
+from mjleg.sim.lock import LockSettings, LockState
 from mjleg.sim.rollout import RolloutSettings
 
 

@@ -10,7 +10,6 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.sim.gait import default_gait
 from mjleg.search.study import (
     CASES,
     FIGURES,
@@ -22,6 +21,7 @@ from mjleg.search.study import (
     run_study,
     write_report,
 )
+from mjleg.sim.gait import default_gait
 
 
 @pytest.fixture(scope="module")

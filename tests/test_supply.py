@@ -10,7 +10,6 @@ import pytest
 from synthetic_trace import design, stride
 
 from mjleg.electrical.energy import run_electrical
-from mjleg.errors import DesignError
 from mjleg.electrical.supply import (
     CapacitorOvervoltageWarning,
     SupplyNotSteadyWarning,
@@ -18,6 +17,7 @@ from mjleg.electrical.supply import (
     simulate_with_transfer,
     simulate_without_transfer,
 )
+from mjleg.errors import DesignError
 
 PERIOD, N = 1.06, 1060
 DT = PERIOD / N

@@ -10,8 +10,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mjleg.errors import DesignError
-from mjleg.motors import get_motor
 from mjleg.electrical.thermal import (
     ThermalNetwork,
     ThermalOptions,
@@ -19,6 +17,8 @@ from mjleg.electrical.thermal import (
     periodic_steady_state,
     thermal_joint,
 )
+from mjleg.errors import DesignError
+from mjleg.motors import get_motor
 
 EC30 = get_motor("EC30_4p")
 

@@ -14,8 +14,8 @@ rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path).store() -> LazyStore
 
 from mjleg.errors import MjlegError  # noqa: E402
-from mjleg.sim.gait import default_gait  # noqa: E402
 from mjleg.params import default_design  # noqa: E402
+from mjleg.sim.gait import default_gait  # noqa: E402
 from mjleg.sim.rollout import simulate_design, thigh_pose  # noqa: E402
 from viz import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths, RecordingError, record_stride  # noqa: E402
 from viz.poses import quat_wxyz_to_xyzw  # noqa: E402

@@ -42,11 +42,11 @@ import rerun.blueprint as rrb
 
 from mjleg import __version__ as mjleg_version
 from mjleg.errors import MjlegError
+from mjleg.motors import get_motor
+from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
 from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
-from mjleg.motors import get_motor
-from mjleg.params import LegDesign
 from mjleg.sim.trace import StrideTrace
 
 from .layout import default_blueprint

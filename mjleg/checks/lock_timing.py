@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import DesignError, MjlegError
+from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait
 from mjleg.sim.model import JOINTS, build_model
-from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.rollout import ContactSchedule, RolloutSettings, contact_schedule, simulate
 from mjleg.sim.trace import LockEvent, StrideTrace
 

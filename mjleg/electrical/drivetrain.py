@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.options import set_choice, set_flag, set_range
 from mjleg.params import BALL_SCREW_REDUCTION
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.sim.signals import peak_abs
 
 __all__ = [

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.pipeline import JOINTS, PipelineResult, run_pipeline
 from mjleg.motors import Motor
 from mjleg.params import LegDesign
-from mjleg.electrical.pipeline import JOINTS, PipelineResult, run_pipeline
 from mjleg.sim.trace import StrideTrace
 
 __all__ = [

@@ -17,10 +17,10 @@ import dataclasses
 
 import numpy as np
 
+from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.errors import DesignError
 from mjleg.motors import Motor
 from mjleg.options import set_flag, set_range
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.sim.signals import peak_abs, periodic_derivative, rms
 
 __all__ = [

@@ -37,9 +37,9 @@ import warnings
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from mjleg.electrical.pipeline import JOINTS, PipelineContext, ResultBase, StageBase
 from mjleg.errors import DesignError, PluginError
 from mjleg.options import set_range
-from mjleg.electrical.pipeline import JOINTS, PipelineContext, ResultBase, StageBase
 from mjleg.sim.signals import rms, stride_integral
 
 __all__ = [

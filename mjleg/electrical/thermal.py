@@ -26,9 +26,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from mjleg.electrical.motor import COPPER_ALPHA_PER_K
+from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.motors import Motor
 from mjleg.options import set_choice, set_flag, set_range
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
 
 __all__ = [
     "ThermalModel",

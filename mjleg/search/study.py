@@ -39,20 +39,13 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import OptimiseError
-from mjleg.sim.gait import Gait
-from mjleg.search.optimise import (
-    DEFAULT_TIMESTEP,
-    OptimisationResult,
-    PSOSettings,
-    RolloutEvaluator,
-    _mp_context,
-    make_problem,
-    optimise,
-    peak_filtered,
-    prepare_worker_process,
-)
-from mjleg.params import LegDesign
 from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.params import LegDesign
+from mjleg.search.evaluator import RolloutEvaluator, mp_context, prepare_worker_process
+from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem, peak_filtered
+from mjleg.search.optimise import OptimisationResult, optimise
+from mjleg.search.swarm import PSOSettings
+from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
 
 __all__ = [
@@ -327,7 +320,7 @@ def run_study(
                 on_case(case, len(done), len(jobs))
     else:
         with ProcessPoolExecutor(
-            max_workers=min(settings.workers, len(jobs)), mp_context=_mp_context(),
+            max_workers=min(settings.workers, len(jobs)), mp_context=mp_context(),
             initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
         ) as pool:
             futures = {pool.submit(_run_case, *job, gait, settings): job for job in jobs}

@@ -39,10 +39,19 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from mjleg import __version__
-from mjleg.sim.gait import Gait, GaitSample
-from mjleg.sim.lock import LockSettings, LockState, Transition, initial_machine, kinematic_cues, needs_step, step, wake
-from mjleg.sim.model import JOINTS, LegModel, build_model
 from mjleg.params import Config, LegDesign, check_range
+from mjleg.sim.gait import Gait, GaitSample
+from mjleg.sim.lock import (
+    LockSettings,
+    LockState,
+    Transition,
+    initial_machine,
+    kinematic_cues,
+    needs_step,
+    step,
+    wake,
+)
+from mjleg.sim.model import JOINTS, LegModel, build_model
 from mjleg.sim.signals import periodic_running_mean
 from mjleg.sim.trace import JointTrace, LockEvent, StrideTrace
 

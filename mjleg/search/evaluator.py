@@ -1,0 +1,235 @@
+"""The batched MuJoCo objective: a swarm written into one bank of legs per worker process, rolled out together."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from typing import Any
+
+import numpy as np
+
+from mjleg.errors import OptimiseError
+from mjleg.params import (
+    LegDesign,
+    default_design,
+)
+from mjleg.search.objective import (
+    Problem,
+    evaluate_cost,
+    joint_metrics,
+)
+from mjleg.search.space import DesignSpace
+from mjleg.sim.gait import Gait
+from mjleg.sim.trace import StrideTrace
+
+# ----------------------------------------------------------------------------------------------- evaluator
+MetricFn = Callable[[StrideTrace, LegDesign, str], Mapping[str, float]]
+
+
+#: Contact schedules by (id(gait), timestep); the gait is kept alive with it so the id stays valid.
+_CONTACTS: dict[tuple[int, float], tuple[Gait, Any]] = {}
+
+
+class _Bank:
+    """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker).
+
+    By default only the optimised joint gets its actuation unit (``build_model(joints=...)``): the other unit
+    does not act on it and would cost ~35 % of the engine time; ``whole_leg`` builds both (for the report of
+    the best design, whose electrical summary covers both joints).
+    """
+
+    def __init__(
+        self,
+        space: DesignSpace,
+        gait: Gait,
+        timestep: float,
+        max_strides: int,
+        size: int,
+        metric: MetricFn,
+        *,
+        whole_leg: bool = False,
+    ) -> None:
+        from mjleg.sim.model import build_model
+        from mjleg.sim.rollout import RolloutSettings, contact_schedule
+
+        self.space, self.gait, self.metric = space, gait, metric
+        self.base_leg = default_design()
+        mid = 0.5 * (space.lower + space.upper)
+        joints = ("knee", "ankle") if whole_leg else (space.joint.value,)
+        self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
+                                 dynamics_only=True, joints=joints)
+        key = (id(gait), float(timestep))
+        if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
+            _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))
+        self.contacts = _CONTACTS[key][1]
+        self.settings = RolloutSettings(max_strides=max_strides)
+
+    def run(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:
+        from mjleg.sim.model import apply_design
+        from mjleg.sim.rollout import simulate
+
+        size = self.model.n_legs
+        designs = [self.space.to_leg(row, self.base_leg) for row in x]
+        padded = designs + [designs[-1]] * (size - len(designs))
+        for i, d in enumerate(padded):
+            apply_design(self.model, i, d)  # also resets the lock anchors the previous rollout left
+        traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)[
+            : len(designs)
+        ]
+        joint = self.space.joint.value
+        return [dict(self.metric(t, d, joint)) for t, d in zip(traces, designs, strict=True)], traces
+
+
+_WORKER_BANK: _Bank | None = None
+
+
+def _worker_init(
+    space: DesignSpace, gait: Gait, timestep: float, max_strides: int, size: int, metric: MetricFn
+) -> None:
+    global _WORKER_BANK
+    import warnings
+
+    prepare_worker_process()
+    warnings.simplefilter("ignore", RuntimeWarning)
+    _WORKER_BANK = _Bank(space, gait, timestep, max_strides, size, metric)
+
+
+def prepare_worker_process(*, ignore_interrupt: bool = True) -> None:
+    """Set up a worker process (pool initializer): one BLAS thread, Ctrl-C left to the parent (if
+    ``ignore_interrupt``), die with the parent.
+
+    A forked worker inherits the parent's BLAS thread pool (environment variables set after NumPy was imported
+    do not change it); two workers with two BLAS threads each on two cores slowed a PSO iteration 3.8×
+    through oversubscription (0.66 s → 2.5 s mean per iteration, 40 particles), hence ``threadpoolctl``.
+    Ctrl-C goes to the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent
+    dies (kill) is terminated by the kernel instead of lingering (Linux ``prctl(PR_SET_PDEATHSIG)``).
+    """
+    import signal
+
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    if ignore_interrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
+
+
+def _worker_run(x: np.ndarray) -> list[dict[str, float]]:
+    assert _WORKER_BANK is not None
+    return _WORKER_BANK.run(x)[0]
+
+
+def _worker_ready(_: int) -> bool:
+    time.sleep(0.05)  # keep this worker busy so the next warm-up task starts another one
+    return _WORKER_BANK is not None
+
+
+def mp_context() -> Any:
+    """``fork`` where available (no ``__main__`` guard needed in user scripts, fast start), else ``spawn``."""
+    import multiprocessing
+
+    return get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+
+
+class RolloutEvaluator:
+    """Vectorised physics objective: metrics of a whole swarm from batched MuJoCo rollouts.
+
+    The swarm (``n`` rows) is split into ``workers`` contiguous chunks of at most ``ceil(n / workers)`` rows;
+    each chunk runs as one bank in its own process (``workers = 1``: in this process). Legs of a bank do not
+    interact (each is its own constraint island), so a particle's result does not depend on the split.
+
+    Use as a context manager (or call :meth:`close`) to stop the workers.
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        gait: Gait,
+        *,
+        swarm_size: int,
+        workers: int = 1,
+        metric: MetricFn = joint_metrics,
+    ) -> None:
+        if not isinstance(workers, int) or workers < 1:
+            raise OptimiseError(f"workers must be an int ≥ 1, got {workers!r}")
+        self.problem, self.gait, self.metric = problem, gait, metric
+        self.workers = min(workers, swarm_size)
+        self.chunk = -(-swarm_size // self.workers)
+        args = (problem.space, gait, problem.timestep, problem.max_strides, self.chunk, metric)
+        self._local: _Bank | None = None
+        self._single: _Bank | None = None
+        self._pool: ProcessPoolExecutor | None = None
+        if self.workers == 1:
+            self._local = _Bank(*args)
+        else:
+            # Each worker limits itself to one BLAS thread (prepare_worker_process), forked or spawned.
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=mp_context(),
+                initializer=_worker_init,
+                initargs=args,
+            )
+            list(self._pool.map(_worker_ready, range(self.workers)))  # start every worker (its bank) now
+
+    def metrics(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Metrics of every row of ``x`` (physical units, shape ``(n, d)``) as arrays ``(n,)``."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        chunks = [x[i : i + self.chunk] for i in range(0, len(x), self.chunk)]
+        rows: list[dict[str, float]] = []
+        if self._pool is None:
+            assert self._local is not None
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                for c in chunks:
+                    rows += self._local.run(c)[0]
+        else:
+            for part in self._pool.map(_worker_run, chunks):
+                rows += part
+        keys = rows[0].keys()
+        return {k: np.array([r[k] for r in rows], dtype=float) for k in keys}
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return evaluate_cost(self.problem, self.metrics(x))[0]
+
+    def evaluate_one(self, x: np.ndarray) -> tuple[dict[str, float], StrideTrace]:
+        """Metrics and stride trace (both joints) of one design vector (a one-leg bank in this process, built
+        once)."""
+        import warnings
+
+        if self._single is None:
+            p = self.problem
+            self._single = _Bank(
+                p.space, self.gait, p.timestep, p.max_strides, 1, self.metric, whole_leg=True
+            )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rows, traces = self._single.run(np.asarray(x, dtype=float)[None, :])
+        return rows[0], traces[0]
+
+    def with_problem(self, problem: Problem) -> RolloutEvaluator:
+        """Reuse this evaluator (banks, workers) for a problem with the same design space and rollout settings
+        (e.g. other weights or relaxations)."""
+        p = self.problem
+        if (problem.space, problem.timestep, problem.max_strides) != (p.space, p.timestep, p.max_strides):
+            raise OptimiseError("with_problem: the design space, timestep and max_strides must not change")
+        self.problem = problem
+        return self
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> RolloutEvaluator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

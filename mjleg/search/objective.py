@@ -1,0 +1,391 @@
+"""The optimisation problem: per-particle metrics from a stride, constraints, and the penalised cost.
+
+Objective (minimised, dimensionless)::
+
+    J = energy_weight · E_elec + power_weight · P_peak
+
+with E_elec the electrical energy per stride of the optimised joint [J] (> 0 consumed; < 0 harvested) and P_peak
+the filtered peak absolute electrical power [W]; the weights are in 1/J and 1/W. A particle violating any
+constraint costs ``PENALTY_OFFSET + penalty · Σ r_c`` with ``r_c = value/limit − 1`` the relative excess, so every
+feasible particle beats every infeasible one (see :mod:`mjleg.search.optimise` for the constraint list).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from mjleg.errors import OptimiseError
+from mjleg.motors import Motor, get_motor
+from mjleg.params import (
+    BALL_SCREW_REDUCTION,
+    LegDesign,
+)
+from mjleg.search.space import DesignSpace, default_space
+from mjleg.sim.trace import StrideTrace
+
+#: MuJoCo timestep of the optimisation rollouts [s] (see docs/optimise.md for the 1 ms vs 2 ms check).
+DEFAULT_TIMESTEP = 1e-3
+#: Cost offset of an infeasible particle (larger than any feasible objective value).
+PENALTY_OFFSET = 1e6
+#: Constraint names, in report order.
+CONSTRAINTS: tuple[str, ...] = (
+    "voltage",
+    "rms_torque",
+    "motor_speed",
+    "gearhead_speed",
+    "winding_temperature",
+)
+#: Largest relative violation counted per constraint (keeps non-finite metrics ordered).
+_MAX_VIOLATION = 1e3
+#: Thermal model resolution inside the objective: i² is averaged over blocks of about this length [s].
+THERMAL_BLOCK_S = 0.05
+
+
+# ------------------------------------------------------------------------------------------------- problem
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Problem:
+    """One optimisation: design space, objective weights and constraint settings.
+
+    Attributes:
+        space: parameters and bounds.
+        energy_weight: weight of the electrical energy per stride [1/J], ≥ 0.
+        power_weight: weight of the peak electrical power [1/W], ≥ 0 (not both zero).
+        supply_voltage: bus voltage the motor voltage must stay within [V] (24 V battery).
+        relax: ``{constraint name: factor ≥ 1}`` multiplying that constraint's limit.
+        penalty: weight of the summed relative violation of an infeasible particle [-].
+        timestep: MuJoCo timestep of the rollouts [s].
+        max_strides: measured strides of each rollout (:class:`~mjleg.sim.rollout.RolloutSettings`); 1 (default):
+            a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
+            makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
+    """
+
+    space: DesignSpace
+    energy_weight: float = 1.0
+    power_weight: float = 0.01
+    supply_voltage: float = 24.0
+    relax: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    penalty: float = 100.0
+    timestep: float = DEFAULT_TIMESTEP
+    max_strides: int = 1
+
+    @property
+    def joint(self) -> str:
+        return self.space.joint.value
+
+    @property
+    def motor(self) -> Motor:
+        return get_motor(self.space.motor)
+
+    def limits(self, reduction: float | np.ndarray) -> dict[str, np.ndarray]:
+        """Relaxed limit of every constraint; ``gearhead_speed`` is inf where N_red/150 ≤ 1 (no gearhead)."""
+        m = self.motor
+        red = np.asarray(reduction, dtype=float)
+        raw = {
+            "voltage": np.full(red.shape, self.supply_voltage),
+            "rms_torque": np.full(red.shape, m.nominal_torque_Nm),
+            "motor_speed": np.full(red.shape, m.max_speed_rad_s),
+            "gearhead_speed": np.where(
+                red / BALL_SCREW_REDUCTION > 1.0 + 1e-12, _gearhead_input_limit(), np.inf
+            ),
+            "winding_temperature": np.full(red.shape, m.max_winding_temperature_C),
+        }
+        return {k: v * self.relax.get(k, 1.0) for k, v in raw.items()}
+
+    def fingerprint(self) -> str:
+        """Hash of everything that changes the optimisation's result (for resuming)."""
+        payload = {
+            "space": self.space.to_dict(),
+            "energy_weight": self.energy_weight,
+            "power_weight": self.power_weight,
+            "supply_voltage": self.supply_voltage,
+            "relax": dict(sorted(self.relax.items())),
+            "penalty": self.penalty,
+            "timestep": self.timestep,
+            "max_strides": self.max_strides,
+        }
+        return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _gearhead_input_limit() -> float:
+    from mjleg.electrical.drivetrain import gearhead_data
+
+    return float(gearhead_data()["reference_gearhead"]["max_input_speed_rad_s"])
+
+
+def _check_weight(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise OptimiseError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0.0:
+        raise OptimiseError(f"{name} must be finite and ≥ 0, got {value!r}")
+    return v
+
+
+def make_problem(
+    joint: str,
+    config: str,
+    motor: str = "EC30_4p",
+    *,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    energy_weight: float = 1.0,
+    power_weight: float = 0.01,
+    supply_voltage: float = 24.0,
+    relax: Mapping[str, float] | None = None,
+    penalty: float = 100.0,
+    timestep: float = DEFAULT_TIMESTEP,
+    max_strides: int = 1,
+) -> Problem:
+    """Validated :class:`Problem` for one joint, configuration and motor.
+
+    Raises:
+        OptimiseError: unknown joint/config/motor, bad bounds, negative or all-zero weights, unknown
+            constraint or factor < 1 in ``relax``, bad supply voltage or timestep.
+    """
+    space = default_space(joint, config, motor)
+    if bounds:
+        space = space.with_bounds(bounds)
+    ew, pw = _check_weight("energy_weight", energy_weight), _check_weight("power_weight", power_weight)
+    if ew == 0.0 and pw == 0.0:
+        raise OptimiseError("energy_weight and power_weight are both 0: the objective would be constant")
+    sv = _check_weight("supply_voltage", supply_voltage)
+    if sv == 0.0:
+        raise OptimiseError("supply_voltage must be > 0")
+    rel = {}
+    for name, factor in (relax or {}).items():
+        if name not in CONSTRAINTS:
+            raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINTS)}")
+        f = _check_weight(f"relax.{name}", factor)
+        if f < 1.0:
+            raise OptimiseError(f"relax.{name} = {f:g} must be ≥ 1 (a factor on the limit)")
+        rel[name] = f
+    pen = _check_weight("penalty", penalty)
+    if not 1e-4 <= float(timestep) <= 5e-3:
+        raise OptimiseError(f"timestep = {timestep!r} s is out of range [0.0001, 0.005]")
+    if not isinstance(max_strides, int) or max_strides < 1:
+        raise OptimiseError(f"max_strides must be an int ≥ 1, got {max_strides!r}")
+    return Problem(
+        space=space,
+        energy_weight=ew,
+        power_weight=pw,
+        supply_voltage=sv,
+        relax=rel,
+        penalty=pen,
+        timestep=float(timestep),
+        max_strides=max_strides,
+    )
+
+
+# ------------------------------------------------------------------------------------------------- metrics
+#: Per-particle metrics produced by :func:`joint_metrics` (all floats, SI units).
+METRICS: tuple[str, ...] = (
+    "electrical_energy",
+    "regenerated_energy",
+    "mechanical_energy",
+    "joint_work",
+    "peak_electrical_power",
+    "peak_electrical_power_raw",
+    "peak_voltage",
+    "rms_motor_torque",
+    "peak_motor_torque",
+    "peak_motor_speed",
+    "peak_winding_temperature",
+    "reduction",
+)
+
+
+def _block_length(n: int, dt: float) -> int:
+    target = max(1, int(round(THERMAL_BLOCK_S / dt)))
+    for b in range(target, 0, -1):
+        if n % b == 0:
+            return b
+    return 1
+
+
+#: Skip the periodic thermal solution when the mean-current steady state already exceeds this multiple of the
+#: motor's maximum winding temperature (the design is far infeasible; its value is then that estimate).
+THERMAL_SHORTCUT_FACTOR = 1.5
+
+
+#: Window of the periodic running mean applied to the electrical power before taking its peak [s].
+PEAK_POWER_WINDOW_S = 0.01
+
+
+def peak_filtered(values: np.ndarray, dt: float, window_s: float = PEAK_POWER_WINDOW_S) -> float:
+    """Peak |value| after a centred periodic running mean over ``window_s`` (at least one sample ``dt``)."""
+    from mjleg.sim.signals import peak_abs, periodic_running_mean
+
+    return peak_abs(periodic_running_mean(values, max(1, int(round(window_s / dt)))))
+
+
+def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
+    """Winding temperature of the network's steady state under the stride-mean i² [°C] (inf: runaway)."""
+    a = net.a0 + mean_current_sq * net.a1
+    if np.max(np.linalg.eigvals(a).real) >= 0.0:
+        return math.inf
+    return float(np.linalg.solve(a, -(net.b0 + mean_current_sq * net.b1))[0])
+
+
+def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str, float]:
+    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions (defaults).
+
+    Drivetrain losses (eq. 11), motor current, voltage and power (eqs. 12–17) and the periodic winding
+    temperature (two-node thermal network). The thermal network is driven by i² averaged over blocks of
+    about :data:`THERMAL_BLOCK_S` (the winding time constants are 2–22 s; the peak temperature moves by
+    < 0.1 K against the full resolution, see docs/optimise.md), which makes it ~25× faster. A design whose
+    mean-current
+    steady state is already above :data:`THERMAL_SHORTCUT_FACTOR` × the maximum gets that estimate instead.
+
+    The peak electrical power is taken on the power after a periodic running mean over
+    :data:`PEAK_POWER_WINDOW_S` (10 ms): the raw peak is a spike at the lock transitions whose height grows as
+    the
+    timestep shrinks (18 % median change from 1 ms to 0.5 ms on random designs), the filtered one converges
+    (see docs/optimise.md); the raw value is kept as ``peak_electrical_power_raw``.
+
+    Returns:
+        ``{metric: value}`` for every name in :data:`METRICS`; non-finite values mark a failed rollout.
+    """
+    from mjleg.electrical.drivetrain import DrivetrainOptions, drivetrain_joint
+    from mjleg.electrical.motor import MotorModelOptions, motor_electrical
+    from mjleg.electrical.pipeline import PipelineContext, resolve_motors
+    from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, periodic_steady_state
+    from mjleg.sim.signals import peak_abs, rms, stride_integral
+
+    jt = trace.joint(joint)
+    n = trace.time.size
+    dt = trace.period / n
+    if not (np.all(np.isfinite(jt.motor_torque)) and np.all(np.isfinite(jt.motor_speed))):
+        return {k: math.inf for k in METRICS} | {"reduction": float(jt.reduction)}
+    motors = resolve_motors(design)
+    ctx = PipelineContext(trace=trace, design=design, motors=motors)
+    drive = drivetrain_joint(ctx, joint, DrivetrainOptions())
+    mot = motor_electrical(motors[joint], drive.motor_torque, jt.motor_speed, dt, MotorModelOptions())
+    topts = ThermalOptions()
+    net = ThermalNetwork.from_motor(motors[joint], topts)
+    b = _block_length(n, dt)
+    q = np.square(mot.current).reshape(-1, b).mean(axis=1)
+    t_peak = _mean_winding_temperature(net, float(np.mean(q)))
+    if t_peak <= THERMAL_SHORTCUT_FACTOR * motors[joint].max_winding_temperature_C:
+        start = np.full(net.size, topts.ambient_C)
+        orbit = periodic_steady_state(net, q, dt * b, start=start, tolerance=None)
+        t_peak = math.inf if orbit.spectral_radius >= 1.0 - 1e-12 else float(np.max(orbit.states[:, 0]))
+    return {
+        "electrical_energy": stride_integral(mot.electrical_power, dt),
+        "regenerated_energy": -stride_integral(np.minimum(mot.electrical_power, 0.0), dt),
+        "mechanical_energy": stride_integral(drive.mechanical_power, dt),
+        "joint_work": stride_integral(jt.gait_torque * jt.velocity, dt),
+        "peak_electrical_power": peak_filtered(mot.electrical_power, dt),
+        "peak_electrical_power_raw": peak_abs(mot.electrical_power),
+        "peak_voltage": mot.peak_voltage,
+        "rms_motor_torque": rms(drive.motor_torque),
+        "peak_motor_torque": peak_abs(drive.motor_torque),
+        "peak_motor_speed": peak_abs(jt.motor_speed),
+        "peak_winding_temperature": t_peak,
+        "reduction": float(jt.reduction),
+    }
+
+
+_CONSTRAINT_METRIC = {
+    "voltage": "peak_voltage",
+    "rms_torque": "rms_motor_torque",
+    "motor_speed": "peak_motor_speed",
+    "gearhead_speed": "peak_motor_speed",
+    "winding_temperature": "peak_winding_temperature",
+}
+_CONSTRAINT_UNIT = {
+    "voltage": "V",
+    "rms_torque": "N·m",
+    "motor_speed": "rad/s",
+    "gearhead_speed": "rad/s",
+    "winding_temperature": "°C",
+}
+
+
+def _violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    limits = problem.limits(metrics["reduction"])
+    out = {}
+    for c in CONSTRAINTS:
+        value = np.asarray(metrics[_CONSTRAINT_METRIC[c]], dtype=float)
+        if c == "winding_temperature":  # relative excess of the temperature rise over ambient
+            amb = 25.0
+            with np.errstate(invalid="ignore"):
+                r = (value - amb) / (limits[c] - amb) - 1.0
+        else:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                r = value / limits[c] - 1.0
+        r = np.where(np.isnan(r), _MAX_VIOLATION, r)
+        out[c] = np.clip(r, 0.0, _MAX_VIOLATION)
+    return out
+
+
+def evaluate_cost(
+    problem: Problem, metrics: Mapping[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cost, objective and summed relative violation of every particle.
+
+    Returns:
+        ``(cost, objective, violation)``, arrays ``(n,)``; ``cost = objective`` where feasible, else
+        ``PENALTY_OFFSET + penalty · violation``.
+    """
+    e = np.asarray(metrics["electrical_energy"], dtype=float)
+    p = np.asarray(metrics["peak_electrical_power"], dtype=float)
+    objective = problem.energy_weight * e + problem.power_weight * p
+    violation = sum(_violations(problem, metrics).values())
+    bad = ~np.isfinite(objective)
+    violation = np.where(bad, np.maximum(violation, _MAX_VIOLATION), violation)
+    cost = np.where(violation > 0.0, PENALTY_OFFSET + problem.penalty * violation, objective)
+    return cost, np.where(bad, np.inf, objective), violation
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ConstraintReport:
+    """One constraint at a design.
+
+    Attributes:
+        name: constraint name (:data:`CONSTRAINTS`).
+        value: the design's value [unit].
+        limit: the (relaxed) limit [unit]; inf when the constraint does not apply.
+        margin: ``limit − value`` [unit] (negative: violated).
+        relative_margin: ``margin / limit`` [-].
+        satisfied: ``value ≤ limit``.
+        relaxation: factor applied to the nominal limit [-].
+        unit: unit of value, limit and margin.
+    """
+
+    name: str
+    value: float
+    limit: float
+    margin: float
+    relative_margin: float
+    satisfied: bool
+    relaxation: float
+    unit: str
+
+
+def constraint_reports(problem: Problem, metrics: Mapping[str, float]) -> list[ConstraintReport]:
+    """Value, limit and margin of each constraint for one design's metrics."""
+    limits = problem.limits(float(metrics["reduction"]))
+    out = []
+    for c in CONSTRAINTS:
+        value, limit = float(metrics[_CONSTRAINT_METRIC[c]]), float(limits[c])
+        margin = limit - value
+        out.append(
+            ConstraintReport(
+                name=c,
+                value=value,
+                limit=limit,
+                margin=margin,
+                relative_margin=margin / limit if math.isfinite(limit) else math.inf,
+                satisfied=bool(value <= limit),
+                relaxation=problem.relax.get(c, 1.0),
+                unit=_CONSTRAINT_UNIT[c],
+            )
+        )
+    return out

@@ -1,0 +1,343 @@
+"""The PSO loop (``pyswarms.backend``, global best) with seeded private RNG, checkpoints and resume.
+
+pyswarms draws from NumPy's *global* random state; this module swaps a private state in around every pyswarms
+call (and restores the caller's), stores it in the checkpoint, and so gives bit-identical results for the same
+seed, for any worker count, and after a resume.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import io
+import json
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mjleg.errors import OptimiseError
+from mjleg.files import atomic_write_bytes
+from mjleg.search.objective import (
+    PENALTY_OFFSET,
+    _check_weight,
+)
+
+
+# ----------------------------------------------------------------------------------------------------- PSO
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PSOSettings:
+    """Swarm settings (global-best PSO with the Clerc–Kennedy constriction coefficients by default).
+
+    Attributes:
+        swarm_size: particles, ≥ 2.
+        iterations: iterations (objective evaluations of the whole swarm), ≥ 1.
+        seed: seed of the swarm's random state (same seed → same result, bit for bit).
+        inertia: w [-]; cognitive: c1 [-]; social: c2 [-].
+        velocity_clamp: largest velocity component in units of the bound width [-] (``None``: no clamp).
+        boundary: pyswarms boundary strategy: ``nearest`` (default: a particle leaving the box lands on the
+            bound, so optima on a bound, e.g. N_red = 150 without gearhead, are reachable) or ``reflective``.
+    """
+
+    swarm_size: int = 40
+    iterations: int = 100
+    seed: int = 0
+    inertia: float = 0.7298
+    cognitive: float = 1.49618
+    social: float = 1.49618
+    velocity_clamp: float | None = 0.25
+    boundary: str = "nearest"
+
+    def __post_init__(self) -> None:
+        for name, low in (("swarm_size", 2), ("iterations", 1), ("seed", 0)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise OptimiseError(f"{name} must be an int ≥ {low}, got {v!r}")
+        for name in ("inertia", "cognitive", "social"):
+            _check_weight(name, getattr(self, name))
+        if self.velocity_clamp is not None and not (0.0 < float(self.velocity_clamp) <= 1.0):
+            raise OptimiseError(f"velocity_clamp must be in (0, 1] or None, got {self.velocity_clamp!r}")
+        if self.boundary not in ("reflective", "nearest"):
+            raise OptimiseError(f"boundary must be 'reflective' or 'nearest', got {self.boundary!r}")
+
+    def fingerprint_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d.pop("iterations")
+        return d
+
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class IterationRecord:
+    """State after one iteration.
+
+    Attributes:
+        iteration: 1-based iteration number.
+        best_cost: global best cost so far [-].
+        best_position: global best parameter vector (physical units).
+        iteration_best_cost: best cost of this iteration's positions [-].
+        feasible_fraction: share of this iteration's particles below :data:`PENALTY_OFFSET` [-].
+        elapsed_s: wall time since the start of this run (not counting earlier, resumed runs) [s].
+    """
+
+    iteration: int
+    best_cost: float
+    best_position: tuple[float, ...]
+    iteration_best_cost: float
+    feasible_fraction: float
+    elapsed_s: float
+
+    def to_dict(self, names: Sequence[str] | None = None) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["best_position"] = list(self.best_position)
+        if names is not None:
+            d["best_design"] = dict(zip(names, self.best_position, strict=True))
+        return d
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PSORun:
+    """Outcome of :func:`run_pso`.
+
+    Attributes:
+        best_position: best parameter vector (physical units).
+        best_cost: its cost.
+        history: one record per iteration (resumed iterations included).
+        iterations: iterations completed.
+        resumed_from: iteration the run resumed at (0: fresh start).
+        wall_time_s: wall time of this call [s].
+    """
+
+    best_position: np.ndarray
+    best_cost: float
+    history: tuple[IterationRecord, ...]
+    iterations: int
+    resumed_from: int
+    wall_time_s: float
+
+
+_NO_LOGGING_CONFIG: str | None = None
+
+
+@contextlib.contextmanager
+def _pyswarms_logging_untouched() -> Iterator[None]:
+    """Import and instantiate pyswarms objects without their logging side effects.
+
+    Every pyswarms ``Reporter`` (created at import and by ``Star()`` and the handlers) calls
+    ``logging.config.dictConfig`` on the *root* logger: INFO level, a stderr handler and a ``report.log`` file
+    in the current directory. pyswarms reads the configuration from the file named by ``$LOG_CFG`` instead
+    when it exists, so we point it at an incremental, empty configuration for the duration.
+    """
+    global _NO_LOGGING_CONFIG
+    import tempfile
+
+    if _NO_LOGGING_CONFIG is None or not os.path.exists(_NO_LOGGING_CONFIG):
+        fd, path = tempfile.mkstemp(prefix="mjleg-pyswarms-logging-", suffix=".yaml")
+        with os.fdopen(fd, "w") as fh:
+            fh.write("version: 1\nincremental: true\n")
+        _NO_LOGGING_CONFIG = path
+        import atexit
+
+        atexit.register(lambda: os.path.exists(path) and os.unlink(path))
+    saved = os.environ.get("LOG_CFG")
+    os.environ["LOG_CFG"] = _NO_LOGGING_CONFIG
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("LOG_CFG", None)
+        else:
+            os.environ["LOG_CFG"] = saved
+
+
+@contextlib.contextmanager
+def _rng_scope(holder: list[Any]) -> Iterator[None]:
+    """Run pyswarms with the private state ``holder[0]`` as NumPy's global state; store the advanced state."""
+    saved = np.random.get_state()
+    np.random.set_state(holder[0])
+    try:
+        yield
+    finally:
+        holder[0] = np.random.get_state()
+        np.random.set_state(saved)
+
+
+def _save_checkpoint(
+    path: Path, swarm: Any, iteration: int, rng: Any, history: Sequence[IterationRecord], fingerprint: str
+) -> None:
+    name, keys, pos, has_gauss, cached = rng
+    header = {
+        "fingerprint": fingerprint,
+        "iteration": iteration,
+        "rng_name": name,
+        "rng_pos": int(pos),
+        "rng_has_gauss": int(has_gauss),
+        "rng_cached": float(cached),
+        "history": [dataclasses.asdict(h) for h in history],
+    }
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        position=swarm.position,
+        velocity=swarm.velocity,
+        pbest_pos=swarm.pbest_pos,
+        pbest_cost=swarm.pbest_cost,
+        best_pos=swarm.best_pos,
+        best_cost=np.array([swarm.best_cost]),
+        rng_keys=np.asarray(keys, dtype=np.uint32),
+        header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+    )
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and JSON header of a checkpoint file."""
+    try:
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+        header = json.loads(bytes(data.pop("header")).decode())
+    except (OSError, ValueError, KeyError) as exc:
+        raise OptimiseError(f"{path}: cannot read checkpoint ({exc})") from None
+    return data, header
+
+
+def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, Any]:
+    data, header = _read_checkpoint(path)
+    if header["fingerprint"] != fingerprint:
+        raise OptimiseError(
+            f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
+            f"{header['fingerprint']}, this run {fingerprint}); delete it or drop --resume"
+        )
+    if data["position"].shape != (n, d):
+        raise OptimiseError(f"{path}: checkpoint swarm has shape {data['position'].shape}, expected {(n, d)}")
+    data["header"] = header
+    return data
+
+
+def checkpoint_history(path: str | Path) -> list[IterationRecord]:
+    """Iteration records stored in a checkpoint (empty if the file does not exist)."""
+    p = Path(path)
+    if not p.exists():
+        return []
+    return _records(_read_checkpoint(p)[1]["history"])
+
+
+def _records(rows: Sequence[Mapping[str, Any]]) -> list[IterationRecord]:
+    return [IterationRecord(**{**r, "best_position": tuple(r["best_position"])}) for r in rows]
+
+
+def run_pso(
+    objective: Callable[[np.ndarray], np.ndarray],
+    lower: Sequence[float] | np.ndarray,
+    upper: Sequence[float] | np.ndarray,
+    *,
+    settings: PSOSettings = PSOSettings(),
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
+    fingerprint: str = "",
+    on_iteration: Callable[[IterationRecord], None] | None = None,
+) -> PSORun:
+    """Minimise a vectorised ``objective`` over the box ``[lower, upper]`` with pyswarms' backend.
+
+    Args:
+        objective: maps positions ``(n, d)`` (physical units) to costs ``(n,)``.
+        lower, upper: bounds ``(d,)``.
+        settings: swarm settings (size, iterations, seed, coefficients).
+        checkpoint: file written atomically after every iteration (swarm, iteration, RNG state, history).
+        resume: continue from ``checkpoint`` if it exists (it must have the same ``fingerprint``); a
+            resumed run reaches the same result, bit for bit, as an uninterrupted one.
+        fingerprint: identifies the problem, to refuse resuming someone else's checkpoint.
+        on_iteration: called with each :class:`IterationRecord` (progress, logging).
+
+    Raises:
+        OptimiseError: bad bounds or a checkpoint that does not match.
+    """
+    with _pyswarms_logging_untouched():
+        from pyswarms.backend.generators import create_swarm
+        from pyswarms.backend.handlers import BoundaryHandler, VelocityHandler
+        from pyswarms.backend.operators import compute_pbest
+        from pyswarms.backend.topology import Star
+
+    t_start = time.perf_counter()
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    if lo.shape != hi.shape or lo.ndim != 1 or not np.all(np.isfinite(lo)) or not np.all(lo < hi):
+        raise OptimiseError(f"bounds must be finite 1-D arrays with lower < upper, got {lo} and {hi}")
+    n, d = settings.swarm_size, lo.size
+    fp = hashlib.sha256(
+        json.dumps(
+            [fingerprint, lo.tolist(), hi.tolist(), settings.fingerprint_dict()], sort_keys=True
+        ).encode()
+    ).hexdigest()[:16]
+    unit = (np.zeros(d), np.ones(d))
+    vmax = settings.velocity_clamp
+    clamp = None if vmax is None else (-float(vmax), float(vmax))
+    options = {"c1": settings.cognitive, "c2": settings.social, "w": settings.inertia}
+    with _pyswarms_logging_untouched():
+        topology = Star()
+        bh, vh = BoundaryHandler(strategy=settings.boundary), VelocityHandler(strategy="unmodified")
+    ckpt = Path(checkpoint) if checkpoint is not None else None
+
+    history: list[IterationRecord] = []
+    start_iteration = 0
+    if resume and ckpt is not None and ckpt.exists():
+        data = _load_checkpoint(ckpt, fp, n, d)
+        h = data["header"]
+        rng = [(h["rng_name"], data["rng_keys"], h["rng_pos"], h["rng_has_gauss"], h["rng_cached"])]
+        with _rng_scope(rng):
+            swarm = create_swarm(n, d, options=options, bounds=unit, clamp=clamp)
+        rng = [(h["rng_name"], data["rng_keys"], h["rng_pos"], h["rng_has_gauss"], h["rng_cached"])]
+        swarm.position, swarm.velocity = data["position"], data["velocity"]
+        swarm.pbest_pos, swarm.pbest_cost = data["pbest_pos"], data["pbest_cost"]
+        swarm.best_pos, swarm.best_cost = data["best_pos"], float(data["best_cost"][0])
+        start_iteration = int(h["iteration"])
+        history = _records(h["history"])
+        log.info("resuming from %s at iteration %d", ckpt, start_iteration)
+    else:
+        rng = [np.random.RandomState(settings.seed).get_state()]
+        with _rng_scope(rng):
+            swarm = create_swarm(n, d, options=options, bounds=unit, clamp=clamp)
+        swarm.pbest_pos = swarm.position.copy()
+        swarm.pbest_cost = np.full(n, np.inf)
+        swarm.best_pos = swarm.position[0].copy()
+        swarm.best_cost = np.inf
+
+    for iteration in range(start_iteration, settings.iterations):
+        cost = np.asarray(objective(lo + swarm.position * (hi - lo)), dtype=float)
+        if cost.shape != (n,):
+            raise OptimiseError(f"objective returned shape {cost.shape}, expected ({n},)")
+        swarm.current_cost = np.where(np.isnan(cost), np.inf, cost)
+        swarm.pbest_pos, swarm.pbest_cost = compute_pbest(swarm)
+        swarm.best_pos, swarm.best_cost = topology.compute_gbest(swarm)
+        swarm.best_pos = np.array(swarm.best_pos, copy=True)
+        with _rng_scope(rng):
+            swarm.velocity = topology.compute_velocity(swarm, clamp=clamp, vh=vh, bounds=unit)
+            swarm.position = topology.compute_position(swarm, bounds=unit, bh=bh)
+        record = IterationRecord(
+            iteration=iteration + 1,
+            best_cost=float(swarm.best_cost),
+            best_position=tuple(float(v) for v in lo + swarm.best_pos * (hi - lo)),
+            iteration_best_cost=float(np.min(swarm.current_cost)),
+            feasible_fraction=float(np.mean(swarm.current_cost < PENALTY_OFFSET)),
+            elapsed_s=time.perf_counter() - t_start,
+        )
+        history.append(record)
+        if ckpt is not None:
+            _save_checkpoint(ckpt, swarm, iteration + 1, rng[0], history, fp)
+        if on_iteration is not None:
+            on_iteration(record)
+
+    return PSORun(
+        best_position=lo + swarm.best_pos * (hi - lo),
+        best_cost=float(swarm.best_cost),
+        history=tuple(history),
+        iterations=max(settings.iterations, start_iteration),
+        resumed_from=start_iteration,
+        wall_time_s=time.perf_counter() - t_start,
+    )
