@@ -316,7 +316,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from mjleg.search.study import StudySettings, quick_settings, run_study, write_report
+    from mjleg.search.study import StudySettings, quick_settings, run_study
+    from mjleg.search.study_report import write_report
 
     gait = _load_gait_from_args(args)
     over: dict[str, Any] = {"workers": args.workers, "seed": args.seed}

@@ -10,17 +10,8 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.search.study import (
-    CASES,
-    FIGURES,
-    MOTORS,
-    PAPER,
-    TABLES,
-    StudySettings,
-    quick_settings,
-    run_study,
-    write_report,
-)
+from mjleg.search.study import CASES, MOTORS, PAPER, StudySettings, quick_settings, run_study
+from mjleg.search.study_report import FIGURES, TABLES, write_report
 from mjleg.sim.gait import default_gait
 
 

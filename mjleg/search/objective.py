@@ -119,7 +119,7 @@ def _gearhead_input_limit() -> float:
     return float(gearhead_data()["reference_gearhead"]["max_input_speed_rad_s"])
 
 
-def _check_weight(name: str, value: Any) -> float:
+def check_weight(name: str, value: Any) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -152,21 +152,21 @@ def make_problem(
     space = default_space(joint, config, motor)
     if bounds:
         space = space.with_bounds(bounds)
-    ew, pw = _check_weight("energy_weight", energy_weight), _check_weight("power_weight", power_weight)
+    ew, pw = check_weight("energy_weight", energy_weight), check_weight("power_weight", power_weight)
     if ew == 0.0 and pw == 0.0:
         raise OptimiseError("energy_weight and power_weight are both 0: the objective would be constant")
-    sv = _check_weight("supply_voltage", supply_voltage)
+    sv = check_weight("supply_voltage", supply_voltage)
     if sv == 0.0:
         raise OptimiseError("supply_voltage must be > 0")
     rel = {}
     for name, factor in (relax or {}).items():
         if name not in CONSTRAINTS:
             raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINTS)}")
-        f = _check_weight(f"relax.{name}", factor)
+        f = check_weight(f"relax.{name}", factor)
         if f < 1.0:
             raise OptimiseError(f"relax.{name} = {f:g} must be ≥ 1 (a factor on the limit)")
         rel[name] = f
-    pen = _check_weight("penalty", penalty)
+    pen = check_weight("penalty", penalty)
     if not 1e-4 <= float(timestep) <= 5e-3:
         raise OptimiseError(f"timestep = {timestep!r} s is out of range [0.0001, 0.005]")
     if not isinstance(max_strides, int) or max_strides < 1:

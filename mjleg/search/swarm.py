@@ -25,7 +25,7 @@ from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes
 from mjleg.search.objective import (
     PENALTY_OFFSET,
-    _check_weight,
+    check_weight,
 )
 
 
@@ -59,7 +59,7 @@ class PSOSettings:
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise OptimiseError(f"{name} must be an int ≥ {low}, got {v!r}")
         for name in ("inertia", "cognitive", "social"):
-            _check_weight(name, getattr(self, name))
+            check_weight(name, getattr(self, name))
         if self.velocity_clamp is not None and not (0.0 < float(self.velocity_clamp) <= 1.0):
             raise OptimiseError(f"velocity_clamp must be in (0, 1] or None, got {self.velocity_clamp!r}")
         if self.boundary not in ("reflective", "nearest"):

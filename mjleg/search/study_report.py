@@ -1,0 +1,458 @@
+"""The study's report: Tables II/III and the supply table (Markdown + CSV), the comparison with the paper's
+headline figures, Fig. 8–11 (PNG) and ``study.json``."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.search.objective import peak_filtered
+from mjleg.search.optimise import OptimisationResult
+from mjleg.search.study import (
+    CASES,
+    FIGURE_MOTOR,
+    PAPER,
+    PAPER_ABSOLUTE,
+    PAPER_NET_WORK,
+    StudyCase,
+    StudyResult,
+)
+from mjleg.sim.trace import StrideTrace
+
+
+# ------------------------------------------------------------------------------------------------ tables
+def _fmt(v: Any, spec: str = ".4g") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return "-" if not math.isfinite(v) else format(v, spec)
+    return str(v)
+
+
+def _relax_text(case: StudyCase) -> str:
+    relax = case.result.problem.relax
+    return "none" if not relax else ", ".join(f"{k} x{v:g}" for k, v in relax.items())
+
+
+def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[str]]]:
+    header = [
+        "config",
+        "motor",
+        "E_elec J",
+        "peak P_e W",
+        "K_s N·m/rad",
+        "N_red",
+        "K_p N·m/rad",
+        "theta_r deg",
+    ]
+    if joint == "knee":
+        header.append("K_p2 N·m/rad")
+    header += ["RMS tau_m mN·m", "peak u V", "peak w rad/s", "T_w peak C", "feasible", "relaxation"]
+    rows = []
+    for c in result.cases:
+        if c.joint != joint:
+            continue
+        r, m = c.result, c.result.metrics
+        p = r.design.joint(joint)
+        row = [
+            c.label,
+            c.motor,
+            _fmt(m["electrical_energy"], ".2f"),
+            _fmt(m["peak_electrical_power"], ".0f"),
+            _fmt(p.series_stiffness, ".0f"),
+            _fmt(p.reduction, ".0f"),
+            _fmt(p.parallel_stiffness, ".0f") if p.has_parallel_spring else "-",
+            _fmt(math.degrees(p.engagement_angle), ".1f") if p.has_parallel_spring else "-",
+        ]
+        if joint == "knee":
+            row.append(_fmt(p.limit_stiffness, ".0f"))
+        row += [
+            _fmt(1e3 * m["rms_motor_torque"], ".1f"),
+            _fmt(m["peak_voltage"], ".1f"),
+            _fmt(m["peak_motor_speed"], ".0f"),
+            _fmt(m["peak_winding_temperature"], ".1f"),
+            "yes" if r.feasible else "NO",
+            _relax_text(c),
+        ]
+        rows.append(row)
+    return header, rows
+
+
+def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
+    header = [
+        "combination",
+        "mode",
+        "E_batt J",
+        "RMS i_batt A",
+        "peak i_batt A",
+        "dumped J",
+        "E_elec total J",
+        "steady",
+    ]
+    rows = []
+    for s in result.supply:
+        total = s.summary["energy"]["total_electrical_energy"]
+        for key, label in (("with_transfer", "with transfer"), ("without_transfer", "without transfer")):
+            m = s.summary["supply"][key]
+            rows.append(
+                [
+                    s.name,
+                    label,
+                    _fmt(m["battery_energy"], ".2f"),
+                    _fmt(m["battery_rms_current"], ".3f"),
+                    _fmt(m["battery_peak_current"], ".2f"),
+                    _fmt(m["dumped_energy"], ".2f"),
+                    _fmt(total, ".2f"),
+                    "yes" if m["converged"] else "NO",
+                ]
+            )
+    return header, rows
+
+
+def _peak_reflected_torque(trace: StrideTrace | None, joint: str) -> float:
+    """Peak motor torque reflected to the joint, max |tau_mot · N_red| after the 10 ms periodic running mean
+    the peak power gets (:func:`mjleg.search.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque).
+    Unfiltered, it is a spike of a few ms where a parallel spring's torque has a kink (the SEA feedforward
+    accelerates the rotor through its reflected inertia)."""
+    if trace is None:
+        return math.nan
+    jt = trace.joint(joint)
+    return peak_filtered(jt.motor_torque * jt.reduction, trace.period / trace.time.size)
+
+
+def comparison(result: StudyResult) -> list[dict[str, Any]]:
+    """Our ratios against the paper's headline figures (EC30-4p designs and supply)."""
+    motor = FIGURE_MOTOR if FIGURE_MOTOR in result.settings.motors else result.settings.motors[0]
+
+    def res(j: str, c: str) -> OptimisationResult:
+        return result.case(j, c, motor).result
+
+    e = {(j, c): res(j, c).metrics["electrical_energy"] for j, c, _ in CASES}
+    sup = {s.name: s.summary["supply"] for s in result.supply}
+    ours: dict[str, tuple[float, float, str]] = {
+        "ankle_energy_lps_vs_sea": (e[("ankle", "sea")], e[("ankle", "lps")], "J"),
+        "ankle_energy_lps_vs_fss": (e[("ankle", "fss")], e[("ankle", "lps")], "J"),
+        "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")], "J harvested"),
+        "ankle_peak_torque_lps_vs_sea": (
+            _peak_reflected_torque(res("ankle", "sea").trace, "ankle"),
+            _peak_reflected_torque(res("ankle", "lps").trace, "ankle"),
+            "N·m",
+        ),
+        "ankle_peak_power_lps_vs_sea": (
+            res("ankle", "sea").metrics["peak_electrical_power"],
+            res("ankle", "lps").metrics["peak_electrical_power"],
+            "W",
+        ),
+        "knee_peak_torque_lps_vs_sea": (
+            _peak_reflected_torque(res("knee", "sea").trace, "knee"),
+            _peak_reflected_torque(res("knee", "lps").trace, "knee"),
+            "N·m",
+        ),
+        "battery_rms_current_lps_vs_sea": (
+            sup["SEA"]["with_transfer"]["battery_rms_current"],
+            sup["LPS"]["with_transfer"]["battery_rms_current"],
+            "A",
+        ),
+        "total_energy_transfer_lps_vs_sea": (
+            sup["SEA"]["with_transfer"]["battery_energy"],
+            sup["LPS"]["with_transfer"]["battery_energy"],
+            "J",
+        ),
+        "total_energy_transfer_fss_vs_sea": (
+            sup["SEA"]["with_transfer"]["battery_energy"],
+            sup["FSS"]["with_transfer"]["battery_energy"],
+            "J",
+        ),
+    }
+    rows = []
+    for key, paper in PAPER.items():
+        ref, new, unit = ours[key]
+        ratio = (
+            new / ref - 1.0 if ref and math.isfinite(ref) and math.isfinite(new) and ref != 0 else math.nan
+        )
+        pa = PAPER_ABSOLUTE.get(key)
+        rows.append(
+            {
+                "figure": key,
+                "paper_change": paper,
+                "our_change": ratio,
+                "our_reference": ref,
+                "our_value": new,
+                "unit": unit,
+                "paper_reference": pa[0] if pa else None,
+                "paper_value": pa[1] if pa else None,
+                "same_sign": bool(math.isfinite(ratio) and np.sign(ratio) == np.sign(paper)),
+            }
+        )
+    return rows
+
+
+def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
+    header = ["figure", "paper", "ours", "our values (reference -> design)", "paper values", "same sign"]
+    out = []
+    for r in rows:
+        pv = "-" if r["paper_reference"] is None else f"{r['paper_reference']:g} -> {r['paper_value']:g}"
+        out.append(
+            [
+                r["figure"],
+                f"{100 * r['paper_change']:+.0f} %",
+                "-" if not math.isfinite(r["our_change"]) else f"{100 * r['our_change']:+.0f} %",
+                f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}",
+                pv,
+                "yes" if r["same_sign"] else "no",
+            ]
+        )
+    return header, out
+
+
+# ----------------------------------------------------------------------------------------------- figures
+def _plot_joint(path: Path, result: StudyResult, joint: str, configs: Sequence[tuple[str, str]]) -> None:
+    plt = _pyplot()
+    from mjleg.electrical.energy import run_electrical
+
+    fig, axes = plt.subplots(2, len(configs), figsize=(5.5 * len(configs), 7), sharex=True, squeeze=False)
+    motor = FIGURE_MOTOR if FIGURE_MOTOR in result.settings.motors else result.settings.motors[0]
+    for col, (config, label) in enumerate(configs):
+        r = result.case(joint, config, motor).result
+        tr = r.trace
+        ax_t, ax_p = axes[0, col], axes[1, col]
+        if tr is None:
+            continue
+        jt = tr.joint(joint)
+        pct = tr.percent_stride
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            el = run_electrical(tr, r.design, stages=("drivetrain", "motor"))
+        ax_t.plot(pct, jt.gait_torque, "k", lw=2, label="gait torque")
+        ax_t.plot(pct, jt.motor_torque * jt.reduction, label="motor torque × N_red")
+        ax_t.plot(pct, jt.series_torque, "--", label="series spring")
+        if np.any(jt.parallel_torque):
+            ax_t.plot(pct, jt.parallel_torque, label="parallel spring")
+        if np.any(jt.limit_torque):
+            ax_t.plot(pct, jt.limit_torque, label="knee stop")
+        ax_t.set_title(f"{joint} {label} ({motor}){'' if r.feasible else ' - INFEASIBLE'}")
+        ax_t.set_ylabel("torque [N·m]")
+        ax_t.legend(fontsize=7)
+        ax_p.plot(pct, el["motor"].joint(joint).electrical_power, label="electrical p_e")
+        ax_p.plot(pct, el["drivetrain"].joint(joint).mechanical_power, "--", label="mechanical p_m")
+        ax_p.plot(pct, jt.gait_torque * jt.velocity, "k", lw=1, label="joint power")
+        ax_p.set_ylabel("power [W]")
+        ax_p.set_xlabel("stride [%]")
+        ax_p.legend(fontsize=7)
+        for ax in (ax_t, ax_p):
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save_fig(fig, path)
+
+
+def _pyplot() -> Any:
+    """``matplotlib.pyplot`` on the non-interactive Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save_fig(fig: Any, path: Path) -> None:
+    plt = _pyplot()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _plot_battery(path: Path, result: StudyResult) -> None:
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, key, title in (
+        (axes[0], "with_transfer", "with energy transfer"),
+        (axes[1], "without_transfer", "without energy transfer"),
+    ):
+        for s in result.supply:
+            rms = s.summary["supply"][key]["battery_rms_current"]
+            ax.plot(s.trace.percent_stride, s.battery_current[key], label=f"{s.name} (RMS {rms:.2f} A)")
+        ax.set_title(f"battery current, {title}")
+        ax.set_xlabel("stride [%]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("i_batt [A]")
+    fig.tight_layout()
+    _save_fig(fig, path)
+
+
+def _plot_total_energy(path: Path, result: StudyResult) -> None:
+    plt = _pyplot()
+    names = [s.name for s in result.supply]
+    with_t = [s.summary["supply"]["with_transfer"]["battery_energy"] for s in result.supply]
+    without = [s.summary["supply"]["without_transfer"]["battery_energy"] for s in result.supply]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.bar(x - 0.2, without, 0.4, label="without transfer")
+    ax.bar(x + 0.2, with_t, 0.4, label="with transfer")
+    minimum = sum(result.net_work.values())
+    ax.axhline(minimum, color="k", ls="--", lw=1, label=f"net joint work {minimum:.1f} J")
+    ax.set_xticks(x, names)
+    ax.set_ylabel("battery energy per stride [J]")
+    ax.set_title("total energy per configuration")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    _save_fig(fig, path)
+
+
+# ------------------------------------------------------------------------------------------------ report
+FIGURES = ("fig8_ankle.png", "fig9_knee.png", "fig10_battery_current.png", "fig11_total_energy.png")
+TABLES = ("table2_ankle", "table3_knee", "supply", "comparison")
+
+
+def _notes(result: StudyResult) -> str:
+    w = result.net_work
+    return (
+        "## Why absolute values differ from the paper\n\n"
+        f"* Gait data: our stride ({result.gait_source}) needs a net ankle work of {w['ankle']:+.1f} J and a "
+        f"net knee work of {w['knee']:+.1f} J per stride at 75 kg; the paper's data need "
+        f"+{PAPER_NET_WORK['ankle']:g} J "
+        f"and {PAPER_NET_WORK['knee']:g} J. The ankle must therefore deliver ~"
+        f"{100 * (w['ankle'] / PAPER_NET_WORK['ankle'] - 1):.0f} % more net work, which raises its energy, "
+        "RMS "
+        "torque and temperature and makes the motor constraints harder to meet; the knee has more energy "
+        "available to harvest. Compare the ratios, not the joules.\n"
+        "* Physics: our rollout is a MuJoCo simulation (SEA controller with feedback, lock state machine "
+        "driven "
+        "by MuJoCo contacts, discrete-time springs), not the paper's closed-form model; lock timing and the "
+        "spring engagement therefore differ in detail.\n"
+        "* Constraints: we add the winding temperature and the gearhead input speed (maxon GP 32 HP, "
+        "8000 rpm, "
+        "applied when N_red > 150) to the paper's voltage, RMS torque and speed limits, so fewer designs are "
+        "feasible; designs marked NO are the least-violating ones found.\n"
+        "* Budget: the study's swarm and iteration counts are given in the header; the quick mode is far "
+        "from "
+        "converged and its numbers only show that the pipeline works.\n"
+        "* The peak torque compared is the motor torque reflected to the joint, max |tau_mot · N_red|, and "
+        "the peak power the peak absolute electrical power of the joint's motor, both after a 10 ms periodic "
+        "running mean (unfiltered, the torque is dominated by spikes of a few ms where a parallel spring's "
+        "torque has a kink).\n"
+        "* The knee-harvest ratio is only meaningful when both knee designs harvest (negative E_elec); when "
+        "the SEA+FSS design consumes, or harvests almost nothing, the percentage is not comparable with the "
+        "paper's +38 %.\n"
+    )
+
+
+def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
+    """Write the report directory; returns ``{file name: path}`` of everything written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+
+    def put(name: str, text: str) -> None:
+        written[name] = atomic_write_text(out / name, text)
+
+    tables = {
+        "table2_ankle": _joint_rows(result, "ankle"),
+        "table3_knee": _joint_rows(result, "knee"),
+        "supply": _supply_rows(result),
+    }
+    comp_rows = comparison(result)
+    tables["comparison"] = _comparison_table(comp_rows)
+    for name, (header, rows) in tables.items():
+        put(f"{name}.md", _markdown(header, rows))
+        put(f"{name}.csv", _csv(header, rows))
+    put("comparison_raw.csv", _csv(list(comp_rows[0]), [list(r.values()) for r in comp_rows]))
+    _plot_joint(out / FIGURES[0], result, "ankle", [("sea", "SEA"), ("fss", "FSS+SEA"), ("lps", "LPS+SEA")])
+    _plot_joint(out / FIGURES[1], result, "knee", [("sea", "SEA+FSS"), ("lps", "LPS+SEA")])
+    _plot_battery(out / FIGURES[2], result)
+    _plot_total_energy(out / FIGURES[3], result)
+    written.update({f: out / f for f in FIGURES})
+    s = result.settings
+    infeasible = [c.key for c in result.cases if not c.result.feasible]
+    relaxed = [
+        f"{c.key} ({_relax_text(c)})" for c in result.cases if c.result.problem.relax and c.result.feasible
+    ]
+    parts = [
+        "# mjleg study: the paper's optimisations and supply comparison\n",
+        f"PSO {s.swarm_size} particles × {s.iterations} iterations, seed {s.seed}, timestep "
+        f"{1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and {s.power_weight:g}/W; relaxation steps "
+        f"{list(map(dict, s.relax_steps))}; "
+        f"wall time {result.wall_time_s:.0f} s.\n",
+        f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
+        f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
+        "## Table II equivalent: ankle (energy consumed per stride)\n",
+        _markdown(*tables["table2_ankle"]),
+        "## Table III equivalent: knee (negative energy = harvested)\n",
+        _markdown(*tables["table3_knee"]),
+        "## Supply (EC30-4p at both joints)\n",
+        _markdown(*tables["supply"]),
+        "## Comparison with the paper's headline figures\n",
+        _markdown(*tables["comparison"]),
+        _notes(result),
+        "## Figures\n",
+        *(f"![{f}]({f})\n" for f in FIGURES),
+    ]
+    put("report.md", "\n".join(parts))
+    payload = {
+        "settings": {**dataclasses.asdict(s), "relax_steps": [dict(r) for r in s.relax_steps]},
+        "wall_time_s": result.wall_time_s,
+        "net_work_J": result.net_work,
+        "cases": [
+            {
+                "joint": c.joint,
+                "config": c.config,
+                "label": c.label,
+                "motor": c.motor,
+                "attempts": [{"relax": a, "feasible": f} for a, f in c.attempts],
+                "result": c.result.to_dict(),
+            }
+            for c in result.cases
+        ],
+        "supply": [
+            {
+                "name": sc.name,
+                "design": sc.design.to_dict(),
+                "supply": _clean(sc.summary.get("supply", {})),
+                "energy": _clean(sc.summary.get("energy", {})),
+            }
+            for sc in result.supply
+        ],
+        "comparison": [_clean(r) for r in comp_rows],
+    }
+    put("study.json", json.dumps(payload, indent=2, allow_nan=False))
+    return written
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
