@@ -1,0 +1,78 @@
+"""``mjleg check-lock``: the overcenter lock's timing against the foot contact (exit 1 if a criterion fails)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from mjleg.cli.common import (
+    add_design_args,
+    add_gait_args,
+    load_design_from_args,
+    load_gait_from_args,
+    parse_value,
+    recorder,
+)
+from mjleg.errors import MjlegError
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``mjleg check-lock`` on the subparsers ``sub``."""
+    p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; "
+                                          "exit 1 if a criterion fails")
+    add_design_args(p)
+    add_gait_args(p)
+    p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
+    p.add_argument("--rrd", type=Path, default=None,
+                   help="write a Rerun recording of the checked stride with the check's events here")
+    p.add_argument("--shift-ms", type=float, default=10.0,
+                   help="rerun with the heel-contact signal advanced and delayed by this [ms] "
+                        "(default 10; 0: off)")
+    p.add_argument("--threshold", dest="thresholds", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a criterion threshold, e.g. --threshold unload_threshold=2 (repeatable; "
+                        "see docs/check-lock.md)")
+    p.set_defaults(func=run)
+
+
+def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` pairs of :class:`mjleg.checks.lock_timing.CheckLockSettings` fields."""
+    import dataclasses
+
+    from mjleg.checks.lock_timing import CheckLockSettings
+
+    fields = {f.name for f in dataclasses.fields(CheckLockSettings)}
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in fields:
+            raise MjlegError(f"--threshold {item!r}: expected NAME=VALUE with NAME one of {sorted(fields)}")
+        out[key] = parse_value(value)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from mjleg.checks.lock_timing import CheckLockSettings, check_lock, format_report, report_dict
+    from mjleg.files import atomic_write_text
+
+    gait = load_gait_from_args(args)
+    design = load_design_from_args(args)
+    try:
+        settings = CheckLockSettings(**_parse_thresholds(args.thresholds))
+    except TypeError as exc:
+        raise MjlegError(f"--threshold: {exc}") from None
+    shifts = () if args.shift_ms == 0 else (-abs(args.shift_ms), abs(args.shift_ms))
+    report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=args.timestep)
+    print(format_report(report))
+    if args.json is not None:
+        atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))
+        print(f"report written to {args.json}")
+    if args.rrd is not None:
+        from mjleg.checks.lock_timing import rerun_entries
+
+        record = recorder()
+        record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report))
+        print(f"recording written to {args.rrd}")
+    return 0 if report.passed else 1

@@ -1,0 +1,98 @@
+"""Arguments and loaders shared by the subcommands (gait, design, workers, relaxations, Rerun recorder)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from mjleg.errors import MjlegError
+
+
+def add_gait_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gait", type=Path, default=None,
+                   help="stride CSV (default: embedded Winter 2009 stride)")
+    p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
+    p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
+    p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
+    p.add_argument("--cutoff", type=float, default=None,
+                   help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
+    p.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo timestep [s] (default 0.001)")
+
+
+def add_design_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("design", nargs="?", type=Path, default=None,
+                   help="design file (TOML or JSON with [knee] and [ankle] tables; "
+                        "default: built-in LPS design)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
+                   help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
+
+
+def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
+    from mjleg.sim.gait import DEFAULT_CUTOFF_HZ, load_gait
+
+    cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
+    return load_gait(args.gait, subject_mass_kg=args.mass, period_s=args.period, data_mass_kg=args.data_mass,
+                     cutoff_hz=cutoff)
+
+
+def parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.params.LegDesign
+    from mjleg.params import LegDesign, default_design, load_design
+
+    design = default_design() if args.design is None else load_design(args.design)
+    if args.overrides:
+        data = design.to_dict()
+        for item in args.overrides:
+            key, sep, value = item.partition("=")
+            joint, dot, field = key.partition(".")
+            if not sep or not dot or joint not in data:
+                raise MjlegError(f"--set {item!r}: expected JOINT.FIELD=VALUE with JOINT knee or ankle")
+            if field not in data[joint] or field == "joint":
+                raise MjlegError(f"--set {item!r}: unknown field {field!r}; allowed: "
+                                 f"{sorted(k for k in data[joint] if k != 'joint')}")
+            data[joint][field] = parse_value(value)
+        design = LegDesign.from_dict(data, source="--set")
+    return design
+
+
+def recorder() -> Any:
+    """:func:`viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing."""
+    try:
+        from viz.recorder import record_stride
+    except ImportError as exc:
+        raise MjlegError(f"--rrd needs the viz package and rerun-sdk ({exc})") from None
+    return record_stride
+
+
+def parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
+    """``NAME=F1[,F2...]`` pairs (constraint name and relaxation factors)."""
+    out: dict[str, list[float]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            factors = [float(v) for v in value.split(",")] if sep else []
+        except ValueError:
+            factors = []
+        if not key or not factors:
+            raise MjlegError(
+                f"{flag} {item!r}: expected CONSTRAINT=FACTOR[,FACTOR...], e.g. rms_torque=1.2,1.4")
+        out[key] = factors
+    return out
+
+
+def cpus() -> int:
+    """CPUs this process may run on (the default worker count)."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # not Linux
+        return max(os.cpu_count() or 1, 1)
