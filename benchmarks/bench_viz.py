@@ -16,10 +16,11 @@ import time
 import warnings
 from pathlib import Path
 
+from mjleg.viz import RERUN_VERSION, record_stride
+
 from mjleg.params import default_design
 from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
-from viz import RERUN_VERSION, record_stride
 
 
 def main() -> None:

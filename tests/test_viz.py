@@ -11,14 +11,21 @@ import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
+from mjleg.viz import (  # noqa: E402
+    TIMELINE_FRAME,
+    TIMELINE_PERCENT,
+    TIMELINE_TIME,
+    EntityPaths,
+    RecordingError,
+    record_stride,
+)
+from mjleg.viz.poses import quat_wxyz_to_xyzw  # noqa: E402
 from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path).store() -> LazyStore
 
 from mjleg.errors import MjlegError  # noqa: E402
 from mjleg.params import default_design  # noqa: E402
 from mjleg.sim.gait import default_gait  # noqa: E402
 from mjleg.sim.rollout import simulate_design, thigh_pose  # noqa: E402
-from viz import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths, RecordingError, record_stride  # noqa: E402
-from viz.poses import quat_wxyz_to_xyzw  # noqa: E402
 
 STRIDES = 2
 BODIES = ("thigh", "shank", "knee_rotor", "knee_carriage", "ankle_rotor", "ankle_carriage", "foot")

@@ -66,9 +66,9 @@ def load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns m
 
 
 def recorder() -> Any:
-    """:func:`viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing."""
+    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing."""
     try:
-        from viz.recorder import record_stride
+        from mjleg.viz.recorder import record_stride
     except ImportError as exc:
         raise MjlegError(f"--rrd needs the viz package and rerun-sdk ({exc})") from None
     return record_stride
