@@ -4,7 +4,8 @@ Run:  python benchmarks/bench_optimise.py [--legs 20 40] [--iterations 100] [--f
 
 Figures (printed, and written as JSON with --json):
 
-* particle-strides/s of :func:`mjleg.sim.rollout.simulate` on a bank of N legs (one leg per particle, built as the
+* particle-strides/s of :func:`mjleg.sim.rollout.simulate` on a bank of N legs (one leg per particle, built
+as the
   optimiser builds it: no geoms, only the ankle's actuation unit), counting every simulated stride (warm-up
   from the swing peak + 1 measuring + ``max_strides`` = 2.3 strides with the optimiser's ``max_strides = 1``),
   and of the objective (rollout + electrical metrics of every particle);

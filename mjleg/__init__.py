@@ -5,7 +5,8 @@ Packages, lowest layer first (each may import only the layers below it; ``tests/
 * foundations: :mod:`mjleg.errors`, :mod:`mjleg.params` (designs), :mod:`mjleg.options`, :mod:`mjleg.motors`
   (the motor catalogue; the MuJoCo model needs rotor inertias), :mod:`mjleg.files` (atomic outputs);
 * :mod:`mjleg.sim`: gait → MuJoCo model → overcenter lock → rollout → stride trace;
-* :mod:`mjleg.electrical`: the plugin pipeline on a stride's actuator forces (drivetrain, motor, thermal, supply);
+* :mod:`mjleg.electrical`: the plugin pipeline on a stride's actuator forces (drivetrain, motor, thermal,
+supply);
 * :mod:`mjleg.search` (design space, objective, PSO, study) and :mod:`mjleg.checks` (lock timing);
 * :mod:`mjleg.viz` (Rerun recordings; the repository's ``viz/`` folder) and :mod:`mjleg.cli` on top.
 """
@@ -24,7 +25,8 @@ __version__ = "0.1.0"
 class _SourceVizFinder(importlib.abc.MetaPathFinder):
     """Finds ``mjleg.viz`` in a source checkout, where it is the repository's top-level ``viz/`` folder.
 
-    Wheels ship that folder as ``mjleg/viz`` (``pyproject.toml``, force-include), so this finder only acts when
+    Wheels ship that folder as ``mjleg/viz`` (``pyproject.toml``, force-include), so this finder only acts
+    when
     the package has no ``viz`` subfolder of its own.
     """
 

@@ -47,9 +47,10 @@ def test_bad_gait_file_exits_2(tmp_path, capsys):
 
 
 def test_core_modules_do_not_import_rerun_or_viz():
-    code = ("import sys, mjleg, mjleg.sim.gait, mjleg.sim.model, mjleg.sim.lock, mjleg.sim.rollout, mjleg.params, "
-            "mjleg.sim.trace; "
-            "bad = [m for m in sys.modules if m.split('.')[0] in ('rerun', 'viz') or m.startswith('mjleg.viz')]; "
+    code = ("import sys, mjleg, mjleg.sim.gait, mjleg.sim.model, mjleg.sim.lock, mjleg.sim.rollout, "
+            "mjleg.params, mjleg.sim.trace; "
+            "bad = [m for m in sys.modules "
+            "if m.split('.')[0] in ('rerun', 'viz') or m.startswith('mjleg.viz')]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
 

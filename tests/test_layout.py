@@ -4,7 +4,8 @@ Layers, lowest first (a module may import its own layer and the ones below, neve
 packages do not import each other):
 
 0. foundations: ``mjleg`` itself, ``mjleg.errors``, ``params``, ``options``, ``motors``, ``files``
-1. ``mjleg.sim``  2. ``mjleg.electrical``  3. ``mjleg.search`` | ``mjleg.checks``  4. ``mjleg.viz``  5. ``mjleg.cli``
+1. ``mjleg.sim``  2. ``mjleg.electrical``  3. ``mjleg.search`` | ``mjleg.checks``  4. ``mjleg.viz``  5.
+``mjleg.cli``
 """
 
 from __future__ import annotations
@@ -98,7 +99,9 @@ def test_every_import_goes_down_the_layers():
 
 
 def test_no_import_cycle():
-    graph = {n: {resolve(t) for t in imports_of(n, p, top_level_only=True)} - {None, n} for n, p in MODULES.items()}
+    graph = {
+        n: {resolve(t) for t in imports_of(n, p, top_level_only=True)} - {None, n} for n, p in MODULES.items()
+    }
     # A package's __init__ is imported before its submodules: an edge to the parent package is not a cycle.
     state: dict[str, int] = {}
     stack: list[str] = []
@@ -138,8 +141,8 @@ def test_every_module_is_small():
 
 @pytest.mark.timeout(240)
 def test_the_wheel_ships_viz_inside_the_namespace(tmp_path):
-    """The built wheel has ``mjleg/viz`` and ``mjleg/_models`` and no top-level ``viz``; imported from the wheel's
-    files (not the source tree), ``mjleg.viz`` is the wheel's copy."""
+    """The built wheel has ``mjleg/viz`` and ``mjleg/_models`` and no top-level ``viz``; imported from the
+    wheel's files (not the source tree), ``mjleg.viz`` is the wheel's copy."""
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
                     str(tmp_path), str(ROOT)], check=True, timeout=200, capture_output=True)
     wheel = next(tmp_path.glob("mjleg-*.whl"))

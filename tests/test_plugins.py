@@ -72,8 +72,9 @@ def test_builtin_stages_come_from_the_entry_point_group():
 def test_core_imports_no_stage_by_name():
     code = (
         "import sys, mjleg.electrical.pipeline, mjleg.electrical.energy; "
-        "print([m for m in ('mjleg.electrical.drivetrain','mjleg.electrical.motor','mjleg.electrical.thermal','mjleg.electrical.supply',"
-        "'mjleg.electrical.metrics') if m in sys.modules])"
+        "print([m for m in ('mjleg.electrical.drivetrain', 'mjleg.electrical.motor', "
+        "'mjleg.electrical.thermal', 'mjleg.electrical.supply', 'mjleg.electrical.metrics') "
+        "if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

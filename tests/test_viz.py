@@ -257,7 +257,8 @@ def test_bad_options(replay, tmp_path):
 
 def test_core_never_imports_rerun():
     code = (
-        "import sys, mjleg, mjleg.sim.rollout, mjleg.sim.model, mjleg.sim.gait, mjleg.sim.lock, mjleg.sim.trace, mjleg.cli; "
+        "import sys, mjleg, mjleg.sim.rollout, mjleg.sim.model, mjleg.sim.gait, mjleg.sim.lock, "
+        "mjleg.sim.trace, mjleg.cli; "
         "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if 'rerun' in m)"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -292,7 +292,8 @@ def pipeline_arrays(electrical: Any) -> dict[str, np.ndarray]:
     """Named arrays of a plugin-pipeline result, found defensively.
 
     Accepts ``None`` (no arrays), a mapping ``{name: array}``, or any object with an ``arrays()`` method (the
-    :class:`mjleg.electrical.pipeline.PipelineResult` gives ``"<stage>/<joint or mode>/<quantity>"``) or an ``arrays``
+    :class:`mjleg.electrical.pipeline.PipelineResult` gives ``"<stage>/<joint or mode>/<quantity>"``) or an
+    ``arrays``
     mapping attribute. Anything else gives no arrays (logged at WARNING level).
     """
     if electrical is None:
@@ -509,7 +510,8 @@ def record_stride(
         trace: one periodic stride from :func:`mjleg.sim.rollout.simulate_design`.
         design: the design the trace was simulated with (model, metadata).
         gait: the gait it was simulated on (thigh pose, hip progression, source).
-        electrical: plugin-pipeline result (e.g. :func:`mjleg.electrical.energy.run_electrical`), a mapping of arrays, or
+        electrical: plugin-pipeline result (e.g. :func:`mjleg.electrical.energy.run_electrical`), a mapping
+        of arrays, or
             ``None``; its per-joint arrays are recorded when present (see :func:`pipeline_arrays`).
         strides: strides laid end to end (>= 1); the 3D leg advances ``gait.stride_length`` per stride.
         spawn: also spawn a local viewer and stream to it (needs a display).
@@ -519,7 +521,8 @@ def record_stride(
         paths: entity paths; default :class:`~viz.paths.EntityPaths`.
         notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]),
             ``path`` (entity path), ``text`` and ``level`` attributes, e.g.
-            :func:`mjleg.checks.lock_timing.rerun_entries`; logged as ``TextLog`` rows in every recorded stride.
+            :func:`mjleg.checks.lock_timing.rerun_entries`; logged as ``TextLog`` rows in every recorded
+            stride.
 
     Returns:
         The path written.

@@ -134,7 +134,8 @@ def check_lock(
         design: the design to check.
         gait: the reference stride.
         settings: thresholds; default :class:`CheckLockSettings`.
-        rollout_settings: rollout and lock-logic settings; default :class:`~mjleg.sim.rollout.RolloutSettings`.
+        rollout_settings: rollout and lock-logic settings; default
+        :class:`~mjleg.sim.rollout.RolloutSettings`.
         shifts_ms: heel-contact signal shifts for the sensitivity rows [ms] (positive: delayed); ``()`` skips.
         heel_shift_ms: shift of the heel-contact signal the lock sees in the checked rollout itself [ms], e.g.
             to model a late contact detector; the criteria are judged against the unshifted MuJoCo contact.
@@ -169,7 +170,8 @@ def check_lock(
         rows.append(
             SensitivityRow(
                 shift_ms=float(shift),
-                applied_shift=(steps_of_ms(total, tr.timestep) - steps_of_ms(heel_shift_ms, tr.timestep)) * tr.timestep,
+                applied_shift=(steps_of_ms(total, tr.timestep) - steps_of_ms(heel_shift_ms, tr.timestep))
+                * tr.timestep,
                 transitions=trans,
                 time_changes=_time_changes(transitions, trans, tr.period),
                 criteria=crit,

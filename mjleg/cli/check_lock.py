@@ -1,4 +1,5 @@
-"""``mjleg check-lock``: the overcenter lock's timing against the foot contact (exit 1 if a criterion fails)."""
+"""``mjleg check-lock``: the overcenter lock's timing against the foot contact (exit 1 if a criterion
+fails)."""
 
 from __future__ import annotations
 

@@ -66,7 +66,8 @@ def load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns m
 
 
 def recorder() -> Any:
-    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing."""
+    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is
+    missing."""
     try:
         from mjleg.viz.recorder import record_stride
     except ImportError as exc:

@@ -1,7 +1,8 @@
 """Electrical energy report: run the default post-processing pipeline on a trace and present its figures.
 
 This is the entry point for the CLI (``mjleg replay``). The stages are chosen by *name* from the plugin
-registry (:mod:`mjleg.electrical.pipeline`); the report reads results through their summary dictionaries, so a stage
+registry (:mod:`mjleg.electrical.pipeline`); the report reads results through their summary dictionaries, so
+a stage
 replaced by a user's plugin with the same summary keys is reported the same way.
 """
 

@@ -1,6 +1,7 @@
 """Plugin pipeline that post-processes a rollout trace: stage protocol, registry, discovery and runner.
 
-A *stage* reads the :class:`~mjleg.sim.trace.StrideTrace`, the :class:`~mjleg.params.LegDesign`, the joint motors
+A *stage* reads the :class:`~mjleg.sim.trace.StrideTrace`, the :class:`~mjleg.params.LegDesign`, the joint
+motors
 and the results of the stages it requires, and returns its own frozen result dataclass. Stages are found in
 a process-wide registry that is filled from the Python entry-point group ``mjleg.plugins`` (the built-in
 stages are registered through this project's own ``pyproject.toml``), so a user's package can add or replace a

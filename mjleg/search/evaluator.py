@@ -1,4 +1,5 @@
-"""The batched MuJoCo objective: a swarm written into one bank of legs per worker process, rolled out together."""
+"""The batched MuJoCo objective: a swarm written into one bank of legs per worker process, rolled out
+together."""
 
 from __future__ import annotations
 

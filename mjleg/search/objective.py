@@ -4,9 +4,11 @@ Objective (minimised, dimensionless)::
 
     J = energy_weight · E_elec + power_weight · P_peak
 
-with E_elec the electrical energy per stride of the optimised joint [J] (> 0 consumed; < 0 harvested) and P_peak
+with E_elec the electrical energy per stride of the optimised joint [J] (> 0 consumed; < 0 harvested) and
+P_peak
 the filtered peak absolute electrical power [W]; the weights are in 1/J and 1/W. A particle violating any
-constraint costs ``PENALTY_OFFSET + penalty · Σ r_c`` with ``r_c = value/limit − 1`` the relative excess, so every
+constraint costs ``PENALTY_OFFSET + penalty · Σ r_c`` with ``r_c = value/limit − 1`` the relative excess, so
+every
 feasible particle beats every infeasible one (see :mod:`mjleg.search.optimise` for the constraint list).
 """
 
@@ -61,7 +63,8 @@ class Problem:
         relax: ``{constraint name: factor ≥ 1}`` multiplying that constraint's limit.
         penalty: weight of the summed relative violation of an infeasible particle [-].
         timestep: MuJoCo timestep of the rollouts [s].
-        max_strides: measured strides of each rollout (:class:`~mjleg.sim.rollout.RolloutSettings`); 1 (default):
+        max_strides: measured strides of each rollout (:class:`~mjleg.sim.rollout.RolloutSettings`); 1
+        (default):
             a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
             makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
     """

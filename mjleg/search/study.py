@@ -8,7 +8,8 @@ optimisation with no feasible design is rerun with the RMS-torque limit relaxed 
 and +40 %, :attr:`StudySettings.relax_steps`); the report says which relaxation each design needed, and flags
 designs that stay infeasible (the least-violating design is then reported).
 
-Then the supply model (:mod:`mjleg.electrical.supply`, through :func:`mjleg.electrical.energy.run_electrical`) runs on the
+Then the supply model (:mod:`mjleg.electrical.supply`, through
+:func:`mjleg.electrical.energy.run_electrical`) runs on the
 combinations of best designs with the EC30-4p at both joints (the paper's Fig. 10–11): SEA (ankle SEA + knee
 SEA+FSS), FSS (ankle FSS+SEA + knee SEA+FSS) and LPS (ankle LPS+SEA + knee LPS+SEA), with and without energy
 transfer.

@@ -9,7 +9,8 @@ Per MuJoCo step (all legs of a bank at once):
    :mod:`mjleg.sim.model`);
 4. ``mj_step2`` solves the constraints (lock/follow equalities, knee stop), applies the motor actuator
    (feedforward + PD, see below) and integrates the rotors and carriages;
-5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the joint motion and
+5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the joint motion
+and
    the spring load, and toggles the equalities (``data.eq_active``) for the next step.
 
 Motor controller (an SEA torque controller): the series spring must deliver
