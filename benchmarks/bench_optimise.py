@@ -149,7 +149,7 @@ def timestep_check(n: int = 12) -> dict[str, dict[str, float]]:
         "electrical_energy",
         "peak_electrical_power",
         "peak_voltage",
-        "rms_motor_torque",
+        "rms_lossy_motor_torque",
         "peak_motor_speed",
     )
     for joint, config in (("ankle", "sea"), ("ankle", "lps"), ("knee", "lps")):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError",
+    "LimitsError",
 ]
 
 
@@ -37,3 +38,7 @@ class PluginError(MjlegError, RuntimeError):
 
 class OptimiseError(MjlegError, ValueError):
     """Bad optimiser settings (bounds, weights, swarm size) or no feasible design."""
+
+
+class LimitsError(OptimiseError):
+    """An unknown limit set, or a relaxation naming a constraint the set does not hold or a factor < 1."""

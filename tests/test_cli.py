@@ -20,7 +20,7 @@ def test_replay_writes_summary_and_trace(tmp_path, capsys):
     summary = json.loads(js.read_text())
     trace = StrideTrace.load(out)
     ankle = summary["joints"]["ankle"]
-    assert ankle["peak_motor_torque_Nm"] == float(np.max(np.abs(trace.ankle.motor_torque)))
+    assert ankle["peak_actuator_torque_lossless_Nm"] == float(np.max(np.abs(trace.ankle.motor_torque)))
     assert ankle["torque_error_rms_percent_of_peak"] < 1.0
     assert [e["to"] for e in ankle["lock_events"]] == ["locked", "free", "armed"]
     assert not list(tmp_path.glob(".*.tmp"))  # no temporary files left behind

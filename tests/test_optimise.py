@@ -13,6 +13,7 @@ from mjleg.errors import OptimiseError
 from mjleg.params import Config, JointName
 from mjleg.search.optimise import (
     CONSTRAINTS,
+    LIMIT_SETS,
     PENALTY_OFFSET,
     DesignSpace,
     Parameter,
@@ -118,9 +119,11 @@ def _metrics(**over):
         electrical_energy=[50.0],
         peak_electrical_power=[300.0],
         peak_voltage=[20.0],
-        rms_motor_torque=[0.05],
+        rms_lossy_motor_torque=[0.05],
         peak_motor_speed=[700.0],
         peak_winding_temperature=[80.0],
+        rms_gearhead_torque=[0.2],
+        peak_gearhead_torque=[0.5],
         reduction=[300.0],
     )
     base.update(over)
@@ -135,16 +138,18 @@ def test_cost_is_objective_when_feasible_and_penalised_otherwise():
     cost_h, _, _ = evaluate_cost(p, _metrics(electrical_energy=[-10.0]))
     assert cost_h[0] == pytest.approx(-10.0 + 3.0)
     # 10 % over the RMS torque limit: infeasible, ranked by the relative violation
-    over = _metrics(rms_motor_torque=[0.0946 * 1.1])
+    over = _metrics(rms_lossy_motor_torque=[0.0946 * 1.1])
     c1, _, v1 = evaluate_cost(p, over)
     assert v1[0] == pytest.approx(0.1) and c1[0] == pytest.approx(PENALTY_OFFSET + 100.0 * 0.1)
     # ... and feasible again with the limit relaxed by 20 %
     relaxed = make_problem("ankle", "lps", "EC30-4p", relax={"rms_torque": 1.2})
     assert evaluate_cost(relaxed, over)[2][0] == 0.0
-    # the gearhead input-speed limit applies only with a gearhead (N_red > 150)
+    # the gearhead input-speed limit is in the strict set only, and applies only with a gearhead (N_red > 150)
     fast = _metrics(peak_motor_speed=[1000.0])
-    assert evaluate_cost(p, fast)[2][0] > 0.0
-    assert evaluate_cost(p, fast | {"reduction": np.array([150.0])})[2][0] == 0.0
+    assert evaluate_cost(p, fast)[2][0] == 0.0
+    strict = make_problem("ankle", "lps", "EC30-4p", limits="strict")
+    assert evaluate_cost(strict, fast)[2][0] == pytest.approx(1000.0 / 837.76 - 1.0)
+    assert evaluate_cost(strict, fast | {"reduction": np.array([150.0])})[2][0] == 0.0
     # a failed rollout is the worst
     bad = evaluate_cost(p, _metrics(electrical_energy=[math.inf]))[0][0]
     assert bad > c1[0]
@@ -264,7 +269,8 @@ def test_optimise_small_run_reports_and_is_worker_independent(gait, tmp_path):
     one = optimise(problem, gait, settings=s, workers=1, log_path=tmp_path / "log.jsonl")
     two = optimise(problem, gait, settings=s, workers=2)
     assert one.parameters == two.parameters and one.cost == two.cost
-    assert [c.name for c in one.constraints] == list(CONSTRAINTS)
+    assert [c.name for c in one.constraints] == list(LIMIT_SETS["paper"])
+    assert set(LIMIT_SETS["strict"]) <= set(CONSTRAINTS)
     for c in one.constraints:
         assert c.margin == pytest.approx(c.limit - c.value) or not math.isfinite(c.limit)
         assert c.satisfied == (c.value <= c.limit)
@@ -407,7 +413,7 @@ def test_objective_metrics_agree_with_the_electrical_plugins(rollout):
         assert m["electrical_energy"] == pytest.approx(stride_integral(motor.electrical_power, dt), rel=1e-12)
         assert m["mechanical_energy"] == pytest.approx(stride_integral(drive.mechanical_power, dt), rel=1e-12)
         assert m["peak_voltage"] == pytest.approx(peak_abs(motor.voltage), rel=1e-12)
-        assert m["rms_motor_torque"] == pytest.approx(rms(drive.motor_torque), rel=1e-12)
+        assert m["rms_lossy_motor_torque"] == pytest.approx(rms(drive.motor_torque), rel=1e-12)
         assert m["peak_motor_speed"] == pytest.approx(peak_abs(trace.joint(joint).motor_speed), rel=1e-12)
         assert m["peak_electrical_power_raw"] == pytest.approx(peak_abs(motor.electrical_power), rel=1e-12)
         assert m["peak_electrical_power"] <= m["peak_electrical_power_raw"]

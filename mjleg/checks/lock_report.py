@@ -139,6 +139,10 @@ def format_report(report: LockCheckReport) -> str:
         _sensitivity_lines(report),
         [verdict],
     ]
+    if report.feasibility:
+        from mjleg.electrical.feasibility import format_verdicts
+
+        parts.append([format_verdicts(report.feasibility)])
     return "\n\n".join("\n".join(p) for p in parts)
 
 
@@ -201,6 +205,10 @@ def report_dict(report: LockCheckReport) -> dict[str, Any]:
         "transitions": [_transition_dict(t, p) for t in report.transitions],
         "criteria": [_criterion_dict(c) for c in report.criteria],
         "energy": _energy_dict(report.energy),
+        "limits": None if not report.feasibility else next(iter(report.feasibility.values())).limits,
+        "feasibility": None
+        if report.feasibility is None
+        else {j: v.to_dict() for j, v in report.feasibility.items()},
         "arming_window_ms": None
         if report.arming_window is None
         else {"advance": 1e3 * report.arming_window.advance, "delay": 1e3 * report.arming_window.delay},

@@ -55,6 +55,7 @@ from mjleg.checks.lock_types import (
     StrideEnergy,
     criterion_key,
 )
+from mjleg.electrical.feasibility import LimitSet, Verdict, design_feasibility
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait
 from mjleg.sim.model import JOINTS, build_model
@@ -127,6 +128,7 @@ def check_lock(
     heel_shift_ms: float = 0.0,
     timestep: float = 1e-3,
     electrical: bool = True,
+    limits: LimitSet | None = None,
 ) -> LockCheckReport:
     """Check the lock timing of ``design`` on ``gait`` (one rollout, plus one per shift).
 
@@ -140,7 +142,9 @@ def check_lock(
         heel_shift_ms: shift of the heel-contact signal the lock sees in the checked rollout itself [ms], e.g.
             to model a late contact detector; the criteria are judged against the unshifted MuJoCo contact.
         timestep: MuJoCo timestep [s].
-        electrical: also compute the electrical energy per stride (the electrical pipeline).
+        electrical: also compute the electrical energy per stride and the design's feasibility verdict (the
+            electrical pipeline).
+        limits: limit set of the verdict (default ``paper``, :func:`mjleg.electrical.feasibility.limit_set`).
 
     Returns:
         The report; ``report.passed`` is ``False`` if any applicable criterion failed.
@@ -195,4 +199,18 @@ def check_lock(
         heel_shift_ms=float(heel_shift_ms),
         settings=settings,
         trace=trace,
+        feasibility=_feasibility(trace, design, limits) if electrical else None,
     )
+
+
+def _feasibility(trace: StrideTrace, design: LegDesign, limits: LimitSet | None) -> dict[str, Verdict]:
+    """The verdict replay gives (:func:`mjleg.electrical.feasibility.design_feasibility`) of the checked stride."""
+    import warnings
+
+    from mjleg.electrical.energy import run_electrical, summary_dict
+    from mjleg.electrical.pipeline import resolve_motors
+
+    with warnings.catch_warnings():  # the verdict states what the warnings would (voltage, temperature)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        summary = summary_dict(run_electrical(trace, design))
+    return design_feasibility(trace, summary, resolve_motors(design), limits)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 
+from mjleg.electrical.feasibility import Verdict
 from mjleg.errors import DesignError
 from mjleg.params import check_range
 from mjleg.sim.trace import StrideTrace
@@ -222,6 +224,8 @@ class LockCheckReport:
         heel_shift_ms: shift of the heel-contact signal in the checked (base) rollout [ms], normally 0.
         settings: thresholds used.
         trace: the checked stride.
+        feasibility: the design's verdict per joint under the limit set checked (``None``: electrical
+            figures not requested); a feasibility verdict does not change :attr:`passed` (lock timing).
     """
 
     period: float
@@ -236,6 +240,7 @@ class LockCheckReport:
     heel_shift_ms: float
     settings: CheckLockSettings
     trace: StrideTrace = dataclasses.field(repr=False, compare=False)
+    feasibility: Mapping[str, Verdict] | None = None
 
     @property
     def passed(self) -> bool:

@@ -12,6 +12,8 @@ from typing import Any
 from mjleg.cli.common import (
     add_design_args,
     add_gait_args,
+    add_limits_args,
+    limits_from_args,
     load_design_from_args,
     load_gait_from_args,
     parse_value,
@@ -26,6 +28,7 @@ def add_parser(sub: Any) -> None:
                                           "exit 1 if a criterion fails")
     add_design_args(p)
     add_gait_args(p)
+    add_limits_args(p, relax=True)
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--rrd", type=Path, default=None,
                    help="write a Rerun recording of the checked stride with the check's events here")
@@ -65,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
     except TypeError as exc:
         raise MjlegError(f"--threshold: {exc}") from None
     shifts = () if args.shift_ms == 0 else (-abs(args.shift_ms), abs(args.shift_ms))
-    report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=args.timestep)
+    report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=args.timestep,
+                        limits=limits_from_args(args))
     print(format_report(report))
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, cpus, load_gait_from_args, parse_relax
+from mjleg.cli.common import add_gait_args, add_limits_args, cpus, load_gait_from_args, parse_relax
 
 
 def add_parser(sub: Any) -> None:
@@ -26,8 +26,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
     p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
                    help="override a parameter's bounds (SI units, rad), e.g. ankle.series_stiffness=200:2000")
+    add_limits_args(p)
     p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
-                   help="multiply a constraint's limit, e.g. rms_torque=1.2 (repeatable)")
+                   help="multiply a limit of the set, e.g. rms_torque=1.2 (repeatable)")
     p.add_argument("--relax-if-infeasible", action="append", default=[], metavar="CONSTRAINT=F1[,F2...]",
                    help="if no feasible design is found, rerun with these relaxations in turn (e.g. "
                         "rms_torque=1.2,1.4, as the paper did for the ankle SEA)")
@@ -64,11 +65,15 @@ def format_optimisation(result: Any) -> str:
     m = result.metrics
     lines.append(f"  electrical energy {m['electrical_energy']:.3f} J/stride, peak electrical power "
                  f"{m['peak_electrical_power']:.1f} W, joint work {m['joint_work']:.2f} J")
-    lines.append("  constraints:              value        limit       margin")
+    lines.append(f"  convergence: best cost improved {100 * result.convergence:.2g} % over the last 20 % of the "
+                 "iterations")
+    lines.append(f"  constraints (limit set {p.limits!r}):  value        limit       margin")
     for c in result.constraints:
         relax = f"  (limit x{c.relaxation:g})" if c.relaxation != 1.0 else ""
+        status = "n/a (no gearhead)" if not c.applies else ("ok" if c.satisfied else "VIOLATED")
         lines.append(f"    {c.name:20s} {c.value:12.5g} {c.limit:12.5g} {c.margin:12.5g} {c.unit:6s} "
-                     f"{'ok' if c.satisfied else 'VIOLATED'}{relax}")
+                     f"{status}{relax}")
+    lines.append(f"  verdict: {result.verdict.line}")
     return "\n".join(lines)
 
 
@@ -84,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     stages = _optimise_stages(args)
     problems = [make_problem(args.joint, args.config, args.motor, bounds=bounds,
                              energy_weight=args.energy_weight, power_weight=args.power_weight,
-                             supply_voltage=args.supply_voltage, relax=relax, timestep=args.timestep)
+                             supply_voltage=args.supply_voltage, relax=relax, timestep=args.timestep,
+                             limits=args.limits)
                 for relax in stages]
     result = None
     for i, problem in enumerate(problems):

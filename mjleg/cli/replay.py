@@ -13,6 +13,8 @@ import numpy as np
 from mjleg.cli.common import (
     add_design_args,
     add_gait_args,
+    add_limits_args,
+    limits_from_args,
     load_design_from_args,
     load_gait_from_args,
     recorder,
@@ -24,6 +26,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("replay", help="simulate a design on a gait to the periodic state and summarise it")
     add_design_args(p)
     add_gait_args(p)
+    add_limits_args(p, relax=True)
     p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
     p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
     p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
@@ -36,15 +39,17 @@ def add_parser(sub: Any) -> None:
 
 
 def replay_summary(trace: Any) -> dict[str, Any]:
-    """Per-joint summary of a stride: peak/RMS motor torque, peak speed, torque-delivery error, locks."""
+    """Per-joint summary of a stride: peak/RMS actuator torque (MuJoCo's lossless motor-shaft force; the lossy
+    motor torque the RMS-torque limit bounds is the electrical summary's ``rms_lossy_motor_torque``), peak
+    speed, torque-delivery error, locks."""
     out: dict[str, Any] = {"period_s": trace.period, "strides_run": trace.strides_run,
                            "periodicity_residual_Nm": trace.periodicity_residual, "joints": {}}
     for name in ("knee", "ankle"):
         jt = trace.joint(name)
         peak_gait = float(np.max(np.abs(jt.gait_torque)))
         out["joints"][name] = {
-            "peak_motor_torque_Nm": float(np.max(np.abs(jt.motor_torque))),
-            "rms_motor_torque_Nm": float(np.sqrt(np.mean(jt.motor_torque**2))),
+            "peak_actuator_torque_lossless_Nm": float(np.max(np.abs(jt.motor_torque))),
+            "rms_actuator_torque_lossless_Nm": float(np.sqrt(np.mean(jt.motor_torque**2))),
             "peak_motor_speed_rad_s": float(np.max(np.abs(jt.motor_speed))),
             "peak_gait_torque_Nm": peak_gait,
             "torque_error_rms_Nm": jt.torque_error_rms,
@@ -64,8 +69,8 @@ def replay_summary(trace: Any) -> dict[str, Any]:
 def format_replay_table(summary: dict[str, Any]) -> str:
     """Plain-text table of :func:`replay_summary`."""
     rows = [
-        ("peak motor torque [N·m]", "peak_motor_torque_Nm", "{:.4f}"),
-        ("RMS motor torque [N·m]", "rms_motor_torque_Nm", "{:.4f}"),
+        ("peak actuator torque, lossless [N·m]", "peak_actuator_torque_lossless_Nm", "{:.4f}"),
+        ("RMS actuator torque, lossless [N·m]", "rms_actuator_torque_lossless_Nm", "{:.4f}"),
         ("peak motor speed [rad/s]", "peak_motor_speed_rad_s", "{:.0f}"),
         ("peak gait torque [N·m]", "peak_gait_torque_Nm", "{:.1f}"),
         ("torque delivery error RMS [% of peak]", "torque_error_rms_percent_of_peak", "{:.3f}"),
@@ -100,10 +105,17 @@ def run(args: argparse.Namespace) -> int:
     trace = simulate_design(design, gait, timestep=args.timestep)
     summary = replay_summary(trace)
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
+    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
+    from mjleg.electrical.pipeline import resolve_motors
 
+    limits = limits_from_args(args)
     electrical = run_electrical(trace, design)
     summary["electrical"] = summary_dict(electrical)
-    print(format_replay_table(summary) + "\n\n" + format_energy_table(electrical))
+    verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design), limits)
+    summary["limits"] = limits.to_dict()
+    summary["feasibility"] = {j: v.to_dict() for j, v in verdicts.items()}
+    print(format_replay_table(summary) + "\n\n" + format_energy_table(electrical) + "\n\n"
+          + format_verdicts(verdicts))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")

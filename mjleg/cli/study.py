@@ -8,6 +8,7 @@ from typing import Any
 
 from mjleg.cli.common import (
     add_gait_args,
+    add_limits_args,
     cpus,
     load_gait_from_args,
     parse_relax,
@@ -22,8 +23,15 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--quick", action="store_true", help="small swarm (6 x 4 iterations, 2 ms): a smoke run")
     p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 40; quick 6)")
     p.add_argument("--iterations", type=int, default=None,
-                   help="iterations per optimisation (default 50; quick 4)")
-    p.add_argument("--seed", type=int, default=0)
+                   help="iterations per optimisation (default 100, the paper's; quick 4)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--seeds", type=int, default=1, metavar="K",
+                   help="optimise every case from K seeds (seed, seed+1, ...); the tables give the best, the "
+                        "spread and the winning seed (default 1)")
+    add_limits_args(p)
+    p.add_argument("--compare-limits", default="strict", choices=["strict", "paper", "none"],
+                   help="a second limit set reported side by side (default strict; a case whose best design "
+                        "already satisfies it is not re-optimised); none: skip")
     p.add_argument("--workers", type=int, default=cpus(),
                    help=f"optimisations run in parallel (default: the CPUs available, here {cpus()})")
     p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
@@ -41,7 +49,9 @@ def run(args: argparse.Namespace) -> int:
     from mjleg.search.study_report import write_report
 
     gait = load_gait_from_args(args)
-    over: dict[str, Any] = {"workers": args.workers, "seed": args.seed}
+    compare = () if args.compare_limits in ("none", args.limits) else (args.compare_limits,)
+    over: dict[str, Any] = {"workers": args.workers, "seed": args.seed, "seeds": args.seeds,
+                            "limits": args.limits, "compare_limits": compare}
     for key in ("swarm", "iterations"):
         if getattr(args, key) is not None:
             over["swarm_size" if key == "swarm" else key] = getattr(args, key)
@@ -57,11 +67,14 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=5 * len(settings.motors), desc="study", unit="opt", dynamic_ncols=True)
+        bar = tqdm(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
+                   dynamic_ncols=True)
 
     def progress(case: Any, done: int, total: int) -> None:
         if bar is not None:
-            bar.set_postfix_str(f"{case.key} {'ok' if case.result.feasible else 'infeasible'}")
+            bar.total = max(bar.total, total)
+            bar.set_postfix_str(f"{case.key} seed {case.seed} {case.limits}: "
+                                f"{'ok' if case.result.feasible else 'infeasible'}")
             bar.update(1)
 
     result = run_study(gait, settings=settings, on_case=progress)

@@ -31,7 +31,9 @@ class EnergyJoint(ResultBase):
         copper_loss_energy, transmission_loss_energy, efficiency_factor_loss_energy: [J].
         motor_bookkeeping_error: relative mismatch of ∫u·i = ∫p_m + ∫R·i² (+ ∫L·i·di/dt = 0) [-].
         peak_electrical_power: max |p_e| [W].
-        rms_motor_torque: [N·m]; peak_motor_speed: max |omega_mot| [rad/s]; peak_voltage: max |u| [V];
+        rms_lossy_motor_torque: RMS of the lossy motor torque tau_mot,loss (drivetrain stage), the torque the
+            ``rms_torque`` constraint bounds [N·m] (the replay table's "RMS actuator torque" is the lossless
+            MuJoCo actuator force, a different quantity); peak_motor_speed: max |omega_mot| [rad/s]; peak_voltage: max |u| [V];
         rms_current: [A].
     """
 
@@ -44,7 +46,7 @@ class EnergyJoint(ResultBase):
     efficiency_factor_loss_energy: float
     motor_bookkeeping_error: float
     peak_electrical_power: float
-    rms_motor_torque: float
+    rms_lossy_motor_torque: float
     peak_motor_speed: float
     peak_voltage: float
     rms_current: float
@@ -85,7 +87,7 @@ def _energy_joint(context: PipelineContext, joint: str, dt: float) -> EnergyJoin
         efficiency_factor_loss_energy=stride_integral(mot.efficiency_factor_loss, dt),
         motor_bookkeeping_error=abs(e_ui - e_mech - e_cu) / scale,
         peak_electrical_power=peak_abs(mot.electrical_power),
-        rms_motor_torque=rms(drive.motor_torque),
+        rms_lossy_motor_torque=rms(drive.motor_torque),
         peak_motor_speed=peak_abs(jt.motor_speed),
         peak_voltage=mot.peak_voltage,
         rms_current=mot.rms_current,
@@ -102,7 +104,7 @@ class EnergyStage(StageBase):
         "mechanical_energy",
         "joint_work",
         "peak_electrical_power",
-        "rms_motor_torque",
+        "rms_lossy_motor_torque",
         "peak_motor_speed",
         "peak_voltage",
         "global_efficiency",

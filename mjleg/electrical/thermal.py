@@ -291,14 +291,18 @@ def thermal_joint(
     if runaway:
         warnings.warn(
             f"{label}: thermal runaway, no periodic winding temperature (spectral radius "
-            f"{orbit.spectral_radius:.6f})",
+            f"{orbit.spectral_radius:.6f}): copper losses grow faster with temperature than the motor can "
+            "shed heat, so the printed peak temperature is infinite and the design cannot run continuously; "
+            "lower the RMS motor current (RMS torque) or choose a larger motor",
             ThermalRunawayWarning,
             stacklevel=3,
         )
     elif peak > motor.max_winding_temperature_C:
         warnings.warn(
             f"{label}: peak winding temperature {peak:.1f} °C exceeds the maximum "
-            f"{motor.max_winding_temperature_C:g} °C",
+            f"{motor.max_winding_temperature_C:g} °C: the printed temperature and losses are those of the "
+            "periodic steady state, which the winding would not survive in continuous walking; lower the RMS "
+            "motor torque (reduction, springs) or choose a motor with a higher nominal torque",
             MotorOverheatWarning,
             stacklevel=3,
         )

@@ -23,12 +23,19 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.feasibility import (
+    ALL_CONSTRAINTS,
+    DEFAULT_LIMITS,
+    MAX_EXCESS,
+    ConstraintCheck,
+    LimitSet,
+    Verdict,
+    limit_set,
+    trace_metrics,
+)
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
-from mjleg.params import (
-    BALL_SCREW_REDUCTION,
-    LegDesign,
-)
+from mjleg.params import LegDesign
 from mjleg.search.space import DesignSpace, default_space
 from mjleg.sim.trace import StrideTrace
 
@@ -36,16 +43,8 @@ from mjleg.sim.trace import StrideTrace
 DEFAULT_TIMESTEP = 1e-3
 #: Cost offset of an infeasible particle (larger than any feasible objective value).
 PENALTY_OFFSET = 1e6
-#: Constraint names, in report order.
-CONSTRAINTS: tuple[str, ...] = (
-    "voltage",
-    "rms_torque",
-    "motor_speed",
-    "gearhead_speed",
-    "winding_temperature",
-)
-#: Largest relative violation counted per constraint (keeps non-finite metrics ordered).
-_MAX_VIOLATION = 1e3
+#: Every constraint any limit set knows, in report order (:data:`mjleg.electrical.feasibility.LIMIT_SETS`).
+CONSTRAINTS: tuple[str, ...] = ALL_CONSTRAINTS
 #: Thermal model resolution inside the objective: i² is averaged over blocks of about this length [s].
 THERMAL_BLOCK_S = 0.05
 
@@ -61,6 +60,8 @@ class Problem:
         power_weight: weight of the peak electrical power [1/W], ≥ 0 (not both zero).
         supply_voltage: bus voltage the motor voltage must stay within [V] (24 V battery).
         relax: ``{constraint name: factor ≥ 1}`` multiplying that constraint's limit.
+        limits: name of the limit set (:data:`mjleg.electrical.feasibility.LIMIT_SETS`): ``paper``
+            (default) or ``strict``.
         penalty: weight of the summed relative violation of an infeasible particle [-].
         timestep: MuJoCo timestep of the rollouts [s].
         max_strides: measured strides of each rollout (:class:`~mjleg.sim.rollout.RolloutSettings`); 1
@@ -77,6 +78,7 @@ class Problem:
     penalty: float = 100.0
     timestep: float = DEFAULT_TIMESTEP
     max_strides: int = 1
+    limits: str = DEFAULT_LIMITS
 
     @property
     def joint(self) -> str:
@@ -86,20 +88,14 @@ class Problem:
     def motor(self) -> Motor:
         return get_motor(self.space.motor)
 
-    def limits(self, reduction: float | np.ndarray) -> dict[str, np.ndarray]:
-        """Relaxed limit of every constraint; ``gearhead_speed`` is inf where N_red/150 ≤ 1 (no gearhead)."""
-        m = self.motor
-        red = np.asarray(reduction, dtype=float)
-        raw = {
-            "voltage": np.full(red.shape, self.supply_voltage),
-            "rms_torque": np.full(red.shape, m.nominal_torque_Nm),
-            "motor_speed": np.full(red.shape, m.max_speed_rad_s),
-            "gearhead_speed": np.where(
-                red / BALL_SCREW_REDUCTION > 1.0 + 1e-12, _gearhead_input_limit(), np.inf
-            ),
-            "winding_temperature": np.full(red.shape, m.max_winding_temperature_C),
-        }
-        return {k: v * self.relax.get(k, 1.0) for k, v in raw.items()}
+    @property
+    def limit_set(self) -> LimitSet:
+        """The active limit set with this problem's relaxations and supply voltage."""
+        return limit_set(self.limits, relax=self.relax, supply_voltage=self.supply_voltage)
+
+    def limit_values(self, reduction: float | np.ndarray) -> dict[str, np.ndarray]:
+        """Relaxed limit of every constraint of the limit set; a gearhead limit is inf where N_red/150 ≤ 1."""
+        return self.limit_set.limit_values(self.motor, reduction)
 
     def fingerprint(self) -> str:
         """Hash of everything that changes the optimisation's result (for resuming)."""
@@ -113,13 +109,9 @@ class Problem:
             "timestep": self.timestep,
             "max_strides": self.max_strides,
         }
+        if self.limits != DEFAULT_LIMITS:  # keeps the fingerprints of runs made before limit sets existed
+            payload["limits"] = self.limits
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def _gearhead_input_limit() -> float:
-    from mjleg.electrical.drivetrain import gearhead_data
-
-    return float(gearhead_data()["reference_gearhead"]["max_input_speed_rad_s"])
 
 
 def check_weight(name: str, value: Any) -> float:
@@ -145,12 +137,14 @@ def make_problem(
     penalty: float = 100.0,
     timestep: float = DEFAULT_TIMESTEP,
     max_strides: int = 1,
+    limits: str = DEFAULT_LIMITS,
 ) -> Problem:
     """Validated :class:`Problem` for one joint, configuration and motor.
 
     Raises:
-        OptimiseError: unknown joint/config/motor, bad bounds, negative or all-zero weights, unknown
-            constraint or factor < 1 in ``relax``, bad supply voltage or timestep.
+        OptimiseError: unknown joint/config/motor, bad bounds, negative or all-zero weights, bad supply
+            voltage or timestep.
+        LimitsError: unknown limit set, a constraint in ``relax`` the set does not hold, or a factor < 1.
     """
     space = default_space(joint, config, motor)
     if bounds:
@@ -161,14 +155,7 @@ def make_problem(
     sv = check_weight("supply_voltage", supply_voltage)
     if sv == 0.0:
         raise OptimiseError("supply_voltage must be > 0")
-    rel = {}
-    for name, factor in (relax or {}).items():
-        if name not in CONSTRAINTS:
-            raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINTS)}")
-        f = check_weight(f"relax.{name}", factor)
-        if f < 1.0:
-            raise OptimiseError(f"relax.{name} = {f:g} must be ≥ 1 (a factor on the limit)")
-        rel[name] = f
+    rel = dict(limit_set(limits, relax=relax, supply_voltage=sv).relax)  # validates the set and relaxations
     pen = check_weight("penalty", penalty)
     if not 1e-4 <= float(timestep) <= 5e-3:
         raise OptimiseError(f"timestep = {timestep!r} s is out of range [0.0001, 0.005]")
@@ -183,6 +170,7 @@ def make_problem(
         penalty=pen,
         timestep=float(timestep),
         max_strides=max_strides,
+        limits=limits,
     )
 
 
@@ -196,10 +184,12 @@ METRICS: tuple[str, ...] = (
     "peak_electrical_power",
     "peak_electrical_power_raw",
     "peak_voltage",
-    "rms_motor_torque",
-    "peak_motor_torque",
+    "rms_lossy_motor_torque",
+    "peak_lossy_motor_torque",
     "peak_motor_speed",
     "peak_winding_temperature",
+    "rms_gearhead_torque",
+    "peak_gearhead_torque",
     "reduction",
 )
 
@@ -266,6 +256,7 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     dt = trace.period / n
     if not (np.all(np.isfinite(jt.motor_torque)) and np.all(np.isfinite(jt.motor_speed))):
         return {k: math.inf for k in METRICS} | {"reduction": float(jt.reduction)}
+    from_trace = trace_metrics(trace, joint)  # the feasibility module's own rollout figures
     motors = resolve_motors(design)
     ctx = PipelineContext(trace=trace, design=design, motors=motors)
     drive = drivetrain_joint(ctx, joint, DrivetrainOptions())
@@ -287,45 +278,16 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
         "peak_electrical_power": peak_filtered(mot.electrical_power, dt),
         "peak_electrical_power_raw": peak_abs(mot.electrical_power),
         "peak_voltage": mot.peak_voltage,
-        "rms_motor_torque": rms(drive.motor_torque),
-        "peak_motor_torque": peak_abs(drive.motor_torque),
-        "peak_motor_speed": peak_abs(jt.motor_speed),
+        "rms_lossy_motor_torque": rms(drive.motor_torque),
+        "peak_lossy_motor_torque": peak_abs(drive.motor_torque),
         "peak_winding_temperature": t_peak,
-        "reduction": float(jt.reduction),
+        **from_trace,
     }
 
 
-_CONSTRAINT_METRIC = {
-    "voltage": "peak_voltage",
-    "rms_torque": "rms_motor_torque",
-    "motor_speed": "peak_motor_speed",
-    "gearhead_speed": "peak_motor_speed",
-    "winding_temperature": "peak_winding_temperature",
-}
-_CONSTRAINT_UNIT = {
-    "voltage": "V",
-    "rms_torque": "N·m",
-    "motor_speed": "rad/s",
-    "gearhead_speed": "rad/s",
-    "winding_temperature": "°C",
-}
-
-
 def _violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    limits = problem.limits(metrics["reduction"])
-    out = {}
-    for c in CONSTRAINTS:
-        value = np.asarray(metrics[_CONSTRAINT_METRIC[c]], dtype=float)
-        if c == "winding_temperature":  # relative excess of the temperature rise over ambient
-            amb = 25.0
-            with np.errstate(invalid="ignore"):
-                r = (value - amb) / (limits[c] - amb) - 1.0
-        else:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                r = value / limits[c] - 1.0
-        r = np.where(np.isnan(r), _MAX_VIOLATION, r)
-        out[c] = np.clip(r, 0.0, _MAX_VIOLATION)
-    return out
+    """Relative excess of each constraint of the problem's limit set (the feasibility module decides)."""
+    return problem.limit_set.violations(problem.motor, metrics)
 
 
 def evaluate_cost(
@@ -342,53 +304,20 @@ def evaluate_cost(
     objective = problem.energy_weight * e + problem.power_weight * p
     violation = sum(_violations(problem, metrics).values())
     bad = ~np.isfinite(objective)
-    violation = np.where(bad, np.maximum(violation, _MAX_VIOLATION), violation)
+    violation = np.where(bad, np.maximum(violation, MAX_EXCESS), violation)
     cost = np.where(violation > 0.0, PENALTY_OFFSET + problem.penalty * violation, objective)
     return cost, np.where(bad, np.inf, objective), violation
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class ConstraintReport:
-    """One constraint at a design.
-
-    Attributes:
-        name: constraint name (:data:`CONSTRAINTS`).
-        value: the design's value [unit].
-        limit: the (relaxed) limit [unit]; inf when the constraint does not apply.
-        margin: ``limit − value`` [unit] (negative: violated).
-        relative_margin: ``margin / limit`` [-].
-        satisfied: ``value ≤ limit``.
-        relaxation: factor applied to the nominal limit [-].
-        unit: unit of value, limit and margin.
-    """
-
-    name: str
-    value: float
-    limit: float
-    margin: float
-    relative_margin: float
-    satisfied: bool
-    relaxation: float
-    unit: str
+#: One constraint at a design (the feasibility module's record: name, value, limit, margin, satisfied, ...).
+ConstraintReport = ConstraintCheck
 
 
 def constraint_reports(problem: Problem, metrics: Mapping[str, float]) -> list[ConstraintReport]:
-    """Value, limit and margin of each constraint for one design's metrics."""
-    limits = problem.limits(float(metrics["reduction"]))
-    out = []
-    for c in CONSTRAINTS:
-        value, limit = float(metrics[_CONSTRAINT_METRIC[c]]), float(limits[c])
-        margin = limit - value
-        out.append(
-            ConstraintReport(
-                name=c,
-                value=value,
-                limit=limit,
-                margin=margin,
-                relative_margin=margin / limit if math.isfinite(limit) else math.inf,
-                satisfied=bool(value <= limit),
-                relaxation=problem.relax.get(c, 1.0),
-                unit=_CONSTRAINT_UNIT[c],
-            )
-        )
-    return out
+    """Value, limit and margin of each constraint of the problem's limit set for one design's metrics."""
+    return list(verdict(problem, metrics).checks)
+
+
+def verdict(problem: Problem, metrics: Mapping[str, float]) -> Verdict:
+    """Feasibility verdict of one design's metrics (:meth:`mjleg.electrical.feasibility.LimitSet.check`)."""
+    return problem.limit_set.check(problem.motor, metrics, joint=problem.joint)

@@ -15,14 +15,13 @@ with E_elec the electrical energy per stride of the optimised joint [J] (> 0 con
 minimising it minimises the ankle's consumption and maximises the knee's harvest) and P_peak the peak
 absolute electrical power [W]; the weights are in 1/J and 1/W.
 
-Constraints (value ≤ limit · relaxation factor): ``voltage`` peak motor voltage ≤ the supply (24 V bus);
-``rms_torque`` RMS lossy motor torque ≤ the motor's nominal torque; ``motor_speed`` peak motor speed ≤ the
-motor's maximum; ``gearhead_speed`` peak motor speed ≤ the gearhead's max. continuous input speed (data file,
-maxon GP 32 HP: 8000 rpm), applied only when the design has a gearhead (N_red / 150 > 1);
-``winding_temperature`` periodic peak winding temperature ≤ the motor's maximum. They enter the cost as a
-feasibility-first penalty: a particle violating any constraint costs ``PENALTY_OFFSET + penalty · Σ r_c``
-with ``r_c = value/limit − 1`` the relative excess, so every feasible particle beats every infeasible one and
-infeasible particles are ranked by their total relative violation.
+Constraints: those of the problem's limit set (:mod:`mjleg.electrical.feasibility`, which also gives replay's
+and check-lock's verdicts): ``paper`` (default) bounds the peak motor voltage by the bus, the RMS lossy motor
+torque by the nominal torque, the peak motor speed by the motor's maximum and the periodic peak winding
+temperature by its maximum; ``strict`` adds the reference gearhead's input-speed and output-torque limits
+(designs with a gearhead only). They enter the cost as a feasibility-first penalty: a particle violating any
+constraint costs ``PENALTY_OFFSET + penalty · Σ r_c`` with ``r_c`` the relative excess, so every feasible
+particle beats every infeasible one and infeasible particles are ranked by their total relative violation.
 
 The PSO loop is driven step by step with ``pyswarms.backend`` (star topology, i.e. global best), in
 coordinates normalised to the bounds. pyswarms draws from NumPy's *global* random state; this module swaps a
@@ -43,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.feasibility import LIMIT_SETS, Verdict
 from mjleg.errors import MjlegError
 from mjleg.files import atomic_write_text
 from mjleg.params import LegDesign
@@ -57,9 +57,18 @@ from mjleg.search.objective import (
     evaluate_cost,
     joint_metrics,
     make_problem,
+    verdict,
 )
 from mjleg.search.space import DesignSpace, Parameter, default_space, parse_bound
-from mjleg.search.swarm import IterationRecord, PSORun, PSOSettings, checkpoint_history, run_pso
+from mjleg.search.swarm import (
+    CONVERGENCE_FRACTION,
+    IterationRecord,
+    PSORun,
+    PSOSettings,
+    checkpoint_history,
+    convergence,
+    run_pso,
+)
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
 
@@ -67,6 +76,7 @@ from mjleg.sim.trace import StrideTrace
 __all__ = [
     "CONSTRAINTS",
     "DEFAULT_TIMESTEP",
+    "LIMIT_SETS",
     "PENALTY_OFFSET",
     "ConstraintReport",
     "DesignSpace",
@@ -86,6 +96,7 @@ __all__ = [
     "optimise",
     "parse_bound",
     "run_pso",
+    "verdict",
 ]
 
 # ------------------------------------------------------------------------------------------------ optimise
@@ -99,9 +110,10 @@ class OptimisationResult:
         design: best leg design (the other joint is the default design's).
         parameters: best parameter values by name (SI units).
         cost, objective: best cost and its objective value [-] (equal when feasible).
-        feasible: every constraint satisfied at the best design.
+        feasible: every constraint of the limit set satisfied at the best design.
         metrics: the best design's figures (:data:`METRICS`).
-        constraints: per-constraint report.
+        constraints: per-constraint report (the verdict's checks).
+        verdict: the best design's feasibility verdict under the problem's limit set.
         electrical: summary of the electrical pipeline (drivetrain, motor, energy) at the best design.
         history: per-iteration records.
         resumed_from: iteration a resumed run started at (0 = fresh).
@@ -118,6 +130,7 @@ class OptimisationResult:
     feasible: bool
     metrics: dict[str, float]
     constraints: tuple[ConstraintReport, ...]
+    verdict: Verdict
     electrical: dict[str, Any]
     history: tuple[IterationRecord, ...]
     resumed_from: int
@@ -126,14 +139,21 @@ class OptimisationResult:
     trace: StrideTrace | None = None
 
     @property
+    def convergence(self) -> float:
+        """Relative improvement of the best cost over the last 20 % of the iterations [-]
+        (:func:`mjleg.search.swarm.convergence`; 0: no improvement there)."""
+        return convergence([h.best_cost for h in self.history])[0]
+
+    @property
     def message(self) -> str:
+        limits = self.problem.limits
         if self.feasible:
-            return "feasible design found"
-        bad = [c.name for c in self.constraints if not c.satisfied]
+            return f"feasible design found (limit set {limits!r})"
         relax = ", ".join(f"{k} ×{v:g}" for k, v in self.problem.relax.items()) or "none"
         return (
-            f"NO FEASIBLE DESIGN: the best design still violates {bad} (relaxation: {relax}); "
-            "relax a limit (e.g. --relax rms_torque=1.2), widen the bounds or choose a larger motor"
+            f"NO FEASIBLE DESIGN under limit set {limits!r} (relaxation: {relax}): the best design is "
+            f"{self.verdict.line}; relax a limit (e.g. --relax rms_torque=1.2), widen the bounds or choose a "
+            "larger motor"
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -164,9 +184,9 @@ class OptimisationResult:
                 "penalty_offset": PENALTY_OFFSET,
             },
             "metrics": {k: _json_float(v) for k, v in self.metrics.items()},
-            "constraints": [
-                {k: _json_float(v) for k, v in dataclasses.asdict(c).items()} for c in self.constraints
-            ],
+            "constraints": [c.to_dict() for c in self.constraints],
+            "limits": self.problem.limits,
+            "feasibility": {self.problem.joint: self.verdict.to_dict()},
             "relax": dict(self.problem.relax),
             "supply_voltage_V": self.problem.supply_voltage,
             "electrical": self.electrical,
@@ -179,6 +199,12 @@ class OptimisationResult:
                 "fingerprint": self.problem.fingerprint(),
             },
             "seed": self.settings.seed,
+            "convergence": {
+                "relative_improvement": _json_float(self.convergence),
+                "window_fraction": CONVERGENCE_FRACTION,
+                "window_start_iteration": convergence([h.best_cost for h in self.history])[1],
+                "definition": "(best cost before the window - final best cost) / max(|both|)",
+            },
             "history": [h.to_dict(self.problem.space.names) for h in self.history],
             "versions": {
                 "mjleg": __version__,
@@ -297,7 +323,7 @@ def optimise(
             ev.close()
     arrays = {k: np.array([v]) for k, v in metrics.items()}
     cost, objective, _ = evaluate_cost(problem, arrays)
-    reports = tuple(constraint_reports(problem, metrics))
+    best_verdict = verdict(problem, metrics)
     design = problem.space.to_leg(best)
     return OptimisationResult(
         problem=problem,
@@ -306,9 +332,10 @@ def optimise(
         parameters=problem.space.named(best),
         cost=float(cost[0]),
         objective=float(objective[0]),
-        feasible=all(c.satisfied for c in reports),
+        feasible=best_verdict.feasible,
         metrics=metrics,
-        constraints=reports,
+        constraints=best_verdict.checks,
+        verdict=best_verdict,
         electrical=_electrical_summary(trace, design),
         history=run.history,
         resumed_from=run.resumed_from,

@@ -28,12 +28,13 @@ import functools
 import logging
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, Verdict, limit_set
 from mjleg.errors import OptimiseError
 from mjleg.params import LegDesign
 from mjleg.search.evaluator import RolloutEvaluator, mp_context, prepare_worker_process
@@ -46,6 +47,11 @@ from mjleg.sim.trace import StrideTrace
 __all__ = [
     "StudySettings",
     "StudyCase",
+    "StudyTask",
+    "CaseSummary",
+    "study_tasks",
+    "run_task",
+    "run_tasks",
     "StudyResult",
     "PAPER",
     "CASES",
@@ -103,7 +109,12 @@ class StudySettings:
     """Settings of the whole study.
 
     Attributes:
-        swarm_size, iterations, seed: PSO settings of every optimisation.
+        swarm_size, iterations: PSO settings of every optimisation (default 40 × 100, the paper's budget).
+        seed: first seed; seeds: optimisations per case, from seeds ``seed, seed + 1, …`` (the tables report
+            the best, the spread and the winning seed).
+        limits: limit set of the optimisations (``paper``, default, or ``strict``).
+        compare_limits: further limit sets reported side by side (default ``("strict",)``); a case whose best
+            design already satisfies such a set is not re-optimised under it (see :func:`run_study`).
         timestep: MuJoCo timestep of the optimisation rollouts [s].
         workers: optimisations run at once (one process each).
         relax_steps: relaxations tried in turn while an optimisation has no feasible design.
@@ -112,8 +123,11 @@ class StudySettings:
     """
 
     swarm_size: int = 40
-    iterations: int = 50
+    iterations: int = 100
     seed: int = 0
+    seeds: int = 1
+    limits: str = DEFAULT_LIMITS
+    compare_limits: tuple[str, ...] = ("strict",)
     timestep: float = DEFAULT_TIMESTEP
     workers: int = 2
     relax_steps: tuple[Mapping[str, float], ...] = ({}, {"rms_torque": 1.2}, {"rms_torque": 1.4})
@@ -123,21 +137,43 @@ class StudySettings:
 
     def __post_init__(self) -> None:
         PSOSettings(swarm_size=self.swarm_size, iterations=self.iterations, seed=self.seed)  # validates
+        if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
+            raise OptimiseError(f"seeds must be an int ≥ 1, got {self.seeds!r}")
+        for name in (self.limits, *self.compare_limits):
+            limit_set(name)  # refuses unknown sets by name
         if not isinstance(self.workers, int) or self.workers < 1:
             raise OptimiseError(f"workers must be an int ≥ 1, got {self.workers!r}")
         if not self.relax_steps:
             raise OptimiseError("relax_steps must hold at least one step (use ({},) for no relaxation)")
         for m in self.motors:
             make_problem("ankle", "sea", m)  # refuses unknown motors by name
+        sets = (self.limits, *self.compare_limits)
+        known = {c for name in sets for c in LIMIT_SETS[name]}
         for step in self.relax_steps:
-            make_problem(
-                "ankle",
-                "sea",
-                relax=step,
-                energy_weight=self.energy_weight,
-                power_weight=self.power_weight,
-                timestep=self.timestep,
-            )
+            unknown = sorted(set(step) - known)
+            if unknown:  # a name no set of the study holds (limit_set's message lists the constraints)
+                limit_set(next(n for n in sets), relax={unknown[0]: 1.0})
+            for name in sets:
+                make_problem(
+                    "ankle",
+                    "sea",
+                    relax=self.relax_for(step, name),
+                    energy_weight=self.energy_weight,
+                    power_weight=self.power_weight,
+                    timestep=self.timestep,
+                    limits=name,
+                )
+
+    @staticmethod
+    def relax_for(step: Mapping[str, float], limits: str) -> dict[str, float]:
+        """The part of a relaxation step that applies to limit set ``limits`` (e.g. a gearhead-speed
+        relaxation acts on ``strict`` only)."""
+        return {k: v for k, v in step.items() if k in LIMIT_SETS[limits]}
+
+    @property
+    def seed_values(self) -> tuple[int, ...]:
+        """The seeds every case is optimised from."""
+        return tuple(range(self.seed, self.seed + self.seeds))
 
     def relaxed(self, relax: Mapping[str, float]) -> StudySettings:
         """These settings with ``relax`` ({constraint: factor ≥ 1}) applied on top of every relaxation step; a
@@ -169,6 +205,7 @@ class StudyCase:
         joint, config, label, motor: what was optimised (label: the paper's name).
         result: the accepted optimisation (first feasible relaxation step, else the last step).
         attempts: ``(relaxation, feasible)`` of each step run.
+        seed: the PSO seed; limits: the limit set it was optimised under.
     """
 
     joint: str
@@ -177,10 +214,70 @@ class StudyCase:
     motor: str
     result: OptimisationResult
     attempts: tuple[tuple[dict[str, float], bool], ...]
+    seed: int = 0
+    limits: str = DEFAULT_LIMITS
 
     @property
     def key(self) -> str:
         return f"{self.joint}/{self.config}/{self.motor}"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyTask:
+    """One optimisation to run: a case of Tables II–III, a motor, a seed and a limit set (the study's unit of
+    work; :func:`study_tasks` lists them, :func:`run_task` runs one, in any process)."""
+
+    joint: str
+    config: str
+    label: str
+    motor: str
+    seed: int
+    limits: str
+
+    @property
+    def case_key(self) -> tuple[str, str, str, str]:
+        return (self.joint, self.config, self.motor, self.limits)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CaseSummary:
+    """Every seed of one case under one limit set, and the verdict of its best design.
+
+    Attributes:
+        joint, config, label, motor, limits: the case and the limit set it is judged under.
+        runs: one optimisation per seed (under ``limits``, or under the study's main set when ``reused``).
+        reused: the runs are the main limit set's: its best design already satisfies ``limits``, so it is
+            also the best design under them (a stricter set only removes designs) and was not re-optimised.
+    """
+
+    joint: str
+    config: str
+    label: str
+    motor: str
+    limits: str
+    runs: tuple[StudyCase, ...]
+    reused: bool = False
+
+    @property
+    def best(self) -> StudyCase:
+        """The run with the lowest cost (ties: the lowest seed)."""
+        return min(self.runs, key=lambda r: (r.result.cost, r.seed))
+
+    @property
+    def verdict(self) -> Verdict:
+        """The best design's verdict under ``limits`` (with the relaxation it was accepted at)."""
+        r = self.best.result
+        if r.problem.limits == self.limits:
+            return r.verdict
+        ls = limit_set(self.limits, relax=r.problem.relax, supply_voltage=r.problem.supply_voltage)
+        return ls.check(r.problem.motor, r.metrics, joint=self.joint)
+
+    def spread(self, metric: str) -> tuple[float, float, float]:
+        """(min, median, max) over the seeds of ``objective`` or ``electrical_energy``."""
+        values = [
+            r.result.objective if metric == "objective" else r.result.metrics[metric] for r in self.runs
+        ]
+        return float(np.min(values)), float(np.median(values)), float(np.max(values))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -207,7 +304,13 @@ class SupplyCase:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class StudyResult:
-    """Everything :func:`write_report` needs."""
+    """Everything :func:`write_report` needs.
+
+    Attributes:
+        cases: the best run of every case under the main limit set (:attr:`StudySettings.limits`).
+        summaries: ``{limit set: every case's seeds and verdict}``, the main set first.
+        tasks_run: optimisations run (seeds × cases, plus re-optimisations under a compared set).
+    """
 
     settings: StudySettings
     cases: tuple[StudyCase, ...]
@@ -215,6 +318,15 @@ class StudyResult:
     wall_time_s: float
     gait_source: str
     net_work: dict[str, float]
+    summaries: Mapping[str, tuple[CaseSummary, ...]] = dataclasses.field(default_factory=dict)
+    tasks_run: int = 0
+
+    def summary(self, joint: str, config: str, motor: str, limits: str | None = None) -> CaseSummary:
+        name = self.settings.limits if limits is None else limits
+        for c in self.summaries.get(name, ()):
+            if (c.joint, c.config, c.motor) == (joint, config, motor):
+                return c
+        raise KeyError(f"{joint}/{config}/{motor} under {name!r} was not run")
 
     def case(self, joint: str, config: str, motor: str) -> StudyCase:
         for c in self.cases:
@@ -230,23 +342,36 @@ class StudyResult:
 
 
 # ----------------------------------------------------------------------------------------------- running
-def _run_case(
-    joint: str, config: str, label: str, motor: str, gait: Gait, settings: StudySettings
-) -> StudyCase:
-    """One optimisation with the relaxation steps (runs in a worker process)."""
+def study_tasks(
+    settings: StudySettings, *, limits: str | None = None, cases: Sequence[tuple[str, str, str]] | None = None
+) -> tuple[StudyTask, ...]:
+    """The optimisations of the study under one limit set: every case × motor × seed, in that order."""
+    name = settings.limits if limits is None else limits
+    chosen = CASES if cases is None else cases
+    return tuple(
+        StudyTask(joint=j, config=c, label=label, motor=m, seed=seed, limits=name)
+        for j, c, label in chosen
+        for m in settings.motors
+        for seed in settings.seed_values
+    )
+
+
+def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
+    """One optimisation with the relaxation steps (in whichever process runs it)."""
     warnings.simplefilter("ignore", RuntimeWarning)
     attempts = []
     result = None
-    pso = PSOSettings(swarm_size=settings.swarm_size, iterations=settings.iterations, seed=settings.seed)
+    pso = PSOSettings(swarm_size=settings.swarm_size, iterations=settings.iterations, seed=task.seed)
     problems = [
         make_problem(
-            joint,
-            config,
-            motor,
-            relax=step,
+            task.joint,
+            task.config,
+            task.motor,
+            relax=settings.relax_for(step, task.limits),
             energy_weight=settings.energy_weight,
             power_weight=settings.power_weight,
             timestep=settings.timestep,
+            limits=task.limits,
         )
         for step in settings.relax_steps
     ]
@@ -256,10 +381,53 @@ def _run_case(
             attempts.append((dict(step), result.feasible))
             if result.feasible:
                 break
-    assert result is not None
+    if result is None:  # relax_steps is never empty (StudySettings refuses it)
+        raise OptimiseError("no relaxation step was run")
     return StudyCase(
-        joint=joint, config=config, label=label, motor=motor, result=result, attempts=tuple(attempts)
+        joint=task.joint, config=task.config, label=task.label, motor=task.motor, result=result,
+        attempts=tuple(attempts), seed=task.seed, limits=task.limits,
     )
+
+
+def run_tasks(
+    tasks: Sequence[StudyTask],
+    gait: Gait,
+    settings: StudySettings,
+    on_case: Callable[[StudyCase, int, int], None] | None = None,
+    *,
+    done_before: int = 0,
+    total: int | None = None,
+) -> list[StudyCase]:
+    """Run independent tasks, ``settings.workers`` at a time (one process each), results in task order."""
+    total = len(tasks) if total is None else total
+    out: dict[int, StudyCase] = {}
+    if settings.workers == 1 or len(tasks) <= 1:
+        for i, task in enumerate(tasks):
+            out[i] = run_task(task, gait, settings)
+            if on_case is not None:
+                on_case(out[i], done_before + len(out), total)
+    else:
+        with ProcessPoolExecutor(
+            max_workers=min(settings.workers, len(tasks)), mp_context=mp_context(),
+            initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
+        ) as pool:
+            futures = {pool.submit(run_task, task, gait, settings): i for i, task in enumerate(tasks)}
+            for fut in as_completed(futures):
+                i = futures[fut]
+                out[i] = fut.result()
+                if on_case is not None:
+                    on_case(out[i], done_before + len(out), total)
+    return [out[i] for i in range(len(tasks))]
+
+
+def _summaries(runs: Sequence[StudyCase], limits: str, *, reused: bool = False) -> list[CaseSummary]:
+    groups: dict[tuple[str, str, str], list[StudyCase]] = {}
+    for r in runs:
+        groups.setdefault((r.joint, r.config, r.motor), []).append(r)
+    return [
+        CaseSummary(joint=j, config=c, label=g[0].label, motor=m, limits=limits, runs=tuple(g), reused=reused)
+        for (j, c, m), g in groups.items()
+    ]
 
 
 def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait) -> SupplyCase:
@@ -304,27 +472,34 @@ def run_study(
     from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
     t0 = time.perf_counter()
-    jobs = [(j, c, label, m) for j, c, label in CASES for m in settings.motors]
-    done: dict[tuple[str, str, str], StudyCase] = {}
-    if settings.workers == 1:
-        for job in jobs:
-            case = _run_case(*job, gait, settings)
-            done[job[:2] + (job[3],)] = case
-            if on_case is not None:
-                on_case(case, len(done), len(jobs))
-    else:
-        with ProcessPoolExecutor(
-            max_workers=min(settings.workers, len(jobs)), mp_context=mp_context(),
-            initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
-        ) as pool:
-            futures = {pool.submit(_run_case, *job, gait, settings): job for job in jobs}
-            for fut in as_completed(futures):
-                job = futures[fut]
-                case = fut.result()
-                done[job[:2] + (job[3],)] = case
-                if on_case is not None:
-                    on_case(case, len(done), len(jobs))
-    cases = tuple(done[(j, c, m)] for j, c, _, m in jobs)
+    main = study_tasks(settings)
+    n_main = len(main)
+    main_runs = run_tasks(main, gait, settings, on_case, total=n_main)
+    summaries = {settings.limits: tuple(_summaries(main_runs, settings.limits))}
+    tasks_run = n_main
+    for name in settings.compare_limits:
+        if name == settings.limits:
+            continue
+        reuse: list[CaseSummary] = []
+        redo: list[StudyTask] = []
+        for cs in summaries[settings.limits]:
+            as_other = dataclasses.replace(cs, limits=name, reused=True)
+            # the best design satisfies the other set too, or even the main set could not be met: no rerun
+            if as_other.verdict.feasible or not cs.verdict.feasible:
+                reuse.append(as_other)
+            else:
+                redo += [
+                    StudyTask(joint=cs.joint, config=cs.config, label=cs.label, motor=cs.motor, seed=seed,
+                              limits=name)
+                    for seed in settings.seed_values
+                ]
+        tasks = tuple(redo)  # only the (case, motor) pairs whose best design violates the compared set
+        extra = run_tasks(tasks, gait, settings, on_case, done_before=tasks_run, total=tasks_run + len(tasks))
+        tasks_run += len(tasks)
+        order = {(cs.joint, cs.config, cs.motor): i for i, cs in enumerate(summaries[settings.limits])}
+        merged = reuse + _summaries(extra, name)
+        summaries[name] = tuple(sorted(merged, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
+    cases = tuple(cs.best for cs in summaries[settings.limits])
     by_key = {(c.joint, c.config, c.motor): c for c in cases}
     supply = []
     motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
@@ -349,4 +524,6 @@ def run_study(
         wall_time_s=time.perf_counter() - t0,
         gait_source=str(gait.source),
         net_work=net,
+        summaries=summaries,
+        tasks_run=tasks_run,
     )

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.electrical.feasibility import Verdict
 from mjleg.search.objective import peak_filtered
 from mjleg.search.optimise import OptimisationResult
 from mjleg.search.study import (
@@ -24,6 +25,7 @@ from mjleg.search.study import (
     PAPER,
     PAPER_ABSOLUTE,
     PAPER_NET_WORK,
+    CaseSummary,
     StudyCase,
     StudyResult,
 )
@@ -44,7 +46,24 @@ def _relax_text(case: StudyCase) -> str:
     return "none" if not relax else ", ".join(f"{k} x{v:g}" for k, v in relax.items())
 
 
+def _spread_text(values: tuple[float, float, float], spec: str) -> str:
+    return " / ".join(_fmt(v, spec) for v in values)
+
+
+def _binding_text(verdict: Verdict) -> str:
+    """Which limit binds and by how much: the violated ones (excess), else the tightest margin."""
+    if not verdict.feasible:
+        return verdict.line.removeprefix("INFEASIBLE: ")
+    applicable = [c for c in verdict.checks if c.applies and math.isfinite(c.relative_margin)]
+    if not applicable:
+        return "-"
+    c = min(applicable, key=lambda c: c.relative_margin)
+    return f"tightest {c.name}: {100 * c.relative_margin:.0f} % below its limit"
+
+
 def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[str]]]:
+    """Table II/III: the best seed's design of every case under the main limit set, its verdict and the
+    spread over the seeds."""
     header = [
         "config",
         "motor",
@@ -57,11 +76,13 @@ def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[s
     ]
     if joint == "knee":
         header.append("K_p2 N·m/rad")
-    header += ["RMS tau_m mN·m", "peak u V", "peak w rad/s", "T_w peak C", "feasible", "relaxation"]
+    header += ["RMS tau_loss mN·m", "peak u V", "peak w rad/s", "T_w peak C", "verdict", "relaxation",
+               "best seed", "objective min/median/max", "E_elec min/median/max J", "convergence %"]
     rows = []
-    for c in result.cases:
-        if c.joint != joint:
+    for cs in result.summaries[result.settings.limits]:
+        if cs.joint != joint:
             continue
+        c = cs.best
         r, m = c.result, c.result.metrics
         p = r.design.joint(joint)
         row = [
@@ -77,15 +98,53 @@ def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[s
         if joint == "knee":
             row.append(_fmt(p.limit_stiffness, ".0f"))
         row += [
-            _fmt(1e3 * m["rms_motor_torque"], ".1f"),
+            _fmt(1e3 * m["rms_lossy_motor_torque"], ".1f"),
             _fmt(m["peak_voltage"], ".1f"),
             _fmt(m["peak_motor_speed"], ".0f"),
             _fmt(m["peak_winding_temperature"], ".1f"),
-            "yes" if r.feasible else "NO",
+            r.verdict.line,
             _relax_text(c),
+            f"{c.seed} (of {len(cs.runs)})",
+            _spread_text(cs.spread("objective"), ".4g"),
+            _spread_text(cs.spread("electrical_energy"), ".2f"),
+            _fmt(100 * r.convergence, ".2f"),
         ]
         rows.append(row)
     return header, rows
+
+
+def _feasibility_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
+    """Every case's verdict under each limit set, side by side, with the binding limit."""
+    sets = list(result.summaries)
+    header = ["joint", "config", "motor"]
+    for name in sets:
+        header += [f"{name}: verdict", f"{name}: binding limit", f"{name}: design"]
+    rows = []
+    main = result.summaries[result.settings.limits]
+    for i, cs in enumerate(main):
+        row = [cs.joint, cs.label, cs.motor]
+        for name in sets:
+            other = result.summaries[name][i]
+            v = other.verdict
+            source = "optimised" if name == result.settings.limits else (
+                f"{result.settings.limits} optimum (satisfies {name}, not re-optimised)" if other.reused
+                and v.feasible else f"{result.settings.limits} optimum (already infeasible)" if other.reused
+                else f"re-optimised under {name}")
+            relax = _relax_text(other.best)
+            row += [("FEASIBLE" if v.feasible else "INFEASIBLE") + ("" if relax == "none" else f" ({relax})"),
+                    _binding_text(v), source]
+        rows.append(row)
+    return header, rows
+
+
+def feasible_configurations(result: StudyResult, joint: str = "ankle", limits: str | None = None) -> dict[str, list[str]]:
+    """``{motor: [labels of the feasible configurations]}`` of ``joint`` under ``limits`` (main set)."""
+    name = result.settings.limits if limits is None else limits
+    out: dict[str, list[str]] = {m: [] for m in result.settings.motors}
+    for cs in result.summaries[name]:
+        if cs.joint == joint and cs.verdict.feasible:
+            out[cs.motor].append(cs.label + ("" if not cs.best.result.problem.relax else f" ({_relax_text(cs.best)})"))
+    return out
 
 
 def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
@@ -130,56 +189,82 @@ def _peak_reflected_torque(trace: StrideTrace | None, joint: str) -> float:
     return peak_filtered(jt.motor_torque * jt.reduction, trace.period / trace.time.size)
 
 
+def _energy_flow(e: float) -> str:
+    """A knee design's electrical energy per stride in words: returned to or drawn from the supply."""
+    if not math.isfinite(e):
+        return "-"
+    return f"returns {-e:.3g} J/stride to the supply" if e < 0 else f"draws {e:.3g} J/stride from the supply"
+
+
+#: The designs each comparison row depends on: (joint, config) pairs, EC30-4p.
+_SUPPLY_DESIGNS = {"SEA": (("ankle", "sea"), ("knee", "sea")), "FSS": (("ankle", "fss"), ("knee", "sea")),
+                   "LPS": (("ankle", "lps"), ("knee", "lps"))}
+
+
 def comparison(result: StudyResult) -> list[dict[str, Any]]:
-    """Our ratios against the paper's headline figures (EC30-4p designs and supply)."""
+    """Our ratios against the paper's headline figures (EC30-4p designs and supply), feasible designs only.
+
+    A row whose designs are not all feasible under the main limit set gets no ratio (``our_change`` NaN) and a
+    ``note`` naming the infeasible design and its verdict; the knee-harvest row compares the energy the knee
+    returns to the supply, and its ``note`` states each design's energy flow in words.
+    """
     motor = FIGURE_MOTOR if FIGURE_MOTOR in result.settings.motors else result.settings.motors[0]
 
     def res(j: str, c: str) -> OptimisationResult:
         return result.case(j, c, motor).result
 
     e = {(j, c): res(j, c).metrics["electrical_energy"] for j, c, _ in CASES}
-    sup = {s.name: s.summary["supply"] for s in result.supply}
-    ours: dict[str, tuple[float, float, str]] = {
-        "ankle_energy_lps_vs_sea": (e[("ankle", "sea")], e[("ankle", "lps")], "J"),
-        "ankle_energy_lps_vs_fss": (e[("ankle", "fss")], e[("ankle", "lps")], "J"),
-        "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")], "J harvested"),
+    sup = {s.name: s.summary["supply"]["with_transfer"] for s in result.supply}
+    ankle, knee = (("ankle", "sea"), ("ankle", "lps")), (("knee", "sea"), ("knee", "lps"))
+    ours: dict[str, tuple[float, float, str, tuple[tuple[str, str], ...]]] = {
+        "ankle_energy_lps_vs_sea": (e[("ankle", "sea")], e[("ankle", "lps")], "J", ankle),
+        "ankle_energy_lps_vs_fss": (e[("ankle", "fss")], e[("ankle", "lps")], "J",
+                                    (("ankle", "fss"), ("ankle", "lps"))),
+        "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")], "J/stride returned to the supply",
+                                    knee),
         "ankle_peak_torque_lps_vs_sea": (
             _peak_reflected_torque(res("ankle", "sea").trace, "ankle"),
             _peak_reflected_torque(res("ankle", "lps").trace, "ankle"),
             "N·m",
+            ankle,
         ),
         "ankle_peak_power_lps_vs_sea": (
             res("ankle", "sea").metrics["peak_electrical_power"],
             res("ankle", "lps").metrics["peak_electrical_power"],
             "W",
+            ankle,
         ),
         "knee_peak_torque_lps_vs_sea": (
             _peak_reflected_torque(res("knee", "sea").trace, "knee"),
             _peak_reflected_torque(res("knee", "lps").trace, "knee"),
             "N·m",
+            knee,
         ),
         "battery_rms_current_lps_vs_sea": (
-            sup["SEA"]["with_transfer"]["battery_rms_current"],
-            sup["LPS"]["with_transfer"]["battery_rms_current"],
-            "A",
+            sup["SEA"]["battery_rms_current"], sup["LPS"]["battery_rms_current"], "A",
+            _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["LPS"],
         ),
         "total_energy_transfer_lps_vs_sea": (
-            sup["SEA"]["with_transfer"]["battery_energy"],
-            sup["LPS"]["with_transfer"]["battery_energy"],
-            "J",
+            sup["SEA"]["battery_energy"], sup["LPS"]["battery_energy"], "J",
+            _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["LPS"],
         ),
         "total_energy_transfer_fss_vs_sea": (
-            sup["SEA"]["with_transfer"]["battery_energy"],
-            sup["FSS"]["with_transfer"]["battery_energy"],
-            "J",
+            sup["SEA"]["battery_energy"], sup["FSS"]["battery_energy"], "J",
+            _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["FSS"],
         ),
     }
     rows = []
     for key, paper in PAPER.items():
-        ref, new, unit = ours[key]
-        ratio = (
-            new / ref - 1.0 if ref and math.isfinite(ref) and math.isfinite(new) and ref != 0 else math.nan
-        )
+        ref, new, unit, designs = ours[key]
+        bad = [(j, c) for j, c in dict.fromkeys(designs) if not res(j, c).feasible]
+        notes = [f"not compared: {j} {c} ({motor}) is {res(j, c).verdict.line}" for j, c in bad]
+        if key == "knee_harvest_lps_vs_sea":
+            notes.append(f"knee SEA+FSS {_energy_flow(e[('knee', 'sea')])}, knee LPS+SEA "
+                         f"{_energy_flow(e[('knee', 'lps')])}")
+            if not ref > 0.0:
+                notes.append("not compared: the SEA+FSS knee returns no energy, so the ratio is undefined")
+        comparable = not bad and math.isfinite(ref) and math.isfinite(new) and ref > 0.0
+        ratio = new / ref - 1.0 if comparable else math.nan
         pa = PAPER_ABSOLUTE.get(key)
         rows.append(
             {
@@ -192,6 +277,8 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
                 "paper_reference": pa[0] if pa else None,
                 "paper_value": pa[1] if pa else None,
                 "same_sign": bool(math.isfinite(ratio) and np.sign(ratio) == np.sign(paper)),
+                "feasible_designs_only": not bad,
+                "note": "; ".join(notes),
             }
         )
     return rows
@@ -212,7 +299,8 @@ def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 
 def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
-    header = ["figure", "paper", "ours", "our values (reference -> design)", "paper values", "same sign"]
+    header = ["figure", "paper", "ours", "our values (reference -> design)", "paper values", "same sign",
+              "note"]
     out = []
     for r in rows:
         pv = "-" if r["paper_reference"] is None else f"{r['paper_reference']:g} -> {r['paper_value']:g}"
@@ -223,7 +311,8 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
                 "-" if not math.isfinite(r["our_change"]) else f"{100 * r['our_change']:+.0f} %",
                 f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}",
                 pv,
-                "yes" if r["same_sign"] else "no",
+                "yes" if r["same_sign"] else ("-" if not math.isfinite(r["our_change"]) else "no"),
+                r["note"] or "-",
             ]
         )
     return header, out
@@ -328,7 +417,7 @@ def _plot_total_energy(path: Path, result: StudyResult) -> None:
 
 # ------------------------------------------------------------------------------------------------ report
 FIGURES = ("fig8_ankle.png", "fig9_knee.png", "fig10_battery_current.png", "fig11_total_energy.png")
-TABLES = ("table2_ankle", "table3_knee", "supply", "comparison")
+TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison")
 
 
 def _notes(result: StudyResult) -> str:
@@ -347,10 +436,11 @@ def _notes(result: StudyResult) -> str:
         "driven "
         "by MuJoCo contacts, discrete-time springs), not the paper's closed-form model; lock timing and the "
         "spring engagement therefore differ in detail.\n"
-        "* Constraints: we add the winding temperature and the gearhead input speed (maxon GP 32 HP, "
-        "8000 rpm, "
-        "applied when N_red > 150) to the paper's voltage, RMS torque and speed limits, so fewer designs are "
-        "feasible; designs marked NO are the least-violating ones found.\n"
+        f"* Constraints: the optimisations use the {result.settings.limits!r} limit set (the paper's: bus "
+        "voltage, RMS lossy motor torque <= nominal, peak speed <= the motor's maximum, and the winding "
+        "temperature, the paper's thermal check); the `strict` set adds the gearhead's max. continuous input "
+        "speed (maxon GP 32 HP, 8000 rpm) and output-torque limits, applied when N_red > 150. Designs marked "
+        "INFEASIBLE are the least-violating ones found.\n"
         "* Budget: the study's swarm and iteration counts are given in the header; the quick mode is far "
         "from "
         "converged and its numbers only show that the pipeline works.\n"
@@ -358,9 +448,12 @@ def _notes(result: StudyResult) -> str:
         "the peak power the peak absolute electrical power of the joint's motor, both after a 10 ms periodic "
         "running mean (unfiltered, the torque is dominated by spikes of a few ms where a parallel spring's "
         "torque has a kink).\n"
-        "* The knee-harvest ratio is only meaningful when both knee designs harvest (negative E_elec); when "
-        "the SEA+FSS design consumes, or harvests almost nothing, the percentage is not comparable with the "
-        "paper's +38 %.\n"
+        "* The knee-harvest row compares the energy each knee design returns to the supply per stride "
+        "(electrical energy < 0); its note says, per design, how much it returns or draws. A row whose "
+        "designs are not all feasible gets no ratio (its note names the infeasible design).\n"
+        "* Strict limits: a case whose best design under the main set already satisfies the compared set is "
+        "not re-optimised (removing designs cannot make a better one feasible); a case infeasible under the "
+        "main set is not re-optimised either (a stricter set cannot be met where a looser one was not).\n"
     )
 
 
@@ -374,6 +467,7 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         written[name] = atomic_write_text(out / name, text)
 
     tables = {
+        "feasibility": _feasibility_rows(result),
         "table2_ankle": _joint_rows(result, "ankle"),
         "table3_knee": _joint_rows(result, "knee"),
         "supply": _supply_rows(result),
@@ -394,17 +488,26 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     relaxed = [
         f"{c.key} ({_relax_text(c)})" for c in result.cases if c.result.problem.relax and c.result.feasible
     ]
+    ankle = feasible_configurations(result, "ankle")
+    ankle_text = "; ".join(f"{m}: {', '.join(v) or 'none'}" for m, v in ankle.items())
+    conv = [c.result.convergence for c in result.cases]
     parts = [
         "# mjleg study: the paper's optimisations and supply comparison\n",
-        f"PSO {s.swarm_size} particles × {s.iterations} iterations, seed {s.seed}, timestep "
-        f"{1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and {s.power_weight:g}/W; relaxation steps "
-        f"{list(map(dict, s.relax_steps))}; "
+        f"PSO {s.swarm_size} particles × {s.iterations} iterations, {s.seeds} seed(s) per case from seed "
+        f"{s.seed}, timestep {1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and {s.power_weight:g}/W; "
+        f"limit set {s.limits!r} (compared: {', '.join(s.compare_limits) or 'none'}); relaxation steps "
+        f"{list(map(dict, s.relax_steps))}; {result.tasks_run} optimisations; "
         f"wall time {result.wall_time_s:.0f} s.\n",
+        f"Ankle configurations feasible under {s.limits!r} limits, per motor: {ankle_text}.\n",
         f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
         f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
+        f"Convergence (relative improvement of the best cost over the last 20 % of the iterations, best "
+        f"seeds): median {100 * float(np.median(conv)):.2f} %, max {100 * float(np.max(conv)):.2f} %.\n",
+        "## Feasibility per case and limit set\n",
+        _markdown(*tables["feasibility"]),
         "## Table II equivalent: ankle (energy consumed per stride)\n",
         _markdown(*tables["table2_ankle"]),
-        "## Table III equivalent: knee (negative energy = harvested)\n",
+        "## Table III equivalent: knee (E_elec < 0: the knee returns energy to the supply)\n",
         _markdown(*tables["table3_knee"]),
         "## Supply (EC30-4p at both joints)\n",
         _markdown(*tables["supply"]),
@@ -417,6 +520,10 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     put("report.md", "\n".join(parts))
     payload = {
         "settings": {**dataclasses.asdict(s), "relax_steps": [dict(r) for r in s.relax_steps]},
+        "limits": s.limits,
+        "compare_limits": list(s.compare_limits),
+        "tasks_run": result.tasks_run,
+        "summaries": {name: [_summary_dict(cs) for cs in group] for name, group in result.summaries.items()},
         "wall_time_s": result.wall_time_s,
         "net_work_J": result.net_work,
         "cases": [
@@ -425,6 +532,8 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
                 "config": c.config,
                 "label": c.label,
                 "motor": c.motor,
+                "seed": c.seed,
+                "limits": c.limits,
                 "attempts": [{"relax": a, "feasible": f} for a, f in c.attempts],
                 "result": c.result.to_dict(),
             }
@@ -443,6 +552,40 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     }
     put("study.json", json.dumps(payload, indent=2, allow_nan=False))
     return written
+
+
+def _summary_dict(cs: CaseSummary) -> dict[str, Any]:
+    """One case under one limit set: verdict, winning seed, spread, convergence of every seed."""
+    best = cs.best
+    return {
+        "joint": cs.joint,
+        "config": cs.config,
+        "label": cs.label,
+        "motor": cs.motor,
+        "limits": cs.limits,
+        "reused": cs.reused,
+        "feasibility": cs.verdict.to_dict(),
+        "best_seed": best.seed,
+        "seeds": [r.seed for r in cs.runs],
+        "spread": {
+            k: dict(zip(("min", "median", "max"), _clean(list(cs.spread(k))), strict=True))
+            for k in ("objective", "electrical_energy")
+        },
+        "runs": [
+            {
+                "seed": r.seed,
+                "limits": r.limits,
+                "cost": _clean(r.result.cost),
+                "objective": _clean(r.result.objective),
+                "electrical_energy_J": _clean(r.result.metrics["electrical_energy"]),
+                "feasible": r.result.feasible,
+                "verdict": r.result.verdict.line,
+                "convergence": _clean(r.result.convergence),
+                "relax": dict(r.result.problem.relax),
+            }
+            for r in cs.runs
+        ],
+    }
 
 
 def _clean(obj: Any) -> Any:

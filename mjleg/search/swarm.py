@@ -73,6 +73,35 @@ class PSOSettings:
 
 log = logging.getLogger(__name__)
 
+#: Share of the iterations :func:`convergence` looks back over (the last 20 %).
+CONVERGENCE_FRACTION = 0.2
+
+
+def convergence(best_costs: Sequence[float], fraction: float = CONVERGENCE_FRACTION) -> tuple[float, int]:
+    """Relative improvement of the best cost over the last ``fraction`` of the iterations.
+
+    With ``n`` iterations and ``m = max(1, round(fraction · n))``, the figure is
+    ``(c[n−m] − c[n]) / max(|c[n−m]|, |c[n]|)``, where ``c[k]`` is the best cost after ``k`` iterations
+    (``c[0]``: before the first, i.e. +inf). 0 means no improvement in the last ``m`` iterations (converged
+    as far as this swarm can tell); 1 means the best cost was found (or became feasible) only then.
+
+    Returns:
+        ``(relative improvement [-], first iteration of the window)``; ``(nan, 0)`` for an empty history.
+    """
+    n = len(best_costs)
+    if n == 0:
+        return float("nan"), 0
+    m = max(1, int(round(fraction * n)))
+    start = n - m
+    before = float(best_costs[start - 1]) if start >= 1 else float("inf")
+    after = float(best_costs[-1])
+    if before == after:
+        return 0.0, start + 1
+    if not (np.isfinite(before) and np.isfinite(after)):
+        return 1.0, start + 1
+    scale = max(abs(before), abs(after), 1e-12)
+    return float((before - after) / scale), start + 1
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class IterationRecord:
