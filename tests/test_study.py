@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 
 import numpy as np
 import pytest
@@ -11,13 +12,18 @@ import pytest
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
 from mjleg.search.study import CASES, MOTORS, PAPER, StudySettings, quick_settings, run_study
-from mjleg.search.study_report import FIGURES, TABLES, write_report
+from mjleg.electrical.feasibility import LIMIT_SETS
+from mjleg.search.study_report import FIGURES, TABLES, comparison, write_report
 from mjleg.sim.gait import default_gait
+
+
+#: The fixture's study: every case from two seeds, two motors (keeps the suite's one quick study short).
+STUDY_MOTORS = ("EC30-4p", "BP3274-4p")
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    result = run_study(default_gait(), settings=quick_settings())
+    result = run_study(default_gait(), settings=quick_settings(seeds=2, motors=STUDY_MOTORS))
     out = tmp_path_factory.mktemp("study")
     return result, write_report(result, out), out
 
@@ -25,7 +31,7 @@ def report(tmp_path_factory):
 def test_quick_study_runs_every_optimisation_and_supply_combination(report):
     result, _, _ = report
     assert {(c.joint, c.config, c.motor) for c in result.cases} == {
-        (j, c, m) for j, c, _ in CASES for m in MOTORS
+        (j, c, m) for j, c, _ in CASES for m in STUDY_MOTORS
     }
     assert [s.name for s in result.supply] == ["SEA", "FSS", "LPS"]
     for c in result.cases:
@@ -53,9 +59,9 @@ def test_report_has_every_table_and_figure(report):
             rows = list(csv.reader(fh))
         assert len(rows) > 1
     with (out / "table2_ankle.csv").open() as fh:
-        assert len(list(csv.reader(fh))) == 1 + 3 * len(MOTORS)
+        assert len(list(csv.reader(fh))) == 1 + 3 * len(STUDY_MOTORS)
     with (out / "table3_knee.csv").open() as fh:
-        assert len(list(csv.reader(fh))) == 1 + 2 * len(MOTORS)
+        assert len(list(csv.reader(fh))) == 1 + 2 * len(STUDY_MOTORS)
     for fig in FIGURES:
         data = (out / fig).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
@@ -73,7 +79,7 @@ def test_report_has_every_table_and_figure(report):
     for key in PAPER:
         assert key in comp
     data = json.loads((out / "study.json").read_text())
-    assert len(data["cases"]) == len(CASES) * len(MOTORS)
+    assert len(data["cases"]) == len(CASES) * len(STUDY_MOTORS)
     assert {r["figure"] for r in data["comparison"]} == set(PAPER)
     assert set(written) >= {f"{t}.md" for t in TABLES} | {f"{t}.csv" for t in TABLES} | set(FIGURES)
 
@@ -87,6 +93,13 @@ def test_study_settings_refuse_bad_input():
         StudySettings(relax_steps=({"torque": 2.0},))
     with pytest.raises(OptimiseError, match="power_weight"):
         StudySettings(power_weight=-1.0)
+    with pytest.raises(OptimiseError, match="seeds must be an int ≥ 1"):
+        StudySettings(seeds=0)
+    with pytest.raises(OptimiseError, match="unknown limit set 'loose'"):
+        StudySettings(compare_limits=("loose",))
+    with pytest.raises(OptimiseError, match="it is in limit set 'strict'"):  # no set of this study holds it
+        StudySettings(compare_limits=(), relax_steps=({"gearhead_speed": 2.0},))
+    assert StudySettings().iterations == 100 and StudySettings().swarm_size == 40  # the paper's budget
 
 
 def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, monkeypatch, capsys):
@@ -132,3 +145,54 @@ def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, 
                      {"gearhead_speed": 2.0, "rms_torque": 1.1 * 1.4})
     assert main(["study", "--quick", "--relax", "bogus=2", "--out", str(tmp_path / "y")]) == 2
     assert "unknown constraint 'bogus'" in capsys.readouterr().err
+
+
+def test_seeds_give_best_spread_and_winning_seed(report):
+    result, _, out = report
+    main_set = result.summaries["paper"]
+    assert len(main_set) == len(CASES) * len(STUDY_MOTORS)
+    for cs in main_set:
+        assert [r.seed for r in cs.runs] == [0, 1] and all(r.limits == "paper" for r in cs.runs)
+        assert cs.best.result.cost == min(r.result.cost for r in cs.runs)
+        assert cs.best is result.case(cs.joint, cs.config, cs.motor)
+        for metric in ("objective", "electrical_energy"):
+            lo, med, hi = cs.spread(metric)
+            assert lo <= med <= hi
+        for r in cs.runs:  # one convergence figure per optimisation, in [0, 1]
+            assert 0.0 <= r.result.convergence <= 1.0
+    data = json.loads((out / "study.json").read_text())
+    first = data["summaries"]["paper"][0]
+    assert first["seeds"] == [0, 1] and first["best_seed"] in (0, 1)
+    assert set(first["spread"]["objective"]) == {"min", "median", "max"}
+    assert {"relative_improvement", "window_fraction"} <= set(data["cases"][0]["result"]["convergence"])
+    assert data["cases"][0]["result"]["limits"] == "paper"
+    assert data["limits"] == "paper" and data["compare_limits"] == ["strict"]
+
+
+def test_strict_is_reported_side_by_side_and_reoptimised_only_where_needed(report):
+    result, _, out = report
+    assert list(result.summaries) == ["paper", "strict"]
+    for paper, strict in zip(result.summaries["paper"], result.summaries["strict"], strict=True):
+        assert (paper.joint, paper.config, paper.motor) == (strict.joint, strict.config, strict.motor)
+        assert [c.name for c in strict.verdict.checks] == list(LIMIT_SETS["strict"])
+        if strict.reused:  # not re-optimised: the paper optimum satisfies strict, or paper was not met
+            assert strict.best is paper.best
+            assert strict.verdict.feasible or not paper.verdict.feasible
+        else:
+            assert paper.verdict.feasible and not paper.best.result.problem.limits == "strict"
+            assert all(r.limits == "strict" for r in strict.runs)
+    n = len(CASES) * len(STUDY_MOTORS) * 2
+    assert result.tasks_run == n + 2 * sum(not s.reused for s in result.summaries["strict"])
+    table = (out / "feasibility.md").read_text()
+    assert "paper: verdict" in table and "strict: verdict" in table and "binding limit" in table
+
+
+def test_comparison_uses_feasible_designs_only_and_states_the_knee_energy_flow(report):
+    result, _, _ = report
+    rows = {r["figure"]: r for r in comparison(result)}
+    for r in rows.values():
+        if not r["feasible_designs_only"]:
+            assert math.isnan(r["our_change"]) and "not compared" in r["note"]
+    knee = rows["knee_harvest_lps_vs_sea"]
+    assert "harvested" not in knee["unit"] and "returned to the supply" in knee["unit"]
+    assert "knee SEA+FSS " in knee["note"] and ("returns" in knee["note"] or "draws" in knee["note"])
