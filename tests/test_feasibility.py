@@ -95,7 +95,7 @@ def test_relaxation_acts_on_either_set_and_bad_names_are_refused():
         assert relaxed.check("rms_torque").limit == pytest.approx(1.2 * 0.0946)
     assert limit_set("strict", relax={"gearhead_speed": 3.0}).check(
         EC30, _metrics(peak_motor_speed=2000.0), joint="ankle").feasible
-    with pytest.raises(LimitsError, match=r"'gearhead_speed' for limit set 'paper' \(it is in limit set 'strict'"):
+    with pytest.raises(LimitsError, match=r"for limit set 'paper' \(it is in limit set 'strict'"):
         limit_set("paper", relax={"gearhead_speed": 2.0})
     with pytest.raises(LimitsError, match="unknown limit set 'loose'; limit sets: \\['paper', 'strict'\\]"):
         limit_set("loose")

@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 
 from mjleg.cli import main
+from mjleg.electrical.feasibility import LIMIT_SETS
 from mjleg.errors import OptimiseError
 from mjleg.search.study import CASES, MOTORS, PAPER, StudySettings, quick_settings, run_study
-from mjleg.electrical.feasibility import LIMIT_SETS
 from mjleg.search.study_report import FIGURES, TABLES, comparison, write_report
 from mjleg.sim.gait import default_gait
-
 
 #: The fixture's study: every case from two seeds, two motors (keeps the suite's one quick study short).
 STUDY_MOTORS = ("EC30-4p", "BP3274-4p")

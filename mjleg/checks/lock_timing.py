@@ -204,7 +204,7 @@ def check_lock(
 
 
 def _feasibility(trace: StrideTrace, design: LegDesign, limits: LimitSet | None) -> dict[str, Verdict]:
-    """The verdict replay gives (:func:`mjleg.electrical.feasibility.design_feasibility`) of the checked stride."""
+    """The checked stride's verdict, as replay gives it (``feasibility.design_feasibility``)."""
     import warnings
 
     from mjleg.electrical.energy import run_electrical, summary_dict

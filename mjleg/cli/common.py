@@ -96,17 +96,19 @@ def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
     from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS
 
     p.add_argument("--limits", default=DEFAULT_LIMITS, choices=sorted(LIMIT_SETS),
-                   help="limit set the design is judged by: paper (default: bus voltage, RMS torque <= nominal, "
-                        "peak speed, winding temperature) or strict (paper + the gearhead's input-speed and "
-                        "output-torque limits); see docs/optimise.md")
+                   help="limit set the design is judged by: paper (default: bus voltage, RMS torque <= "
+                        "nominal, peak speed, winding temperature) or strict (paper + the gearhead's "
+                        "input-speed and output-torque limits); see docs/optimise.md")
     if relax:
         p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
                        help="multiply a limit of the set by FACTOR >= 1, e.g. rms_torque=1.2 (repeatable)")
-        p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
+        p.add_argument("--supply-voltage", type=float, default=24.0,
+                       help="bus voltage limit [V] (default 24)")
 
 
 def limits_from_args(args: argparse.Namespace) -> Any:
-    """The :class:`~mjleg.electrical.feasibility.LimitSet` of ``--limits``, ``--relax``, ``--supply-voltage``."""
+    """The :class:`~mjleg.electrical.feasibility.LimitSet` of ``--limits``, ``--relax`` and
+    ``--supply-voltage``."""
     from mjleg.electrical.feasibility import limit_set
 
     relax = {k: v[-1] for k, v in parse_relax(getattr(args, "relax", []), "--relax").items()}

@@ -65,8 +65,8 @@ def format_optimisation(result: Any) -> str:
     m = result.metrics
     lines.append(f"  electrical energy {m['electrical_energy']:.3f} J/stride, peak electrical power "
                  f"{m['peak_electrical_power']:.1f} W, joint work {m['joint_work']:.2f} J")
-    lines.append(f"  convergence: best cost improved {100 * result.convergence:.2g} % over the last 20 % of the "
-                 "iterations")
+    lines.append(f"  convergence: best cost improved {100 * result.convergence:.2g} % over the last 20 % "
+                 "of the iterations")
     lines.append(f"  constraints (limit set {p.limits!r}):  value        limit       margin")
     for c in result.constraints:
         relax = f"  (limit x{c.relaxation:g})" if c.relaxation != 1.0 else ""

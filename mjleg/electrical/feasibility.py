@@ -10,8 +10,8 @@ Limit sets (:data:`LIMIT_SETS`):
 * ``paper`` (default), the paper's constraints (section IV.C: "maximum motor voltage, RMS torque and maximum
   speed within the motor specifications", plus its thermal check): ``voltage`` peak motor terminal voltage ≤
   the bus (24 V battery); ``rms_torque`` RMS lossy motor torque (drivetrain stage) ≤ the motor's nominal
-  torque; ``motor_speed`` peak motor speed ≤ the motor's maximum speed; ``winding_temperature`` periodic peak winding
-  temperature ≤ the motor's maximum.
+  torque; ``motor_speed`` peak motor speed ≤ the motor's maximum speed; ``winding_temperature`` periodic peak
+  winding temperature ≤ the motor's maximum.
 * ``strict``: ``paper`` plus the limits of the reference gearhead (maxon GP 32 HP 326666, ``gearheads.toml``)
   the catalogue knows, applied only when the design has a gearhead (N_red / 150 > 1; N_red = 150 is the ball
   screw alone): ``gearhead_speed`` peak motor speed (= gearhead input) ≤ its max. continuous input speed
@@ -342,7 +342,7 @@ class ConstraintCheck:
         return f"{self.name} +{100.0 * (self.value / self.limit - 1.0):.0f} %"
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON form: ``name, value, limit, margin, satisfied`` (the contract), then the rest; inf/NaN → null."""
+        """JSON: ``name, value, limit, margin, satisfied`` (the contract), then the rest (inf/NaN: null)."""
         return {
             "name": self.name,
             "value": _json(self.value),

@@ -33,7 +33,8 @@ class EnergyJoint(ResultBase):
         peak_electrical_power: max |p_e| [W].
         rms_lossy_motor_torque: RMS of the lossy motor torque tau_mot,loss (drivetrain stage), the torque the
             ``rms_torque`` constraint bounds [N·m] (the replay table's "RMS actuator torque" is the lossless
-            MuJoCo actuator force, a different quantity); peak_motor_speed: max |omega_mot| [rad/s]; peak_voltage: max |u| [V];
+            MuJoCo actuator force, a different quantity); peak_motor_speed: max |omega_mot| [rad/s];
+        peak_voltage: max |u| [V];
         rms_current: [A].
     """
 

@@ -249,10 +249,10 @@ def _driver_gains(voltages: dict[str, np.ndarray], u_bus: np.ndarray, mode: str)
         warnings.warn(
             f"supply {mode}: motor voltage exceeds the bus voltage (peak driver gain "
             + ", ".join(f"{j} {g:.2f}" for j, g in over.items())
-            + "): a real driver would saturate and the joint would not get the commanded torque. The printed "
-            "energies, currents and power are computed as if the driver delivered that voltage (no saturation "
-            "is modelled), so they are not achievable as printed; lower the motor speed (a smaller reduction "
-            "N_red), raise the bus voltage or choose a motor with a larger speed constant "
+            + "): a real driver would saturate and the joint would not get the commanded torque. The "
+            "printed energies, currents and power are computed as if the driver delivered that voltage (no "
+            "saturation is modelled), so they are not achievable as printed; lower the motor speed (a "
+            "smaller reduction N_red), raise the bus voltage or choose a motor with a larger speed constant "
             "(see the feasibility verdict's 'voltage' line)",
             DriverSaturationWarning,
             stacklevel=4,

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.electrical.feasibility import Verdict
+from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.search.objective import peak_filtered
 from mjleg.search.optimise import OptimisationResult
 from mjleg.search.study import (
@@ -137,13 +137,16 @@ def _feasibility_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
-def feasible_configurations(result: StudyResult, joint: str = "ankle", limits: str | None = None) -> dict[str, list[str]]:
+def feasible_configurations(
+    result: StudyResult, joint: str = "ankle", limits: str | None = None
+) -> dict[str, list[str]]:
     """``{motor: [labels of the feasible configurations]}`` of ``joint`` under ``limits`` (main set)."""
     name = result.settings.limits if limits is None else limits
     out: dict[str, list[str]] = {m: [] for m in result.settings.motors}
     for cs in result.summaries[name]:
         if cs.joint == joint and cs.verdict.feasible:
-            out[cs.motor].append(cs.label + ("" if not cs.best.result.problem.relax else f" ({_relax_text(cs.best)})"))
+            relaxed = "" if not cs.best.result.problem.relax else f" ({_relax_text(cs.best)})"
+            out[cs.motor].append(cs.label + relaxed)
     return out
 
 
@@ -220,8 +223,8 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
         "ankle_energy_lps_vs_sea": (e[("ankle", "sea")], e[("ankle", "lps")], "J", ankle),
         "ankle_energy_lps_vs_fss": (e[("ankle", "fss")], e[("ankle", "lps")], "J",
                                     (("ankle", "fss"), ("ankle", "lps"))),
-        "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")], "J/stride returned to the supply",
-                                    knee),
+        "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")],
+                                    "J/stride returned to the supply", knee),
         "ankle_peak_torque_lps_vs_sea": (
             _peak_reflected_torque(res("ankle", "sea").trace, "ankle"),
             _peak_reflected_torque(res("ankle", "lps").trace, "ankle"),
@@ -494,7 +497,8 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     parts = [
         "# mjleg study: the paper's optimisations and supply comparison\n",
         f"PSO {s.swarm_size} particles × {s.iterations} iterations, {s.seeds} seed(s) per case from seed "
-        f"{s.seed}, timestep {1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and {s.power_weight:g}/W; "
+        f"{s.seed}, timestep {1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and "
+        f"{s.power_weight:g}/W; "
         f"limit set {s.limits!r} (compared: {', '.join(s.compare_limits) or 'none'}); relaxation steps "
         f"{list(map(dict, s.relax_steps))}; {result.tasks_run} optimisations; "
         f"wall time {result.wall_time_s:.0f} s.\n",
