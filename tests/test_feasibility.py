@@ -198,3 +198,12 @@ def test_convergence_figure_is_the_relative_improvement_over_the_last_fifth():
     assert convergence([1e6 + 3.0] * 9 + [4.0])[0] == pytest.approx((1e6 - 1.0) / (1e6 + 3.0))
     assert convergence([2.0])[0] == 1.0  # one iteration: everything happened in the window
     assert math.isnan(convergence([])[0])
+
+
+def test_the_limit_set_is_part_of_the_problem_and_its_fingerprint():
+    paper = make_problem("ankle", "lps", "EC30-4p")
+    strict = make_problem("ankle", "lps", "EC30-4p", limits="strict")
+    assert paper.limits == "paper" and strict.limits == "strict"
+    assert paper.fingerprint() != strict.fingerprint()  # a paper checkpoint cannot resume a strict run
+    assert list(paper.limit_values(300.0)) == list(LIMIT_SETS["paper"])
+    assert np.isinf(strict.limit_values(150.0)["gearhead_speed"])

@@ -93,6 +93,7 @@ def test_parse_bound_refuses_malformed(text):
         (dict(energy_weight="heavy"), "energy_weight must be a number"),
         (dict(relax={"torque": 1.2}), "unknown constraint 'torque'"),
         (dict(relax={"rms_torque": 0.8}), r"relax.rms_torque = 0.8 must be ≥ 1"),
+        (dict(limits="loose"), "unknown limit set 'loose'"),
         (dict(supply_voltage=0.0), "supply_voltage"),
         (dict(timestep=0.1), "timestep"),
     ],
@@ -332,6 +333,9 @@ def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkey
     straight_dir.mkdir()
     assert _cli(straight_dir) in (0, 1)
     straight = json.loads((straight_dir / "knee.json").read_text())
+    assert straight["limits"] == "paper" and straight["feasibility"]["knee"]["limits"] == "paper"
+    assert straight["feasibility"]["knee"]["feasible"] == straight["feasible"]
+    assert 0.0 <= straight["convergence"]["relative_improvement"] <= 1.0
 
     import mjleg.search.optimise as opt
 
@@ -365,6 +369,7 @@ def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkey
         (["--bound", "series_stiffness=900:100"], "inverted"),
         (["--power-weight", "-1"], "power_weight"),
         (["--relax", "torque=1.2"], "unknown constraint 'torque'"),
+        (["--relax", "gearhead_speed=2"], "use --limits strict"),
     ],
 )
 def test_cli_optimize_refuses_bad_input(tmp_path, capsys, extra, message):

@@ -189,6 +189,8 @@ def format_energy_table(result: ElectricalResult) -> str:
         )
     rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in JOINTS]
     lines += _table(JOINT_COLUMNS, rows)
+    lines.append("  RMS tau_loss: RMS of the lossy motor torque (gearhead and screw losses included), the "
+                 "torque the rms_torque limit bounds")
     if energy:
         eff = _fmt(_scaled(energy.get("global_efficiency"), 100.0), ".1f")
         lines.append(
