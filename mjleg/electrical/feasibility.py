@@ -40,7 +40,7 @@ import numpy as np
 
 from mjleg.errors import LimitsError
 from mjleg.motors import Motor
-from mjleg.params import BALL_SCREW_REDUCTION
+from mjleg.params import BALL_SCREW_REDUCTION, check_range
 from mjleg.sim.signals import peak_abs, rms
 from mjleg.sim.trace import StrideTrace
 
@@ -280,19 +280,11 @@ def limit_set(
                 f"relax: unknown constraint {key!r} for limit set {name!r}{hint}; "
                 f"constraints: {list(constraints)}"
             )
-        try:
-            f = float(factor)
-        except (TypeError, ValueError):
-            raise LimitsError(f"relax.{key} must be a number, got {factor!r}") from None
-        if not math.isfinite(f) or f < 1.0:
+        f = check_range(f"relax.{key}", factor, error=LimitsError)  # a finite number
+        if f < 1.0:
             raise LimitsError(f"relax.{key} = {f:g} must be ≥ 1 (a factor on the limit)")
         out[key] = f
-    try:
-        sv = float(supply_voltage)
-    except (TypeError, ValueError):
-        raise LimitsError(f"supply_voltage must be a number, got {supply_voltage!r}") from None
-    if not math.isfinite(sv) or sv <= 0.0:
-        raise LimitsError(f"supply_voltage must be finite and > 0, got {supply_voltage!r}")
+    sv = check_range("supply_voltage", supply_voltage, low=0.0, low_inclusive=False, error=LimitsError)
     return LimitSet(name=name, constraints=constraints, relax=out, supply_voltage=sv, ambient_C=_ambient_C())
 
 
