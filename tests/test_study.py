@@ -195,3 +195,15 @@ def test_comparison_uses_feasible_designs_only_and_states_the_knee_energy_flow(r
     knee = rows["knee_harvest_lps_vs_sea"]
     assert "harvested" not in knee["unit"] and "returned to the supply" in knee["unit"]
     assert "knee SEA+FSS " in knee["note"] and ("returns" in knee["note"] or "draws" in knee["note"])
+
+
+def test_a_looser_compared_set_is_always_reoptimised():
+    """Under strict, compared with paper: a strict optimum is paper-feasible but need not be paper-optimal, so
+    every case runs again under paper (nothing is reused)."""
+    settings = quick_settings(swarm_size=2, iterations=1, motors=("EC30-4p",), relax_steps=({},),
+                              limits="strict", compare_limits=("paper",), workers=1)
+    result = run_study(default_gait(), settings=settings)
+    assert list(result.summaries) == ["strict", "paper"]
+    assert not any(cs.reused for cs in result.summaries["paper"])
+    assert all(r.limits == "paper" for cs in result.summaries["paper"] for r in cs.runs)
+    assert result.tasks_run == 2 * len(CASES)

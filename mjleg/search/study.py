@@ -248,6 +248,7 @@ class CaseSummary:
         runs: one optimisation per seed (under ``limits``, or under the study's main set when ``reused``).
         reused: the runs are the main limit set's: its best design already satisfies ``limits``, so it is
             also the best design under them (a stricter set only removes designs) and was not re-optimised.
+        relax: relaxation of ``limits`` the verdict uses (``None``: the best run's own).
     """
 
     joint: str
@@ -257,6 +258,7 @@ class CaseSummary:
     limits: str
     runs: tuple[StudyCase, ...]
     reused: bool = False
+    relax: Mapping[str, float] | None = None
 
     @property
     def best(self) -> StudyCase:
@@ -267,9 +269,10 @@ class CaseSummary:
     def verdict(self) -> Verdict:
         """The best design's verdict under ``limits`` (with the relaxation it was accepted at)."""
         r = self.best.result
-        if r.problem.limits == self.limits:
+        if r.problem.limits == self.limits and self.relax is None:
             return r.verdict
-        ls = limit_set(self.limits, relax=r.problem.relax, supply_voltage=r.problem.supply_voltage)
+        relax = r.problem.relax if self.relax is None else self.relax
+        ls = limit_set(self.limits, relax=relax, supply_voltage=r.problem.supply_voltage)
         return ls.check(r.problem.motor, r.metrics, joint=self.joint)
 
     def spread(self, metric: str) -> tuple[float, float, float]:
@@ -482,10 +485,14 @@ def run_study(
             continue
         reuse: list[CaseSummary] = []
         redo: list[StudyTask] = []
+        # only a stricter set (a superset of the main set's constraints) can reuse the main set's answers
+        stricter = set(LIMIT_SETS[name]) >= set(LIMIT_SETS[settings.limits])
         for cs in summaries[settings.limits]:
-            as_other = dataclasses.replace(cs, limits=name, reused=True)
-            # the best design satisfies the other set too, or even the main set could not be met: no rerun
-            if as_other.verdict.feasible or not cs.verdict.feasible:
+            accepted_step = cs.best.attempts[-1][0]
+            as_other = dataclasses.replace(cs, limits=name, reused=True,
+                                           relax=settings.relax_for(accepted_step, name))
+            # the best design satisfies the stricter set too, or even the main set could not be met: no rerun
+            if stricter and (as_other.verdict.feasible or not cs.verdict.feasible):
                 reuse.append(as_other)
             else:
                 redo += [
