@@ -131,7 +131,8 @@ def _feasibility_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
                 and v.feasible else f"{result.settings.limits} optimum (already infeasible)" if other.reused
                 else f"re-optimised under {name}")
             relax = _relax_text(other.best)
-            row += [("FEASIBLE" if v.feasible else "INFEASIBLE") + ("" if relax == "none" else f" ({relax})"),
+            relaxed = "" if relax == "none" else (f" with {relax}" if v.feasible else f" even with {relax}")
+            row += [("FEASIBLE" if v.feasible else "INFEASIBLE") + relaxed,
                     _binding_text(v), source]
         rows.append(row)
     return header, rows
@@ -282,6 +283,9 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
                 "same_sign": bool(math.isfinite(ratio) and np.sign(ratio) == np.sign(paper)),
                 "feasible_designs_only": not bad,
                 "note": "; ".join(notes),
+                "our_values_text": (f"SEA+FSS {_energy_flow(e[('knee', 'sea')])} -> LPS+SEA "
+                                    f"{_energy_flow(e[('knee', 'lps')])}" if key == "knee_harvest_lps_vs_sea"
+                                    else ""),
             }
         )
     return rows
@@ -312,7 +316,8 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
                 r["figure"],
                 f"{100 * r['paper_change']:+.0f} %",
                 "-" if not math.isfinite(r["our_change"]) else f"{100 * r['our_change']:+.0f} %",
-                f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}",
+                r["our_values_text"]
+                or f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}",
                 pv,
                 "yes" if r["same_sign"] else ("-" if not math.isfinite(r["our_change"]) else "no"),
                 r["note"] or "-",
