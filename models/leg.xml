@@ -99,6 +99,7 @@
           <geom name="foot_shell" type="mesh" mesh="foot_shell" rgba="0.55 0.55 0.6 1"/>
           <geom name="heel" class="contact" type="sphere" size="0.030" pos="-0.0491 0 -0.0553"/>
           <geom name="toe" class="contact" type="sphere" size="0.020" pos="0.1723 0 -0.0342"/>
+          <geom name="forefoot" class="contact" type="sphere" size="0.030" pos="0.1065 0 -0.057"/>
           <site name="ankle" pos="0 0 0" size="0.01"/>
         </body>
       </body>

@@ -6,6 +6,7 @@ import numpy as np
 
 from mjleg.checks.lock_types import FOOT_EVENTS, CheckLockSettings, FootEvent
 from mjleg.sim.gait import Gait
+from mjleg.sim.kinematics import foot_heights
 from mjleg.sim.rollout import ContactSchedule
 
 # --------------------------------------------------------------------------------------------- time helpers
@@ -94,3 +95,29 @@ def shift_heel_contact(contacts: ContactSchedule, shift: float) -> ContactSchedu
     return ContactSchedule(
         time=contacts.time.copy(), heel=np.roll(contacts.heel, steps), toe=contacts.toe.copy()
     )
+
+
+def contact_summary(contacts: ContactSchedule, gait: Gait) -> dict[str, float | None]:
+    """How well the MuJoCo foot contact matches the force plate (replay's ``summary["contact"]``).
+
+    Returns:
+        ``heel_strike_error_ms`` / ``toe_off_error_ms``: MuJoCo event minus force-plate event [ms] (``None`` if
+        not detected); ``stance_max_foot_height_mm``: largest height of the foot's lowest contact sphere above
+        the floor between the force plate's heel contact and toe-off [mm]; ``stance_contact_fraction``: share
+        of those samples with a MuJoCo heel or toe contact [-].
+    """
+    events = {e.name: e for e in foot_events(contacts, gait, CheckLockSettings())}
+    end = gait.events.toe_off if gait.events.toe_off is not None else gait.period
+    stance = circular_window(contacts.time, gait.events.heel_contact, end, gait.period)
+    lowest = np.min(np.vstack(list(foot_heights(gait, contacts.time[stance]).values())), axis=0)
+
+    def ms(name: str) -> float | None:
+        offset = events[name].offset
+        return None if offset is None else 1e3 * offset
+
+    return {
+        "heel_strike_error_ms": ms("heel contact"),
+        "toe_off_error_ms": ms("toe-off"),
+        "stance_max_foot_height_mm": 1e3 * float(np.max(lowest)),
+        "stance_contact_fraction": float(np.mean((contacts.heel | contacts.toe)[stance])),
+    }

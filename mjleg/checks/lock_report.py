@@ -129,8 +129,15 @@ def format_report(report: LockCheckReport) -> str:
     )
     if report.heel_shift_ms:
         head += f"; heel-contact signal shifted {report.heel_shift_ms:+g} ms"
-    failed = ", ".join(criterion_key(c) for c in report.failed)
-    verdict = "PASS: every applicable criterion holds" if report.passed else f"FAIL: {failed}"
+    failed = [criterion_key(c) for c in report.failed]
+    if not report.contact_agrees:
+        off = ", ".join(
+            f"{e.name} {'not detected' if e.offset is None else _ms(e.offset)}"
+            for e in report.foot_events if e.data is not None and e.within_tolerance is not True
+        )
+        failed.insert(0, f"contact events disagree with the force plate ({off}; tolerance "
+                         f"{report.settings.contact_tolerance_ms:g} ms)")
+    verdict = "PASS: every applicable criterion holds" if report.passed else f"FAIL: {', '.join(failed)}"
     parts = [
         [head],
         _foot_lines(report),
@@ -180,6 +187,7 @@ def report_dict(report: LockCheckReport) -> dict[str, Any]:
     p = report.period
     return {
         "passed": report.passed,
+        "contact_agrees": report.contact_agrees,
         "period_s": p,
         "timestep_s": report.timestep,
         "configs": dict(report.configs),

@@ -16,9 +16,10 @@ kinematics and with the events of the gait data. It measures the criteria of the
 * ``transitions_per_stride`` (ankle, knee): at most ``max_transitions`` toggles per stride (no chatter).
 
 Lock criteria do not apply to SEA and FSS joints (``passed is None``, reported "n/a"). The contact events
-themselves are compared with the data (``contact_tolerance_ms``) but do not gate the design: they are a
-property of the gait and the foot geometry, not of the mechanism (``docs/check-lock.md`` gives the measured
-offsets and their cause).
+themselves are compared with the force plate's (``contact_tolerance_ms``) and gate the verdict: a lock judged
+against a contact that is not where the force plate says is not checked (``report.contact_agrees``). They are a
+property of the gait's kinematic mode and the foot geometry, not of the mechanism: the grounded segment
+kinematics (:mod:`mjleg.sim.kinematics`) agree, the tabulated ones do not (``docs/check-lock.md``).
 
 Sensitivity: the rollout is repeated with the heel-contact signal the lock sees shifted by a few ms
 (:func:`shift_heel_contact`); criteria are always judged against the unshifted MuJoCo contact.
@@ -57,6 +58,7 @@ from mjleg.checks.lock_types import (
 )
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait
+from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.model import JOINTS, build_model
 from mjleg.sim.rollout import ContactSchedule, RolloutSettings, contact_schedule, simulate
 from mjleg.sim.trace import StrideTrace
@@ -93,7 +95,8 @@ def _rollout(
     timestep: float,
     settings: RolloutSettings | None,
 ) -> StrideTrace:
-    return simulate(build_model(design, timestep=timestep), gait, settings=settings, contacts=contacts)[0]
+    lm = build_model(design, timestep=timestep, geometry=leg_geometry(gait))
+    return simulate(lm, gait, settings=settings, contacts=contacts)[0]
 
 
 def _transition_key(t: LockTransition) -> str:

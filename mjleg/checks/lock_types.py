@@ -41,7 +41,9 @@ class CheckLockSettings:
         knee_lock_margin_ms: smallest lead of the knee lock before heel contact [ms], ≥ 0 (a lead of exactly 0
             fails: the knee must be locked when the heel lands).
         contact_tolerance_ms: MuJoCo contact events within this of the data's count as agreeing [ms] (one
-            frame of Winter's 70 Hz data: 14 ms); informative, does not gate the design.
+            frame of Winter's 70 Hz data: 14 ms). Heel contact and toe-off gate the verdict: a report whose
+            MuJoCo contact disagrees with the force plate beyond this (or misses an event) fails, because the
+            lock is then judged against the wrong contact.
     """
 
     extremum_tolerance_steps: int = 1
@@ -238,9 +240,14 @@ class LockCheckReport:
     trace: StrideTrace = dataclasses.field(repr=False, compare=False)
 
     @property
+    def contact_agrees(self) -> bool:
+        """The MuJoCo heel contact and toe-off both exist and lie within the tolerance of the data's."""
+        return all(e.within_tolerance is True for e in self.foot_events if e.data is not None)
+
+    @property
     def passed(self) -> bool:
-        """No applicable criterion failed."""
-        return all(c.passed is not False for c in self.criteria)
+        """No applicable criterion failed and the contact events agree with the data."""
+        return self.contact_agrees and all(c.passed is not False for c in self.criteria)
 
     @property
     def failed(self) -> tuple[Criterion, ...]:

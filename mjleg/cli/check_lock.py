@@ -25,7 +25,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; "
                                           "exit 1 if a criterion fails")
     add_design_args(p)
-    add_gait_args(p)
+    add_gait_args(p, kinematics="segments")
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--rrd", type=Path, default=None,
                    help="write a Rerun recording of the checked stride with the check's events here")

@@ -12,7 +12,8 @@ from typing import Any
 from mjleg.errors import MjlegError
 
 
-def add_gait_args(p: argparse.ArgumentParser) -> None:
+def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
+    """The gait options; ``kinematics`` is the command's default kinematic mode."""
     p.add_argument("--gait", type=Path, default=None,
                    help="stride CSV (default: embedded Winter 2009 stride)")
     p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
@@ -21,6 +22,12 @@ def add_gait_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cutoff", type=float, default=None,
                    help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
     p.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo timestep [s] (default 0.001)")
+    p.add_argument("--kinematics", choices=("tabulated", "segments"), default=kinematics,
+                   help="pose the leg from the tabulated joint angles (paper parity) or from the segment angles "
+                        f"with the foot grounded (default: {kinematics}; docs/model.md)")
+    p.add_argument("--torques", choices=("gait", "dynamics"), default="gait",
+                   help="joint torques from the gait data's moments or from MuJoCo inverse dynamics of the "
+                        "prosthesis with the measured ground reaction (default: gait; docs/model.md)")
 
 
 def add_design_args(p: argparse.ArgumentParser) -> None:
@@ -32,11 +39,12 @@ def add_design_args(p: argparse.ArgumentParser) -> None:
 
 
 def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
-    from mjleg.sim.gait import DEFAULT_CUTOFF_HZ, load_gait
+    from mjleg.sim.gait import DEFAULT_CUTOFF_HZ
+    from mjleg.sim.kinematics import load_stride
 
     cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
-    return load_gait(args.gait, subject_mass_kg=args.mass, period_s=args.period, data_mass_kg=args.data_mass,
-                     cutoff_hz=cutoff)
+    return load_stride(args.gait, kinematics=args.kinematics, torques=args.torques, subject_mass_kg=args.mass,
+                       period_s=args.period, data_mass_kg=args.data_mass, cutoff_hz=cutoff)
 
 
 def parse_value(text: str) -> Any:

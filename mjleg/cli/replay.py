@@ -91,6 +91,10 @@ def format_replay_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _signed_ms(value: float | None) -> str:
+    return "not detected" if value is None else f"{value:+.0f} ms"
+
+
 def run(args: argparse.Namespace) -> int:
     from mjleg.files import atomic_write_text
     from mjleg.sim.rollout import simulate_design
@@ -99,11 +103,23 @@ def run(args: argparse.Namespace) -> int:
     design = load_design_from_args(args)
     trace = simulate_design(design, gait, timestep=args.timestep)
     summary = replay_summary(trace)
+    from mjleg.checks.foot_events import contact_summary
+    from mjleg.sim.rollout import ContactSchedule
+
+    contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
+    summary["gait"] = {"kinematics": gait.kinematics, "torques": gait.torques}
+    summary["contact"] = contact_summary(contacts, gait)
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
 
     electrical = run_electrical(trace, design)
     summary["electrical"] = summary_dict(electrical)
-    print(format_replay_table(summary) + "\n\n" + format_energy_table(electrical))
+    c = summary["contact"]
+    contact_line = (
+        f"foot contact ({gait.kinematics} kinematics, torques from {gait.torques}): heel strike "
+        f"{_signed_ms(c['heel_strike_error_ms'])}, toe-off {_signed_ms(c['toe_off_error_ms'])} vs the force plate; "
+        f"in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm above the floor, "
+        f"in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
+    print(format_replay_table(summary) + "\n" + contact_line + "\n\n" + format_energy_table(electrical))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")

@@ -60,8 +60,10 @@ class _Bank:
         self.base_leg = default_design()
         mid = 0.5 * (space.lower + space.upper)
         joints = ("knee", "ankle") if whole_leg else (space.joint.value,)
+        from mjleg.sim.kinematics import leg_geometry
+
         self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
-                                 dynamics_only=True, joints=joints)
+                                 dynamics_only=True, joints=joints, geometry=leg_geometry(gait))
         key = (id(gait), float(timestep))
         if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
             _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))

@@ -47,6 +47,8 @@ __all__ = [
     "PAPER_MASS_KG",
     "PAPER_PERIOD_S",
     "DEFAULT_CUTOFF_HZ",
+    "GroundReaction",
+    "read_table",
 ]
 
 #: Subject mass of the Winter (2009) Appendix A trial [kg].
@@ -91,6 +93,35 @@ class GaitEvents:
 
     heel_contact: float
     toe_off: float | None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GroundReaction:
+    """The measured ground reaction on the foot, attached to the foot (see :mod:`mjleg.sim.kinematics`).
+
+    Piecewise-linear in time (the force-plate signal is not filtered), zero force outside stance.
+
+    Attributes:
+        time: sample times [s] on the gait's time base, ``(n,)`` from 0 to the period.
+        force_x, force_y: force on the foot [N], x forward, y up, scaled to the subject mass, ``(n,)``.
+        cop_foot: centre of pressure in the foot frame [m] (x forward, z up from the ankle), ``(n, 2)``;
+            held at its stance end values in swing, where the force is zero.
+        stance_start, stance_end: force-plate heel contact (GRF onset) and toe-off (GRF offset) [s].
+    """
+
+    time: np.ndarray
+    force_x: np.ndarray
+    force_y: np.ndarray
+    cop_foot: np.ndarray
+    stance_start: float
+    stance_end: float
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force ``(m, 2)`` [N] (x, y) and centre of pressure in the foot frame ``(m, 2)`` [m] at times ``t``."""
+        tt = np.mod(np.asarray(t, float), self.time[-1])
+        force = np.column_stack([np.interp(tt, self.time, self.force_x), np.interp(tt, self.time, self.force_y)])
+        cop = np.column_stack([np.interp(tt, self.time, self.cop_foot[:, k]) for k in range(2)])
+        return force, cop
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -143,6 +174,12 @@ class Gait:
         derivative: ``"spline"`` or ``"central"``.
         knots: time of the closed, filtered samples [s], shape ``(n,)`` (first 0, last = period).
         channels: closed, filtered samples per channel name, each ``(n,)`` (hip_x without progression).
+        kinematics: ``"tabulated"`` (joint angles as tabulated) or ``"segments"`` (joint angles = differences of
+            the segment angles, foot grounded; :mod:`mjleg.sim.kinematics`).
+        torques: ``"gait"`` (the data's joint moments) or ``"dynamics"`` (inverse dynamics of the leg model
+            itself with the measured ground reaction; :mod:`mjleg.sim.dynamics`).
+        ground: the measured ground reaction, if the data have one.
+        hip_correction: vertical hip correction added to ``hip_y`` on ``knots`` [m], or ``None``.
     """
 
     period: float
@@ -154,6 +191,10 @@ class Gait:
     derivative: Derivative
     knots: np.ndarray
     channels: dict[str, np.ndarray]
+    kinematics: str = "tabulated"
+    torques: str = "gait"
+    ground: GroundReaction | None = dataclasses.field(default=None, repr=False, compare=False)
+    hip_correction: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -190,6 +231,20 @@ class Gait:
         out["hip_x"] = self._eval("hip_x", t, 0, dt) + self.stride_length * t / self.period
         out["hip_y"] = self._eval("hip_y", t, 0, dt)
         return GaitSample(**out)
+
+    def channel(self, name: str, t: np.ndarray | Sequence[float], *, order: int = 0,
+                dt: float | None = None) -> np.ndarray:
+        """Channel ``name`` or its ``order``-th time derivative (0–2) at times ``t`` [SI, per s^order].
+
+        ``hip_x`` includes the stride progression. Derivatives follow :attr:`derivative` as in :meth:`sample`.
+        """
+        t = np.asarray(t, dtype=float)
+        if self.derivative == "central" and dt is None:
+            dt = float(np.median(np.diff(t))) if t.size > 1 else self.period / 1000.0
+        y = self._eval(name, t, order, dt)
+        if name == "hip_x" and order < 2:
+            y = y + (self.stride_length * t / self.period if order == 0 else self.stride_length / self.period)
+        return y
 
     def net_work(self, joint: str, *, n: int = 4000) -> float:
         """Net work the gait does on the joint over one stride, ∫ tau dtheta [J] (positive = generation)."""
@@ -421,3 +476,19 @@ def default_gait(**kwargs: object) -> Gait:
     """The embedded Winter (2009) stride, scaled to the paper's 75 kg and 1.06 s (keywords as
     :func:`load_gait`)."""
     return load_gait(None, **kwargs)  # type: ignore[arg-type]
+
+
+def read_table(path: str | Path | None) -> tuple[Path, list[str], np.ndarray, dict[str, str]]:
+    """The raw columns of a stride CSV (``None``: the embedded Winter 2009 stride), unscaled.
+
+    Returns:
+        ``(source, header, data, metadata)``: data ``(rows, columns)`` with NaN for empty cells.
+    """
+    if path is None:
+        text = resources.files("mjleg").joinpath("data/winter2009_stride.csv").read_text(encoding="utf-8")
+        src = Path("winter2009 (embedded)")
+    else:
+        src = Path(path)
+        text = read_text_file(src, what="gait file", error=GaitError)
+    header, data, meta = _read_csv(src, text)
+    return src, header, data, meta

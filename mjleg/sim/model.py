@@ -41,6 +41,7 @@ __all__ = [
     "apply_design",
     "model_xml_path",
     "segment_meshes",
+    "rigid_leg_spec",
     "JOINTS",
 ]
 
@@ -89,12 +90,22 @@ class LegGeometry:
     0.4185 m) are the stride's mean marker distances; heel and toe points are the heel and toe markers' mean
     positions in the foot frame (tests re-derive them from the CSV). Masses are a typical powered prosthesis
     (socket and segments) without motors; each motor's datasheet mass is added to its housing.
+
+    Contact shapes (spheres in the foot frame, ``[m]``): heel and toe, plus an optional forefoot sphere (the
+    5th metatarsal head); ``contact_margin`` is the distance below which MuJoCo reports a contact [m]. The
+    defaults are the paper-parity foot (15 mm margin); :data:`mjleg.sim.kinematics.GROUNDED_FOOT` is the foot
+    placed from the markers for the grounded segment kinematics (2 mm margin).
     """
 
     thigh_length: float = 0.3139
     shank_length: float = 0.4185
     heel_point: tuple[float, float] = (-0.0491, -0.0553)
     toe_point: tuple[float, float] = (0.1723, -0.0342)
+    heel_radius: float = 0.030
+    toe_radius: float = 0.020
+    forefoot_point: tuple[float, float] | None = None
+    forefoot_radius: float = 0.0
+    contact_margin: float = 0.015
     socket_mass: float = 0.6
     pylon_mass: float = 0.3
     knee_housing_mass: float = 0.7
@@ -138,6 +149,7 @@ class LegModel:
         dynamics_only: the legs have no geoms or sites (see :func:`build_model`).
         joints: joints that have an actuation unit (``units[leg]`` holds only these; see :func:`build_model`).
         hinges: ``hinges[leg][joint]`` = (qpos address, dof address) of both prosthesis joints of each leg.
+        geometry: the segment geometry the legs were built with.
     """
 
     model: mujoco.MjModel
@@ -152,6 +164,7 @@ class LegModel:
     dynamics_only: bool = False
     joints: tuple[str, ...] = JOINTS
     hinges: tuple[dict[str, tuple[int, int]], ...] = ()
+    geometry: LegGeometry = dataclasses.field(default_factory=LegGeometry)
 
     def unit_array(self, field: str, joint: str) -> np.ndarray:
         """``field`` of ``joint`` for every leg, as an int array ``(n_legs,)``."""
@@ -240,6 +253,16 @@ def _leg_spec(
     spec.body("foot").pos = [0.0, 0.0, -geometry.shank_length]
     spec.geom("heel").pos = [geometry.heel_point[0], 0.0, geometry.heel_point[1]]
     spec.geom("toe").pos = [geometry.toe_point[0], 0.0, geometry.toe_point[1]]
+    spec.geom("heel").size = [geometry.heel_radius, 0.0, 0.0]
+    spec.geom("toe").size = [geometry.toe_radius, 0.0, 0.0]
+    if geometry.forefoot_point is None:
+        spec.delete(spec.geom("forefoot"))
+    else:
+        spec.geom("forefoot").pos = [geometry.forefoot_point[0], 0.0, geometry.forefoot_point[1]]
+        spec.geom("forefoot").size = [geometry.forefoot_radius, 0.0, 0.0]
+    for name in ("heel", "toe", "forefoot"):
+        if geometry.forefoot_point is not None or name != "forefoot":
+            spec.geom(name).margin = geometry.contact_margin
     _set_inertial(spec.body("thigh"), *_mass_properties([(meshes["socket"], geometry.socket_mass)]))
     knee_motor_pos = meshes["knee_housing"].centroid
     ankle_motor_pos = meshes["ankle_housing"].centroid
@@ -265,6 +288,15 @@ def _leg_spec(
             spec.delete(element)
         spec.joint(j).limited = mujoco.mjtLimited.mjLIMITED_FALSE
     return spec
+
+
+def rigid_leg_spec(geometry: LegGeometry, motors: Mapping[str, Motor]) -> mujoco.MjSpec:
+    """The leg's spec without actuation units: thigh, shank (with the motors' masses) and foot, as built.
+
+    The segment inertias are those of :func:`build_model`; rotors, carriages, springs and the knee stop are
+    left out (for inverse dynamics, :mod:`mjleg.sim.dynamics`).
+    """
+    return _leg_spec(geometry, motors, joints=())
 
 
 def _resolve_motors(design: LegDesign, catalogue: Mapping[str, Motor] | None) -> dict[str, Motor]:
@@ -395,6 +427,7 @@ def build_model(
         dynamics_only=dynamics_only,
         joints=joints,
         hinges=tuple(hinges),
+        geometry=geometry,
     )
     for i, d in enumerate(design_list):
         apply_design(leg_model, i, d, catalogue=catalogue)

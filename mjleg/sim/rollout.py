@@ -42,6 +42,7 @@ from scipy.interpolate import CubicSpline
 from mjleg import __version__
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait, GaitSample
+from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.lock import (
     LockSettings,
     LockState,
@@ -58,6 +59,7 @@ from mjleg.sim.trace import JointTrace, LockEvent, StrideTrace
 
 __all__ = [
     "RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid",
+    "joint_torques",
 ]
 
 
@@ -128,23 +130,29 @@ def contact_schedule(
 ) -> ContactSchedule:
     """Heel and toe contact over one stride from MuJoCo collision detection on the prescribed kinematics.
 
-    A geom is in contact when MuJoCo reports a contact with the floor, i.e. within its margin (the ``contact``
-    class of ``leg.xml``: 15 mm), which absorbs the centimetre-level foot height error of rigid-segment
-    kinematics driven by tabulated joint angles.
+    A geom is in contact when MuJoCo reports a contact with the floor, i.e. within its margin. The foot is the
+    one of the gait's kinematic mode (:func:`mjleg.sim.kinematics.leg_geometry`): tabulated, heel and toe
+    spheres with a 15 mm margin, which absorbs the centimetre-level foot height error of rigid-segment
+    kinematics driven by tabulated joint angles; segments, heel, forefoot and toe spheres placed from the
+    markers with a 2 mm margin (the forefoot counts as toe contact).
     """
-    usable = leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only
+    geometry = leg_geometry(gait)
+    usable = (leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only
+              and leg_model.geometry == geometry)
     lm = leg_model if usable else None
     if lm is None:
         from mjleg.params import default_design
 
-        lm = build_model(default_design(), timestep=timestep)
+        lm = build_model(default_design(), timestep=timestep, geometry=geometry)
     m = lm.model
     d = mujoco.MjData(m)
     t, _ = stride_grid(gait, timestep)
     s = gait.sample(t)
     floor = m.geom("floor").id
     prefix = lm.prefix[0]
-    heel_id, toe_id = m.geom(prefix + "heel").id, m.geom(prefix + "toe").id
+    heel_id = m.geom(prefix + "heel").id
+    toe_names = ("toe", "forefoot") if lm.geometry.forefoot_point is not None else ("toe",)
+    toe_ids = {m.geom(prefix + name).id for name in toe_names}
     knee_q, ankle_q = lm.hinges[0]["knee"][0], lm.hinges[0]["ankle"][0]
     heel = np.zeros(t.size, bool)
     toe = np.zeros(t.size, bool)
@@ -161,7 +169,7 @@ def contact_schedule(
             pair = {int(c.geom[0]), int(c.geom[1])}
             if floor in pair:
                 heel[k] |= heel_id in pair
-                toe[k] |= toe_id in pair
+                toe[k] |= bool(toe_ids & pair)
     return ContactSchedule(time=t, heel=heel, toe=toe)
 
 
@@ -174,12 +182,14 @@ class _Reference:
     ctrl: np.ndarray
 
 
-def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, parallel: np.ndarray) -> _Reference:
-    """Closed-form SEA reference (eqs. 5, 7, 8, 10 without efficiency) for ``joint`` of every leg."""
+def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, parallel: np.ndarray,
+                     torque: np.ndarray) -> _Reference:
+    """Closed-form SEA reference (eqs. 5, 7, 8, 10 without efficiency) for ``joint`` of every leg; ``torque``
+    ``(n, legs)`` is the joint torque to deliver (:func:`joint_torques`)."""
     n = s.time.size
     period = n * dt
     knots = np.append(s.time, period)
-    tau_ss = s.torque(joint)[:, None] - parallel
+    tau_ss = torque - parallel
     ks = np.array([d.joint(joint).series_stiffness for d in lm.designs])
     red = np.array([d.joint(joint).reduction for d in lm.designs])
     inertia = np.array([mot[joint].rotor_inertia_kg_m2 for mot in lm.motors])
@@ -193,6 +203,23 @@ def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, paralle
     ff = inertia * motor_acc + tau_ss / red
     ctrl = ff + kp * motor_angle + kd * motor_speed
     return _Reference(motor_angle, motor_speed, ctrl)
+
+
+def joint_torques(leg_model: LegModel, gait: Gait, s: GaitSample) -> dict[str, np.ndarray]:
+    """The torque each joint of each leg must deliver on the samples ``s``, ``{joint: (n, legs)}`` [N·m].
+
+    The gait's torque source: ``"gait"``, the data's moments (the same for every leg); ``"dynamics"``, MuJoCo
+    inverse dynamics of each leg's own segments and motors with the measured ground reaction
+    (:func:`mjleg.sim.dynamics.joint_torques`).
+    """
+    legs = leg_model.n_legs
+    if gait.torques != "dynamics":
+        return {j: np.repeat(s.torque(j)[:, None], legs, 1) for j in JOINTS}
+    from mjleg.sim.dynamics import joint_torques as inverse
+
+    per_leg = [inverse(gait, s.time, geometry=leg_model.geometry, motors=leg_model.motors[leg])
+               for leg in range(legs)]
+    return {j: np.column_stack([r.torque(j) for r in per_leg]) for j in JOINTS}
 
 
 def _warmup_start(s: GaitSample, latest: int) -> int:
@@ -270,8 +297,10 @@ def simulate(
     ref_angle = np.concatenate([np.repeat(s.angle(j)[:, None], legs, 1) for j in unit_joints], axis=1)
     ref_vel = np.concatenate([np.repeat(s.velocity(j)[:, None], legs, 1) for j in unit_joints], axis=1)
 
+    torque = joint_torques(leg_model, gait, s)
+
     def references(parallel: np.ndarray) -> list[_Reference]:
-        return [_motor_reference(leg_model, j, s, dt, parallel[:, i * legs:(i + 1) * legs])
+        return [_motor_reference(leg_model, j, s, dt, parallel[:, i * legs:(i + 1) * legs], torque[j])
                 for i, j in enumerate(unit_joints)]
 
     red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in unit_joints])
@@ -426,7 +455,7 @@ def simulate(
                 velocity=ref_vel[:, u].copy(),
                 acceleration=s.acceleration(j).copy(),
                 reference_angle=s.angle(j).copy(),
-                gait_torque=s.torque(j).copy(),
+                gait_torque=torque[j][:, leg].copy(),
                 series_torque=rec["tau_ss"][:, u].copy(),
                 parallel_torque=rec["tau_ps"][:, u].copy(),
                 limit_torque=rec["tau_lim"][:, u].copy(),
@@ -457,6 +486,7 @@ def simulate(
                 "design": leg_model.designs[leg].to_dict(),
                 "gait": {"source": gait.source, "period_s": gait.period,
                          "subject_mass_kg": gait.subject_mass_kg,
+                         "kinematics": gait.kinematics, "torques": gait.torques,
                          "cutoff_hz": gait.cutoff_hz, "derivative": gait.derivative},
                 "versions": {"mjleg": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__},
                 "timestep": dt,
@@ -473,5 +503,5 @@ def simulate_design(
     settings: RolloutSettings | None = None,
 ) -> StrideTrace:
     """Build a one-leg model of ``design`` and return its periodic stride (convenience wrapper)."""
-    lm = build_model(design, timestep=timestep)
+    lm = build_model(design, timestep=timestep, geometry=leg_geometry(gait))
     return simulate(lm, gait, settings=settings)[0]
