@@ -24,6 +24,7 @@ from mjleg.cli import main
 from mjleg.errors import DesignError
 from mjleg.params import Config, LegDesign, default_design
 from mjleg.sim.gait import default_gait
+from mjleg.sim.kinematics import load_stride
 from mjleg.sim.lock import LockSettings
 from mjleg.sim.rollout import ContactSchedule, RolloutSettings
 from mjleg.sim.trace import LockEvent
@@ -54,9 +55,14 @@ def _sea(unit):
 # ------------------------------------------------------------------------------------------ default design
 
 
-def test_default_design_passes_every_criterion(report):
-    assert report.passed, format_report(report)
+def test_default_design_passes_every_criterion_but_fails_on_the_floating_contact(report):
+    """On the tabulated kinematics every lock criterion holds, but the MuJoCo contact is not where the force
+    plate says (the foot floats): the verdict fails instead of printing "no" and then PASS."""
     assert all(c.passed is True for c in report.criteria)  # both joints are LPS: nothing is n/a
+    assert not report.contact_agrees and not report.passed
+    text = format_report(report)
+    assert "FAIL: contact events disagree with the force plate (heel contact -24 ms, toe-off -31 ms" in text
+    assert report_dict(report)["passed"] is False and report_dict(report)["contact_agrees"] is False
     assert {(c.joint, c.name) for c in report.criteria} == {
         ("knee", "lock_at_extremum"),
         ("knee", "lock_before_heel_contact"),
@@ -159,7 +165,7 @@ def test_energy_per_stride(report):
 
 def test_report_dict_is_json_and_rerun_entries_are_ordered(report):
     data = json.loads(json.dumps(report_dict(report), allow_nan=False))
-    assert data["passed"] is True
+    assert data["passed"] is False and data["contact_agrees"] is False  # tabulated: the foot floats
     assert len(data["criteria"]) == len(report.criteria)
     assert {t["description"] for t in data["transitions"]} == {t.description for t in report.transitions}
     entries = rerun_entries(report)
@@ -216,7 +222,7 @@ def test_fss_engaging_only_in_stance_passes(walk):
     base = default_design()
     design = base.replace_joint(base.ankle.replace(config=Config.FSS, engagement_angle=math.radians(5.0)))
     rep = check_lock(design, walk, shifts_ms=(), electrical=False)
-    assert rep.passed, format_report(rep)
+    assert not rep.failed, format_report(rep)  # every criterion holds (the tabulated contact fails the verdict)
 
 
 def test_knee_spring_still_loaded_in_swing_fails_the_swing_torque_criterion(walk):
@@ -260,7 +266,7 @@ def test_all_sea_design_has_only_the_swing_criterion(walk):
     base = default_design()
     design = LegDesign(knee=_sea(base.knee), ankle=_sea(base.ankle))
     rep = check_lock(design, walk, shifts_ms=(), electrical=False)
-    assert rep.passed
+    assert not rep.failed
     applicable = {(c.joint, c.name) for c in rep.criteria if c.passed is not None}
     assert applicable == {("knee", "no_swing_torque"), ("ankle", "no_swing_torque")}
 
@@ -316,13 +322,31 @@ def test_settings_are_validated(kwargs):
 # ------------------------------------------------------------------------------------------ CLI
 
 
+def test_grounded_contact_agrees_and_a_retuned_knee_passes():
+    """On the segment kinematics (the check-lock default) the contact events agree with the force plate. The
+    default knee's engagement angle (6°) is below the segment knee's mid-stance minimum (7.3°), so its lock
+    never unloads in stance; 8° passes."""
+    walk = load_stride(kinematics="segments")
+    design = default_design()
+    rep = check_lock(design.replace_joint(design.knee.replace(engagement_angle=0.14)), walk, shifts_ms=(),
+                     electrical=False)
+    assert rep.contact_agrees and rep.passed, format_report(rep)
+    for name in ("heel contact", "toe-off"):
+        assert abs(rep.event(name).offset) <= 1e-3 * CheckLockSettings().contact_tolerance_ms
+    default = check_lock(design, walk, shifts_ms=(), electrical=False)
+    assert default.contact_agrees and _failed(default) == {("knee", "no_swing_torque")}
+
+
 def test_cli_writes_json_and_exits_0_when_the_design_passes(tmp_path, capsys):
     out = tmp_path / "lock.json"
     rrd = tmp_path / "check.rrd"
-    assert main(["check-lock", "--shift-ms", "0", "--json", str(out), "--rrd", str(rrd)]) == 0
+    argv = ["check-lock", "--shift-ms", "0", "--set", "knee.engagement_angle=0.14", "--json", str(out),
+            "--rrd", str(rrd)]
+    assert main(argv) == 0
     chunk_module = pytest.importorskip("rerun.chunk")
     entities = {c.entity_path for c in chunk_module.RrdReader(rrd).store().stream()}
     assert {"/events/foot", "/events/lock/ankle", "/events/lock/knee"} <= entities
+    assert {"/world/ground_reaction", "/state/force_plate_contact"} <= entities
     data = json.loads(out.read_text(encoding="utf-8"))
     assert data["passed"] is True and data["sensitivity"] == []
     assert "PASS" in capsys.readouterr().out
@@ -334,6 +358,8 @@ def test_cli_exits_1_when_a_criterion_fails(capsys):
             "check-lock",
             "--shift-ms",
             "0",
+            "--set",
+            "knee.engagement_angle=0.14",
             "--set",
             "ankle.config=fss",
             "--set",

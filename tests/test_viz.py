@@ -24,7 +24,7 @@ from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path
 
 from mjleg.errors import MjlegError  # noqa: E402
 from mjleg.params import default_design  # noqa: E402
-from mjleg.sim.gait import default_gait  # noqa: E402
+from mjleg.sim.kinematics import load_stride  # noqa: E402
 from mjleg.sim.rollout import simulate_design, thigh_pose  # noqa: E402
 
 STRIDES = 2
@@ -33,7 +33,7 @@ BODIES = ("thigh", "shank", "knee_rotor", "knee_carriage", "ankle_rotor", "ankle
 
 @pytest.fixture(scope="module")
 def replay():
-    design, gait = default_design(), default_gait()
+    design, gait = default_design(), load_stride()  # tabulated, with the force plate
     trace = simulate_design(design, gait)
     try:
         from mjleg.electrical.energy import run_electrical
@@ -204,6 +204,11 @@ def test_events_and_state_timeline(recording, replay):
     lines = [row[0] if isinstance(row, list) else row for row in text]
     assert sum(line.startswith("heel contact") for line in lines) == STRIDES
     assert sum(line.startswith("toe-off") for line in lines) == STRIDES
+    # The force plate's events next to MuJoCo's, and its ground reaction as an arrow at the CoP.
+    assert sum(line.startswith("force plate heel contact") for line in lines) == STRIDES
+    assert sum(line.startswith("force plate toe-off") for line in lines) == STRIDES
+    _, origins = _column(store, f"/{p.ground_reaction}", "Arrows3D:origins")
+    assert len(origins) == STRIDES * trace.time.size
     assert sum(" lock " in line for line in lines) == STRIDES * len(trace.events)
     _, states = _column(store, f"/{p.lock_state('ankle')}", "StateChange:state")
     names = [row[0] for row in states]

@@ -37,6 +37,7 @@ class EntityPaths:
             geoms as static children.
         floor: the floor mesh and grid.
         contacts: heel and toe contact points (colour = contact on/off).
+        ground_reaction: the measured ground reaction force, an arrow from the centre of pressure on the foot.
         springs: parent of the schematic parallel springs (colour = lock state).
         plots: parent of the time series, ``<plots>/<group>/<joint or mode>/<series>``.
         pipeline: parent of plugin-pipeline arrays not in a plot group, ``<pipeline>/<stage>/<...>``.
@@ -49,6 +50,7 @@ class EntityPaths:
     leg: str = "world/leg"
     floor: str = "world/floor"
     contacts: str = "world/contacts"
+    ground_reaction: str = "world/ground_reaction"
     springs: str = "world/springs"
     plots: str = "plots"
     pipeline: str = "pipeline"

@@ -45,6 +45,7 @@ from mjleg.errors import MjlegError
 from mjleg.motors import get_motor
 from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
+from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
 from mjleg.sim.trace import StrideTrace
@@ -517,7 +518,8 @@ def record_stride(
         spawn: also spawn a local viewer and stream to it (needs a display).
         connect: also stream to the viewer at this gRPC URL, e.g. ``rerun+http://127.0.0.1:9876/proxy``.
         leg_model: a one-leg model of ``design`` (built with the trace's timestep if omitted).
-        geometry: segment geometry the model was built with; default :class:`mjleg.sim.model.LegGeometry`.
+        geometry: segment geometry the model was built with; default: the gait's
+            (:func:`mjleg.sim.kinematics.leg_geometry`).
         paths: entity paths; default :class:`~viz.paths.EntityPaths`.
         notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]),
             ``path`` (entity path), ``text`` and ``level`` attributes, e.g.
@@ -534,7 +536,7 @@ def record_stride(
     """
     if not isinstance(strides, int) or strides < 1:
         raise ValueError(f"strides must be an integer >= 1, got {strides!r}")
-    geometry = geometry or LegGeometry()
+    geometry = geometry or leg_geometry(gait)
     if leg_model is None:
         leg_model = build_model(design, timestep=min(max(trace.timestep, 1e-4), 5e-3), geometry=geometry)
     if leg_model.n_legs != 1:
@@ -566,6 +568,7 @@ def record_stride(
         _log_geometry(recorder, leg_model, geometry)
         _send_bodies(recorder, poses)
         _send_contacts(recorder, trace, poses, leg_model, strides)
+        _send_ground_reaction(recorder, trace, gait, poses, strides)
         _send_springs(recorder, trace, poses, strides)
         _send_notes(recorder, trace, notes, strides)
 
@@ -615,7 +618,7 @@ def record_stride(
                 groups.add(p.pipeline)
 
         # ---- events and state timelines
-        _send_events(recorder, trace, strides)
+        _send_events(recorder, trace, strides, gait)
 
         # ---- metadata and layout
         recorder.log_static(
@@ -665,6 +668,35 @@ def _send_contacts(
     recorder.send(path, rr.Points3D.columns(positions=positions, colors=colors).partition(np.full(frames, 2)))
 
 
+#: Length of the ground-reaction arrow per newton [m/N] (body weight of 75 kg ≈ 0.74 m).
+GRF_ARROW_M_PER_N = 1e-3
+_GRF_COLOR = (200, 60, 160, 255)
+
+
+def _send_ground_reaction(
+    recorder: StrideRecorder, trace: StrideTrace, gait: Gait, poses: LegPoses, strides: int
+) -> None:
+    """The force plate's ground reaction as an arrow from the centre of pressure on the drawn foot (the point
+    the inverse dynamics applies it at), 1 mm per newton; nothing in swing."""
+    if gait.ground is None:
+        return
+    force, cop = gait.ground.sample(trace.time)
+    force, cop = np.tile(force, (strides, 1)), np.tile(cop, (strides, 1))
+    foot_pos, foot_quat = poses.body("foot")
+    x, y, z, w = (foot_quat[:, i] for i in range(4))
+    # Foot-frame x and z axes in the world (rotation matrix columns of the unit quaternion).
+    ex = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
+    ez = np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    origins = foot_pos + cop[:, :1] * ex + cop[:, 1:] * ez
+    vectors = GRF_ARROW_M_PER_N * np.column_stack([force[:, 0], np.zeros(len(force)), force[:, 1]])
+    loaded = np.hypot(force[:, 0], force[:, 1]) > 0.0
+    recorder.send(
+        recorder.paths.ground_reaction,
+        rr.Arrows3D.columns(origins=origins, vectors=vectors, colors=np.tile(_GRF_COLOR, (len(force), 1)),
+                            radii=np.where(loaded, 0.006, 0.0).astype(np.float32)),
+    )
+
+
 def _send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, strides: int) -> None:
     for j in JOINTS:
         jt = trace.joint(j)
@@ -705,13 +737,14 @@ def _send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[An
         )
 
 
-def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> None:
+def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int, gait: Gait | None = None) -> None:
     p = recorder.paths
     n = trace.time.size
     dt = trace.period / n
     rows: list[tuple[int, str, str, tuple[int, int, int, int]]] = []
     heel_on, _ = _edges(trace.heel_contact)
     _, toe_off = _edges(trace.toe_contact)
+    plate = [] if gait is None else [("heel contact", gait.events.heel_contact), ("toe-off", gait.events.toe_off)]
     for s in range(strides):
         base = s * n
         rows += [
@@ -721,6 +754,11 @@ def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> 
         rows += [
             (base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
             for k in toe_off
+        ]
+        rows += [
+            (base + min(int(round(te / dt)), n - 1), f"force plate {name} (stride {s + 1}, "
+             f"{100 * te / trace.period:.1f} %)", "INFO", (120, 120, 120, 255))
+            for name, te in plate if te is not None
         ]
         for e in trace.events:
             k = min(int(round(e.time / dt)), n - 1)
@@ -764,7 +802,10 @@ def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> 
         labels=["contact", "no contact"],
         colors=[_CONTACT_COLORS[True], (200, 200, 200, 255)],
     )
-    for point, flag in (("heel", trace.heel_contact), ("toe", trace.toe_contact)):
+    flags = [("heel", trace.heel_contact), ("toe", trace.toe_contact)]
+    if gait is not None and gait.events.toe_off is not None:  # the force plate's stance, for comparison
+        flags.append(("force_plate", trace.time < gait.events.toe_off))
+    for point, flag in flags:
         f = np.tile(np.asarray(flag, bool), strides)
         changes = _change_frames(f)
         recorder.log_static(p.contact_state(point), contact_cfg)
