@@ -26,6 +26,25 @@ def test_replay_writes_summary_and_trace(tmp_path, capsys):
     assert not list(tmp_path.glob(".*.tmp"))  # no temporary files left behind
 
 
+def test_replay_reports_the_contact_against_the_force_plate(tmp_path, capsys):
+    """summary["contact"]: on the segment kinematics the MuJoCo events are within one gait frame of the force
+    plate's and the foot stays on the floor in stance; on the tabulated ones it floats."""
+    frame_ms = 1.06 / 69 * 1e3
+    figures = {}
+    for kinematics in ("segments", "tabulated"):
+        js = tmp_path / f"{kinematics}.json"
+        argv = ["replay", "--kinematics", kinematics, "--set", "knee.engagement_angle=0.14", "--json", str(js)]
+        assert main(argv) == 0
+        figures[kinematics] = json.loads(js.read_text())["contact"]
+    assert "foot contact (segments kinematics" in capsys.readouterr().out
+    seg, tab = figures["segments"], figures["tabulated"]
+    assert set(seg) == {"heel_strike_error_ms", "toe_off_error_ms", "stance_max_foot_height_mm",
+                        "stance_contact_fraction"}
+    assert abs(seg["heel_strike_error_ms"]) <= frame_ms and abs(seg["toe_off_error_ms"]) <= frame_ms
+    assert seg["stance_max_foot_height_mm"] <= 5.0 and seg["stance_contact_fraction"] > 0.99
+    assert abs(tab["toe_off_error_ms"]) > frame_ms and tab["stance_max_foot_height_mm"] > 30.0
+
+
 def test_bad_design_parameter_exits_2_and_writes_nothing(tmp_path, capsys):
     js = tmp_path / "summary.json"
     code = main(["replay", "--set", "ankle.series_stiffness=-3", "--json", str(js)])
