@@ -222,7 +222,8 @@ def test_fss_engaging_only_in_stance_passes(walk):
     base = default_design()
     design = base.replace_joint(base.ankle.replace(config=Config.FSS, engagement_angle=math.radians(5.0)))
     rep = check_lock(design, walk, shifts_ms=(), electrical=False)
-    assert not rep.failed, format_report(rep)  # every criterion holds (the tabulated contact fails the verdict)
+    # Every criterion holds (the tabulated contact fails the verdict).
+    assert not rep.failed, format_report(rep)
 
 
 def test_knee_spring_still_loaded_in_swing_fails_the_swing_torque_criterion(walk):

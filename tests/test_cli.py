@@ -33,7 +33,8 @@ def test_replay_reports_the_contact_against_the_force_plate(tmp_path, capsys):
     figures = {}
     for kinematics in ("segments", "tabulated"):
         js = tmp_path / f"{kinematics}.json"
-        argv = ["replay", "--kinematics", kinematics, "--set", "knee.engagement_angle=0.14", "--json", str(js)]
+        argv = ["replay", "--kinematics", kinematics, "--set", "knee.engagement_angle=0.14",
+                "--json", str(js)]
         assert main(argv) == 0
         figures[kinematics] = json.loads(js.read_text())["contact"]
     assert "foot contact (segments kinematics" in capsys.readouterr().out

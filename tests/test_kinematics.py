@@ -40,10 +40,11 @@ def _raw_time(gait):
 
 
 def test_condition_channel_reproduces_the_loaders_own_conditioning():
-    """The segment channels are conditioned exactly as load_gait conditions its own (a guard against drift)."""
+    """The segment channels are conditioned exactly as load_gait conditions its own (guards against drift)."""
     gait = default_gait()
-    again = condition_channel(_raw_time(gait), np.radians(_raw("knee_flexion_deg")), gait=gait,
-                              closure_fraction=0.05)
+    again = condition_channel(
+        _raw_time(gait), np.radians(_raw("knee_flexion_deg")), gait=gait, closure_fraction=0.05
+    )
     np.testing.assert_allclose(again, gait.channels["knee_angle"], atol=1e-12)
 
 
@@ -51,9 +52,14 @@ def test_segment_joint_angles_are_differences_of_the_segment_angles(segments):
     t = _raw_time(segments)
     leg = condition_channel(t, np.radians(_raw("leg_angle_deg")), gait=segments, closure_fraction=0.05)
     foot = condition_channel(t, np.radians(_raw("foot_angle_deg")), gait=segments, closure_fraction=0.05)
-    offset = ankle_offset(leg_angle=np.radians(_raw("leg_angle_deg")), foot_angle=np.radians(_raw("foot_angle_deg")),
-                          ankle_angle=np.radians(_raw("ankle_dorsiflexion_deg")))
-    np.testing.assert_allclose(segments.channels["knee_angle"], segments.channels["thigh_angle"] - leg, atol=1e-12)
+    offset = ankle_offset(
+        leg_angle=np.radians(_raw("leg_angle_deg")),
+        foot_angle=np.radians(_raw("foot_angle_deg")),
+        ankle_angle=np.radians(_raw("ankle_dorsiflexion_deg")),
+    )
+    np.testing.assert_allclose(
+        segments.channels["knee_angle"], segments.channels["thigh_angle"] - leg, atol=1e-12
+    )
     np.testing.assert_allclose(segments.channels["ankle_angle"], foot - leg - offset, atol=1e-12)
     assert math.degrees(offset) == pytest.approx(61.96, abs=0.01)
 
@@ -124,9 +130,11 @@ def test_hip_correction_is_small_smooth_and_reported(segments):
 
 def test_grounded_foot_is_placed_from_the_markers():
     shapes = marker_foot_geometry()
-    for name, point, radius in (("heel", GROUNDED_FOOT.heel_point, GROUNDED_FOOT.heel_radius),
-                                ("forefoot", GROUNDED_FOOT.forefoot_point, GROUNDED_FOOT.forefoot_radius),
-                                ("toe", GROUNDED_FOOT.toe_point, GROUNDED_FOOT.toe_radius)):
+    for name, point, radius in (
+        ("heel", GROUNDED_FOOT.heel_point, GROUNDED_FOOT.heel_radius),
+        ("forefoot", GROUNDED_FOOT.forefoot_point, GROUNDED_FOOT.forefoot_radius),
+        ("toe", GROUNDED_FOOT.toe_point, GROUNDED_FOOT.toe_radius),
+    ):
         assert shapes[name].point == pytest.approx(point, abs=1e-4)
         assert shapes[name].radius == pytest.approx(radius, abs=1e-4)
 
@@ -148,8 +156,10 @@ def test_unknown_mode_and_missing_columns_are_named(tmp_path):
     src = tmp_path / "no_segments.csv"
     _, header, data, _ = read_table(None)
     keep = [h for h in header if h not in ("leg_angle_deg", "foot_angle_deg")]
-    rows = [",".join(keep)] + [",".join("" if np.isnan(v) else repr(float(v)) for v, h in zip(r, header)
-                                        if h in keep) for r in data]
+    rows = [",".join(keep)] + [
+        ",".join("" if np.isnan(v) else repr(float(v)) for v, h in zip(r, header, strict=True) if h in keep)
+        for r in data
+    ]
     src.write_text("# subject_mass_kg = 56.7\n" + "\n".join(rows) + "\n", encoding="utf-8")
     load_stride(src)  # tabulated needs no segment angles
     with pytest.raises(GaitError, match="leg angle"):

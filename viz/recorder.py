@@ -50,6 +50,7 @@ from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
 from mjleg.sim.trace import StrideTrace
 
+from .forces import send_ground_reaction
 from .layout import default_blueprint
 from .paths import PIPELINE_QUANTITIES, TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths
 from .poses import LegPoses, leg_poses, quat_wxyz_to_xyzw
@@ -568,7 +569,7 @@ def record_stride(
         _log_geometry(recorder, leg_model, geometry)
         _send_bodies(recorder, poses)
         _send_contacts(recorder, trace, poses, leg_model, strides)
-        _send_ground_reaction(recorder, trace, gait, poses, strides)
+        send_ground_reaction(recorder, trace, gait, poses, strides)
         _send_springs(recorder, trace, poses, strides)
         _send_notes(recorder, trace, notes, strides)
 
@@ -668,35 +669,6 @@ def _send_contacts(
     recorder.send(path, rr.Points3D.columns(positions=positions, colors=colors).partition(np.full(frames, 2)))
 
 
-#: Length of the ground-reaction arrow per newton [m/N] (body weight of 75 kg ≈ 0.74 m).
-GRF_ARROW_M_PER_N = 1e-3
-_GRF_COLOR = (200, 60, 160, 255)
-
-
-def _send_ground_reaction(
-    recorder: StrideRecorder, trace: StrideTrace, gait: Gait, poses: LegPoses, strides: int
-) -> None:
-    """The force plate's ground reaction as an arrow from the centre of pressure on the drawn foot (the point
-    the inverse dynamics applies it at), 1 mm per newton; nothing in swing."""
-    if gait.ground is None:
-        return
-    force, cop = gait.ground.sample(trace.time)
-    force, cop = np.tile(force, (strides, 1)), np.tile(cop, (strides, 1))
-    foot_pos, foot_quat = poses.body("foot")
-    x, y, z, w = (foot_quat[:, i] for i in range(4))
-    # Foot-frame x and z axes in the world (rotation matrix columns of the unit quaternion).
-    ex = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
-    ez = np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
-    origins = foot_pos + cop[:, :1] * ex + cop[:, 1:] * ez
-    vectors = GRF_ARROW_M_PER_N * np.column_stack([force[:, 0], np.zeros(len(force)), force[:, 1]])
-    loaded = np.hypot(force[:, 0], force[:, 1]) > 0.0
-    recorder.send(
-        recorder.paths.ground_reaction,
-        rr.Arrows3D.columns(origins=origins, vectors=vectors, colors=np.tile(_GRF_COLOR, (len(force), 1)),
-                            radii=np.where(loaded, 0.006, 0.0).astype(np.float32)),
-    )
-
-
 def _send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, strides: int) -> None:
     for j in JOINTS:
         jt = trace.joint(j)
@@ -737,14 +709,18 @@ def _send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[An
         )
 
 
-def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int, gait: Gait | None = None) -> None:
+def _send_events(
+    recorder: StrideRecorder, trace: StrideTrace, strides: int, gait: Gait | None = None
+) -> None:
     p = recorder.paths
     n = trace.time.size
     dt = trace.period / n
     rows: list[tuple[int, str, str, tuple[int, int, int, int]]] = []
     heel_on, _ = _edges(trace.heel_contact)
     _, toe_off = _edges(trace.toe_contact)
-    plate = [] if gait is None else [("heel contact", gait.events.heel_contact), ("toe-off", gait.events.toe_off)]
+    plate = [] if gait is None else [
+        ("heel contact", gait.events.heel_contact), ("toe-off", gait.events.toe_off)
+    ]
     for s in range(strides):
         base = s * n
         rows += [

@@ -23,8 +23,8 @@ def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") 
                    help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
     p.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo timestep [s] (default 0.001)")
     p.add_argument("--kinematics", choices=("tabulated", "segments"), default=kinematics,
-                   help="pose the leg from the tabulated joint angles (paper parity) or from the segment angles "
-                        f"with the foot grounded (default: {kinematics}; docs/model.md)")
+                   help="pose the leg from the tabulated joint angles (paper parity) or from the segment "
+                        f"angles with the foot grounded (default: {kinematics}; docs/model.md)")
     p.add_argument("--torques", choices=("gait", "dynamics"), default="gait",
                    help="joint torques from the gait data's moments or from MuJoCo inverse dynamics of the "
                         "prosthesis with the measured ground reaction (default: gait; docs/model.md)")

@@ -116,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
     c = summary["contact"]
     contact_line = (
         f"foot contact ({gait.kinematics} kinematics, torques from {gait.torques}): heel strike "
-        f"{_signed_ms(c['heel_strike_error_ms'])}, toe-off {_signed_ms(c['toe_off_error_ms'])} vs the force plate; "
-        f"in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm above the floor, "
-        f"in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
+        f"{_signed_ms(c['heel_strike_error_ms'])}, toe-off {_signed_ms(c['toe_off_error_ms'])} vs the force "
+        f"plate; in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm "
+        f"above the floor, in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
     print(format_replay_table(summary) + "\n" + contact_line + "\n\n" + format_energy_table(electrical))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))

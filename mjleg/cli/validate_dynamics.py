@@ -18,9 +18,11 @@ TOLERANCE_PERCENT = 3.0
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg validate-dynamics`` on the subparsers ``sub``."""
-    p = sub.add_parser("validate-dynamics",
-                       help="check MuJoCo inverse dynamics with Winter's segments against his tabulated moments; "
-                            "compare the prosthesis's own segments")
+    p = sub.add_parser(
+        "validate-dynamics",
+        help="check MuJoCo inverse dynamics with Winter's segments against his tabulated moments; "
+        "compare the prosthesis's own segments",
+    )
     add_design_args(p)
     p.add_argument("--json", type=Path, default=None, help="write the figures as JSON here")
     p.set_defaults(func=run)
@@ -32,7 +34,8 @@ def _stance_swing_peaks(torque: np.ndarray, time: np.ndarray, toe_off: float) ->
 
 
 def prosthesis_comparison(design: Any) -> dict[str, Any]:
-    """Peak stance/swing torques of the prosthesis's inverse dynamics vs Winter's segments (both at the paper's
+    """Peak stance/swing torques of the prosthesis's inverse dynamics vs Winter's segments (both at the
+    paper's
     75 kg and 1.06 s, segment kinematics) and the change [%]."""
     from mjleg.motors import get_motor
     from mjleg.sim.dynamics import inverse_dynamics, prosthesis_segments, winter_segments
@@ -44,23 +47,34 @@ def prosthesis_comparison(design: Any) -> dict[str, Any]:
     t = np.arange(1000) * gait.period / 1000
     toe_off = gait.events.toe_off or gait.period
     own = inverse_dynamics(gait, t, geometry=GROUNDED_FOOT, motors=motors)
-    anthropometric = inverse_dynamics(gait, t, geometry=GROUNDED_FOOT, motors=motors,
-                                      segments=winter_segments(gait.subject_mass_kg, GROUNDED_FOOT))
+    anthropometric = inverse_dynamics(
+        gait,
+        t,
+        geometry=GROUNDED_FOOT,
+        motors=motors,
+        segments=winter_segments(gait.subject_mass_kg, GROUNDED_FOOT),
+    )
     segs = prosthesis_segments(GROUNDED_FOOT, motors)
     out: dict[str, Any] = {
-        "subject_mass_kg": gait.subject_mass_kg, "period_s": gait.period,
-        "prosthesis_segments": {k: {"mass_kg": v.mass, "com_m": list(v.com), "inertia_kg_m2": v.inertia}
-                                for k, v in segs.items()},
-        "winter_segments": {k: {"mass_kg": v.mass, "com_m": list(v.com), "inertia_kg_m2": v.inertia}
-                            for k, v in winter_segments(gait.subject_mass_kg, GROUNDED_FOOT).items()},
+        "subject_mass_kg": gait.subject_mass_kg,
+        "period_s": gait.period,
+        "prosthesis_segments": {
+            k: {"mass_kg": v.mass, "com_m": list(v.com), "inertia_kg_m2": v.inertia} for k, v in segs.items()
+        },
+        "winter_segments": {
+            k: {"mass_kg": v.mass, "com_m": list(v.com), "inertia_kg_m2": v.inertia}
+            for k, v in winter_segments(gait.subject_mass_kg, GROUNDED_FOOT).items()
+        },
         "joints": {},
     }
     for j in JOINTS:
         st_p, sw_p = _stance_swing_peaks(own.torque(j), t, toe_off)
         st_w, sw_w = _stance_swing_peaks(anthropometric.torque(j), t, toe_off)
         out["joints"][j] = {
-            "stance_peak_Nm": st_p, "swing_peak_Nm": sw_p,
-            "stance_peak_winter_segments_Nm": st_w, "swing_peak_winter_segments_Nm": sw_w,
+            "stance_peak_Nm": st_p,
+            "swing_peak_Nm": sw_p,
+            "stance_peak_winter_segments_Nm": st_w,
+            "swing_peak_winter_segments_Nm": sw_w,
             "stance_peak_change_percent": 100.0 * (st_p - st_w) / st_w,
             "swing_peak_change_percent": 100.0 * (sw_p - sw_w) / sw_w,
         }
@@ -79,25 +93,37 @@ def run(args: argparse.Namespace) -> int:
     result = validate(geometry=GROUNDED_FOOT, motors=motors)
     comparison = prosthesis_comparison(design)
     passed = all(a.rms_error_percent_of_peak <= TOLERANCE_PERCENT for a in result.joints.values())
-    lines = [f"Inverse dynamics (MuJoCo mj_inverse) with Winter's anthropometrics (Table 4.1, "
-             f"{result.body_mass_kg:g} kg) vs Winter's tabulated moments, {result.frames.size} frames",
-             f"{'':30s}{'RMS % of peak':>15s}{'max % of peak':>15s}{'peak N·m':>10s}"]
+    lines = [
+        f"Inverse dynamics (MuJoCo mj_inverse) with Winter's anthropometrics (Table 4.1, "
+        f"{result.body_mass_kg:g} kg) vs Winter's tabulated moments, {result.frames.size} frames",
+        f"{'':30s}{'RMS % of peak':>15s}{'max % of peak':>15s}{'peak N·m':>10s}",
+    ]
     for label, table in (("marker chain", result.joints), ("rigid segment chain", result.rigid_chain)):
         for j in JOINTS:
             a = table[j]
-            lines.append(f"{label + ' ' + j:30s}{a.rms_error_percent_of_peak:15.2f}"
-                         f"{a.max_error_percent_of_peak:15.2f}{a.peak_Nm:10.1f}")
+            lines.append(
+                f"{label + ' ' + j:30s}{a.rms_error_percent_of_peak:15.2f}"
+                f"{a.max_error_percent_of_peak:15.2f}{a.peak_Nm:10.1f}"
+            )
     lines.append("")
-    lines.append(f"Prosthesis segments vs Winter's, {comparison['subject_mass_kg']:g} kg, {comparison['period_s']:g} s "
-                 "(peak |torque|, N·m)")
+    lines.append(
+        f"Prosthesis segments vs Winter's, {comparison['subject_mass_kg']:g} kg, "
+        f"{comparison['period_s']:g} s "
+        "(peak |torque|, N·m)"
+    )
     for j in JOINTS:
         c = comparison["joints"][j]
-        lines.append(f"  {j:5s} stance {c['stance_peak_Nm']:6.1f} vs {c['stance_peak_winter_segments_Nm']:6.1f} "
-                     f"({c['stance_peak_change_percent']:+.1f} %), swing {c['swing_peak_Nm']:6.1f} vs "
-                     f"{c['swing_peak_winter_segments_Nm']:6.1f} ({c['swing_peak_change_percent']:+.1f} %)")
+        lines.append(
+            f"  {j:5s} stance {c['stance_peak_Nm']:6.1f} vs {c['stance_peak_winter_segments_Nm']:6.1f} "
+            f"({c['stance_peak_change_percent']:+.1f} %), swing {c['swing_peak_Nm']:6.1f} vs "
+            f"{c['swing_peak_winter_segments_Nm']:6.1f} ({c['swing_peak_change_percent']:+.1f} %)"
+        )
     verdict = "PASS" if passed else "FAIL"
-    lines.append(f"{verdict}: marker-chain RMS error ≤ {TOLERANCE_PERCENT:g} % of peak at every joint"
-                 if passed else f"{verdict}: a joint's RMS error exceeds {TOLERANCE_PERCENT:g} % of its peak")
+    lines.append(
+        f"{verdict}: marker-chain RMS error ≤ {TOLERANCE_PERCENT:g} % of peak at every joint"
+        if passed
+        else f"{verdict}: a joint's RMS error exceeds {TOLERANCE_PERCENT:g} % of its peak"
+    )
     print("\n".join(lines))
     if args.json is not None:
         data = {
@@ -105,12 +131,21 @@ def run(args: argparse.Namespace) -> int:
             "tolerance_rms_percent_of_peak": TOLERANCE_PERCENT,
             "body_mass_kg": result.body_mass_kg,
             "frames": result.frames.tolist(),
-            "joints": {j: {"rms_error_percent_of_peak": a.rms_error_percent_of_peak,
-                           "max_error_percent_of_peak": a.max_error_percent_of_peak, "peak_Nm": a.peak_Nm}
-                       for j, a in result.joints.items()},
-            "rigid_chain": {j: {"rms_error_percent_of_peak": a.rms_error_percent_of_peak,
-                                "max_error_percent_of_peak": a.max_error_percent_of_peak}
-                            for j, a in result.rigid_chain.items()},
+            "joints": {
+                j: {
+                    "rms_error_percent_of_peak": a.rms_error_percent_of_peak,
+                    "max_error_percent_of_peak": a.max_error_percent_of_peak,
+                    "peak_Nm": a.peak_Nm,
+                }
+                for j, a in result.joints.items()
+            },
+            "rigid_chain": {
+                j: {
+                    "rms_error_percent_of_peak": a.rms_error_percent_of_peak,
+                    "max_error_percent_of_peak": a.max_error_percent_of_peak,
+                }
+                for j, a in result.rigid_chain.items()
+            },
             "prosthesis": comparison,
             "design": design.to_dict(),
         }

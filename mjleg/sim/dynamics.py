@@ -1,7 +1,9 @@
 """Joint torques from the leg's own dynamics: MuJoCo inverse dynamics with the measured ground reaction.
 
-The torque source ``"dynamics"`` (``--torques dynamics``) replaces the data's joint moments by the knee and ankle
-torques that the leg model itself needs to walk the gait: ``mj_inverse`` of a planar chain (thigh on a floating
+The torque source ``"dynamics"`` (``--torques dynamics``) replaces the data's joint moments by the knee and
+ankle
+torques that the leg model itself needs to walk the gait: ``mj_inverse`` of a planar chain (thigh on a
+floating
 planar base: hip x, hip height, thigh angle; knee and ankle hinges) whose shank and foot carry the model's
 inertias, with the force-plate ground reaction applied at the centre of pressure on the foot:
 
@@ -10,14 +12,18 @@ inertias, with the force-plate ground reaction applied at the centre of pressure
 Only the shank and foot (the subtree below the knee) and the ground reaction enter the knee and ankle rows, so
 the thigh's inertia does not matter. Two segment sets:
 
-* the **prosthesis** (:func:`prosthesis_segments`): the masses and inertias :func:`mjleg.sim.model.build_model`
+* the **prosthesis** (:func:`prosthesis_segments`): the masses and inertias
+:func:`mjleg.sim.model.build_model`
   computes from the segment meshes plus each design's motors;
-* **Winter's anthropometrics** (:func:`winter_segments`, Winter 2009 Table 4.1): shank 0.0465 M with its centre
-  of mass 0.433 of its length from the knee and radius of gyration 0.302; foot 0.0145 M, centre of mass halfway
+* **Winter's anthropometrics** (:func:`winter_segments`, Winter 2009 Table 4.1): shank 0.0465 M with its
+centre
+  of mass 0.433 of its length from the knee and radius of gyration 0.302; foot 0.0145 M, centre of mass
+  halfway
   from the ankle to the 5th metatarsal head, radius of gyration 0.475 of that length. With these the torques
   reproduce the data's tabulated moments (:func:`validate`, ``mjleg validate-dynamics``).
 
-The ground reaction is attached to the foot (:class:`mjleg.sim.gait.GroundReaction`: the CoP in the foot frame),
+The ground reaction is attached to the foot (:class:`mjleg.sim.gait.GroundReaction`: the CoP in the foot
+frame),
 so a pose error of the chain moves the point of application with the foot instead of changing the moment arm.
 Derivatives: the gait's (spline or central, :meth:`mjleg.sim.gait.Gait.channel`) or Winter's formula on a
 uniform grid, a central difference applied twice: ẍ[i] = (x[i+2] − 2x[i] + x[i−2]) / (4Δt²).
@@ -94,7 +100,9 @@ def winter_segments(body_mass_kg: float, geometry: LegGeometry) -> dict[str, Seg
         com=(0.0, -WINTER_SHANK.com_fraction * ls),
         inertia=WINTER_SHANK.mass_fraction * body_mass_kg * (WINTER_SHANK.gyration_fraction * ls) ** 2,
     )
-    distal = np.asarray(geometry.forefoot_point if geometry.forefoot_point is not None else geometry.toe_point)
+    distal = np.asarray(
+        geometry.forefoot_point if geometry.forefoot_point is not None else geometry.toe_point
+    )
     lf = float(np.hypot(*distal))
     foot = SegmentInertia(
         mass=WINTER_FOOT.mass_fraction * body_mass_kg,
@@ -104,8 +112,12 @@ def winter_segments(body_mass_kg: float, geometry: LegGeometry) -> dict[str, Seg
     return {"shank": shank, "foot": foot}
 
 
-def _planar_model(geometry: LegGeometry, motors: Mapping[str, Motor],
-                  segments: Mapping[str, SegmentInertia] | None, telescopic: bool = False) -> mujoco.MjModel:
+def _planar_model(
+    geometry: LegGeometry,
+    motors: Mapping[str, Motor],
+    segments: Mapping[str, SegmentInertia] | None,
+    telescopic: bool = False,
+) -> mujoco.MjModel:
     spec = rigid_leg_spec(geometry, motors)
     thigh = spec.body("thigh")
     thigh.mocap = False
@@ -113,7 +125,8 @@ def _planar_model(geometry: LegGeometry, motors: Mapping[str, Motor],
     thigh.add_joint(name="base_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0])
     thigh.add_joint(name="base_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0])
     thigh.add_joint(name="base_angle", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, -1.0, 0.0])
-    if telescopic:  # a slide along the shank axis before the ankle hinge: the shank length follows the markers
+    if telescopic:  # a slide along the shank axis before the ankle hinge: the shank length follows
+        # the markers
         foot = spec.body("foot")
         ankle = spec.joint("ankle")
         foot.add_joint(name="shank_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0])
@@ -133,14 +146,16 @@ def _planar_model(geometry: LegGeometry, motors: Mapping[str, Motor],
 
 
 def prosthesis_segments(geometry: LegGeometry, motors: Mapping[str, Motor]) -> dict[str, SegmentInertia]:
-    """The prosthesis's shank (pylon, housings, motors) and foot as :func:`~mjleg.sim.model.build_model` builds
+    """The prosthesis's shank (pylon, housings, motors) and foot as :func:`~mjleg.sim.model.build_model`
+    builds
     them, in the planar form of :class:`SegmentInertia`."""
     m = _planar_model(geometry, motors, None)
     out = {}
     for name in ("shank", "foot"):
         b = m.body(name)
-        out[name] = SegmentInertia(mass=float(b.mass[0]), com=(float(b.ipos[0]), float(b.ipos[2])),
-                                   inertia=float(b.inertia[1]))
+        out[name] = SegmentInertia(
+            mass=float(b.mass[0]), com=(float(b.ipos[0]), float(b.ipos[2])), inertia=float(b.inertia[1])
+        )
     return out
 
 
@@ -159,7 +174,8 @@ class InverseDynamics:
     Attributes:
         time: times [s].
         knee, ankle: the torques the joints must apply.
-        cop_world: the centre of pressure where the ground reaction was applied, world (x, height) [m], ``(n, 2)``.
+        cop_world: the centre of pressure where the ground reaction was applied, world (x, height) [m], ``(n,
+        2)``.
     """
 
     time: np.ndarray
@@ -179,7 +195,9 @@ def _generalised(gait: Gait, t: np.ndarray, differentiation: Differentiation) ->
     if differentiation == "winter":
         dt = float(t[1] - t[0])
         if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12) or abs(t[-1] + dt - gait.period) > 1e-9:
-            raise GaitError("Winter's differences need a uniform grid covering one stride without its end sample")
+            raise GaitError(
+                "Winter's differences need a uniform grid covering one stride without its end sample"
+            )
         unwrapped = q.copy()
         unwrapped[:, 0] -= gait.stride_length * t / gait.period  # periodic part of the hip's x
         v, a = winter_differences(unwrapped, dt)
@@ -213,7 +231,9 @@ def inverse_dynamics(
         GaitError: the gait has no ground reaction.
     """
     if gait.ground is None:
-        raise GaitError(f"{gait.source}: no ground reaction (GRF and centre of pressure) for inverse dynamics")
+        raise GaitError(
+            f"{gait.source}: no ground reaction (GRF and centre of pressure) for inverse dynamics"
+        )
     t = np.asarray(t, dtype=float)
     m = _planar_model(geometry, motors, segments)
     d = mujoco.MjData(m)
@@ -238,10 +258,12 @@ def inverse_dynamics(
 _CACHE: dict[tuple, tuple[Gait, InverseDynamics]] = {}
 
 
-def joint_torques(gait: Gait, t: np.ndarray, *, geometry: LegGeometry,
-                  motors: Mapping[str, Motor]) -> InverseDynamics:
+def joint_torques(
+    gait: Gait, t: np.ndarray, *, geometry: LegGeometry, motors: Mapping[str, Motor]
+) -> InverseDynamics:
     """The prosthesis's inverse-dynamics torques (:func:`inverse_dynamics`) on the stride grid ``t`` (uniform,
-    one stride without its end sample), low-passed like the gait's own channels, cached per gait, grid, geometry
+    one stride without its end sample), low-passed like the gait's own channels, cached per gait, grid,
+    geometry
     and motor pair (an optimiser evaluates few distinct motor pairs).
 
     The filter (the gait's zero-phase periodic Butterworth at ``gait.cutoff_hz``) puts the computed torques on
@@ -256,8 +278,13 @@ def joint_torques(gait: Gait, t: np.ndarray, *, geometry: LegGeometry,
     result = inverse_dynamics(gait, t, geometry=geometry, motors=motors)
     if gait.cutoff_hz is not None:
         rate = t.size / gait.period
-        result = dataclasses.replace(result, **{
-            j: periodic_lowpass(result.torque(j), sample_rate_hz=rate, cutoff_hz=gait.cutoff_hz) for j in JOINTS})
+        result = dataclasses.replace(
+            result,
+            **{
+                j: periodic_lowpass(result.torque(j), sample_rate_hz=rate, cutoff_hz=gait.cutoff_hz)
+                for j in JOINTS
+            },
+        )
     _CACHE[key] = (gait, result)
     return result
 
@@ -298,18 +325,23 @@ class DynamicsValidation:
 def _agreement(computed: np.ndarray, tabulated: np.ndarray) -> JointAgreement:
     peak = float(np.max(np.abs(tabulated)))
     err = computed - tabulated
-    return JointAgreement(rms_error_percent_of_peak=100.0 * float(np.sqrt(np.mean(err**2))) / peak,
-                          max_error_percent_of_peak=100.0 * float(np.max(np.abs(err))) / peak, peak_Nm=peak)
+    return JointAgreement(
+        rms_error_percent_of_peak=100.0 * float(np.sqrt(np.mean(err**2))) / peak,
+        max_error_percent_of_peak=100.0 * float(np.max(np.abs(err))) / peak,
+        peak_Nm=peak,
+    )
 
 
 def validate(*, geometry: LegGeometry, motors: Mapping[str, Motor]) -> DynamicsValidation:
-    """Winter's Newton–Euler check with MuJoCo: the embedded stride's filtered markers, Winter's anthropometrics
+    """Winter's Newton–Euler check with MuJoCo: the embedded stride's filtered markers, Winter's
+    anthropometrics
     at his subject's 56.7 kg, the force plate's GRF at the centre of pressure, his acceleration formula.
 
     The *marker chain* follows the markers exactly: the thigh hinge at the knee marker, the shank along the
     knee→malleolus line with its length following the markers (a slide joint before the ankle), the foot along
     the segment foot angle. The *rigid chain* is the segment-kinematics leg (:func:`mjleg.sim.kinematics.
-    load_stride` with ``kinematics="segments"``, unfiltered) with constant segment lengths. Both are compared on
+    load_stride` with ``kinematics="segments"``, unfiltered) with constant segment lengths. Both are compared
+    on
     the frames whose five-point stencil stays inside the recorded stride (the stride is not exactly periodic).
     """
     from mjleg.sim.kinematics import ankle_offset, load_stride
@@ -325,21 +357,33 @@ def validate(*, geometry: LegGeometry, motors: Mapping[str, Motor]) -> DynamicsV
     dt = period / rows
     t = np.arange(rows) * dt
     thigh, leg, foot = (col(f"{n}_angle_deg")[:rows] * deg for n in ("thigh", "leg", "foot"))
-    offset = ankle_offset(leg_angle=col("leg_angle_deg") * deg, foot_angle=col("foot_angle_deg") * deg,
-                          ankle_angle=col("ankle_dorsiflexion_deg") * deg)
+    offset = ankle_offset(
+        leg_angle=col("leg_angle_deg") * deg,
+        foot_angle=col("foot_angle_deg") * deg,
+        ankle_angle=col("ankle_dorsiflexion_deg") * deg,
+    )
     knee = np.column_stack([col("knee_x_m"), col("knee_y_m")])[:rows]
     ankle = np.column_stack([col("ankle_x_m"), col("ankle_y_m")])[:rows]
     shank = np.linalg.norm(knee - ankle, axis=1)
     base = knee + geometry.thigh_length * np.column_stack([np.cos(thigh), np.sin(thigh)])
-    q = np.column_stack([base[:, 0], base[:, 1], thigh - 0.5 * math.pi, thigh - leg,
-                         geometry.shank_length - shank, foot - leg - offset])
+    q = np.column_stack(
+        [
+            base[:, 0],
+            base[:, 1],
+            thigh - 0.5 * math.pi,
+            thigh - leg,
+            geometry.shank_length - shank,
+            foot - leg - offset,
+        ]
+    )
     frames = np.arange(2, rows - 2)
     v = np.zeros_like(q)
     a = np.zeros_like(q)
     v[1:-1] = (q[2:] - q[:-2]) / (2.0 * dt)
     a[2:-2] = (q[4:] - 2.0 * q[2:-2] + q[:-4]) / (4.0 * dt * dt)
-    gait = load_stride(None, kinematics="segments", subject_mass_kg=WINTER_MASS_KG, period_s=period,
-                       cutoff_hz=None)
+    gait = load_stride(
+        None, kinematics="segments", subject_mass_kg=WINTER_MASS_KG, period_s=period, cutoff_hz=None
+    )
     segments = winter_segments(WINTER_MASS_KG, geometry)
     m = _planar_model(geometry, motors, segments, telescopic=True)
     d = mujoco.MjData(m)
@@ -354,13 +398,20 @@ def validate(*, geometry: LegGeometry, motors: Mapping[str, Motor]) -> DynamicsV
         point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ np.array([cop[k, 0], 0.0, cop[k, 1]])
         mujoco.mj_jac(m, d, jacp, None, point, body)
         computed[k] = d.qfrc_inverse[dofs] - (jacp.T @ np.array([force[k, 0], 0.0, force[k, 1]]))[dofs]
-    tabulated = {"knee": -col("knee_extensor_moment_Nm")[:rows],
-                 "ankle": -col("ankle_plantarflexor_moment_Nm")[:rows]}
-    rigid = inverse_dynamics(gait, t, geometry=geometry, motors=motors, segments=segments,
-                             differentiation="winter")
+    tabulated = {
+        "knee": -col("knee_extensor_moment_Nm")[:rows],
+        "ankle": -col("ankle_plantarflexor_moment_Nm")[:rows],
+    }
+    rigid = inverse_dynamics(
+        gait, t, geometry=geometry, motors=motors, segments=segments, differentiation="winter"
+    )
     out = {j: computed[:, i] for i, j in enumerate(JOINTS)}
     return DynamicsValidation(
         joints={j: _agreement(out[j][frames], tabulated[j][frames]) for j in JOINTS},
         rigid_chain={j: _agreement(rigid.torque(j)[frames], tabulated[j][frames]) for j in JOINTS},
-        frames=frames, time=t, computed=out, tabulated=tabulated, body_mass_kg=WINTER_MASS_KG,
+        frames=frames,
+        time=t,
+        computed=out,
+        tabulated=tabulated,
+        body_mass_kg=WINTER_MASS_KG,
     )

@@ -117,9 +117,10 @@ class GroundReaction:
     stance_end: float
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Force ``(m, 2)`` [N] (x, y) and centre of pressure in the foot frame ``(m, 2)`` [m] at times ``t``."""
+        """Force ``(m, 2)`` [N] (x, y) and centre of pressure in the foot frame ``(m, 2)`` [m] at ``t``."""
         tt = np.mod(np.asarray(t, float), self.time[-1])
-        force = np.column_stack([np.interp(tt, self.time, self.force_x), np.interp(tt, self.time, self.force_y)])
+        force = np.column_stack([np.interp(tt, self.time, self.force_x),
+                                 np.interp(tt, self.time, self.force_y)])
         cop = np.column_stack([np.interp(tt, self.time, self.cop_foot[:, k]) for k in range(2)])
         return force, cop
 
@@ -174,7 +175,8 @@ class Gait:
         derivative: ``"spline"`` or ``"central"``.
         knots: time of the closed, filtered samples [s], shape ``(n,)`` (first 0, last = period).
         channels: closed, filtered samples per channel name, each ``(n,)`` (hip_x without progression).
-        kinematics: ``"tabulated"`` (joint angles as tabulated) or ``"segments"`` (joint angles = differences of
+        kinematics: ``"tabulated"`` (joint angles as tabulated) or ``"segments"`` (joint angles = differences
+        of
             the segment angles, foot grounded; :mod:`mjleg.sim.kinematics`).
         torques: ``"gait"`` (the data's joint moments) or ``"dynamics"`` (inverse dynamics of the leg model
             itself with the measured ground reaction; :mod:`mjleg.sim.dynamics`).

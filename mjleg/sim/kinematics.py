@@ -3,11 +3,14 @@
 Two ways to pose the leg from a stride (``--kinematics``):
 
 * ``"tabulated"`` (paper parity): the thigh from the hip marker and thigh angle, the knee and ankle from the
-  data's tabulated *relative* joint angles. Those are not the angles between the segments the leg is built from
-  (Winter's knee uses the fibula-head→malleolus line, his ankle a heel→5th-metatarsal foot line), so the chain's
+  data's tabulated *relative* joint angles. Those are not the angles between the segments the leg is built
+  from
+  (Winter's knee uses the fibula-head→malleolus line, his ankle a heel→5th-metatarsal foot line), so the
+  chain's
   foot floats and the contact needs a 15 mm margin (:class:`mjleg.sim.model.LegGeometry` defaults).
 * ``"segments"``: the same thigh, and joint angles that are differences of the *absolute segment* angles:
-  knee = thigh − leg, ankle = foot − leg − c, with c the mean offset of the data's tabulated ankle angle (so the
+  knee = thigh − leg, ankle = foot − leg − c, with c the mean offset of the data's tabulated ankle angle (so
+  the
   ankle's zero stays the data's neutral on average). Pose, joint angles and the torques computed from them are
   one consistent set. The foot has heel, forefoot (5th metatarsal) and toe contact spheres placed from the
   markers (:data:`GROUNDED_FOOT`) with a 2 mm contact margin, and a smooth vertical hip correction
@@ -18,7 +21,8 @@ Two ways to pose the leg from a stride (``--kinematics``):
 source tag (``"gait"`` or ``"dynamics"``, see :mod:`mjleg.sim.dynamics`) and the measured ground reaction.
 
 Frames: data x forward, y up (the MuJoCo z); segment angles counter-clockwise from +x seen from the subject's
-right, pointing from the distal to the proximal marker. The foot frame's z axis points at ``φ = foot − c``, its
+right, pointing from the distal to the proximal marker. The foot frame's z axis points at ``φ = foot − c``,
+its
 x axis at ``φ − 90°``; at zero joint angles and a vertical thigh it is the world frame.
 """
 
@@ -101,7 +105,9 @@ def foot_shapes(geometry: LegGeometry) -> tuple[FootShape, ...]:
     """The contact spheres of ``geometry`` (heel, forefoot if any, toe)."""
     shapes = [FootShape(name="heel", point=geometry.heel_point, radius=geometry.heel_radius)]
     if geometry.forefoot_point is not None:
-        shapes.append(FootShape(name="forefoot", point=geometry.forefoot_point, radius=geometry.forefoot_radius))
+        shapes.append(
+            FootShape(name="forefoot", point=geometry.forefoot_point, radius=geometry.forefoot_radius)
+        )
     shapes.append(FootShape(name="toe", point=geometry.toe_point, radius=geometry.toe_radius))
     return tuple(shapes)
 
@@ -128,7 +134,8 @@ def foot_frame(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Ankle position ``(n, 2)`` [m] and foot-frame z-axis angle ``(n,)`` [rad] of the rigid chain.
 
-    The chain is the MJCF leg's: thigh from the hip along the thigh angle, knee flexion rotating the shank back,
+    The chain is the MJCF leg's: thigh from the hip along the thigh angle, knee flexion rotating the shank
+    back,
     ankle dorsiflexion rotating the foot forward (``leg.xml``).
     """
     knee = hip - geometry.thigh_length * _unit(thigh_angle)
@@ -137,7 +144,7 @@ def foot_frame(
 
 
 def to_world(ankle: np.ndarray, phi: np.ndarray, point: Sequence[float]) -> np.ndarray:
-    """World position ``(n, 2)`` of a foot-frame point ``(x, z)`` for ankle positions and foot angles ``phi``."""
+    """World position ``(n, 2)`` of a foot-frame point ``(x, z)`` for ankles ``(n, 2)`` and foot angles."""
     return ankle + point[0] * _unit(phi - 0.5 * math.pi) + point[1] * _unit(phi)
 
 
@@ -151,8 +158,13 @@ def foot_heights(gait: Gait, t: np.ndarray, *, geometry: LegGeometry | None = No
     """Height of each contact sphere's lowest point above the floor at times ``t`` [m] (negative: below)."""
     geometry = geometry or leg_geometry(gait)
     s = gait.sample(t)
-    ankle, phi = foot_frame(hip=np.column_stack([s.hip_x, s.hip_y]), thigh_angle=s.thigh_angle,
-                            knee_angle=s.knee_angle, ankle_angle=s.ankle_angle, geometry=geometry)
+    ankle, phi = foot_frame(
+        hip=np.column_stack([s.hip_x, s.hip_y]),
+        thigh_angle=s.thigh_angle,
+        knee_angle=s.knee_angle,
+        ankle_angle=s.ankle_angle,
+        geometry=geometry,
+    )
     return {f.name: to_world(ankle, phi, f.point)[:, 1] - f.radius for f in foot_shapes(geometry)}
 
 
@@ -170,8 +182,9 @@ def _required(src: Path, header: list[str], data: np.ndarray, channel: str) -> n
     y = _optional(header, data, _SEGMENT_COLUMNS[channel])
     if y is None:
         names = [n for n, _ in _SEGMENT_COLUMNS[channel]]
-        raise GaitError(f"{src}: --kinematics segments needs the {channel.replace('_', ' ')}; expected one of "
-                        f"{names}")
+        raise GaitError(
+            f"{src}: --kinematics segments needs the {channel.replace('_', ' ')}; expected one of {names}"
+        )
     bad = np.flatnonzero(~np.isfinite(y))
     if bad.size:
         raise GaitError(f"{src}: the {channel.replace('_', ' ')} has a missing value at row {bad[0] + 2}")
@@ -200,7 +213,13 @@ def ankle_offset(*, leg_angle: np.ndarray, foot_angle: np.ndarray, ankle_angle: 
 
 
 def _ground_reaction(
-    src: Path, header: list[str], data: np.ndarray, *, t: np.ndarray, mass_ratio: float, offset: float,
+    src: Path,
+    header: list[str],
+    data: np.ndarray,
+    *,
+    t: np.ndarray,
+    mass_ratio: float,
+    offset: float,
     stance_end: float | None,
 ) -> GroundReaction | None:
     """The force-plate ground reaction attached to the foot, or ``None`` if the file has none."""
@@ -222,8 +241,12 @@ def _ground_reaction(
     # Hold the centre of pressure at its stance values in swing (the force is zero there).
     held = np.column_stack([np.interp(np.arange(t.size), idx, cop[idx, k]) for k in range(2)])
     return GroundReaction(
-        time=t.copy(), force_x=np.where(stance, fx, 0.0) * mass_ratio, force_y=np.where(stance, fy, 0.0) * mass_ratio,
-        cop_foot=held, stance_start=0.0, stance_end=float(t[-1] if stance_end is None else stance_end),
+        time=t.copy(),
+        force_x=np.where(stance, fx, 0.0) * mass_ratio,
+        force_y=np.where(stance, fy, 0.0) * mass_ratio,
+        cop_foot=held,
+        stance_start=0.0,
+        stance_end=float(t[-1] if stance_end is None else stance_end),
     )
 
 
@@ -253,8 +276,11 @@ def hip_correction(
         raw[swing] = raw[i0] + frac * (raw[i1] - raw[i0])
     raw[-1] = raw[0] = 0.5 * (raw[0] + raw[-1])
     n = knots.size - 1
-    uniform = raw[:-1] if gait.cutoff_hz is not None else CubicSpline(knots, raw, bc_type="periodic")(
-        np.linspace(0.0, gait.period, n, endpoint=False))
+    uniform = (
+        raw[:-1]
+        if gait.cutoff_hz is not None
+        else CubicSpline(knots, raw, bc_type="periodic")(np.linspace(0.0, gait.period, n, endpoint=False))
+    )
     smooth = periodic_lowpass(uniform, sample_rate_hz=n / gait.period, cutoff_hz=cutoff_hz)
     if gait.cutoff_hz is not None:
         return np.append(smooth, smooth[0])
@@ -278,9 +304,11 @@ def load_stride(
 
     Args:
         path: stride CSV, ``None`` for the embedded Winter (2009) stride.
-        kinematics: ``"tabulated"`` (the data's joint angles, paper parity) or ``"segments"`` (joint angles from
+        kinematics: ``"tabulated"`` (the data's joint angles, paper parity) or ``"segments"`` (joint angles
+        from
             the segment angles, foot grounded by a smoothed vertical hip correction).
-        torques: ``"gait"`` (the data's joint moments) or ``"dynamics"`` (inverse dynamics of the leg model with
+        torques: ``"gait"`` (the data's joint moments) or ``"dynamics"`` (inverse dynamics of the leg model
+        with
             the measured ground reaction at the centre of pressure; needs GRF, CoP, ankle marker and segment
             angle columns).
         closure_fraction: end-closure fraction, as in :func:`~mjleg.sim.gait.load_gait`.
@@ -294,8 +322,9 @@ def load_stride(
         raise GaitError(f"kinematics must be one of {list(KINEMATICS)}, got {kinematics!r}")
     if torques not in TORQUES:
         raise GaitError(f"torques must be one of {list(TORQUES)}, got {torques!r}")
-    correction_cutoff_hz = check_range("correction_cutoff_hz", correction_cutoff_hz, low=1.0, high=20.0,
-                                       error=GaitError)
+    correction_cutoff_hz = check_range(
+        "correction_cutoff_hz", correction_cutoff_hz, low=1.0, high=20.0, error=GaitError
+    )
     gait = load_gait(path, closure_fraction=closure_fraction, **load_kwargs)  # type: ignore[arg-type]
     src, header, data, meta = read_table(path)
     pct = data[:, header.index("percent_stride")] / 100.0 if "percent_stride" in header else None
@@ -303,23 +332,43 @@ def load_stride(
     t = (t_raw - t_raw[0]) / (t_raw[-1] - t_raw[0]) * gait.period
     data_mass = load_kwargs.get("data_mass_kg")
     if data_mass is None:
-        data_mass = float(meta["subject_mass_kg"]) if "subject_mass_kg" in meta else (
-            WINTER_MASS_KG if path is None else None)
+        data_mass = (
+            float(meta["subject_mass_kg"])
+            if "subject_mass_kg" in meta
+            else (WINTER_MASS_KG if path is None else None)
+        )
     thigh = gait.channels["thigh_angle"]
     leg = _optional(header, data, _SEGMENT_COLUMNS["leg_angle"])
     foot = _optional(header, data, _SEGMENT_COLUMNS["foot_angle"])
-    ankle_tab = _optional(header, data, (("ankle_dorsiflexion_deg", _DEG), ("ankle_dorsiflexion_rad", 1.0),
-                                         ("ankle_plantarflexion_deg", -_DEG), ("ankle_plantarflexion_rad", -1.0)))
+    ankle_tab = _optional(
+        header,
+        data,
+        (
+            ("ankle_dorsiflexion_deg", _DEG),
+            ("ankle_dorsiflexion_rad", 1.0),
+            ("ankle_plantarflexion_deg", -_DEG),
+            ("ankle_plantarflexion_rad", -1.0),
+        ),
+    )
     offset = 0.0
     if leg is not None and foot is not None and ankle_tab is not None:
         offset = ankle_offset(leg_angle=leg, foot_angle=foot, ankle_angle=ankle_tab)
     ground = None
     if data_mass is not None:
-        ground = _ground_reaction(src, header, data, t=t, mass_ratio=gait.subject_mass_kg / float(data_mass),
-                                  offset=offset, stance_end=gait.events.toe_off)
+        ground = _ground_reaction(
+            src,
+            header,
+            data,
+            t=t,
+            mass_ratio=gait.subject_mass_kg / float(data_mass),
+            offset=offset,
+            stance_end=gait.events.toe_off,
+        )
     if torques == "dynamics" and ground is None:
-        raise GaitError(f"{src}: --torques dynamics needs the ground reaction: columns grf_x_N, grf_y_N, cop_x_m, "
-                        "ankle_x_m, ankle_y_m, a leg and a foot angle, and the data subject's mass")
+        raise GaitError(
+            f"{src}: --torques dynamics needs the ground reaction: columns grf_x_N, grf_y_N, cop_x_m, "
+            "ankle_x_m, ankle_y_m, a leg and a foot angle, and the data subject's mass"
+        )
     gait = dataclasses.replace(gait, torques=torques, ground=ground, _splines={})
     if kinematics == "tabulated":
         return gait
@@ -333,8 +382,9 @@ def load_stride(
     channels["ankle_angle"] = foot_c - leg_c - offset
     segments = dataclasses.replace(gait, channels=channels, kinematics="segments", _splines={})
     stance_end = gait.events.toe_off if gait.events.toe_off is not None else gait.period
-    correction = hip_correction(segments, geometry=GROUNDED_FOOT, stance_end=stance_end,
-                                cutoff_hz=correction_cutoff_hz)
+    correction = hip_correction(
+        segments, geometry=GROUNDED_FOOT, stance_end=stance_end, cutoff_hz=correction_cutoff_hz
+    )
     channels["hip_y"] = channels["hip_y"] + correction
     return dataclasses.replace(segments, channels=channels, hip_correction=correction, _splines={})
 
@@ -360,8 +410,11 @@ def marker_foot_geometry(path: str | Path | None = None) -> dict[str, FootShape]
     phi = foot - offset
     ankle = np.column_stack([col("ankle_x_m"), col("ankle_y_m")])
     stance = np.nan_to_num(col("grf_y_N")) > 0.0
-    markers = {"heel": ("heel_x_m", "heel_y_m"), "forefoot": ("mt5_x_m_raw", "mt5_y_m_raw"),
-               "toe": ("toe_x_m_raw", "toe_y_m_raw")}
+    markers = {
+        "heel": ("heel_x_m", "heel_y_m"),
+        "forefoot": ("mt5_x_m_raw", "mt5_y_m_raw"),
+        "toe": ("toe_x_m_raw", "toe_y_m_raw"),
+    }
     out = {}
     for name, (cx, cy) in markers.items():
         local = to_foot(ankle, phi, np.column_stack([col(cx), col(cy)]))
