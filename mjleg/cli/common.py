@@ -47,6 +47,14 @@ def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjl
                        period_s=args.period, data_mass_kg=args.data_mass, cutoff_hz=cutoff)
 
 
+def gait_provenance(gait: Any) -> dict[str, Any]:
+    """What a gait was built from, for the outputs: source, scaling, filter, kinematic mode, torque source."""
+    correction = gait.hip_correction
+    return {"source": gait.source, "period_s": gait.period, "subject_mass_kg": gait.subject_mass_kg,
+            "cutoff_hz": gait.cutoff_hz, "kinematics": gait.kinematics, "torques": gait.torques,
+            "hip_correction_max_mm": None if correction is None else 1e3 * float(max(abs(correction)))}
+
+
 def parse_value(text: str) -> Any:
     try:
         return json.loads(text)

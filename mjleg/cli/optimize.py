@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, cpus, load_gait_from_args, parse_relax
+from mjleg.cli.common import add_gait_args, cpus, gait_provenance, load_gait_from_args, parse_relax
 
 
 def add_parser(sub: Any) -> None:
@@ -122,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result.message}\n  retrying with relaxation {problems[i + 1].relax}")
     assert result is not None
     print(format_optimisation(result))
-    result.write_json(out)
+    from mjleg.files import atomic_write_text
+
+    atomic_write_text(out, json.dumps({**result.to_dict(), "gait": gait_provenance(gait)}, indent=2,
+                                      allow_nan=False))
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")
     return 0 if result.feasible else 1

@@ -13,6 +13,7 @@ import numpy as np
 from mjleg.cli.common import (
     add_design_args,
     add_gait_args,
+    gait_provenance,
     load_design_from_args,
     load_gait_from_args,
     recorder,
@@ -107,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from mjleg.sim.rollout import ContactSchedule
 
     contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
-    summary["gait"] = {"kinematics": gait.kinematics, "torques": gait.torques}
+    summary["gait"] = gait_provenance(gait)
     summary["contact"] = contact_summary(contacts, gait)
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
 

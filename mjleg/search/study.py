@@ -347,6 +347,6 @@ def run_study(
         cases=cases,
         supply=tuple(supply),
         wall_time_s=time.perf_counter() - t0,
-        gait_source=str(gait.source),
+        gait_source=f"{gait.source} ({gait.kinematics} kinematics, torques from {gait.torques})",
         net_work=net,
     )
