@@ -166,3 +166,14 @@ def test_unknown_mode_and_missing_columns_are_named(tmp_path):
         load_stride(src, kinematics="segments")
     with pytest.raises(GaitError, match="ground reaction"):
         load_stride(src, torques="dynamics")
+
+
+def test_a_missing_centre_of_pressure_in_stance_is_named(tmp_path):
+    _, header, data, _ = read_table(None)
+    data = data.copy()
+    data[10, header.index("cop_x_m")] = np.nan
+    rows = [",".join(header)] + [",".join("" if np.isnan(v) else repr(float(v)) for v in r) for r in data]
+    src = tmp_path / "cop.csv"
+    src.write_text("# subject_mass_kg = 56.7\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    with pytest.raises(GaitError, match=r"'cop_x_m' is missing at row 12, in stance"):
+        load_stride(src)

@@ -234,6 +234,11 @@ def _ground_reaction(
     stance = fy > 0.0
     if not stance.any():
         return None
+    for name in names[2:]:
+        raw = data[:, header.index(name)]
+        bad = np.flatnonzero(stance & ~np.isfinite(raw))
+        if bad.size:
+            raise GaitError(f"{src}: column {name!r} is missing at row {bad[0] + 2}, in stance (grf_y_N > 0)")
     phi = foot - offset
     ankle = np.column_stack([ax, ay])
     cop = to_foot(ankle, phi, np.column_stack([cop_x, np.zeros_like(cop_x)]))
