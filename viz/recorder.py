@@ -45,10 +45,12 @@ from mjleg.errors import MjlegError
 from mjleg.motors import get_motor
 from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
+from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
 from mjleg.sim.trace import StrideTrace
 
+from .forces import send_ground_reaction
 from .layout import default_blueprint
 from .paths import PIPELINE_QUANTITIES, TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths
 from .poses import LegPoses, leg_poses, quat_wxyz_to_xyzw
@@ -517,7 +519,8 @@ def record_stride(
         spawn: also spawn a local viewer and stream to it (needs a display).
         connect: also stream to the viewer at this gRPC URL, e.g. ``rerun+http://127.0.0.1:9876/proxy``.
         leg_model: a one-leg model of ``design`` (built with the trace's timestep if omitted).
-        geometry: segment geometry the model was built with; default :class:`mjleg.sim.model.LegGeometry`.
+        geometry: segment geometry the model was built with; default: the gait's
+            (:func:`mjleg.sim.kinematics.leg_geometry`).
         paths: entity paths; default :class:`~viz.paths.EntityPaths`.
         notes: extra time-stamped text events, each with ``time`` (since the start of the stride [s]),
             ``path`` (entity path), ``text`` and ``level`` attributes, e.g.
@@ -534,7 +537,7 @@ def record_stride(
     """
     if not isinstance(strides, int) or strides < 1:
         raise ValueError(f"strides must be an integer >= 1, got {strides!r}")
-    geometry = geometry or LegGeometry()
+    geometry = geometry or leg_geometry(gait)
     if leg_model is None:
         leg_model = build_model(design, timestep=min(max(trace.timestep, 1e-4), 5e-3), geometry=geometry)
     if leg_model.n_legs != 1:
@@ -566,6 +569,7 @@ def record_stride(
         _log_geometry(recorder, leg_model, geometry)
         _send_bodies(recorder, poses)
         _send_contacts(recorder, trace, poses, leg_model, strides)
+        send_ground_reaction(recorder, trace, gait, poses, strides)
         _send_springs(recorder, trace, poses, strides)
         _send_notes(recorder, trace, notes, strides)
 
@@ -615,7 +619,7 @@ def record_stride(
                 groups.add(p.pipeline)
 
         # ---- events and state timelines
-        _send_events(recorder, trace, strides)
+        _send_events(recorder, trace, strides, gait)
 
         # ---- metadata and layout
         recorder.log_static(
@@ -705,13 +709,18 @@ def _send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[An
         )
 
 
-def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> None:
+def _send_events(
+    recorder: StrideRecorder, trace: StrideTrace, strides: int, gait: Gait | None = None
+) -> None:
     p = recorder.paths
     n = trace.time.size
     dt = trace.period / n
     rows: list[tuple[int, str, str, tuple[int, int, int, int]]] = []
     heel_on, _ = _edges(trace.heel_contact)
     _, toe_off = _edges(trace.toe_contact)
+    plate = [] if gait is None else [
+        ("heel contact", gait.events.heel_contact), ("toe-off", gait.events.toe_off)
+    ]
     for s in range(strides):
         base = s * n
         rows += [
@@ -721,6 +730,11 @@ def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> 
         rows += [
             (base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
             for k in toe_off
+        ]
+        rows += [
+            (base + min(int(round(te / dt)), n - 1), f"force plate {name} (stride {s + 1}, "
+             f"{100 * te / trace.period:.1f} %)", "INFO", (120, 120, 120, 255))
+            for name, te in plate if te is not None
         ]
         for e in trace.events:
             k = min(int(round(e.time / dt)), n - 1)
@@ -764,7 +778,10 @@ def _send_events(recorder: StrideRecorder, trace: StrideTrace, strides: int) -> 
         labels=["contact", "no contact"],
         colors=[_CONTACT_COLORS[True], (200, 200, 200, 255)],
     )
-    for point, flag in (("heel", trace.heel_contact), ("toe", trace.toe_contact)):
+    flags = [("heel", trace.heel_contact), ("toe", trace.toe_contact)]
+    if gait is not None and gait.events.toe_off is not None:  # the force plate's stance, for comparison
+        flags.append(("force_plate", trace.time < gait.events.toe_off))
+    for point, flag in flags:
         f = np.tile(np.asarray(flag, bool), strides)
         changes = _change_frames(f)
         recorder.log_static(p.contact_state(point), contact_cfg)

@@ -14,6 +14,7 @@ from mjleg.cli.common import (
     add_design_args,
     add_gait_args,
     add_limits_args,
+    gait_provenance,
     limits_from_args,
     load_design_from_args,
     load_gait_from_args,
@@ -96,6 +97,10 @@ def format_replay_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _signed_ms(value: float | None) -> str:
+    return "not detected" if value is None else f"{value:+.0f} ms"
+
+
 def run(args: argparse.Namespace) -> int:
     from mjleg.files import atomic_write_text
     from mjleg.sim.rollout import simulate_design
@@ -104,6 +109,12 @@ def run(args: argparse.Namespace) -> int:
     design = load_design_from_args(args)
     trace = simulate_design(design, gait, timestep=args.timestep)
     summary = replay_summary(trace)
+    from mjleg.checks.foot_events import contact_summary
+    from mjleg.sim.rollout import ContactSchedule
+
+    contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
+    summary["gait"] = gait_provenance(gait)
+    summary["contact"] = contact_summary(contacts, gait)
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
     from mjleg.electrical.feasibility import design_feasibility, format_verdicts
     from mjleg.electrical.pipeline import resolve_motors
@@ -114,8 +125,14 @@ def run(args: argparse.Namespace) -> int:
     verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design), limits)
     summary["limits"] = limits.to_dict()
     summary["feasibility"] = {j: v.to_dict() for j, v in verdicts.items()}
-    print(format_replay_table(summary) + "\n\n" + format_energy_table(electrical) + "\n\n"
-          + format_verdicts(verdicts))
+    c = summary["contact"]
+    contact_line = (
+        f"foot contact ({gait.kinematics} kinematics, torques from {gait.torques}): heel strike "
+        f"{_signed_ms(c['heel_strike_error_ms'])}, toe-off {_signed_ms(c['toe_off_error_ms'])} vs the force "
+        f"plate; in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm "
+        f"above the floor, in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
+    print(format_replay_table(summary) + "\n" + contact_line + "\n\n" + format_energy_table(electrical)
+          + "\n\n" + format_verdicts(verdicts))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")
