@@ -17,7 +17,7 @@ from typing import Any
 from mjleg.errors import MotorError
 from mjleg.params import check_range, read_text_file
 
-__all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor"]
+__all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor", "extend_catalogue", "user_catalogue"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -51,6 +51,9 @@ class Motor:
 
     def __post_init__(self) -> None:
         p = f"motor {self.key!r}: "
+        for f in ("name", "source"):
+            if not isinstance(getattr(self, f), str):
+                raise MotorError(f"{p}{f} must be a string, got {getattr(self, f)!r}")
         positive = (
             "rated_power_W",
             "nominal_torque_Nm",
@@ -149,9 +152,48 @@ def builtin_catalogue() -> dict[str, Motor]:
 ALIASES = {"EC30-4p": "EC30_4p", "EC22-4p": "EC22_4p", "BP3274-4p": "FH3274_BP4", "BP3274_4p": "FH3274_BP4"}
 
 
+def extend_catalogue(
+    extra: Mapping[str, Motor] | None, *, override: bool = False, source: str = "user motors"
+) -> dict[str, Motor]:
+    """The built-in catalogue plus ``extra``.
+
+    Args:
+        extra: user motors by key (``None`` or empty: the built-in catalogue alone).
+        override: let a user motor replace a built-in motor of the same key (or paper alias); otherwise a
+            name clash is refused.
+        source: named in the clash message (e.g. the motor file).
+
+    Raises:
+        MotorError: a user motor's key clashes with a built-in motor and ``override`` is false.
+    """
+    cat = builtin_catalogue()
+    for key, motor in (extra or {}).items():
+        if not isinstance(motor, Motor):
+            raise MotorError(f"{source}: motor {key!r} must be a Motor, got {type(motor).__name__}")
+        clash = ALIASES.get(key, key)
+        if clash in cat and cat[clash] != motor and not override:
+            raise MotorError(
+                f"{source}: motor {key!r} clashes with the built-in motor {clash!r}; rename it, or override "
+                "explicitly (--override-motors, [motors] override = true, override=True)"
+            )
+        cat[clash] = motor
+    return cat
+
+
+def user_catalogue(path: str | Path | None, *, override: bool = False) -> dict[str, Motor]:
+    """The built-in catalogue extended by the motor file ``path`` (``None``: the built-in one alone)."""
+    if path is None:
+        return builtin_catalogue()
+    return extend_catalogue(load_catalogue(path), override=override, source=str(path))
+
+
 def get_motor(name: str, catalogue: Mapping[str, Motor] | None = None) -> Motor:
-    """Look a motor up by key (or one of the paper's names, e.g. ``EC30-4p``)."""
-    cat = builtin_catalogue() if catalogue is None else catalogue
+    """Look a motor up by key (or one of the paper's names, e.g. ``EC30-4p``).
+
+    ``catalogue`` *extends* the built-in catalogue (its motors win on a shared key); ``None`` looks in the
+    built-in catalogue only.
+    """
+    cat = builtin_catalogue() if catalogue is None else {**builtin_catalogue(), **catalogue}
     key = ALIASES.get(name, name)
     if key not in cat:
         raise MotorError(f"unknown motor {name!r}; known motors: {sorted(cat)}")

@@ -51,7 +51,8 @@ class GearheadBasis(StrEnum):
 class GearheadModel(StrEnum):
     STAGE = "stage"  #: stage-loss fit of the maxon catalogue (estimate E3), floored at 50 %
     TABLE = "table"  #: piecewise-linear in ln(ratio) through the catalogue points
-    CONSTANT = "constant"  #: DrivetrainOptions.gearhead_efficiency for every ratio
+    #: DrivetrainOptions.gearhead_efficiency for every lookup ratio > 1 (a ratio ≤ 1 is no gearhead: eta_g = 1)
+    CONSTANT = "constant"
 
 
 class EfficiencyMode(StrEnum):
@@ -105,7 +106,15 @@ def gearhead_data() -> dict[str, Any]:
 def gearhead_efficiency(
     ratio: float, *, model: GearheadModel | str = GearheadModel.STAGE, constant: float = 0.70
 ) -> float:
-    """Gearhead efficiency eta_g [-] at ``ratio`` [-]; 1 for ``ratio <= 1`` (no gearhead)."""
+    """Gearhead efficiency eta_g [-] at ``ratio`` [-].
+
+    Rule for every model, the constant one included: a lookup ratio ≤ 1 means *no gearhead stage*, so there is
+    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the default ``"total"`` basis
+    the lookup ratio is N_red > 1, so this only happens with ``gearhead_ratio_basis = "gearhead"`` and
+    N_red ≤ screw reduction. A constant efficiency of the whole drivetrain at every ratio is
+    ``gearhead_model = "constant"``, ``gearhead_efficiency = 1`` and ``screw_efficiency`` = that constant.
+    The drivetrain summary reports the outcome per joint as ``gearhead_loss_applied``.
+    """
     model = GearheadModel(model)
     if ratio <= 1.0:
         return 1.0
@@ -149,6 +158,7 @@ class DrivetrainJoint(ResultBase):
         peak_input_speed: peak |omega_mot| at the gearhead input [rad/s].
         input_speed_limit: max. continuous input speed of the reference gearhead [rad/s] (data, not enforced).
         viscous_friction_applied, gearhead_inertia_applied: whether the optional terms were included.
+        gearhead_loss_applied: whether eta_g < 1 entered (false when the lookup ratio is ≤ 1: no gearhead).
     """
 
     gearhead_ratio: float
@@ -165,6 +175,7 @@ class DrivetrainJoint(ResultBase):
     input_speed_limit: float
     viscous_friction_applied: bool
     gearhead_inertia_applied: bool
+    gearhead_loss_applied: bool
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -213,6 +224,7 @@ def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOp
         input_speed_limit=float(ref["max_input_speed_rad_s"]),
         viscous_friction_applied=b > 0.0,
         gearhead_inertia_applied=j_g > 0.0,
+        gearhead_loss_applied=lookup > 1.0 and eta_g < 1.0,
     )
 
 

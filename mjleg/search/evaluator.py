@@ -20,7 +20,6 @@ from mjleg.params import (
 from mjleg.search.objective import (
     Problem,
     evaluate_cost,
-    joint_metrics,
 )
 from mjleg.search.space import DesignSpace
 from mjleg.sim.gait import Gait
@@ -61,7 +60,7 @@ class _Bank:
         mid = 0.5 * (space.lower + space.upper)
         joints = ("knee", "ankle") if whole_leg else (space.joint.value,)
         self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
-                                 dynamics_only=True, joints=joints)
+                                 dynamics_only=True, joints=joints, catalogue=space.catalogue)
         key = (id(gait), float(timestep))
         if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
             _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))
@@ -76,7 +75,7 @@ class _Bank:
         designs = [self.space.to_leg(row, self.base_leg) for row in x]
         padded = designs + [designs[-1]] * (size - len(designs))
         for i, d in enumerate(padded):
-            apply_design(self.model, i, d)  # also resets the lock anchors the previous rollout left
+            apply_design(self.model, i, d, catalogue=self.space.catalogue)  # also resets the lock anchors the previous rollout left
         traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)[
             : len(designs)
         ]
@@ -155,10 +154,12 @@ class RolloutEvaluator:
         *,
         swarm_size: int,
         workers: int = 1,
-        metric: MetricFn = joint_metrics,
+        metric: MetricFn | None = None,
     ) -> None:
         if not isinstance(workers, int) or workers < 1:
             raise OptimiseError(f"workers must be an int ≥ 1, got {workers!r}")
+        if metric is None:  # the problem's electrical options and user motors
+            metric = problem.metric()
         self.problem, self.gait, self.metric = problem, gait, metric
         self.workers = min(workers, swarm_size)
         self.chunk = -(-swarm_size // self.workers)
@@ -219,8 +220,12 @@ class RolloutEvaluator:
         """Reuse this evaluator (banks, workers) for a problem with the same design space and rollout settings
         (e.g. other weights or relaxations)."""
         p = self.problem
-        if (problem.space, problem.timestep, problem.max_strides) != (p.space, p.timestep, p.max_strides):
-            raise OptimiseError("with_problem: the design space, timestep and max_strides must not change")
+        if (problem.space, problem.timestep, problem.max_strides, problem.electrical) != (
+            p.space, p.timestep, p.max_strides, p.electrical
+        ):
+            raise OptimiseError(
+                "with_problem: the design space, timestep, max_strides and electrical options must not change"
+            )
         self.problem = problem
         return self
 

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.energy import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
 from mjleg.params import (
@@ -67,6 +68,7 @@ class Problem:
         (default):
             a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
             makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
+        electrical: options of the drivetrain, motor and thermal models the metrics use (supply: unused).
     """
 
     space: DesignSpace
@@ -77,6 +79,7 @@ class Problem:
     penalty: float = 100.0
     timestep: float = DEFAULT_TIMESTEP
     max_strides: int = 1
+    electrical: ElectricalOptions = dataclasses.field(default_factory=ElectricalOptions)
 
     @property
     def joint(self) -> str:
@@ -84,7 +87,13 @@ class Problem:
 
     @property
     def motor(self) -> Motor:
-        return get_motor(self.space.motor)
+        return get_motor(self.space.motor, self.space.catalogue)
+
+    def metric(self) -> Any:
+        """The per-particle metric function with this problem's electrical options and motors (picklable)."""
+        import functools
+
+        return functools.partial(joint_metrics, options=self.electrical, motors=self.space.catalogue)
 
     def limits(self, reduction: float | np.ndarray) -> dict[str, np.ndarray]:
         """Relaxed limit of every constraint; ``gearhead_speed`` is inf where N_red/150 ≤ 1 (no gearhead)."""
@@ -113,6 +122,8 @@ class Problem:
             "timestep": self.timestep,
             "max_strides": self.max_strides,
         }
+        if self.electrical != ElectricalOptions():
+            payload["electrical"] = {k: dataclasses.asdict(v) for k, v in vars(self.electrical).items()}
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -145,6 +156,8 @@ def make_problem(
     penalty: float = 100.0,
     timestep: float = DEFAULT_TIMESTEP,
     max_strides: int = 1,
+    motors: Mapping[str, Motor] | None = None,
+    electrical: ElectricalOptions | None = None,
 ) -> Problem:
     """Validated :class:`Problem` for one joint, configuration and motor.
 
@@ -152,7 +165,7 @@ def make_problem(
         OptimiseError: unknown joint/config/motor, bad bounds, negative or all-zero weights, unknown
             constraint or factor < 1 in ``relax``, bad supply voltage or timestep.
     """
-    space = default_space(joint, config, motor)
+    space = default_space(joint, config, motor, motors=motors)
     if bounds:
         space = space.with_bounds(bounds)
     ew, pw = check_weight("energy_weight", energy_weight), check_weight("power_weight", power_weight)
@@ -183,6 +196,7 @@ def make_problem(
         penalty=pen,
         timestep=float(timestep),
         max_strides=max_strides,
+        electrical=electrical or ElectricalOptions(),
     )
 
 
@@ -236,8 +250,18 @@ def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
     return float(np.linalg.solve(a, -(net.b0 + mean_current_sq * net.b1))[0])
 
 
-def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str, float]:
-    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions (defaults).
+def joint_metrics(
+    trace: StrideTrace,
+    design: LegDesign,
+    joint: str,
+    *,
+    options: ElectricalOptions | None = None,
+    motors: Mapping[str, Motor] | None = None,
+) -> dict[str, float]:
+    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions.
+
+    ``options`` (default: the paper's) give the drivetrain, motor and thermal models; ``motors`` extends the
+    built-in catalogue.
 
     Drivetrain losses (eq. 11), motor current, voltage and power (eqs. 12–17) and the periodic winding
     temperature (two-node thermal network). The thermal network is driven by i² averaged over blocks of
@@ -255,10 +279,10 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     Returns:
         ``{metric: value}`` for every name in :data:`METRICS`; non-finite values mark a failed rollout.
     """
-    from mjleg.electrical.drivetrain import DrivetrainOptions, drivetrain_joint
-    from mjleg.electrical.motor import MotorModelOptions, motor_electrical
+    from mjleg.electrical.drivetrain import drivetrain_joint
+    from mjleg.electrical.motor import motor_electrical
     from mjleg.electrical.pipeline import PipelineContext, resolve_motors
-    from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, periodic_steady_state
+    from mjleg.electrical.thermal import ThermalNetwork, periodic_steady_state
     from mjleg.sim.signals import peak_abs, rms, stride_integral
 
     jt = trace.joint(joint)
@@ -266,11 +290,12 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     dt = trace.period / n
     if not (np.all(np.isfinite(jt.motor_torque)) and np.all(np.isfinite(jt.motor_speed))):
         return {k: math.inf for k in METRICS} | {"reduction": float(jt.reduction)}
-    motors = resolve_motors(design)
+    opts = options or ElectricalOptions()
+    motors = resolve_motors(design, motors)
     ctx = PipelineContext(trace=trace, design=design, motors=motors)
-    drive = drivetrain_joint(ctx, joint, DrivetrainOptions())
-    mot = motor_electrical(motors[joint], drive.motor_torque, jt.motor_speed, dt, MotorModelOptions())
-    topts = ThermalOptions()
+    drive = drivetrain_joint(ctx, joint, opts.drivetrain)
+    mot = motor_electrical(motors[joint], drive.motor_torque, jt.motor_speed, dt, opts.motor_model)
+    topts = opts.thermal
     net = ThermalNetwork.from_motor(motors[joint], topts)
     b = _block_length(n, dt)
     q = np.square(mot.current).reshape(-1, b).mean(axis=1)

@@ -200,7 +200,7 @@ def _json_float(v: Any) -> Any:
     return v
 
 
-def _electrical_summary(trace: StrideTrace, design: LegDesign) -> dict[str, Any]:
+def _electrical_summary(trace: StrideTrace, design: LegDesign, problem: Problem) -> dict[str, Any]:
     import warnings
 
     from mjleg.electrical.energy import run_electrical, summary_dict
@@ -209,7 +209,8 @@ def _electrical_summary(trace: StrideTrace, design: LegDesign) -> dict[str, Any]
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
             # thermal is in the metrics already (and is the slow stage); supply is the study's business
-            result = run_electrical(trace, design, stages=("drivetrain", "motor", "energy"))
+            result = run_electrical(trace, design, stages=("drivetrain", "motor", "energy"),
+                                    options=problem.electrical, motors=problem.space.catalogue)
         except MjlegError as exc:  # keep the optimisation result even if a stage refuses
             return {"error": str(exc)}
     return _sanitize(summary_dict(result))
@@ -309,7 +310,7 @@ def optimise(
         feasible=all(c.satisfied for c in reports),
         metrics=metrics,
         constraints=reports,
-        electrical=_electrical_summary(trace, design),
+        electrical=_electrical_summary(trace, design, problem),
         history=run.history,
         resumed_from=run.resumed_from,
         wall_time_s=time.perf_counter() - t0,

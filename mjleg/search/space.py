@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import DesignError, MotorError, OptimiseError
-from mjleg.motors import get_motor
+from mjleg.motors import Motor, builtin_catalogue, get_motor
 from mjleg.params import (
     ALLOWED_CONFIGS,
     Config,
@@ -96,6 +96,8 @@ class DesignSpace:
         joint, config, motor: what is optimised (motor as a catalogue key or paper alias).
         parameters: the optimised parameters, in vector order.
         base: the unit the fixed fields (e.g. the knee's ``limit_angle``) are taken from.
+        user_motors: motors added to (or overriding) the built-in catalogue, e.g. from
+            :func:`mjleg.motors.load_catalogue`; they travel with the space to the worker processes.
     """
 
     joint: JointName
@@ -103,6 +105,12 @@ class DesignSpace:
     motor: str
     parameters: tuple[Parameter, ...]
     base: JointDesign
+    user_motors: tuple[Motor, ...] = ()
+
+    @property
+    def catalogue(self) -> dict[str, Motor] | None:
+        """The user motors by key (extending the built-in catalogue), or ``None`` if there are none."""
+        return {m.key: m for m in self.user_motors} or None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -176,13 +184,22 @@ class DesignSpace:
             "motor": self.motor,
             "parameters": [dataclasses.asdict(p) for p in self.parameters],
             "base": self.base.to_dict(),
+            **({"user_motors": [dataclasses.asdict(m) for m in self.user_motors]} if self.user_motors else {}),
         }
 
 
 def default_space(
-    joint: str, config: str, motor: str = "EC30_4p", *, base: LegDesign | None = None
+    joint: str,
+    config: str,
+    motor: str = "EC30_4p",
+    *,
+    base: LegDesign | None = None,
+    motors: Mapping[str, Motor] | None = None,
 ) -> DesignSpace:
     """The default design space of ``joint`` in ``config`` with ``motor`` (bounds :data:`DEFAULT_BOUNDS`).
+
+    ``motors`` extends the built-in catalogue (its motors win on a shared key); only the motors that differ
+    from the built-in ones are kept in :attr:`DesignSpace.user_motors`.
 
     Raises:
         OptimiseError: unknown joint, configuration not allowed for the joint, or unknown motor.
@@ -201,7 +218,7 @@ def default_space(
             f"{[v.value for v in ALLOWED_CONFIGS[j]]}"
         )
     try:
-        get_motor(motor)
+        get_motor(motor, motors)
     except MotorError as exc:
         raise OptimiseError(f"motor: {exc}") from None
     bounds = DEFAULT_BOUNDS[(j.value, c.value)]
@@ -220,7 +237,9 @@ def default_space(
         limit_stiffness=mid.get("limit_stiffness", fixed.get("limit_stiffness", src.limit_stiffness)),
         limit_angle=src.limit_angle,
     )
-    space = DesignSpace(joint=j, config=c, motor=motor, parameters=params, base=unit)
+    builtin = builtin_catalogue()
+    user = tuple(m for k, m in sorted((motors or {}).items()) if builtin.get(k) != m)
+    space = DesignSpace(joint=j, config=c, motor=motor, parameters=params, base=unit, user_motors=user)
     space.check()
     return space
 

@@ -34,7 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.energy import ElectricalOptions
 from mjleg.errors import OptimiseError
+from mjleg.motors import Motor
 from mjleg.params import LegDesign
 from mjleg.search.evaluator import RolloutEvaluator, mp_context, prepare_worker_process
 from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
@@ -109,6 +111,9 @@ class StudySettings:
         relax_steps: relaxations tried in turn while an optimisation has no feasible design.
         energy_weight [1/J], power_weight [1/W]: objective weights.
         motors: motors to run (default all three of the paper).
+        user_motors: motors added to (or overriding) the built-in catalogue (e.g. from
+            :func:`mjleg.motors.user_catalogue`); ``motors`` may name them.
+        electrical: drivetrain, motor, thermal and supply options of the optimisations and the supply runs.
     """
 
     swarm_size: int = 40
@@ -120,6 +125,13 @@ class StudySettings:
     energy_weight: float = 1.0
     power_weight: float = 0.01
     motors: tuple[str, ...] = MOTORS
+    user_motors: tuple[Motor, ...] = ()
+    electrical: ElectricalOptions = dataclasses.field(default_factory=ElectricalOptions)
+
+    @property
+    def catalogue(self) -> dict[str, Motor] | None:
+        """The user motors by key, or ``None``."""
+        return {m.key: m for m in self.user_motors} or None
 
     def __post_init__(self) -> None:
         PSOSettings(swarm_size=self.swarm_size, iterations=self.iterations, seed=self.seed)  # validates
@@ -128,7 +140,7 @@ class StudySettings:
         if not self.relax_steps:
             raise OptimiseError("relax_steps must hold at least one step (use ({},) for no relaxation)")
         for m in self.motors:
-            make_problem("ankle", "sea", m)  # refuses unknown motors by name
+            make_problem("ankle", "sea", m, motors=self.catalogue)  # refuses unknown motors by name
         for step in self.relax_steps:
             make_problem(
                 "ankle",
@@ -247,6 +259,8 @@ def _run_case(
             energy_weight=settings.energy_weight,
             power_weight=settings.power_weight,
             timestep=settings.timestep,
+            motors=settings.catalogue,
+            electrical=settings.electrical,
         )
         for step in settings.relax_steps
     ]
@@ -262,7 +276,9 @@ def _run_case(
     )
 
 
-def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait) -> SupplyCase:
+def _supply_case(
+    name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait, settings: StudySettings
+) -> SupplyCase:
     from mjleg.electrical.energy import run_electrical, summary_dict
     from mjleg.sim.rollout import RolloutSettings, simulate_design
 
@@ -270,9 +286,10 @@ def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult,
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         trace = simulate_design(
-            design, gait, timestep=DEFAULT_TIMESTEP, settings=RolloutSettings(max_strides=2)
+            design, gait, timestep=DEFAULT_TIMESTEP, settings=RolloutSettings(max_strides=2),
+            catalogue=settings.catalogue,
         )
-        result = run_electrical(trace, design)
+        result = run_electrical(trace, design, options=settings.electrical, motors=settings.catalogue)
     sup, mot, drv = result["supply"], result["motor"], result["drivetrain"]
     return SupplyCase(
         name=name,
@@ -335,6 +352,7 @@ def run_study(
                 by_key[("ankle", ankle_cfg, motor)].result,
                 by_key[("knee", knee_cfg, motor)].result,
                 gait,
+                settings,
             )
         )
     ref = supply[0].trace  # 1 ms rollout: the gait's net joint work does not depend on the design

@@ -34,12 +34,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 
 import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from mjleg import __version__
+from mjleg.motors import Motor
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait, GaitSample
 from mjleg.sim.lock import (
@@ -471,7 +473,11 @@ def simulate_design(
     *,
     timestep: float = 1e-3,
     settings: RolloutSettings | None = None,
+    catalogue: Mapping[str, Motor] | None = None,
 ) -> StrideTrace:
-    """Build a one-leg model of ``design`` and return its periodic stride (convenience wrapper)."""
-    lm = build_model(design, timestep=timestep)
+    """Build a one-leg model of ``design`` and return its periodic stride (convenience wrapper).
+
+    ``catalogue`` holds user motors extending the built-in catalogue (e.g. :func:`mjleg.motors.user_catalogue`).
+    """
+    lm = build_model(design, timestep=timestep, catalogue=catalogue)
     return simulate(lm, gait, settings=settings)[0]
