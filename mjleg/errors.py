@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError",
+    "ConfigError",
 ]
 
 
@@ -37,3 +38,7 @@ class PluginError(MjlegError, RuntimeError):
 
 class OptimiseError(MjlegError, ValueError):
     """Bad optimiser settings (bounds, weights, swarm size) or no feasible design."""
+
+
+class ConfigError(MjlegError, ValueError):
+    """A run configuration file has an unknown section or key, a wrong type or a value out of range."""

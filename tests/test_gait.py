@@ -121,9 +121,13 @@ def test_too_few_samples(tmp_path):
 
 def test_unknown_sign_convention_is_refused(tmp_path):
     header, rows = _winter_rows()
-    header = ["knee_angle_deg" if h == "knee_flexion_deg" else h for h in header]
-    with pytest.raises(GaitError, match="column 'knee_angle_deg' has no known sign convention"):
-        load_gait(_write(tmp_path, header, rows))
+    generic = ["knee_angle_deg" if h == "knee_flexion_deg" else h for h in header]
+    with pytest.raises(GaitError, match=r"column 'knee_angle_deg' does not say its sign convention; add the "
+                                        r"header line '# knee_angle_positive = flexion'"):
+        load_gait(_write(tmp_path, generic, rows))
+    unknown = ["knee_bend_angle_deg" if h == "knee_flexion_deg" else h for h in header]
+    with pytest.raises(GaitError, match="column 'knee_bend_angle_deg' has no known sign convention"):
+        load_gait(_write(tmp_path, unknown, rows))
 
 
 def test_unknown_mass_is_refused(tmp_path):

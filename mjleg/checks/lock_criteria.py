@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -22,6 +23,7 @@ from mjleg.checks.lock_types import (
     StrideEnergy,
 )
 from mjleg.errors import MjlegError
+from mjleg.motors import Motor
 from mjleg.params import Config, LegDesign
 from mjleg.sim.model import JOINTS
 from mjleg.sim.trace import LockEvent, StrideTrace
@@ -298,7 +300,9 @@ def arming_window(
 # --------------------------------------------------------------------------------------------- energy
 
 
-def _electrical_energy(trace: StrideTrace, design: LegDesign) -> tuple[float | None, str]:
+def _electrical_energy(
+    trace: StrideTrace, design: LegDesign, motors: Mapping[str, Motor] | None = None, options: Any = None
+) -> tuple[float | None, str]:
     """E_tot of the electrical pipeline (stages drivetrain, motor, energy) [J], or ``None`` and a note."""
     try:
         from mjleg.electrical.energy import run_electrical
@@ -308,18 +312,28 @@ def _electrical_energy(trace: StrideTrace, design: LegDesign) -> tuple[float | N
         except ImportError:
             return None, "electrical pipeline not available (no run_electrical)"
     try:
-        result = run_electrical(trace, design, stages=("energy",))
+        result = run_electrical(trace, design, stages=("energy",), motors=motors, options=options)
         return float(result["energy"].total_electrical_energy), ""
     except (MjlegError, KeyError, AttributeError, TypeError) as exc:
         return None, f"electrical pipeline failed: {exc}"
 
 
-def stride_energy(trace: StrideTrace, design: LegDesign, *, electrical: bool = True) -> StrideEnergy:
-    """Energy per stride: electrical (if the pipeline is available) and mechanical at the motor shafts."""
+def stride_energy(
+    trace: StrideTrace,
+    design: LegDesign,
+    *,
+    electrical: bool = True,
+    motors: Mapping[str, Motor] | None = None,
+    options: Any = None,
+) -> StrideEnergy:
+    """Energy per stride: electrical (if the pipeline is available) and mechanical at the motor shafts.
+
+    ``motors`` extends the built-in catalogue; ``options`` are the electrical stages' options.
+    """
     powers = [trace.joint(j).motor_torque * trace.joint(j).motor_speed for j in JOINTS]
     dt = trace.timestep
     e_el, note = (
-        _electrical_energy(trace, design) if electrical else (None, "electrical energy not requested")
+        _electrical_energy(trace, design, motors, options) if electrical else (None, "electrical energy not requested")
     )
     return StrideEnergy(
         electrical=e_el,

@@ -29,7 +29,8 @@ name says otherwise (``_ms``, ``_percent``, ``_deg``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from mjleg.checks.foot_events import (
     foot_events,
@@ -55,6 +56,7 @@ from mjleg.checks.lock_types import (
     StrideEnergy,
     criterion_key,
 )
+from mjleg.motors import Motor
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait
 from mjleg.sim.model import JOINTS, build_model
@@ -92,8 +94,10 @@ def _rollout(
     contacts: ContactSchedule,
     timestep: float,
     settings: RolloutSettings | None,
+    catalogue: Mapping[str, Motor] | None = None,
 ) -> StrideTrace:
-    return simulate(build_model(design, timestep=timestep), gait, settings=settings, contacts=contacts)[0]
+    lm = build_model(design, timestep=timestep, catalogue=catalogue)
+    return simulate(lm, gait, settings=settings, contacts=contacts)[0]
 
 
 def _transition_key(t: LockTransition) -> str:
@@ -127,6 +131,8 @@ def check_lock(
     heel_shift_ms: float = 0.0,
     timestep: float = 1e-3,
     electrical: bool = True,
+    motors: Mapping[str, Motor] | None = None,
+    electrical_options: Any = None,
 ) -> LockCheckReport:
     """Check the lock timing of ``design`` on ``gait`` (one rollout, plus one per shift).
 
@@ -141,6 +147,8 @@ def check_lock(
             to model a late contact detector; the criteria are judged against the unshifted MuJoCo contact.
         timestep: MuJoCo timestep [s].
         electrical: also compute the electrical energy per stride (the electrical pipeline).
+        motors: user motors extending the built-in catalogue.
+        electrical_options: :class:`mjleg.electrical.energy.ElectricalOptions` of the energy figures.
 
     Returns:
         The report; ``report.passed`` is ``False`` if any applicable criterion failed.
@@ -154,7 +162,7 @@ def check_lock(
 
     def run(shift_ms: float) -> tuple[StrideTrace, tuple[LockTransition, ...], tuple[Criterion, ...]]:
         seen = shift_heel_contact(contacts, 1e-3 * shift_ms) if shift_ms else contacts
-        trace = _rollout(design, gait, seen, timestep, rollout_settings)
+        trace = _rollout(design, gait, seen, timestep, rollout_settings, motors)
         return (
             trace,
             lock_transitions(trace, events, settings),
@@ -178,7 +186,7 @@ def check_lock(
                 changed=tuple(
                     criterion_key(c) for c in crit if base_status.get(criterion_key(c)) != c.passed
                 ),
-                energy=stride_energy(tr, design, electrical=electrical),
+                energy=stride_energy(tr, design, electrical=electrical, motors=motors, options=electrical_options),
             )
         )
     ankle_lps = design.ankle.config is Config.LPS
@@ -189,7 +197,8 @@ def check_lock(
         foot_events=events,
         transitions=transitions,
         criteria=criteria,
-        energy=stride_energy(trace, design, electrical=electrical),
+        energy=stride_energy(trace, design, electrical=electrical, motors=motors,
+                             options=electrical_options),
         arming_window=arming_window(trace, hc, settings) if ankle_lps else None,
         sensitivity=tuple(rows),
         heel_shift_ms=float(heel_shift_ms),

@@ -10,12 +10,12 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
+    add_config_args,
     add_design_args,
     add_gait_args,
-    load_design_from_args,
-    load_gait_from_args,
     parse_value,
     recorder,
+    resolve_config,
 )
 from mjleg.errors import MjlegError
 
@@ -25,6 +25,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("check-lock", help="check the overcenter lock's timing against the foot contact; "
                                           "exit 1 if a criterion fails")
     add_design_args(p)
+    add_config_args(p)
     add_gait_args(p)
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--rrd", type=Path, default=None,
@@ -56,19 +57,26 @@ def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from mjleg.checks.lock_timing import CheckLockSettings, check_lock, format_report, report_dict
+    from mjleg.config import provenance
     from mjleg.files import atomic_write_text
 
-    gait = load_gait_from_args(args)
-    design = load_design_from_args(args)
+    config = resolve_config(args, "check-lock")
+    gait = config.load_gait()
+    design = config.design
     try:
         settings = CheckLockSettings(**_parse_thresholds(args.thresholds))
     except TypeError as exc:
         raise MjlegError(f"--threshold: {exc}") from None
     shifts = () if args.shift_ms == 0 else (-abs(args.shift_ms), abs(args.shift_ms))
-    report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=args.timestep)
+    report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=config.rollout.timestep,
+                        rollout_settings=config.rollout_settings(), motors=config.catalogue(),
+                        electrical_options=config.electrical_options())
     print(format_report(report))
     if args.json is not None:
-        atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))
+        payload = {**report_dict(report), **provenance(config),
+                   "check_lock_settings": {k: v for k, v in vars(settings).items()},
+                   "shifts_ms": list(shifts)}
+        atomic_write_text(args.json, json.dumps(payload, indent=2, allow_nan=False))
         print(f"report written to {args.json}")
     if args.rrd is not None:
         from mjleg.checks.lock_timing import rerun_entries

@@ -10,33 +10,61 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.errors import MjlegError
+from mjleg.sim.gait_format import format_help
+
+#: The gait CSV columns and header keys (epilog of the commands that read a gait).
+GAIT_FORMAT_HELP = format_help()
+
+
+def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config") -> None:
+    """``--config FILE`` (a TOML configuration or any result JSON), ``--motors FILE``, ``--override-motors``."""
+    p.add_argument(config_flag, dest="config_file", type=Path, default=None, metavar="FILE",
+                   help="run configuration (TOML, see mjleg config init) or a result JSON of replay, "
+                        "check-lock, optimize or study to repeat; the flags below override it")
+    p.add_argument("--motors", type=Path, default=None, metavar="FILE",
+                   help="user motor file ([motors.<key>] tables) extending the built-in catalogue")
+    p.add_argument("--override-motors", action="store_true", default=None,
+                   help="let --motors replace built-in motors of the same key (otherwise a clash is refused)")
 
 
 def add_gait_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gait", type=Path, default=None,
-                   help="stride CSV (default: embedded Winter 2009 stride)")
-    p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
-    p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
+                   help="stride CSV (default: embedded Winter 2009 stride; columns: docs/configuration.md "
+                        "and mjleg replay --help)")
+    p.add_argument("--mass", type=float, default=None, help="subject mass [kg] (default 75)")
+    p.add_argument("--period", type=float, default=None, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
     p.add_argument("--cutoff", type=float, default=None,
                    help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
-    p.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo timestep [s] (default 0.001)")
+    p.add_argument("--timestep", type=float, default=None, help="MuJoCo timestep [s] (default 0.001)")
+
+
+def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
+    """The run configuration of ``args``: ``--config`` (or the defaults), the gait, motor and design flags
+    applied on top, resolved for ``command`` (see :meth:`mjleg.config.RunConfig.resolved`)."""
+    from mjleg.config import RunConfig, load_config
+
+    cfg = load_config(args.config_file) if getattr(args, "config_file", None) is not None else RunConfig()
+    gait = {"file": None if args.gait is None else str(Path(args.gait).resolve()),
+            "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
+            "cutoff_hz": args.cutoff}
+    cfg = cfg.with_values("gait", **{k: v for k, v in gait.items() if v is not None})
+    if args.timestep is not None:
+        cfg = cfg.with_values("rollout", timestep=args.timestep)
+    motors = {"file": None if getattr(args, "motors", None) is None else str(Path(args.motors).resolve()),
+              "override": getattr(args, "override_motors", None)}
+    cfg = cfg.with_values("motors", **{k: v for k, v in motors.items() if v is not None})
+    if hasattr(args, "overrides"):
+        cfg = cfg.with_design(load_design_from_args(args, base=cfg.design))
+    return cfg.resolved(command)
 
 
 def add_design_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("design", nargs="?", type=Path, default=None,
                    help="design file (TOML or JSON with [knee] and [ankle] tables; "
-                        "default: built-in LPS design)")
+                        "default: the --config file's [knee]/[ankle], else the built-in LPS design)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
                    help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
-
-
-def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
-    from mjleg.sim.gait import DEFAULT_CUTOFF_HZ, load_gait
-
-    cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
-    return load_gait(args.gait, subject_mass_kg=args.mass, period_s=args.period, data_mass_kg=args.data_mass,
-                     cutoff_hz=cutoff)
 
 
 def parse_value(text: str) -> Any:
@@ -46,10 +74,14 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.params.LegDesign
+def load_design_from_args(args: argparse.Namespace, *, base: Any = None):  # noqa: ANN202, ANN401 - LegDesign
+    """The positional design file (default ``base``, else the built-in design) with the ``--set`` overrides."""
     from mjleg.params import LegDesign, default_design, load_design
 
-    design = default_design() if args.design is None else load_design(args.design)
+    if args.design is not None:
+        design = load_design(args.design)
+    else:
+        design = default_design() if base is None else base
     if args.overrides:
         data = design.to_dict()
         for item in args.overrides:

@@ -7,23 +7,35 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, cpus, load_gait_from_args, parse_relax
+from mjleg.cli.common import add_config_args, add_gait_args, cpus, parse_relax, resolve_config
+from mjleg.errors import MjlegError
+
+#: Values of the old ``--config`` flag (the actuation configuration), still accepted there.
+_ACTUATORS = ("sea", "fss", "lps")
 
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg optimize`` on the subparsers ``sub``."""
     p = sub.add_parser("optimize", help="PSO of one joint's design (configuration, motor) on the MuJoCo "
                                         "rollout; exit 1 if no feasible design")
-    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
-    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
-    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
-    p.add_argument("--swarm", type=int, default=40, help="particles (default 40)")
-    p.add_argument("--iterations", type=int, default=100, help="iterations (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
-    p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
-    p.add_argument("--power-weight", type=float, default=0.01,
-                   help="weight of the peak electrical power [1/W]")
-    p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
+    p.add_argument("--joint", default=None, choices=["knee", "ankle"],
+                   help="joint to optimise (default: [optimise] joint, ankle)")
+    p.add_argument("--actuator", default=None, choices=_ACTUATORS,
+                   help="actuation configuration: ankle sea, fss, lps; knee sea (SEA+FSS stop), lps "
+                        "(default: [optimise] actuator, sea)")
+    add_config_args(p)
+    p.add_argument("--motor", default=None,
+                   help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p, or a --motors key; default "
+                        "EC30-4p)")
+    p.add_argument("--swarm", type=int, default=None, help="particles (default 40)")
+    p.add_argument("--iterations", type=int, default=None, help="iterations (default 100)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default 0): same seed, same result")
+    p.add_argument("--energy-weight", type=float, default=None,
+                   help="weight of the energy per stride [1/J] (default 1)")
+    p.add_argument("--power-weight", type=float, default=None,
+                   help="weight of the peak electrical power [1/W] (default 0.01)")
+    p.add_argument("--supply-voltage", type=float, default=None,
+                   help="bus voltage limit [V] (default: [supply] battery_voltage_V, 24)")
     p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
                    help="override a parameter's bounds (SI units, rad), e.g. ankle.series_stiffness=200:2000")
     p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
@@ -33,7 +45,7 @@ def add_parser(sub: Any) -> None:
                         "rms_torque=1.2,1.4, as the paper did for the ankle SEA)")
     p.add_argument("--workers", type=int, default=cpus(),
                    help=f"worker processes (default: the CPUs available, here {cpus()}; result independent)")
-    p.add_argument("--out", default=None, help="result JSON (default optimise-JOINT-CONFIG-MOTOR.json)")
+    p.add_argument("--out", default=None, help="result JSON (default optimise-JOINT-ACTUATOR-MOTOR.json)")
     p.add_argument("--checkpoint", default=None, help="checkpoint file (default OUT.ckpt.npz)")
     p.add_argument("--log", default=None, help="per-iteration JSON-lines log (default OUT.log.jsonl)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
@@ -42,14 +54,53 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _optimise_stages(args: argparse.Namespace) -> list[dict[str, float]]:
-    """Relaxations to try in order: the ``--relax`` set, then each ``--relax-if-infeasible`` step on top."""
-    base = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
-    steps = parse_relax(args.relax_if_infeasible, "--relax-if-infeasible")
-    stages = [base]
-    for i in range(max((len(v) for v in steps.values()), default=0)):
-        stages.append({**base, **{k: v[min(i, len(v) - 1)] for k, v in steps.items()}})
-    return stages
+def _optimise_config(args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
+    """The resolved configuration with the optimisation flags applied."""
+    if args.config_file is not None and str(args.config_file) in _ACTUATORS:  # the old --config sea|fss|lps
+        if args.actuator is not None:
+            raise MjlegError(f"--config {args.config_file} and --actuator {args.actuator}: give the actuation "
+                             "configuration once (--actuator)")
+        args.actuator, args.config_file = str(args.config_file), None
+    cfg = resolve_config(args, "optimize")
+    opt = {"joint": args.joint, "actuator": args.actuator, "motor": args.motor, "swarm_size": args.swarm,
+           "iterations": args.iterations, "seed": args.seed, "energy_weight": args.energy_weight,
+           "power_weight": args.power_weight}
+    opt = {k: v for k, v in opt.items() if v is not None}
+    if "joint" in opt and "actuator" not in opt and cfg.optimise.actuator == "fss" and opt["joint"] == "knee":
+        opt["actuator"] = "sea"
+    if args.bounds:
+        from mjleg.search.optimise import parse_bound
+
+        bounds = dict((k, (lo, hi)) for k, lo, hi in cfg.optimise.bounds)
+        bounds.update(dict(parse_bound(b) for b in args.bounds))
+        opt["bounds"] = tuple((k, lo, hi) for k, (lo, hi) in bounds.items())
+    if args.relax_if_infeasible:
+        steps = parse_relax(args.relax_if_infeasible, "--relax-if-infeasible")
+        n = max(len(v) for v in steps.values())
+        opt["relax_if_infeasible"] = tuple(tuple((k, v[min(i, len(v) - 1)]) for k, v in steps.items())
+                                           for i in range(n))
+    cfg = cfg.with_values("optimise", **opt)
+    relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
+    _check_constraints(relax)
+    cfg = cfg.with_values("limits", **relax)
+    if args.supply_voltage is not None:
+        cfg = cfg.with_values("supply", battery_voltage_V=args.supply_voltage)
+    return cfg
+
+
+def _check_constraints(relax: dict[str, float]) -> None:
+    from mjleg.config.sections import CONSTRAINT_NAMES
+    from mjleg.errors import OptimiseError
+
+    for name in relax:
+        if name not in CONSTRAINT_NAMES:
+            raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINT_NAMES)}")
+
+
+def _optimise_stages(cfg: Any) -> list[dict[str, float]]:  # noqa: ANN401 - mjleg.config.RunConfig
+    """Relaxations to try in order: the ``[limits]`` factors, then each ``relax_if_infeasible`` step on top."""
+    base = cfg.limits.relax()
+    return [base] + [{**base, **dict(step)} for step in cfg.optimise.relax_if_infeasible]
 
 
 def format_optimisation(result: Any) -> str:
@@ -73,18 +124,23 @@ def format_optimisation(result: Any) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mjleg.search.optimise import PSOSettings, make_problem, optimise, parse_bound
+    from mjleg.config import provenance
+    from mjleg.search.optimise import PSOSettings, make_problem, optimise
 
-    gait = load_gait_from_args(args)
-    bounds = dict(parse_bound(b) for b in args.bounds)
-    settings = PSOSettings(swarm_size=args.swarm, iterations=args.iterations, seed=args.seed)
-    default_out = f"optimise-{args.joint}-{args.config}-{args.motor}.json"
+    cfg = _optimise_config(args)
+    o = cfg.optimise
+    gait = cfg.load_gait()
+    settings = PSOSettings(swarm_size=o.swarm_size, iterations=o.iterations, seed=o.seed)
+    default_out = f"optimise-{o.joint}-{o.actuator}-{o.motor}.json"
     out = Path(args.out) if args.out is not None else Path(default_out)
     log_path = Path(args.log) if args.log is not None else out.with_name(out.name + ".log.jsonl")
-    stages = _optimise_stages(args)
-    problems = [make_problem(args.joint, args.config, args.motor, bounds=bounds,
-                             energy_weight=args.energy_weight, power_weight=args.power_weight,
-                             supply_voltage=args.supply_voltage, relax=relax, timestep=args.timestep)
+    stages = _optimise_stages(cfg)
+    catalogue = cfg.catalogue()
+    problems = [make_problem(o.joint, o.actuator, o.motor, bounds=o.bound_map(),
+                             energy_weight=o.energy_weight, power_weight=o.power_weight,
+                             supply_voltage=cfg.supply.battery_voltage_V, relax=relax,
+                             timestep=cfg.rollout.timestep, motors=catalogue,
+                             electrical=cfg.electrical_options())
                 for relax in stages]
     result = None
     for i, problem in enumerate(problems):
@@ -97,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.no_progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=settings.iterations, desc=f"{args.joint} {args.config} {args.motor}{suffix}",
+            bar = tqdm(total=settings.iterations, desc=f"{o.joint} {o.actuator} {o.motor}{suffix}",
                        unit="it", dynamic_ncols=True)
 
         def progress(rec: Any, bar: Any = bar) -> None:
@@ -122,6 +178,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result.message}\n  retrying with relaxation {problems[i + 1].relax}")
     assert result is not None
     print(format_optimisation(result))
-    result.write_json(out)
+    result.write_json(out, extra=provenance(cfg))
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")
     return 0 if result.feasible else 1

@@ -11,18 +11,22 @@ from typing import Any
 import numpy as np
 
 from mjleg.cli.common import (
+    GAIT_FORMAT_HELP,
+    add_config_args,
     add_design_args,
     add_gait_args,
-    load_design_from_args,
-    load_gait_from_args,
     recorder,
+    resolve_config,
 )
 
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg replay`` on the subparsers ``sub``."""
-    p = sub.add_parser("replay", help="simulate a design on a gait to the periodic state and summarise it")
+    p = sub.add_parser("replay", help="simulate a design on a gait to the periodic state and summarise it",
+                       description="Simulate a design on a gait to the periodic state and summarise it.",
+                       epilog=GAIT_FORMAT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_design_args(p)
+    add_config_args(p)
     add_gait_args(p)
     p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
     p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
@@ -92,17 +96,22 @@ def format_replay_table(summary: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mjleg.config import provenance
     from mjleg.files import atomic_write_text
     from mjleg.sim.rollout import simulate_design
 
-    gait = load_gait_from_args(args)
-    design = load_design_from_args(args)
-    trace = simulate_design(design, gait, timestep=args.timestep)
+    config = resolve_config(args, "replay")
+    gait = config.load_gait()
+    design = config.design
+    catalogue = config.catalogue()
+    trace = simulate_design(design, gait, timestep=config.rollout.timestep, settings=config.rollout_settings(),
+                            catalogue=catalogue)
     summary = replay_summary(trace)
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
 
-    electrical = run_electrical(trace, design)
+    electrical = run_electrical(trace, design, options=config.electrical_options(), motors=catalogue)
     summary["electrical"] = summary_dict(electrical)
+    summary.update(provenance(config))
     print(format_replay_table(summary) + "\n\n" + format_energy_table(electrical))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))

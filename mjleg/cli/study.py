@@ -7,10 +7,11 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
+    add_config_args,
     add_gait_args,
     cpus,
-    load_gait_from_args,
     parse_relax,
+    resolve_config,
 )
 
 
@@ -23,34 +24,41 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 40; quick 6)")
     p.add_argument("--iterations", type=int, default=None,
                    help="iterations per optimisation (default 50; quick 4)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="swarm seed (default 0)")
     p.add_argument("--workers", type=int, default=cpus(),
                    help=f"optimisations run in parallel (default: the CPUs available, here {cpus()})")
     p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
                    help="multiply a constraint's limit in every optimisation, on top of the RMS-torque "
                         "relaxation steps, e.g. gearhead_speed=1.5 (repeatable)")
-    p.add_argument("--motor", dest="motors", action="append", default=[],
+    p.add_argument("--motor", dest="study_motors", action="append", default=[],
                    help="only this motor (repeatable; default EC30-4p, EC22-4p, BP3274-4p)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_config_args(p)
     add_gait_args(p)
-    p.set_defaults(func=run, timestep=None)  # None: the study's own default (1 ms; quick 2 ms)
+    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mjleg.search.study import StudySettings, quick_settings, run_study
+    from mjleg.config import provenance
+    from mjleg.motors import builtin_catalogue
+    from mjleg.search.study import StudySettings, run_study
     from mjleg.search.study_report import write_report
 
-    gait = load_gait_from_args(args)
-    over: dict[str, Any] = {"workers": args.workers, "seed": args.seed}
-    for key in ("swarm", "iterations"):
-        if getattr(args, key) is not None:
-            over["swarm_size" if key == "swarm" else key] = getattr(args, key)
-    if args.timestep is not None:
-        over["timestep"] = args.timestep
-    if args.motors:
-        over["motors"] = tuple(args.motors)
-    settings = quick_settings(**over) if args.quick else StudySettings(**over)
-    relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
+    cfg = resolve_config(args, "study-quick" if args.quick else "study")
+    opt = {"swarm_size": args.swarm, "iterations": args.iterations, "seed": args.seed,
+           "study_motors": tuple(args.study_motors) if args.study_motors else None}
+    cfg = cfg.with_values("optimise", **{k: v for k, v in opt.items() if v is not None})
+    cfg = cfg.with_values("limits", **{k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()})
+    o = cfg.optimise
+    gait = cfg.load_gait()
+    catalogue = cfg.catalogue() or {}
+    user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)
+    settings = StudySettings(
+        swarm_size=o.swarm_size, iterations=o.iterations, seed=o.seed, timestep=cfg.rollout.timestep,
+        workers=args.workers, relax_steps=({},) + tuple(dict(s) for s in o.relax_if_infeasible),
+        energy_weight=o.energy_weight, power_weight=o.power_weight, motors=o.study_motors,
+        user_motors=user, electrical=cfg.electrical_options())
+    relax = cfg.limits.relax()
     if relax:
         settings = settings.relaxed(relax)
     bar = None
@@ -67,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_study(gait, settings=settings, on_case=progress)
     if bar is not None:
         bar.close()
-    written = write_report(result, args.out)
+    written = write_report(result, args.out, extra=provenance(cfg))
     print((Path(args.out) / "report.md").read_text(encoding="utf-8").split("## Why")[0])
     print(f"report written to {args.out} ({len(written)} files, {result.wall_time_s:.0f} s)")
     return 0

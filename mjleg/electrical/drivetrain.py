@@ -51,7 +51,7 @@ class GearheadBasis(StrEnum):
 class GearheadModel(StrEnum):
     STAGE = "stage"  #: stage-loss fit of the maxon catalogue (estimate E3), floored at 50 %
     TABLE = "table"  #: piecewise-linear in ln(ratio) through the catalogue points
-    #: DrivetrainOptions.gearhead_efficiency for every lookup ratio > 1 (a ratio ≤ 1 is no gearhead: eta_g = 1)
+    #: DrivetrainOptions.gearhead_efficiency at every lookup ratio > 1 (ratio ≤ 1: no gearhead, eta_g = 1)
     CONSTANT = "constant"
 
 

@@ -75,7 +75,8 @@ class _Bank:
         designs = [self.space.to_leg(row, self.base_leg) for row in x]
         padded = designs + [designs[-1]] * (size - len(designs))
         for i, d in enumerate(padded):
-            apply_design(self.model, i, d, catalogue=self.space.catalogue)  # also resets the lock anchors the previous rollout left
+            # also resets the lock anchors the previous rollout left
+            apply_design(self.model, i, d, catalogue=self.space.catalogue)
         traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)[
             : len(designs)
         ]

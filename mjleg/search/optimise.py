@@ -37,7 +37,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -189,9 +189,10 @@ class OptimisationResult:
             "wall_time_s": self.wall_time_s,
         }
 
-    def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` atomically."""
-        return atomic_write_text(path, json.dumps(self.to_dict(), indent=2, allow_nan=False))
+    def write_json(self, path: str | Path, *, extra: Mapping[str, Any] | None = None) -> Path:
+        """Write :meth:`to_dict` atomically, with ``extra`` keys (e.g. the run configuration) added."""
+        payload = {**self.to_dict(), **_sanitize(dict(extra or {}))}
+        return atomic_write_text(path, json.dumps(payload, indent=2, allow_nan=False))
 
 
 def _json_float(v: Any) -> Any:

@@ -184,7 +184,8 @@ class DesignSpace:
             "motor": self.motor,
             "parameters": [dataclasses.asdict(p) for p in self.parameters],
             "base": self.base.to_dict(),
-            **({"user_motors": [dataclasses.asdict(m) for m in self.user_motors]} if self.user_motors else {}),
+            **({"user_motors": [dataclasses.asdict(m) for m in self.user_motors]}
+               if self.user_motors else {}),
         }
 
 

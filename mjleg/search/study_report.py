@@ -9,7 +9,7 @@ import io
 import json
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -364,8 +364,11 @@ def _notes(result: StudyResult) -> str:
     )
 
 
-def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
-    """Write the report directory; returns ``{file name: path}`` of everything written."""
+def write_report(
+    result: StudyResult, out_dir: str | Path, *, extra: Mapping[str, Any] | None = None
+) -> dict[str, Path]:
+    """Write the report directory; returns ``{file name: path}`` of everything written. ``extra`` keys (e.g.
+    the run configuration and versions) are added to ``study.json``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
@@ -440,6 +443,7 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
             for sc in result.supply
         ],
         "comparison": [_clean(r) for r in comp_rows],
+        **_clean(dict(extra or {})),
     }
     put("study.json", json.dumps(payload, indent=2, allow_nan=False))
     return written

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 import re
 from collections.abc import Sequence
 from importlib import resources
@@ -36,6 +35,7 @@ from scipy.interpolate import CubicSpline
 
 from mjleg.errors import GaitError
 from mjleg.params import check_range, read_text_file
+from mjleg.sim import gait_format
 
 __all__ = [
     "Gait",
@@ -61,26 +61,8 @@ MIN_SAMPLES = 20
 
 Derivative = Literal["spline", "central"]
 
-# Channel name -> list of (column name, factor to SI generalised convention, needs mass scaling, per-kg).
-# Angles: factor converts to rad with flexion/dorsiflexion positive. Moments: factor converts to the torque
-# the prosthesis applies along the positive angle (so an extensor/plantarflexor moment gets -1).
-_DEG = math.pi / 180.0
-COLUMN_SPECS: dict[str, tuple[tuple[str, float, bool], ...]] = {
-    "knee_angle": (("knee_flexion_deg", _DEG, False), ("knee_flexion_rad", 1.0, False),
-                   ("knee_extension_deg", -_DEG, False), ("knee_extension_rad", -1.0, False)),
-    "ankle_angle": (("ankle_dorsiflexion_deg", _DEG, False), ("ankle_dorsiflexion_rad", 1.0, False),
-                    ("ankle_plantarflexion_deg", -_DEG, False), ("ankle_plantarflexion_rad", -1.0, False)),
-    "knee_torque": (("knee_extensor_moment_Nm", -1.0, True), ("knee_flexor_moment_Nm", 1.0, True),
-                    ("knee_extensor_moment_Nm_per_kg", -1.0, True),
-                    ("knee_flexor_moment_Nm_per_kg", 1.0, True)),
-    "ankle_torque": (("ankle_plantarflexor_moment_Nm", -1.0, True),
-                     ("ankle_dorsiflexor_moment_Nm", 1.0, True),
-                     ("ankle_plantarflexor_moment_Nm_per_kg", -1.0, True),
-                     ("ankle_dorsiflexor_moment_Nm_per_kg", 1.0, True)),
-    "thigh_angle": (("thigh_angle_deg", _DEG, False), ("thigh_angle_rad", 1.0, False)),
-    "hip_x": (("hip_x_m", 1.0, False),),
-    "hip_y": (("hip_y_m", 1.0, False),),
-}
+#: Accepted columns per channel (names carry unit and sign convention; see :mod:`mjleg.sim.gait_format`).
+COLUMN_SPECS = gait_format.COLUMN_SPECS
 _TIME_COLUMNS = ("time_s", "percent_stride")
 _CONVENTION_HINT = re.compile(r"^(knee|ankle)_.*(angle|moment|torque)", re.IGNORECASE)
 
@@ -262,12 +244,12 @@ def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, s
     return header, data, meta
 
 
-def _pick(path: Path, header: list[str], channel: str) -> tuple[int, float, bool, str]:
-    for name, factor, mass_scaled in COLUMN_SPECS[channel]:
-        if name in header:
-            return header.index(name), factor, mass_scaled, name
-    names = [n for n, _, _ in COLUMN_SPECS[channel]]
-    raise GaitError(f"{path}: missing column for {channel.replace('_', ' ')}; expected one of {names}")
+def _pick(path: Path, header: list[str], meta: dict[str, str], channel: str) -> tuple[int, float, bool, bool, str]:
+    found = gait_format.pick_column(str(path), header, meta, channel)
+    if found is None:
+        names = [c.name for c in COLUMN_SPECS[channel]]
+        raise GaitError(f"{path}: missing column for {channel.replace('_', ' ')}; expected one of {names}")
+    return found
 
 
 def _check_column(path: Path, col: str, y: np.ndarray, row_offset: int = 2) -> None:
@@ -291,8 +273,10 @@ def load_gait(
     """Load a stride CSV (``None``: the embedded Winter 2009 stride) and return a periodic :class:`Gait`.
 
     Args:
-        path: CSV file with named columns (see :data:`COLUMN_SPECS`); ``#`` lines may carry metadata
-            ``# subject_mass_kg = 56.7`` and ``# toe_off_percent = 60.9``.
+        path: CSV file with named columns (see :data:`COLUMN_SPECS` and :mod:`mjleg.sim.gait_format`); ``#``
+            lines may carry metadata such as ``# subject_mass_kg = 56.7``, ``# toe_off_percent = 60.9`` and
+            the sign convention and unit of generic columns (``# knee_moment_positive = extensor``,
+            ``# moment_unit = Nm_per_kg``; :data:`mjleg.sim.gait_format.HEADER_KEYS`).
         subject_mass_kg: mass to scale the moments to [kg], in (20, 250).
         period_s: stride period to scale time to [s], in (0.4, 3).
         data_mass_kg: the data subject's mass [kg], if not in the file (needed for moments in N·m).
@@ -329,8 +313,9 @@ def load_gait(
     header, data, meta = _read_csv(src, text)
     if data.shape[0] < MIN_SAMPLES:
         raise GaitError(f"{src}: {data.shape[0]} samples; a stride needs at least {MIN_SAMPLES}")
+    known_columns = gait_format.known_columns()
     for col in header:
-        known = any(col == n for specs in COLUMN_SPECS.values() for n, _, _ in specs)
+        known = col in known_columns
         if _CONVENTION_HINT.match(col) and not known and not col.endswith(("_vel_rad_s", "_acc_rad_s2")):
             raise GaitError(
                 f"{src}: column {col!r} has no known sign convention; name it e.g. knee_flexion_deg, "
@@ -365,12 +350,12 @@ def load_gait(
 
     channels: dict[str, np.ndarray] = {}
     for channel in COLUMN_SPECS:
-        k, factor, mass_scaled, col = _pick(src, header, channel)
+        k, factor, mass_scaled, per_kg, col = _pick(src, header, meta, channel)
         y = data[:, k].copy()
         _check_column(src, col, y)
         y *= factor
         if mass_scaled:
-            if col.endswith("_per_kg"):
+            if per_kg:
                 y *= subject_mass_kg
             else:
                 if data_mass_kg is None:
@@ -398,7 +383,9 @@ def load_gait(
 
     toe_off: float | None = None
     if "toe_off_percent" in meta:
-        toe_off = float(meta["toe_off_percent"]) / 100.0 * period_s
+        pct = check_range(f"{src}: header toe_off_percent", meta["toe_off_percent"], low=0.0, high=100.0,
+                          low_inclusive=False, high_inclusive=False, error=GaitError)
+        toe_off = pct / 100.0 * period_s
     elif "grf_y_N" in header:
         grf = np.nan_to_num(data[:, header.index("grf_y_N")])
         swing = np.flatnonzero(grf <= 0.0)

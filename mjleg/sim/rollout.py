@@ -477,7 +477,8 @@ def simulate_design(
 ) -> StrideTrace:
     """Build a one-leg model of ``design`` and return its periodic stride (convenience wrapper).
 
-    ``catalogue`` holds user motors extending the built-in catalogue (e.g. :func:`mjleg.motors.user_catalogue`).
+    ``catalogue`` holds user motors extending the built-in catalogue (see
+    :func:`mjleg.motors.user_catalogue`).
     """
     lm = build_model(design, timestep=timestep, catalogue=catalogue)
     return simulate(lm, gait, settings=settings)[0]

@@ -1,0 +1,400 @@
+"""The run configuration: one TOML file holding every option a run depends on.
+
+A configuration is parsed at the edge into frozen dataclasses, one per section (:data:`SECTIONS`); unknown
+sections and keys are refused with the allowed ones listed, and every value is validated by its section's
+dataclass, naming ``[section] key`` and the file. :meth:`RunConfig.to_dict` gives the fully resolved
+configuration that every result JSON embeds under ``"configuration"``; :func:`load_config` reads it back from
+a TOML file, a JSON configuration or any result JSON, so a run can be repeated from its output alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import platform
+import textwrap
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from mjleg import __version__
+from mjleg.config.docs import KEY_DOCS, SECTION_DOCS
+from mjleg.config.sections import GaitSection, LimitsSection, MotorsSection, OptimiseSection, RolloutSection
+from mjleg.electrical.drivetrain import DrivetrainOptions
+from mjleg.electrical.energy import ElectricalOptions
+from mjleg.electrical.motor import MotorModelOptions
+from mjleg.electrical.supply import SupplyOptions
+from mjleg.electrical.thermal import ThermalOptions
+from mjleg.errors import ConfigError, MjlegError
+from mjleg.motors import Motor, user_catalogue
+from mjleg.params import LegDesign, default_design, read_text_file
+
+__all__ = [
+    "RunConfig",
+    "SECTIONS",
+    "COMMANDS",
+    "load_config",
+    "config_from_mapping",
+    "render_toml",
+    "template",
+    "versions",
+    "provenance",
+]
+
+#: Section name → the dataclass holding it (``knee``/``ankle`` together are a :class:`LegDesign`).
+SECTIONS: dict[str, type] = {
+    "gait": GaitSection,
+    "knee": LegDesign,
+    "ankle": LegDesign,
+    "drivetrain": DrivetrainOptions,
+    "motor_model": MotorModelOptions,
+    "thermal": ThermalOptions,
+    "supply": SupplyOptions,
+    "limits": LimitsSection,
+    "rollout": RolloutSection,
+    "optimise": OptimiseSection,
+    "motors": MotorsSection,
+}
+#: Commands a configuration can be resolved for.
+COMMANDS: tuple[str, ...] = ("replay", "check-lock", "optimize", "study", "study-quick")
+#: Keys of a result JSON that hold the configuration and the versions.
+CONFIG_KEY, VERSIONS_KEY = "configuration", "versions"
+
+_STUDY_STEPS = ((("rms_torque", 1.2),), (("rms_torque", 1.4),))
+_QUICK_STEPS = ((("rms_torque", 1.4),),)
+_DEFAULTS: dict[str, dict[str, Any]] = {  # the "command's default" of the None fields
+    "replay": {"timestep": 1e-3},
+    "check-lock": {"timestep": 1e-3},
+    "optimize": {"timestep": 1e-3, "swarm_size": 40, "iterations": 100, "relax_if_infeasible": ()},
+    "study": {"timestep": 1e-3, "swarm_size": 40, "iterations": 50, "relax_if_infeasible": _STUDY_STEPS},
+    "study-quick": {"timestep": 2e-3, "swarm_size": 6, "iterations": 4, "relax_if_infeasible": _QUICK_STEPS},
+}
+_PLAIN = ("gait", "drivetrain", "motor_model", "thermal", "supply", "limits", "rollout", "optimise", "motors")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RunConfig:
+    """Every option of a run, one field per section (see ``docs/configuration.md``).
+
+    Attributes:
+        gait: ``[gait]``; design: ``[knee]`` and ``[ankle]``; drivetrain, motor_model, thermal, supply: the
+        electrical stages' options; limits, rollout, optimise, motors: as their sections.
+        source: where the configuration came from (not part of the configuration).
+    """
+
+    gait: GaitSection = dataclasses.field(default_factory=GaitSection)
+    design: LegDesign = dataclasses.field(default_factory=default_design)
+    drivetrain: DrivetrainOptions = dataclasses.field(default_factory=DrivetrainOptions)
+    motor_model: MotorModelOptions = dataclasses.field(default_factory=MotorModelOptions)
+    thermal: ThermalOptions = dataclasses.field(default_factory=ThermalOptions)
+    supply: SupplyOptions = dataclasses.field(default_factory=SupplyOptions)
+    limits: LimitsSection = dataclasses.field(default_factory=LimitsSection)
+    rollout: RolloutSection = dataclasses.field(default_factory=RolloutSection)
+    optimise: OptimiseSection = dataclasses.field(default_factory=OptimiseSection)
+    motors: MotorsSection = dataclasses.field(default_factory=MotorsSection)
+    source: str = dataclasses.field(default="defaults", compare=False)
+
+    # ------------------------------------------------------------------ derived objects for the lower layers
+    def electrical_options(self) -> ElectricalOptions:
+        return ElectricalOptions(drivetrain=self.drivetrain, motor_model=self.motor_model,
+                                 thermal=self.thermal, supply=self.supply)
+
+    def catalogue(self) -> dict[str, Motor] | None:
+        """Built-in plus user motors (``None`` without a ``[motors] file``)."""
+        if self.motors.file is None:
+            return None
+        return user_catalogue(self.motors.file, override=self.motors.override)
+
+    def rollout_settings(self) -> Any:  # noqa: ANN401 - mjleg.sim.rollout.RolloutSettings
+        from mjleg.sim.rollout import RolloutSettings
+
+        r = self.rollout
+        return RolloutSettings(smoothing_window=r.smoothing_window, periodic_tolerance=r.periodic_tolerance,
+                               max_strides=r.max_strides, settle_time=r.settle_time)
+
+    def load_gait(self) -> Any:  # noqa: ANN401 - mjleg.sim.gait.Gait
+        from mjleg.sim.gait import load_gait
+
+        g = self.gait
+        return load_gait(g.file, subject_mass_kg=g.subject_mass_kg, period_s=g.period_s,
+                         data_mass_kg=g.data_mass_kg, cutoff_hz=g.cutoff_hz, derivative=g.derivative,
+                         closure_fraction=g.closure_fraction)
+
+    # ------------------------------------------------------------------------------------------ changing it
+    def with_values(self, section: str, **changes: Any) -> RunConfig:
+        """A copy with ``changes`` applied to ``section`` (validated again; ``knee``/``ankle``: design fields).
+        """
+        if section not in SECTIONS:
+            raise ConfigError(f"unknown section [{section}]; allowed: {sorted(SECTIONS)}")
+        if not changes:
+            return self
+        if section in ("knee", "ankle"):
+            data = _design_dict(self.design)
+            data[section] = {**data[section], **changes}
+            return dataclasses.replace(self, design=_design(data, self.source))
+        current = getattr(self, section)
+        _check_keys(section, changes, self.source)
+        try:
+            return dataclasses.replace(self, **{section: dataclasses.replace(current, **changes)})
+        except MjlegError as exc:
+            raise ConfigError(_named(section, exc, self.source)) from None
+
+    def with_design(self, design: LegDesign) -> RunConfig:
+        return dataclasses.replace(self, design=design)
+
+    def resolved(self, command: str) -> RunConfig:
+        """The configuration with the command's defaults filled in (``command`` one of :data:`COMMANDS`)."""
+        if command not in _DEFAULTS:
+            raise ConfigError(f"unknown command {command!r}; expected one of {list(_DEFAULTS)}")
+        d = _DEFAULTS[command]
+        out = self
+        if self.rollout.timestep is None:
+            out = out.with_values("rollout", timestep=d["timestep"])
+        opt = {k: d[k] for k in ("swarm_size", "iterations", "relax_if_infeasible")
+               if k in d and getattr(self.optimise, k) is None}
+        return out.with_values("optimise", **opt)
+
+    # ---------------------------------------------------------------------------------------------- output
+    def to_dict(self) -> dict[str, Any]:
+        """The configuration as ``{section: {key: value}}`` (JSON and TOML compatible; a ``None`` is left out,
+        except ``cutoff_hz``, written 0 = no filter)."""
+        out: dict[str, Any] = {}
+        for name in SECTIONS:
+            if name in ("knee", "ankle"):
+                out[name] = _design_dict(self.design)[name]
+                continue
+            section = getattr(self, name)
+            table = {}
+            for f in dataclasses.fields(section):
+                v = getattr(section, f.name)
+                if name == "gait" and f.name == "cutoff_hz" and v is None:
+                    v = 0.0
+                if v is None:
+                    continue
+                table[f.name] = _plain(name, f.name, v)
+            out[name] = table
+        return out
+
+    def fingerprint(self) -> str:
+        """Short hash of :meth:`to_dict` (same configuration, same hash)."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _plain(section: str, key: str, v: Any) -> Any:
+    if section == "optimise" and key == "bounds":
+        return {name: [low, high] for name, low, high in v}
+    if section == "optimise" and key == "relax_if_infeasible":
+        return [dict(step) for step in v]
+    if isinstance(v, tuple):
+        return list(v)
+    if hasattr(v, "value") and isinstance(v, str):  # StrEnum
+        return str(v.value)
+    return v
+
+
+def _design_dict(design: LegDesign) -> dict[str, dict[str, Any]]:
+    out = design.to_dict()
+    for table in out.values():
+        table.pop("joint", None)
+    return out
+
+
+def _design(data: Mapping[str, Any], source: str) -> LegDesign:
+    try:
+        return LegDesign.from_dict(data, source=source)
+    except MjlegError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _named(section: str, exc: Exception, source: str) -> str:
+    msg = str(exc)
+    return f"{source}: [{section}] {msg}" if not msg.startswith(source) else msg
+
+
+def _check_keys(section: str, table: Mapping[str, Any], source: str) -> None:
+    allowed = [f.name for f in dataclasses.fields(SECTIONS[section])]
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ConfigError(f"{source}: [{section}] has unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def _relative_file(value: Any, base_dir: Path | None) -> Any:
+    if isinstance(value, str) and value and base_dir is not None and not Path(value).is_absolute():
+        return str((base_dir / value).resolve())
+    return value
+
+
+def _section_values(section: str, table: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """TOML/JSON values → dataclass field values (lists → tuples, bounds and relaxation tables → pairs)."""
+    out = dict(table)
+    if section == "optimise":
+        if "bounds" in out:
+            b = out["bounds"]
+            if not isinstance(b, Mapping):
+                raise ConfigError(f"{source}: [optimise] bounds must be a table name = [low, high], got {b!r}")
+            items = []
+            for k, v in b.items():
+                if not isinstance(v, list | tuple) or len(v) != 2:
+                    raise ConfigError(f"{source}: [optimise] bounds.{k} must be [low, high], got {v!r}")
+                items.append((k, v[0], v[1]))
+            out["bounds"] = tuple(items)
+        if "relax_if_infeasible" in out:
+            steps = out["relax_if_infeasible"]
+            if not isinstance(steps, list | tuple) or not all(isinstance(s, Mapping) for s in steps):
+                raise ConfigError(f"{source}: [optimise] relax_if_infeasible must be a list of tables "
+                                  f"{{constraint = factor}}, got {steps!r}")
+            out["relax_if_infeasible"] = tuple(tuple(s.items()) for s in steps)
+        if "study_motors" in out and isinstance(out["study_motors"], list):
+            out["study_motors"] = tuple(out["study_motors"])
+    return out
+
+
+def config_from_mapping(
+    data: Mapping[str, Any], *, source: str = "configuration", base_dir: Path | None = None
+) -> RunConfig:
+    """Build a :class:`RunConfig` from ``{section: {key: value}}``; missing sections and keys take defaults.
+
+    Args:
+        data: the parsed file.
+        source: named in every error message (the file path).
+        base_dir: directory relative ``file`` paths are taken from (``None``: as given).
+
+    Raises:
+        ConfigError: unknown section or key (the allowed ones listed), a section that is not a table, or a value
+            of the wrong type or out of range (named ``[section] key``).
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: a configuration is a set of [section] tables")
+    unknown = sorted(set(data) - set(SECTIONS))
+    if unknown:
+        raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {sorted(SECTIONS)}")
+    for name, table in data.items():
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{source}: [{name}] must be a table of keys, got {table!r}")
+    kwargs: dict[str, Any] = {"source": source}
+    for name in _PLAIN:
+        table = dict(data.get(name, {}))
+        _check_keys(name, table, source)
+        if "file" in table:
+            table["file"] = _relative_file(table["file"], base_dir)
+        try:
+            kwargs[name] = SECTIONS[name](**_section_values(name, table, source))
+        except ConfigError as exc:
+            raise ConfigError(_named(name, exc, source) if not str(exc).startswith("[") else f"{source}: {exc}"
+                              ) from None
+        except (MjlegError, TypeError, ValueError) as exc:
+            raise ConfigError(_named(name, exc, source)) from None
+    design = {k: data[k] for k in ("knee", "ankle") if k in data}
+    kwargs["design"] = _design(design, source) if design else default_design()
+    return RunConfig(**kwargs)
+
+
+def load_config(path: str | Path) -> RunConfig:
+    """Read a configuration: a TOML file, a JSON configuration, or a result JSON of replay, check-lock,
+    optimize or study (its ``"configuration"``).
+
+    Raises:
+        ConfigError: unreadable or malformed file, a JSON file without a configuration, or any error of
+            :func:`config_from_mapping`.
+    """
+    p = Path(path)
+    text = read_text_file(p, what="configuration file", error=ConfigError)
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise ConfigError(f"{p}: not valid JSON: {exc}") from None
+        if isinstance(data, Mapping) and CONFIG_KEY in data:
+            data = data[CONFIG_KEY]
+        elif isinstance(data, Mapping) and not set(data) <= set(SECTIONS):
+            raise ConfigError(f"{p}: a JSON file without a {CONFIG_KEY!r} key (not an mjleg result, "
+                              "nor a configuration)")
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    return config_from_mapping(data, source=str(p), base_dir=p.resolve().parent)
+
+
+# ------------------------------------------------------------------------------------------------- writing
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ConfigError(f"cannot write the non-finite value {v!r} to TOML")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items()) + " }" \
+            if v else "{}"
+    raise ConfigError(f"cannot write {v!r} to TOML")
+
+
+def render_toml(config: RunConfig, *, comments: bool = True) -> str:
+    """The configuration as TOML; with ``comments``, every key's unit and range as a comment, and keys whose
+    value is "leave out" (``None``) written commented out."""
+    data = config.to_dict()
+    lines = []
+    if comments:
+        lines += ["# mjleg run configuration (mjleg config init). SI units; angles in rad.",
+                  "# Use with --config FILE on replay, check-lock, optimize and study; command-line flags",
+                  "# override it. Reference: docs/configuration.md.", ""]
+    for name in SECTIONS:
+        if comments:
+            lines += textwrap.wrap(SECTION_DOCS[name], width=108, initial_indent="# ", subsequent_indent="# ")
+        lines.append(f"[{name}]")
+        table = data[name]
+        keys = [*KEY_DOCS[name], *(k for k in table if k not in KEY_DOCS[name])] if comments else list(table)
+        for key in keys:
+            if key in table:
+                text = f"{key} = {_toml_value(table[key])}"
+            else:
+                text = f"# {key} = "
+            if comments and key in KEY_DOCS[name]:
+                lines += textwrap.wrap(f"{key}: {KEY_DOCS[name][key]}", width=108, initial_indent="# ",
+                                       subsequent_indent="#   ")
+            lines.append(text)
+        lines.append("")
+    return "\n".join(lines)
+
+
+def template() -> str:
+    """The commented default configuration (``mjleg config init``)."""
+    return render_toml(RunConfig())
+
+
+def versions() -> dict[str, str]:
+    """Versions of mjleg, Python and the libraries results depend on."""
+    import mujoco
+    import numpy
+    import scipy
+
+    out = {"mjleg": __version__, "python": platform.python_version(), "mujoco": mujoco.__version__,
+           "numpy": numpy.__version__, "scipy": scipy.__version__}
+    try:
+        import pyswarms
+
+        out["pyswarms"] = pyswarms.__version__
+    except ImportError:  # pragma: no cover - a core dependency
+        pass
+    return out
+
+
+def provenance(config: RunConfig) -> dict[str, Any]:
+    """``{"configuration": ..., "versions": ...}`` for a result JSON (plus the gait file's SHA-256)."""
+    out: dict[str, Any] = {CONFIG_KEY: config.to_dict(), VERSIONS_KEY: versions()}
+    for name in ("gait", "motors"):
+        f = getattr(config, name).file
+        if f is not None and Path(f).is_file():
+            out.setdefault("input_sha256", {})[name] = hashlib.sha256(Path(f).read_bytes()).hexdigest()
+    return out
