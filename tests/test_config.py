@@ -35,8 +35,11 @@ def test_template_round_trips_to_the_defaults():
 def test_every_key_of_every_section_is_documented_in_the_template():
     data = RunConfig().to_dict()
     for section, table in data.items():
-        fields = set(table) | {f.name for f in dataclasses.fields(SECTIONS[section])} if section not in (
-            "knee", "ankle") else set(table)
+        fields = (
+            set(table) | {f.name for f in dataclasses.fields(SECTIONS[section])}
+            if section not in ("knee", "ankle")
+            else set(table)
+        )
         assert fields <= set(KEY_DOCS[section]), (section, fields - set(KEY_DOCS[section]))
         assert f"[{section}]" in template()
 
@@ -65,8 +68,14 @@ def test_resolved_fills_each_commands_defaults():
         ({"knee": {"series_stiffness": -1}}, r"knee.series_stiffness = -1 is out of range"),
         ({"ankle": {"stiffness": 1}}, r"\[ankle\] has unknown key\(s\) \['stiffness'\]"),
         ({"drivetrain": {"gearhead_model": "magic"}}, r"\[drivetrain\] .*gearhead_model must be one of"),
-        ({"drivetrain": {"screw_efficiency": 1.5}}, r"\[drivetrain\] .*screw_efficiency = 1.5 is out of range"),
-        ({"motor_model": {"efficiency_factor": "no"}}, r"\[motor_model\] .*efficiency_factor must be true or"),
+        (
+            {"drivetrain": {"screw_efficiency": 1.5}},
+            r"\[drivetrain\] .*screw_efficiency = 1.5 is out of range",
+        ),
+        (
+            {"motor_model": {"efficiency_factor": "no"}},
+            r"\[motor_model\] .*efficiency_factor must be true or",
+        ),
         ({"thermal": {"model": "three_node"}}, r"\[thermal\] .*model must be one of"),
         ({"supply": {"boost_efficiency": 0}}, r"\[supply\] .*boost_efficiency = 0 is out of range"),
         ({"supply": {"diode_threshold_V": 4, "battery_voltage_V": 3}}, r"\[supply\] .*must be below"),
@@ -108,16 +117,25 @@ def test_relative_files_are_taken_from_the_config_directory(tmp_path):
     assert load_config(path).motors.file == str((tmp_path / "sub" / "m.toml").resolve())
 
 
-_scalar = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
-                    st.text(max_size=8))
-_value = st.recursive(_scalar, lambda inner: st.lists(inner, max_size=3) | st.dictionaries(
-    st.text(max_size=6), inner, max_size=3), max_leaves=6)
+_scalar = st.one_of(
+    st.none(), st.booleans(), st.integers(-(10**6), 10**6), st.floats(allow_nan=True), st.text(max_size=8)
+)
+_value = st.recursive(
+    _scalar,
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+    max_leaves=6,
+)
 _keys = st.sampled_from(sorted({k for table in KEY_DOCS.values() for k in table}) + ["x", ""])
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.dictionaries(st.sampled_from([*SECTIONS, "other"]),
-                       st.one_of(st.dictionaries(_keys, _value, max_size=4), _scalar), max_size=4))
+@given(
+    st.dictionaries(
+        st.sampled_from([*SECTIONS, "other"]),
+        st.one_of(st.dictionaries(_keys, _value, max_size=4), _scalar),
+        max_size=4,
+    )
+)
 def test_fuzzed_configurations_raise_only_config_errors(data):
     """Any parsed file either loads or raises ConfigError (never TypeError, KeyError, ...)."""
     try:
@@ -142,8 +160,10 @@ def test_config_init_and_show(tmp_path, capsys):
 @pytest.mark.timeout(300)
 def test_replay_from_its_own_json_is_byte_identical(tmp_path, capsys):
     cfg = tmp_path / "run.toml"
-    cfg.write_text("[gait]\nsubject_mass_kg = 80.0\ncutoff_hz = 6.0\n[rollout]\ntimestep = 0.002\n"
-                   "[drivetrain]\ngearhead_ratio_basis = \"gearhead\"\n[ankle]\nseries_stiffness = 700.0\n")
+    cfg.write_text(
+        "[gait]\nsubject_mass_kg = 80.0\ncutoff_hz = 6.0\n[rollout]\ntimestep = 0.002\n"
+        '[drivetrain]\ngearhead_ratio_basis = "gearhead"\n[ankle]\nseries_stiffness = 700.0\n'
+    )
     first, second = tmp_path / "a.json", tmp_path / "b.json"
     assert main(["replay", "--config", str(cfg), "--json", str(first), "--mass", "85"]) == 0
     data = json.loads(first.read_text())
@@ -168,8 +188,9 @@ def test_user_motors_extend_the_catalogue_and_clashes_are_refused(tmp_path):
     over = extend_catalogue(clash, override=True)
     assert get_motor("EC30-4p", over).nominal_torque_Nm == user["EC45flat_70W"].nominal_torque_Nm
     bad = tmp_path / "bad.toml"
-    bad.write_text((EXAMPLES / "my-motors.toml").read_text().replace("resistance_ohm = 0.608",
-                                                                     "resistance_ohm = -1"))
+    bad.write_text(
+        (EXAMPLES / "my-motors.toml").read_text().replace("resistance_ohm = 0.608", "resistance_ohm = -1")
+    )
     with pytest.raises(MotorError, match=r"bad.toml: motor 'EC45flat_70W': resistance_ohm = -1 is out of"):
         user_catalogue(bad)
 
@@ -187,8 +208,9 @@ def test_user_motor_reaches_build_model_simulate_design_and_the_electrical_stage
     assert lm.motors[0]["knee"].key == "EC30_4p" and lm.motors[0]["ankle"].key == "EC45flat_70W"
     with pytest.raises(MotorError, match="unknown motor 'EC45flat_70W'"):
         simulate_design(design, load_gait(), timestep=2e-3)
-    trace = simulate_design(design, load_gait(), timestep=2e-3, settings=RolloutSettings(max_strides=1),
-                            catalogue=cat)
+    trace = simulate_design(
+        design, load_gait(), timestep=2e-3, settings=RolloutSettings(max_strides=1), catalogue=cat
+    )
     result = run_electrical(trace, design, motors=cat, stages=("energy",))
     assert result["energy"].ankle.electrical_energy > 0.0
 
@@ -228,21 +250,30 @@ def test_generic_columns_with_declared_sign_and_unit_give_the_same_gait(tmp_path
     ref = load_gait(None, cutoff_hz=None)
     # knee flexion as a generic angle; ankle moment flipped to dorsiflexor-positive, declared in the header;
     # knee moment per kg as a generic 'knee_moment' column with '# moment_unit = Nm_per_kg'.
-    rename = {"knee_flexion_deg": "knee_angle_deg",
-              "ankle_plantarflexor_moment_Nm": "ankle_moment_Nm",
-              "knee_extensor_moment_Nm": "knee_moment",
-              "_scale": {"ankle_moment_Nm": -1.0, "knee_moment": 1.0 / 56.7}}
-    meta = ("# subject_mass_kg = 56.7\n# knee_angle_positive = flexion\n# ankle_moment_positive = dorsiflexor\n"
-            "# knee_moment_positive = extensor\n# moment_unit = Nm_per_kg\n# toe_off_percent = 60.9\n")
+    rename = {
+        "knee_flexion_deg": "knee_angle_deg",
+        "ankle_plantarflexor_moment_Nm": "ankle_moment_Nm",
+        "knee_extensor_moment_Nm": "knee_moment",
+        "_scale": {"ankle_moment_Nm": -1.0, "knee_moment": 1.0 / 56.7},
+    }
+    meta = (
+        "# subject_mass_kg = 56.7\n# knee_angle_positive = flexion\n# ankle_moment_positive = dorsiflexor\n"
+        "# knee_moment_positive = extensor\n# moment_unit = Nm_per_kg\n# toe_off_percent = 60.9\n"
+    )
     g = load_gait(_winter(tmp_path, rename, meta), cutoff_hz=None)
     for j in ("knee", "ankle"):
         assert g.net_work(j) == pytest.approx(ref.net_work(j), rel=1e-6)
 
 
 def test_generic_columns_without_a_declaration_are_refused(tmp_path):
-    path = _winter(tmp_path, {"ankle_plantarflexor_moment_Nm": "ankle_moment_Nm"}, "# subject_mass_kg = 56.7\n")
-    with pytest.raises(GaitError, match=r"'ankle_moment_Nm' does not say its sign convention; add the header "
-                                        r"line '# ankle_moment_positive = dorsiflexor'"):
+    path = _winter(
+        tmp_path, {"ankle_plantarflexor_moment_Nm": "ankle_moment_Nm"}, "# subject_mass_kg = 56.7\n"
+    )
+    with pytest.raises(
+        GaitError,
+        match=r"'ankle_moment_Nm' does not say its sign convention; add the header "
+        r"line '# ankle_moment_positive = dorsiflexor'",
+    ):
         load_gait(path)
     meta = "# subject_mass_kg = 56.7\n# ankle_moment_positive = up\n"
     with pytest.raises(GaitError, match=r"'# ankle_moment_positive = up' is not one of"):
@@ -255,8 +286,9 @@ def test_gait_check_prints_what_it_understood(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "joints: knee, ankle" in out and "net work per stride" in out and "toe-off" in out
     f = json.loads((tmp_path / "f.json").read_text())
-    assert f["joints"]["ankle"]["net_work_J"] == pytest.approx(load_gait(cutoff_hz=None).net_work("ankle"),
-                                                               rel=0.03)
+    assert f["joints"]["ankle"]["net_work_J"] == pytest.approx(
+        load_gait(cutoff_hz=None).net_work("ankle"), rel=0.03
+    )
 
 
 def test_replay_help_lists_columns_and_header_keys(capsys):
@@ -280,8 +312,11 @@ def test_constant_gearhead_efficiency_rule_at_ratio_one_is_explicit():
     design = default_design()
     design = design.replace_joint(design.ankle.replace(reduction=150.0))  # screw only: no gearhead
     trace = simulate_design(design, load_gait(), timestep=2e-3, settings=RolloutSettings(max_strides=1))
-    opts = ElectricalOptions(drivetrain=DrivetrainOptions(gearhead_model="constant", gearhead_efficiency=0.5,
-                                                          gearhead_ratio_basis="gearhead"))
+    opts = ElectricalOptions(
+        drivetrain=DrivetrainOptions(
+            gearhead_model="constant", gearhead_efficiency=0.5, gearhead_ratio_basis="gearhead"
+        )
+    )
     drv = run_electrical(trace, design, options=opts, stages=("drivetrain",))["drivetrain"]
     assert drv.ankle.gearhead_efficiency == 1.0 and not drv.ankle.gearhead_loss_applied
     assert drv.knee.gearhead_efficiency == 0.5 and drv.knee.gearhead_loss_applied  # N_red 300: a 2:1 head

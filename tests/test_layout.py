@@ -20,7 +20,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FOUNDATIONS = ("mjleg", "mjleg.errors", "mjleg.params", "mjleg.options", "mjleg.motors", "mjleg.files")
-LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.search": 3, "mjleg.checks": 3, "mjleg.viz": 4, "mjleg.config": 4,
+LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.search": 3, "mjleg.checks": 3, "mjleg.viz": 4,
+          "mjleg.config": 4,
           "mjleg.cli": 5, "mjleg.__main__": 5}
 
 

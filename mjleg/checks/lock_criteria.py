@@ -333,7 +333,9 @@ def stride_energy(
     powers = [trace.joint(j).motor_torque * trace.joint(j).motor_speed for j in JOINTS]
     dt = trace.timestep
     e_el, note = (
-        _electrical_energy(trace, design, motors, options) if electrical else (None, "electrical energy not requested")
+        _electrical_energy(trace, design, motors, options)
+        if electrical
+        else (None, "electrical energy not requested")
     )
     return StrideEnergy(
         electrical=e_el,

@@ -186,7 +186,8 @@ def check_lock(
                 changed=tuple(
                     criterion_key(c) for c in crit if base_status.get(criterion_key(c)) != c.passed
                 ),
-                energy=stride_energy(tr, design, electrical=electrical, motors=motors, options=electrical_options),
+                energy=stride_energy(tr, design, electrical=electrical, motors=motors,
+                                     options=electrical_options),
             )
         )
     ankle_lps = design.ankle.config is Config.LPS

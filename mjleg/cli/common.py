@@ -17,7 +17,7 @@ GAIT_FORMAT_HELP = format_help()
 
 
 def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config") -> None:
-    """``--config FILE`` (a TOML configuration or any result JSON), ``--motors FILE``, ``--override-motors``."""
+    """``--config FILE`` (TOML configuration or any result JSON), ``--motors FILE``, ``--override-motors``."""
     p.add_argument(config_flag, dest="config_file", type=Path, default=None, metavar="FILE",
                    help="run configuration (TOML, see mjleg config init) or a result JSON of replay, "
                         "check-lock, optimize or study to repeat; the flags below override it")
@@ -75,7 +75,7 @@ def parse_value(text: str) -> Any:
 
 
 def load_design_from_args(args: argparse.Namespace, *, base: Any = None):  # noqa: ANN202, ANN401 - LegDesign
-    """The positional design file (default ``base``, else the built-in design) with the ``--set`` overrides."""
+    """The positional design file (default ``base``, else the built-in design) with the --set overrides."""
     from mjleg.params import LegDesign, default_design, load_design
 
     if args.design is not None:
@@ -121,6 +121,18 @@ def parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
                 f"{flag} {item!r}: expected CONSTRAINT=FACTOR[,FACTOR...], e.g. rms_torque=1.2,1.4")
         out[key] = factors
     return out
+
+
+def parse_relax_factors(items: Sequence[str]) -> dict[str, float]:
+    """``--relax CONSTRAINT=FACTOR`` items as ``[limits]`` factors (the last of each), names checked."""
+    from mjleg.config.sections import CONSTRAINT_NAMES
+    from mjleg.errors import OptimiseError
+
+    relax = {k: v[-1] for k, v in parse_relax(items, "--relax").items()}
+    for name in relax:
+        if name not in CONSTRAINT_NAMES:
+            raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINT_NAMES)}")
+    return relax
 
 
 def cpus() -> int:

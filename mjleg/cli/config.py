@@ -1,4 +1,4 @@
-"""``mjleg config``: write the commented default configuration (``init``) or print a resolved one (``show``)."""
+"""``mjleg config``: write the commented default configuration (``init``), print a resolved one (``show``)."""
 
 from __future__ import annotations
 
@@ -12,18 +12,31 @@ def add_parser(sub: Any) -> None:
     """Register ``mjleg config init`` and ``mjleg config show`` on the subparsers ``sub``."""
     p = sub.add_parser("config", help="run configuration: write the commented template, show a resolved one")
     actions = p.add_subparsers(dest="action", required=True)
-    init = actions.add_parser("init", help="write the complete default configuration, with every key's unit "
-                                           "and allowed range as a comment")
+    init = actions.add_parser(
+        "init",
+        help="write the complete default configuration, with every key's unit and allowed range as a comment",
+    )
     init.add_argument("--out", type=Path, default=None, help="file to write (default: standard output)")
     init.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     init.set_defaults(func=run_init)
-    show = actions.add_parser("show", help="print the resolved configuration (TOML) of --config FILE, or the "
-                                           "defaults")
-    show.add_argument("--config", dest="config_file", type=Path, default=None, metavar="FILE",
-                      help="configuration (TOML) or any result JSON")
-    show.add_argument("--for", dest="command", default=None,
-                      choices=["replay", "check-lock", "optimize", "study", "study-quick"],
-                      help="fill in that command's defaults (timestep, swarm, iterations, relaxation steps)")
+    show = actions.add_parser(
+        "show", help="print the resolved configuration (TOML) of --config FILE, or the defaults"
+    )
+    show.add_argument(
+        "--config",
+        dest="config_file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="configuration (TOML) or any result JSON",
+    )
+    show.add_argument(
+        "--for",
+        dest="command",
+        default=None,
+        choices=["replay", "check-lock", "optimize", "study", "study-quick"],
+        help="fill in that command's defaults (timestep, swarm, iterations, relaxation steps)",
+    )
     show.set_defaults(func=run_show)
 
 

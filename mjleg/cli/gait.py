@@ -18,16 +18,24 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("gait", help="gait files: check one and print what was understood")
     actions = p.add_subparsers(dest="action", required=True)
     check = actions.add_parser(
-        "check", help="validate a stride CSV and print its joints, period, mass, ranges, net work, peak moments "
-                      "and the detected foot events", epilog=GAIT_FORMAT_HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        "check",
+        help="validate a stride CSV and print its joints, period, mass, ranges, net work, peak moments "
+        "and the detected foot events",
+        epilog=GAIT_FORMAT_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     check.add_argument("file", type=Path, help="stride CSV")
     check.add_argument("--mass", type=float, default=75.0, help="subject mass to scale to [kg] (default 75)")
-    check.add_argument("--period", type=float, default=None,
-                       help="stride period [s] (default: the file's time_s span, else 1.06)")
+    check.add_argument(
+        "--period",
+        type=float,
+        default=None,
+        help="stride period [s] (default: the file's time_s span, else 1.06)",
+    )
     check.add_argument("--data-mass", type=float, default=None, help="mass of the file's subject [kg]")
-    check.add_argument("--cutoff", type=float, default=0.0,
-                       help="low-pass cut-off [Hz] (default 0: the data as given)")
+    check.add_argument(
+        "--cutoff", type=float, default=0.0, help="low-pass cut-off [Hz] (default 0: the data as given)"
+    )
     check.add_argument("--json", type=Path, default=None, help="also write the findings as JSON here")
     check.set_defaults(func=run_check)
 
@@ -60,45 +68,66 @@ def gait_findings(gait: Any, contacts: Any | None) -> dict[str, Any]:  # noqa: A
             "peak_negative_torque_Nm": float(torque.min()),
             "peak_power_W": float(np.max(np.abs(torque * s.velocity(j)))),
         }
-    events: dict[str, Any] = {"data_toe_off_percent": None if gait.events.toe_off is None
-                              else 100.0 * gait.events.toe_off / gait.period}
+    events: dict[str, Any] = {
+        "data_toe_off_percent": None
+        if gait.events.toe_off is None
+        else 100.0 * gait.events.toe_off / gait.period
+    }
     if contacts is not None:
         for name, flags in (("heel", contacts.heel), ("toe", contacts.toe)):
             on = np.asarray(flags, dtype=bool)
             events[f"simulated_{name}_contact_percent"] = 100.0 * float(np.mean(on))
             off = np.flatnonzero(on[:-1] & ~on[1:])
-            events[f"simulated_{name}_off_percent"] = (100.0 * float(contacts.time[off[0] + 1]) / gait.period
-                                                       if off.size else None)
-    return {"source": gait.source, "joints_present": ["knee", "ankle"], "period_s": gait.period,
-            "subject_mass_kg": gait.subject_mass_kg, "cutoff_hz": gait.cutoff_hz,
-            "stride_length_m": gait.stride_length, "joints": joints, "events": events}
+            events[f"simulated_{name}_off_percent"] = (
+                100.0 * float(contacts.time[off[0] + 1]) / gait.period if off.size else None
+            )
+    return {
+        "source": gait.source,
+        "joints_present": ["knee", "ankle"],
+        "period_s": gait.period,
+        "subject_mass_kg": gait.subject_mass_kg,
+        "cutoff_hz": gait.cutoff_hz,
+        "stride_length_m": gait.stride_length,
+        "joints": joints,
+        "events": events,
+    }
 
 
 def format_findings(f: dict[str, Any]) -> str:
-    lines = [f"{f['source']}: a valid stride",
-             f"  joints: {', '.join(f['joints_present'])}",
-             f"  period {f['period_s']:.3f} s, moments scaled to {f['subject_mass_kg']:g} kg, filter "
-             f"{'none' if f['cutoff_hz'] is None else str(f['cutoff_hz']) + ' Hz'}, stride length "
-             f"{f['stride_length_m']:.2f} m",
-             f"  {'':34s}{'knee':>12s}{'ankle':>12s}"]
+    lines = [
+        f"{f['source']}: a valid stride",
+        f"  joints: {', '.join(f['joints_present'])}",
+        f"  period {f['period_s']:.3f} s, moments scaled to {f['subject_mass_kg']:g} kg, filter "
+        f"{'none' if f['cutoff_hz'] is None else str(f['cutoff_hz']) + ' Hz'}, stride length "
+        f"{f['stride_length_m']:.2f} m",
+        f"  {'':34s}{'knee':>12s}{'ankle':>12s}",
+    ]
     j = f["joints"]
-    rows = [("angle range [deg]", lambda d: f"{d['angle_range_deg'][0]:.1f}..{d['angle_range_deg'][1]:.1f}"),
-            ("net work per stride [J]", lambda d: f"{d['net_work_J']:+.2f}"),
-            ("peak torque along +angle [N·m]", lambda d: f"{d['peak_positive_torque_Nm']:.1f}"),
-            ("peak torque along -angle [N·m]", lambda d: f"{d['peak_negative_torque_Nm']:.1f}"),
-            ("peak |power| [W]", lambda d: f"{d['peak_power_W']:.0f}")]
+    rows = [
+        ("angle range [deg]", lambda d: f"{d['angle_range_deg'][0]:.1f}..{d['angle_range_deg'][1]:.1f}"),
+        ("net work per stride [J]", lambda d: f"{d['net_work_J']:+.2f}"),
+        ("peak torque along +angle [N·m]", lambda d: f"{d['peak_positive_torque_Nm']:.1f}"),
+        ("peak torque along -angle [N·m]", lambda d: f"{d['peak_negative_torque_Nm']:.1f}"),
+        ("peak |power| [W]", lambda d: f"{d['peak_power_W']:.0f}"),
+    ]
     for label, fmt in rows:
         lines.append(f"  {label:34s}{fmt(j['knee']):>12s}{fmt(j['ankle']):>12s}")
     e = f["events"]
     to = e["data_toe_off_percent"]
-    lines.append(f"  events: heel contact 0 % (by definition), toe-off in the data "
-                 f"{'not given' if to is None else f'{to:.1f} %'}")
+    lines.append(
+        f"  events: heel contact 0 % (by definition), toe-off in the data "
+        f"{'not given' if to is None else f'{to:.1f} %'}"
+    )
     if "simulated_toe_off_percent" in e:
         sim = e["simulated_toe_off_percent"]
-        lines.append(f"  MuJoCo foot contact: heel on {e['simulated_heel_contact_percent']:.0f} % of the stride, "
-                     f"toe off at {'-' if sim is None else f'{sim:.1f} %'}")
-    lines.append("  signs: angles knee flexion / ankle dorsiflexion positive; torque along the positive angle "
-                 "(minus the extensor / plantarflexor moment)")
+        lines.append(
+            f"  MuJoCo foot contact: heel on {e['simulated_heel_contact_percent']:.0f} % of the stride, "
+            f"toe off at {'-' if sim is None else f'{sim:.1f} %'}"
+        )
+    lines.append(
+        "  signs: angles knee flexion / ankle dorsiflexion positive; torque along the positive angle "
+        "(minus the extensor / plantarflexor moment)"
+    )
     return "\n".join(lines)
 
 
@@ -108,8 +137,13 @@ def run_check(args: argparse.Namespace) -> int:
     from mjleg.sim.rollout import contact_schedule
 
     period = args.period if args.period is not None else (_file_period(args.file) or PAPER_PERIOD_S)
-    gait = load_gait(args.file, subject_mass_kg=args.mass, period_s=period, data_mass_kg=args.data_mass,
-                     cutoff_hz=None if args.cutoff == 0 else args.cutoff)
+    gait = load_gait(
+        args.file,
+        subject_mass_kg=args.mass,
+        period_s=period,
+        data_mass_kg=args.data_mass,
+        cutoff_hz=None if args.cutoff == 0 else args.cutoff,
+    )
     findings = gait_findings(gait, contact_schedule(gait))
     print(format_findings(findings))
     if args.json is not None:

@@ -7,7 +7,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_config_args, add_gait_args, cpus, parse_relax, resolve_config
+from mjleg.cli.common import (
+    add_config_args,
+    add_gait_args,
+    cpus,
+    parse_relax,
+    parse_relax_factors,
+    resolve_config,
+)
 from mjleg.errors import MjlegError
 
 #: Values of the old ``--config`` flag (the actuation configuration), still accepted there.
@@ -58,7 +65,8 @@ def _optimise_config(args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.c
     """The resolved configuration with the optimisation flags applied."""
     if args.config_file is not None and str(args.config_file) in _ACTUATORS:  # the old --config sea|fss|lps
         if args.actuator is not None:
-            raise MjlegError(f"--config {args.config_file} and --actuator {args.actuator}: give the actuation "
+            raise MjlegError(f"--config {args.config_file} and --actuator {args.actuator}: give the "
+                             "actuation "
                              "configuration once (--actuator)")
         args.actuator, args.config_file = str(args.config_file), None
     cfg = resolve_config(args, "optimize")
@@ -80,25 +88,14 @@ def _optimise_config(args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.c
         opt["relax_if_infeasible"] = tuple(tuple((k, v[min(i, len(v) - 1)]) for k, v in steps.items())
                                            for i in range(n))
     cfg = cfg.with_values("optimise", **opt)
-    relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
-    _check_constraints(relax)
-    cfg = cfg.with_values("limits", **relax)
+    cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     if args.supply_voltage is not None:
         cfg = cfg.with_values("supply", battery_voltage_V=args.supply_voltage)
     return cfg
 
 
-def _check_constraints(relax: dict[str, float]) -> None:
-    from mjleg.config.sections import CONSTRAINT_NAMES
-    from mjleg.errors import OptimiseError
-
-    for name in relax:
-        if name not in CONSTRAINT_NAMES:
-            raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINT_NAMES)}")
-
-
 def _optimise_stages(cfg: Any) -> list[dict[str, float]]:  # noqa: ANN401 - mjleg.config.RunConfig
-    """Relaxations to try in order: the ``[limits]`` factors, then each ``relax_if_infeasible`` step on top."""
+    """Relaxations to try in order: the [limits] factors, then each relax_if_infeasible step on top."""
     base = cfg.limits.relax()
     return [base] + [{**base, **dict(step)} for step in cfg.optimise.relax_if_infeasible]
 

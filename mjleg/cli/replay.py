@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     gait = config.load_gait()
     design = config.design
     catalogue = config.catalogue()
-    trace = simulate_design(design, gait, timestep=config.rollout.timestep, settings=config.rollout_settings(),
+    trace = simulate_design(design, gait, timestep=config.rollout.timestep,
+                            settings=config.rollout_settings(),
                             catalogue=catalogue)
     summary = replay_summary(trace)
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra

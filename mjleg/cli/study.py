@@ -10,7 +10,7 @@ from mjleg.cli.common import (
     add_config_args,
     add_gait_args,
     cpus,
-    parse_relax,
+    parse_relax_factors,
     resolve_config,
 )
 
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     opt = {"swarm_size": args.swarm, "iterations": args.iterations, "seed": args.seed,
            "study_motors": tuple(args.study_motors) if args.study_motors else None}
     cfg = cfg.with_values("optimise", **{k: v for k, v in opt.items() if v is not None})
-    cfg = cfg.with_values("limits", **{k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()})
+    cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     o = cfg.optimise
     gait = cfg.load_gait()
     catalogue = cfg.catalogue() or {}

@@ -18,6 +18,13 @@ from mjleg.config.run_config import (
 )
 
 __all__ = [
-    "COMMANDS", "SECTIONS", "RunConfig", "config_from_mapping", "load_config", "provenance", "render_toml",
-    "template", "versions",
+    "COMMANDS",
+    "SECTIONS",
+    "RunConfig",
+    "config_from_mapping",
+    "load_config",
+    "provenance",
+    "render_toml",
+    "template",
+    "versions",
 ]

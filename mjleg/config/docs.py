@@ -12,7 +12,7 @@ __all__ = ["SECTION_DOCS", "KEY_DOCS"]
 SECTION_DOCS: dict[str, str] = {
     "gait": "the reference stride and its processing (mjleg replay --help lists the accepted CSV columns)",
     "knee": "the knee's actuation unit (replay, check-lock; optimize and study use it for the joint not "
-            "optimised); SI units, angles in rad",
+    "optimised); SI units, angles in rad",
     "ankle": "the ankle's actuation unit (as [knee])",
     "drivetrain": "transmission loss model (eqs. 9-11)",
     "motor_model": "DC motor electrical model (eqs. 12-17)",
@@ -42,24 +42,27 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "subject_mass_kg": "mass the moments are scaled to [kg], [20, 250]",
         "period_s": "stride period [s], [0.4, 3]",
         "data_mass_kg": "the file's subject mass [kg], [20, 250], when its moments are in N·m and it has no "
-                        "'# subject_mass_kg =' line; leave out otherwise",
+        "'# subject_mass_kg =' line; leave out otherwise",
         "cutoff_hz": "zero-phase low-pass cut-off [Hz], [0.5, 100]; 0 = no filter",
         "closure_fraction": "fraction of the stride blended at each end to close the loop [-], (0, 0.25]",
         "derivative": "spline (analytic spline derivatives) | central (2nd-order centred difference)",
     },
     "knee": dict(_UNIT),
-    "ankle": {**_UNIT, "limit_stiffness": "must be 0 (the hyperextension stop is a knee feature)",
-              "limit_angle": "unused at the ankle [rad], [-pi/4, pi/4]"},
+    "ankle": {
+        **_UNIT,
+        "limit_stiffness": "must be 0 (the hyperextension stop is a knee feature)",
+        "limit_angle": "unused at the ankle [rad], [-pi/4, pi/4]",
+    },
     "drivetrain": {
         "gearhead_ratio_basis": "ratio eta_g is looked up at: total (N_red, the paper's wording) | gearhead "
-                                "(N_red / screw_reduction)",
+        "(N_red / screw_reduction)",
         "gearhead_model": "stage (maxon stage-loss fit) | table (catalogue points) | constant "
-                          "(gearhead_efficiency); every model: lookup ratio <= 1 = no gearhead, eta_g = 1",
+        "(gearhead_efficiency); every model: lookup ratio <= 1 = no gearhead, eta_g = 1",
         "gearhead_efficiency": "eta_g of the constant model [-], (0, 1]",
         "screw_efficiency": "eta_s of the ball screw [-], (0, 1]",
         "screw_reduction": "ball-screw/lever reduction [-], > 0",
         "efficiency_mode": "direction (eq. 11: divide when driving, multiply when back-driven) | divisor "
-                           "(always divide)",
+        "(always divide)",
         "viscous_friction": "add the motor's viscous friction b·omega (if the motor data give b > 0)",
         "gearhead_inertia": "add the reference gearhead's input inertia",
     },
@@ -67,7 +70,7 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "efficiency_factor": "apply the eta_me factor of eqs. 16-17 (false: eta_me-free)",
         "inductance": "add L·di/dt to the voltage (when the motor data give L > 0)",
         "winding_temperature_C": "take R at this winding temperature [°C], [-50, 300]; leave out for the "
-                                 "datasheet reference temperature",
+        "datasheet reference temperature",
     },
     "thermal": {
         "model": "two_node (winding + housing) | one_node",
@@ -99,7 +102,7 @@ KEY_DOCS: dict[str, dict[str, str]] = {
     },
     "rollout": {
         "timestep": "MuJoCo timestep [s], [1e-4, 5e-3]; leave out for the command's default (1 ms; quick "
-                    "study 2 ms)",
+        "study 2 ms)",
         "smoothing_window": "running mean on the measured parallel/limit torques [s], [0, 0.2]",
         "periodic_tolerance": "strides agreeing to this are periodic [N·m], (0, 1]",
         "max_strides": "most measured strides of a replay/check-lock, [1, 50] (the optimiser measures 1)",
@@ -111,14 +114,15 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "motor": "optimize: motor key or paper name",
         "study_motors": "study: the motors to run",
         "swarm_size": "particles, >= 2; leave out for the command's default (40; quick study 6)",
-        "iterations": "iterations, >= 1; leave out for the command's default (optimize 100, study 50, quick 4)",
+        "iterations": "iterations, >= 1; leave out for the command's default (optimize 100, study 50, "
+        "quick 4)",
         "seed": "swarm seed, >= 0 (same seed, same result)",
         "energy_weight": "weight of the energy per stride [1/J], [0, 1e6]",
         "power_weight": "weight of the peak electrical power [1/W], [0, 1e6]; not both weights 0",
-        "bounds": "bound overrides, e.g. { \"ankle.series_stiffness\" = [200.0, 2000.0] } (SI units, rad)",
+        "bounds": 'bound overrides, e.g. { "ankle.series_stiffness" = [200.0, 2000.0] } (SI units, rad)',
         "relax_if_infeasible": "relaxation steps tried while no design is feasible, e.g. "
-                               "[{ rms_torque = 1.2 }, { rms_torque = 1.4 }]; leave out for the command's "
-                               "default (optimize none, study x1.2 then x1.4)",
+        "[{ rms_torque = 1.2 }, { rms_torque = 1.4 }]; leave out for the command's "
+        "default (optimize none, study x1.2 then x1.4)",
     },
     "motors": {
         "file": "TOML file with [motors.<key>] tables (relative to this file); leave out for none",

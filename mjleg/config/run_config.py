@@ -99,8 +99,9 @@ class RunConfig:
 
     # ------------------------------------------------------------------ derived objects for the lower layers
     def electrical_options(self) -> ElectricalOptions:
-        return ElectricalOptions(drivetrain=self.drivetrain, motor_model=self.motor_model,
-                                 thermal=self.thermal, supply=self.supply)
+        return ElectricalOptions(
+            drivetrain=self.drivetrain, motor_model=self.motor_model, thermal=self.thermal, supply=self.supply
+        )
 
     def catalogue(self) -> dict[str, Motor] | None:
         """Built-in plus user motors (``None`` without a ``[motors] file``)."""
@@ -112,21 +113,30 @@ class RunConfig:
         from mjleg.sim.rollout import RolloutSettings
 
         r = self.rollout
-        return RolloutSettings(smoothing_window=r.smoothing_window, periodic_tolerance=r.periodic_tolerance,
-                               max_strides=r.max_strides, settle_time=r.settle_time)
+        return RolloutSettings(
+            smoothing_window=r.smoothing_window,
+            periodic_tolerance=r.periodic_tolerance,
+            max_strides=r.max_strides,
+            settle_time=r.settle_time,
+        )
 
     def load_gait(self) -> Any:  # noqa: ANN401 - mjleg.sim.gait.Gait
         from mjleg.sim.gait import load_gait
 
         g = self.gait
-        return load_gait(g.file, subject_mass_kg=g.subject_mass_kg, period_s=g.period_s,
-                         data_mass_kg=g.data_mass_kg, cutoff_hz=g.cutoff_hz, derivative=g.derivative,
-                         closure_fraction=g.closure_fraction)
+        return load_gait(
+            g.file,
+            subject_mass_kg=g.subject_mass_kg,
+            period_s=g.period_s,
+            data_mass_kg=g.data_mass_kg,
+            cutoff_hz=g.cutoff_hz,
+            derivative=g.derivative,
+            closure_fraction=g.closure_fraction,
+        )
 
     # ------------------------------------------------------------------------------------------ changing it
     def with_values(self, section: str, **changes: Any) -> RunConfig:
-        """A copy with ``changes`` applied to ``section`` (validated again; ``knee``/``ankle``: design fields).
-        """
+        """A copy with ``changes`` applied to ``section`` (validated again; knee/ankle: design fields)."""
         if section not in SECTIONS:
             raise ConfigError(f"unknown section [{section}]; allowed: {sorted(SECTIONS)}")
         if not changes:
@@ -153,8 +163,11 @@ class RunConfig:
         out = self
         if self.rollout.timestep is None:
             out = out.with_values("rollout", timestep=d["timestep"])
-        opt = {k: d[k] for k in ("swarm_size", "iterations", "relax_if_infeasible")
-               if k in d and getattr(self.optimise, k) is None}
+        opt = {
+            k: d[k]
+            for k in ("swarm_size", "iterations", "relax_if_infeasible")
+            if k in d and getattr(self.optimise, k) is None
+        }
         return out.with_values("optimise", **opt)
 
     # ---------------------------------------------------------------------------------------------- output
@@ -211,7 +224,9 @@ def _design(data: Mapping[str, Any], source: str) -> LegDesign:
 
 def _named(section: str, exc: Exception, source: str) -> str:
     msg = str(exc)
-    return f"{source}: [{section}] {msg}" if not msg.startswith(source) else msg
+    if not msg.startswith(f"[{section}]"):
+        msg = f"[{section}] {msg}"
+    return msg if source == "defaults" or msg.startswith(source) else f"{source}: {msg}"
 
 
 def _check_keys(section: str, table: Mapping[str, Any], source: str) -> None:
@@ -234,7 +249,9 @@ def _section_values(section: str, table: Mapping[str, Any], source: str) -> dict
         if "bounds" in out:
             b = out["bounds"]
             if not isinstance(b, Mapping):
-                raise ConfigError(f"{source}: [optimise] bounds must be a table name = [low, high], got {b!r}")
+                raise ConfigError(
+                    f"{source}: [optimise] bounds must be a table name = [low, high], got {b!r}"
+                )
             items = []
             for k, v in b.items():
                 if not isinstance(v, list | tuple) or len(v) != 2:
@@ -244,8 +261,10 @@ def _section_values(section: str, table: Mapping[str, Any], source: str) -> dict
         if "relax_if_infeasible" in out:
             steps = out["relax_if_infeasible"]
             if not isinstance(steps, list | tuple) or not all(isinstance(s, Mapping) for s in steps):
-                raise ConfigError(f"{source}: [optimise] relax_if_infeasible must be a list of tables "
-                                  f"{{constraint = factor}}, got {steps!r}")
+                raise ConfigError(
+                    f"{source}: [optimise] relax_if_infeasible must be a list of tables "
+                    f"{{constraint = factor}}, got {steps!r}"
+                )
             out["relax_if_infeasible"] = tuple(tuple(s.items()) for s in steps)
         if "study_motors" in out and isinstance(out["study_motors"], list):
             out["study_motors"] = tuple(out["study_motors"])
@@ -263,7 +282,8 @@ def config_from_mapping(
         base_dir: directory relative ``file`` paths are taken from (``None``: as given).
 
     Raises:
-        ConfigError: unknown section or key (the allowed ones listed), a section that is not a table, or a value
+        ConfigError: unknown section or key (the allowed ones listed), a section that is not a table, or a
+            value
             of the wrong type or out of range (named ``[section] key``).
     """
     if not isinstance(data, Mapping):
@@ -282,9 +302,6 @@ def config_from_mapping(
             table["file"] = _relative_file(table["file"], base_dir)
         try:
             kwargs[name] = SECTIONS[name](**_section_values(name, table, source))
-        except ConfigError as exc:
-            raise ConfigError(_named(name, exc, source) if not str(exc).startswith("[") else f"{source}: {exc}"
-                              ) from None
         except (MjlegError, TypeError, ValueError) as exc:
             raise ConfigError(_named(name, exc, source)) from None
     design = {k: data[k] for k in ("knee", "ankle") if k in data}
@@ -310,8 +327,9 @@ def load_config(path: str | Path) -> RunConfig:
         if isinstance(data, Mapping) and CONFIG_KEY in data:
             data = data[CONFIG_KEY]
         elif isinstance(data, Mapping) and not set(data) <= set(SECTIONS):
-            raise ConfigError(f"{p}: a JSON file without a {CONFIG_KEY!r} key (not an mjleg result, "
-                              "nor a configuration)")
+            raise ConfigError(
+                f"{p}: a JSON file without a {CONFIG_KEY!r} key (not an mjleg result, nor a configuration)"
+            )
     else:
         try:
             data = tomllib.loads(text)
@@ -335,8 +353,11 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, Mapping):
-        return "{ " + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items()) + " }" \
-            if v else "{}"
+        return (
+            "{ " + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items()) + " }"
+            if v
+            else "{}"
+        )
     raise ConfigError(f"cannot write {v!r} to TOML")
 
 
@@ -346,9 +367,12 @@ def render_toml(config: RunConfig, *, comments: bool = True) -> str:
     data = config.to_dict()
     lines = []
     if comments:
-        lines += ["# mjleg run configuration (mjleg config init). SI units; angles in rad.",
-                  "# Use with --config FILE on replay, check-lock, optimize and study; command-line flags",
-                  "# override it. Reference: docs/configuration.md.", ""]
+        lines += [
+            "# mjleg run configuration (mjleg config init). SI units; angles in rad.",
+            "# Use with --config FILE on replay, check-lock, optimize and study; command-line flags",
+            "# override it. Reference: docs/configuration.md.",
+            "",
+        ]
     for name in SECTIONS:
         if comments:
             lines += textwrap.wrap(SECTION_DOCS[name], width=108, initial_indent="# ", subsequent_indent="# ")
@@ -361,8 +385,9 @@ def render_toml(config: RunConfig, *, comments: bool = True) -> str:
             else:
                 text = f"# {key} = "
             if comments and key in KEY_DOCS[name]:
-                lines += textwrap.wrap(f"{key}: {KEY_DOCS[name][key]}", width=108, initial_indent="# ",
-                                       subsequent_indent="#   ")
+                lines += textwrap.wrap(
+                    f"{key}: {KEY_DOCS[name][key]}", width=108, initial_indent="# ", subsequent_indent="#   "
+                )
             lines.append(text)
         lines.append("")
     return "\n".join(lines)
@@ -379,8 +404,13 @@ def versions() -> dict[str, str]:
     import numpy
     import scipy
 
-    out = {"mjleg": __version__, "python": platform.python_version(), "mujoco": mujoco.__version__,
-           "numpy": numpy.__version__, "scipy": scipy.__version__}
+    out = {
+        "mjleg": __version__,
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+    }
     try:
         import pyswarms
 

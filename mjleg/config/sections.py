@@ -1,6 +1,7 @@
 """The sections of a run configuration that have no options dataclass in a lower layer.
 
-``[gait]``, ``[limits]``, ``[rollout]``, ``[optimise]`` and ``[motors]`` are defined here; ``[knee]``/``[ankle]``
+``[gait]``, ``[limits]``, ``[rollout]``, ``[optimise]`` and ``[motors]`` are defined here; ``[knee]`` and
+``[ankle]``
 are a :class:`~mjleg.params.LegDesign`, and ``[drivetrain]``, ``[motor_model]``, ``[thermal]``, ``[supply]``
 are the electrical stages' own option dataclasses. A field left ``None`` where the docs say "the command's
 default" is filled by :meth:`mjleg.config.RunConfig.resolved` (replay, check-lock, optimize and study have
@@ -26,12 +27,18 @@ __all__ = [
     "CONSTRAINT_NAMES",
 ]
 
-#: Named limit sets (the feasibility rules of ``mjleg optimize`` and ``study``). Only the paper's set exists on
+#: Named limit sets (the feasibility rules of ``mjleg optimize`` and ``study``). Only the paper's set exists
+#: on
 #: this branch; named sets beyond it belong to issue 11a.
 LIMIT_SETS: tuple[str, ...] = ("paper",)
 #: Constraints a relaxation factor may multiply (see :data:`mjleg.search.objective.CONSTRAINTS`).
-CONSTRAINT_NAMES: tuple[str, ...] = ("voltage", "rms_torque", "motor_speed", "gearhead_speed",
-                                     "winding_temperature")
+CONSTRAINT_NAMES: tuple[str, ...] = (
+    "voltage",
+    "rms_torque",
+    "motor_speed",
+    "gearhead_speed",
+    "winding_temperature",
+)
 
 
 class Derivative(StrEnum):
@@ -215,10 +222,13 @@ class OptimiseSection:
         _choice(self, "actuator", allowed)
         _text(self, "motor", optional=False)
         if isinstance(self.study_motors, str) or not isinstance(self.study_motors, tuple | list):
-            raise ConfigError(f"[optimise] study_motors must be a list of motor names, got {self.study_motors!r}")
+            raise ConfigError(
+                f"[optimise] study_motors must be a list of motor names, got {self.study_motors!r}"
+            )
         if not self.study_motors or not all(isinstance(m, str) and m for m in self.study_motors):
-            raise ConfigError(f"[optimise] study_motors must be a non-empty list of motor names, "
-                              f"got {self.study_motors!r}")
+            raise ConfigError(
+                f"[optimise] study_motors must be a non-empty list of motor names, got {self.study_motors!r}"
+            )
         object.__setattr__(self, "study_motors", tuple(self.study_motors))
         for f, low in (("swarm_size", 2), ("iterations", 1)):
             if getattr(self, f) is not None:
@@ -227,17 +237,25 @@ class OptimiseSection:
         _range(self, "energy_weight", low=0.0, high=1e6)
         _range(self, "power_weight", low=0.0, high=1e6)
         if self.energy_weight == 0.0 and self.power_weight == 0.0:
-            raise ConfigError("[optimise] energy_weight and power_weight are both 0: the objective is constant")
+            raise ConfigError(
+                "[optimise] energy_weight and power_weight are both 0: the objective is constant"
+            )
         bounds = []
         for item in self.bounds:
-            if (not isinstance(item, tuple | list) or len(item) != 3 or not isinstance(item[0], str)
-                    or not item[0]):
+            if (
+                not isinstance(item, tuple | list)
+                or len(item) != 3
+                or not isinstance(item[0], str)
+                or not item[0]
+            ):
                 raise ConfigError(f"[optimise] bounds: expected name = [low, high], got {item!r}")
             name = item[0]
             low = check_range(f"[optimise] bounds.{name} low", item[1], error=ConfigError)
             high = check_range(f"[optimise] bounds.{name} high", item[2], error=ConfigError)
             if not low < high:
-                raise ConfigError(f"[optimise] bounds.{name}: low {low:g} must be below high {high:g}")
+                raise ConfigError(
+                    f"[optimise] bounds.{name} is inverted or empty: low {low:g} must be below high {high:g}"
+                )
             bounds.append((name, low, high))
         object.__setattr__(self, "bounds", tuple(bounds))
         if self.relax_if_infeasible is not None:
@@ -245,12 +263,22 @@ class OptimiseSection:
             for i, step in enumerate(self.relax_if_infeasible):
                 pairs = []
                 for pair in step:
-                    if not isinstance(pair, tuple | list) or len(pair) != 2 or pair[0] not in CONSTRAINT_NAMES:
+                    if (
+                        not isinstance(pair, tuple | list)
+                        or len(pair) != 2
+                        or pair[0] not in CONSTRAINT_NAMES
+                    ):
                         raise ConfigError(
                             f"[optimise] relax_if_infeasible step {i + 1}: expected constraint = factor with "
-                            f"constraint one of {list(CONSTRAINT_NAMES)}, got {pair!r}")
-                    f = check_range(f"[optimise] relax_if_infeasible step {i + 1} {pair[0]}", pair[1],
-                                    low=1.0, high=100.0, error=ConfigError)
+                            f"constraint one of {list(CONSTRAINT_NAMES)}, got {pair!r}"
+                        )
+                    f = check_range(
+                        f"[optimise] relax_if_infeasible step {i + 1} {pair[0]}",
+                        pair[1],
+                        low=1.0,
+                        high=100.0,
+                        error=ConfigError,
+                    )
                     pairs.append((pair[0], f))
                 steps.append(tuple(pairs))
             object.__setattr__(self, "relax_if_infeasible", tuple(steps))
@@ -264,7 +292,8 @@ class MotorsSection:
     """``[motors]``: a user motor file extending the built-in catalogue.
 
     Attributes:
-        file: TOML file of ``[motors.<key>]`` tables (format: docs/configuration.md); ``None``: none. A relative
+        file: TOML file of ``[motors.<key>]`` tables (format: docs/configuration.md); ``None``: none. A
+            relative
             path is taken relative to the configuration file.
         override: let a user motor replace a built-in one of the same key (otherwise a clash is refused).
     """
@@ -277,4 +306,3 @@ class MotorsSection:
     def __post_init__(self) -> None:
         _text(self, "file", optional=True)
         _flag(self, "override")
-

@@ -244,7 +244,9 @@ def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, s
     return header, data, meta
 
 
-def _pick(path: Path, header: list[str], meta: dict[str, str], channel: str) -> tuple[int, float, bool, bool, str]:
+def _pick(
+    path: Path, header: list[str], meta: dict[str, str], channel: str
+) -> tuple[int, float, bool, bool, str]:
     found = gait_format.pick_column(str(path), header, meta, channel)
     if found is None:
         names = [c.name for c in COLUMN_SPECS[channel]]

@@ -67,12 +67,22 @@ def _moment(joint: str, along: str, against: str) -> tuple[ColumnSpec, ...]:
     """``along``: the moment name positive along the positive angle (knee flexor, ankle dorsiflexor)."""
     out = []
     for suffix, per_kg in (("Nm", False), ("Nm_per_kg", True)):
-        out += [ColumnSpec(name=f"{joint}_{against}_moment_{suffix}", factor=-1.0, moment=True, per_kg=per_kg),
-                ColumnSpec(name=f"{joint}_{along}_moment_{suffix}", factor=1.0, moment=True, per_kg=per_kg),
-                ColumnSpec(name=f"{joint}_moment_{suffix}", factor=1.0, moment=True, per_kg=per_kg,
-                           sign_key=f"{joint}_moment_positive")]
-    out.append(ColumnSpec(name=f"{joint}_moment", factor=1.0, moment=True, per_kg=None,
-                          sign_key=f"{joint}_moment_positive"))
+        out += [
+            ColumnSpec(name=f"{joint}_{against}_moment_{suffix}", factor=-1.0, moment=True, per_kg=per_kg),
+            ColumnSpec(name=f"{joint}_{along}_moment_{suffix}", factor=1.0, moment=True, per_kg=per_kg),
+            ColumnSpec(
+                name=f"{joint}_moment_{suffix}",
+                factor=1.0,
+                moment=True,
+                per_kg=per_kg,
+                sign_key=f"{joint}_moment_positive",
+            ),
+        ]
+    out.append(
+        ColumnSpec(
+            name=f"{joint}_moment", factor=1.0, moment=True, per_kg=None, sign_key=f"{joint}_moment_positive"
+        )
+    )
     return tuple(out)
 
 
@@ -82,14 +92,19 @@ COLUMN_SPECS: dict[str, tuple[ColumnSpec, ...]] = {
     "ankle_angle": _angle("ankle", "dorsiflexion", "plantarflexion"),
     "knee_torque": _moment("knee", "flexor", "extensor"),
     "ankle_torque": _moment("ankle", "dorsiflexor", "plantarflexor"),
-    "thigh_angle": (ColumnSpec(name="thigh_angle_deg", factor=_DEG), ColumnSpec(name="thigh_angle_rad", factor=1.0)),
+    "thigh_angle": (
+        ColumnSpec(name="thigh_angle_deg", factor=_DEG),
+        ColumnSpec(name="thigh_angle_rad", factor=1.0),
+    ),
     "hip_x": (ColumnSpec(name="hip_x_m", factor=1.0),),
     "hip_y": (ColumnSpec(name="hip_y_m", factor=1.0),),
 }
 #: The channels of each joint (a joint is in the gait when both its columns are).
-JOINT_CHANNELS: dict[str, tuple[str, str]] = {"knee": ("knee_angle", "knee_torque"),
-                                              "ankle": ("ankle_angle", "ankle_torque")}
-#: Channels a file may leave out (none yet: one-joint gaits without thigh/hip columns are issue 13's open part).
+JOINT_CHANNELS: dict[str, tuple[str, str]] = {
+    "knee": ("knee_angle", "knee_torque"),
+    "ankle": ("ankle_angle", "ankle_torque"),
+}
+#: Channels a file may leave out (none yet: gaits without thigh/hip columns are issue 13's open part).
 OPTIONAL_CHANNELS: tuple[str, ...] = ()
 TIME_COLUMNS: tuple[str, ...] = ("time_s", "percent_stride")
 
@@ -104,8 +119,16 @@ HEADER_KEYS: dict[str, tuple[tuple[str, ...] | None, str]] = {
     "ankle_moment_positive": (("dorsiflexor", "plantarflexor"), "sign of the generic ankle moment columns"),
 }
 #: Header value → sign factor into the model's convention.
-_SIGN = {"flexion": 1.0, "extension": -1.0, "dorsiflexion": 1.0, "plantarflexion": -1.0, "flexor": 1.0,
-         "extensor": -1.0, "dorsiflexor": 1.0, "plantarflexor": -1.0}
+_SIGN = {
+    "flexion": 1.0,
+    "extension": -1.0,
+    "dorsiflexion": 1.0,
+    "plantarflexion": -1.0,
+    "flexor": 1.0,
+    "extensor": -1.0,
+    "dorsiflexor": 1.0,
+    "plantarflexor": -1.0,
+}
 
 
 def header_value(source: str, meta: dict[str, str], key: str) -> str | None:
@@ -122,8 +145,9 @@ def header_value(source: str, meta: dict[str, str], key: str) -> str | None:
     return value
 
 
-def pick_column(source: str, header: list[str], meta: dict[str, str], channel: str
-                ) -> tuple[int, float, bool, bool, str] | None:
+def pick_column(
+    source: str, header: list[str], meta: dict[str, str], channel: str
+) -> tuple[int, float, bool, bool, str] | None:
     """The column of ``channel``: ``(index, factor, is_moment, per_kg, name)``, or ``None`` if the file has
     none of the accepted names. The factor includes the sign (from the name or the header line).
 
@@ -135,24 +159,29 @@ def pick_column(source: str, header: list[str], meta: dict[str, str], channel: s
     if not found:
         return None
     if len(found) > 1:
-        raise GaitError(f"{source}: columns {[s.name for s in found]} all give the {channel.replace('_', ' ')}; "
-                        "keep one")
+        raise GaitError(
+            f"{source}: columns {[s.name for s in found]} all give the {channel.replace('_', ' ')}; keep one"
+        )
     spec = found[0]
     factor = spec.factor
     if spec.sign_key is not None:
         sign = header_value(source, meta, spec.sign_key)
         if sign is None:
             choices = HEADER_KEYS[spec.sign_key][0] or ()
-            raise GaitError(f"{source}: column {spec.name!r} does not say its sign convention; add the header "
-                            f"line '# {spec.sign_key} = {choices[0]}' (one of {list(choices)}) or use a named "
-                            f"column ({COLUMN_SPECS[channel][0].name}, ...)")
+            raise GaitError(
+                f"{source}: column {spec.name!r} does not say its sign convention; add the header "
+                f"line '# {spec.sign_key} = {choices[0]}' (one of {list(choices)}) or use a named "
+                f"column ({COLUMN_SPECS[channel][0].name}, ...)"
+            )
         factor *= _SIGN[sign]
     per_kg = spec.per_kg
     if spec.moment and per_kg is None:
         unit = header_value(source, meta, "moment_unit")
         if unit is None:
-            raise GaitError(f"{source}: column {spec.name!r} has no unit; add '# moment_unit = Nm' or "
-                            f"'# moment_unit = Nm_per_kg', or name it {spec.name}_Nm / {spec.name}_Nm_per_kg")
+            raise GaitError(
+                f"{source}: column {spec.name!r} has no unit; add '# moment_unit = Nm' or "
+                f"'# moment_unit = Nm_per_kg', or name it {spec.name}_Nm / {spec.name}_Nm_per_kg"
+            )
         per_kg = unit == "Nm_per_kg"
     return header.index(spec.name), factor, spec.moment, bool(per_kg), spec.name
 
@@ -163,13 +192,17 @@ def known_columns() -> set[str]:
 
 def format_help() -> str:
     """The accepted columns and header keys, for ``mjleg replay --help`` and ``mjleg gait check --help``."""
-    lines = ["gait CSV format (one stride from heel contact to the next; '#' lines are comments):",
-             f"  time: {' or '.join(TIME_COLUMNS)} (starting at 0)"]
+    lines = [
+        "gait CSV format (one stride from heel contact to the next; '#' lines are comments):",
+        f"  time: {' or '.join(TIME_COLUMNS)} (starting at 0)",
+    ]
     for channel, specs in COLUMN_SPECS.items():
         opt = ""
         lines.append(f"  {channel.replace('_', ' ')}{opt}: " + ", ".join(s.name for s in specs))
-    lines += ["  moments: _Nm (absolute, scaled by subject/data mass) or _Nm_per_kg (scaled by subject mass)",
-              "header lines '# key = value':"]
+    lines += [
+        "  moments: _Nm (absolute, scaled by subject/data mass) or _Nm_per_kg (scaled by subject mass)",
+        "header lines '# key = value':",
+    ]
     for key, (allowed, meaning) in HEADER_KEYS.items():
         lines.append(f"  {key}: {meaning}" + (f" [{' | '.join(allowed)}]" if allowed else ""))
     return "\n".join(lines)
