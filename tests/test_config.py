@@ -217,7 +217,7 @@ def test_user_motor_reaches_build_model_simulate_design_and_the_electrical_stage
 
 def test_optimise_problem_carries_the_user_motor_and_electrical_options():
     from mjleg.electrical.drivetrain import DrivetrainOptions
-    from mjleg.electrical.energy import ElectricalOptions
+    from mjleg.electrical.options import ElectricalOptions
     from mjleg.search.objective import make_problem
 
     cat = user_catalogue(EXAMPLES / "my-motors.toml")
@@ -303,7 +303,8 @@ def test_constant_gearhead_efficiency_rule_at_ratio_one_is_explicit():
     """Lookup ratio ≤ 1 means no gearhead: eta_g = 1 for every model, the constant one included; the summary
     says so per joint (gearhead_loss_applied)."""
     from mjleg.electrical.drivetrain import DrivetrainOptions, gearhead_efficiency
-    from mjleg.electrical.energy import ElectricalOptions, run_electrical
+    from mjleg.electrical.energy import run_electrical
+    from mjleg.electrical.options import ElectricalOptions
     from mjleg.params import default_design
     from mjleg.sim.rollout import RolloutSettings, simulate_design
 

@@ -24,8 +24,8 @@ from mjleg import __version__
 from mjleg.config.docs import KEY_DOCS, SECTION_DOCS
 from mjleg.config.sections import GaitSection, LimitsSection, MotorsSection, OptimiseSection, RolloutSection
 from mjleg.electrical.drivetrain import DrivetrainOptions
-from mjleg.electrical.energy import ElectricalOptions
 from mjleg.electrical.motor import MotorModelOptions
+from mjleg.electrical.options import ElectricalOptions
 from mjleg.electrical.supply import SupplyOptions
 from mjleg.electrical.thermal import ThermalOptions
 from mjleg.errors import ConfigError, MjlegError

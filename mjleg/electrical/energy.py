@@ -8,7 +8,6 @@ replaced by a user's plugin with the same summary keys is reported the same way.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -16,18 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.electrical.drivetrain import DrivetrainOptions
-from mjleg.electrical.motor import MotorModelOptions
-from mjleg.electrical.pipeline import JOINTS, PipelineResult, resolve_order, run_pipeline
-from mjleg.electrical.supply import SupplyOptions
-from mjleg.electrical.thermal import ThermalOptions
+from mjleg.electrical.pipeline import JOINTS, PipelineResult, run_pipeline
 from mjleg.motors import Motor
 from mjleg.params import LegDesign
 from mjleg.sim.trace import StrideTrace
 
 __all__ = [
     "DEFAULT_STAGES",
-    "ElectricalOptions",
     "ElectricalResult",
     "run_electrical",
     "summary_dict",
@@ -45,41 +39,11 @@ ElectricalResult = PipelineResult
 SUMMARY_KEY = "electrical/summary_json"
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class ElectricalOptions:
-    """Options of the built-in electrical stages, one dataclass per stage (defaults: the paper's choices).
-
-    Attributes:
-        drivetrain: options of the ``drivetrain`` stage.
-        motor_model: options of the ``motor`` stage.
-        thermal: options of the ``thermal`` stage.
-        supply: options of the ``supply`` stage.
-    """
-
-    drivetrain: DrivetrainOptions = dataclasses.field(default_factory=DrivetrainOptions)
-    motor_model: MotorModelOptions = dataclasses.field(default_factory=MotorModelOptions)
-    thermal: ThermalOptions = dataclasses.field(default_factory=ThermalOptions)
-    supply: SupplyOptions = dataclasses.field(default_factory=SupplyOptions)
-
-    def __post_init__(self) -> None:
-        for field, kind in (("drivetrain", DrivetrainOptions), ("motor_model", MotorModelOptions),
-                            ("thermal", ThermalOptions), ("supply", SupplyOptions)):
-            if not isinstance(getattr(self, field), kind):
-                raise TypeError(f"ElectricalOptions.{field} must be {kind.__name__}, "
-                                f"got {type(getattr(self, field)).__name__}")
-
-    def for_stages(self, stages: Sequence[str]) -> dict[str, Any]:
-        """``{stage name: options}`` for the built-in stages among ``stages`` and their dependencies."""
-        by_stage = {"drivetrain": self.drivetrain, "motor": self.motor_model, "thermal": self.thermal,
-                    "supply": self.supply}
-        return {name: by_stage[name] for name in resolve_order(stages) if name in by_stage}
-
-
 def run_electrical(
     trace: StrideTrace,
     design: LegDesign,
     *,
-    options: Mapping[str, Any] | ElectricalOptions | None = None,
+    options: Mapping[str, Any] | Any = None,
     motors: Mapping[str, Motor] | None = None,
     stages: Sequence[str] = DEFAULT_STAGES,
 ) -> ElectricalResult:
@@ -89,8 +53,8 @@ def run_electrical(
         trace: one periodic stride from the rollout.
         design: the design the trace was simulated with.
         options: ``{stage name: options}``, e.g. ``{"drivetrain": DrivetrainOptions(gearhead_ratio_basis=
-            "gearhead")}`` or an :class:`ElectricalOptions`; omitted stages use their defaults (the paper's
-            choices).
+            "gearhead")}`` or an :class:`mjleg.electrical.options.ElectricalOptions`; omitted stages use
+            their defaults (the paper's choices).
         motors: user motor catalogue ``{key: Motor}`` (e.g. :func:`mjleg.motors.load_catalogue`), overriding
             built-in motors of the same key.
         stages: stage names to run (their dependencies are added).
@@ -100,7 +64,7 @@ def run_electrical(
         MotorError: a joint's motor is unknown.
         DesignError: bad option values (raised when the options are built).
     """
-    if isinstance(options, ElectricalOptions):
+    if hasattr(options, "for_stages"):  # an ElectricalOptions (not imported here: stages load by name)
         options = options.for_stages(stages)
     return run_pipeline(trace, design, stages, options=options, motors=motors)
 

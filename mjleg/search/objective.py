@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.electrical.energy import ElectricalOptions
+from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
 from mjleg.params import (
