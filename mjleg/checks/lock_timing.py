@@ -156,6 +156,12 @@ def check_lock(
     settings = settings or CheckLockSettings()
     for v in (*shifts_ms, heel_shift_ms):
         check_range("heel-contact shift [ms]", v, low=-0.5e3 * gait.period, high=0.5e3 * gait.period)
+    if tuple(gait.joints) != ("knee", "ankle"):
+        from mjleg.errors import GaitError
+
+        raise GaitError(f"{gait.source}: check-lock needs a gait with both joints (its criteria use the knee "
+                        "and "
+                        f"ankle locks and the foot kinematics); this gait has {list(gait.joints)} only")
     contacts = contact_schedule(gait, timestep=timestep)
     events = foot_events(contacts, gait, settings)
     hc = events[0].simulated

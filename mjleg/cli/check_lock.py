@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd is not None:
         from mjleg.checks.lock_timing import rerun_entries
 
-        record = recorder()
+        record = recorder(gait)
         record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report))
         print(f"recording written to {args.rrd}")
     return 0 if report.passed else 1

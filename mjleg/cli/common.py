@@ -97,9 +97,12 @@ def load_design_from_args(args: argparse.Namespace, *, base: Any = None):  # noq
     return design
 
 
-def recorder() -> Any:
-    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is
-    missing."""
+def recorder(gait: Any = None) -> Any:  # noqa: ANN401
+    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing
+    (or the gait has one joint only: the recorder draws both units)."""
+    if gait is not None and tuple(gait.joints) != ("knee", "ankle"):
+        raise MjlegError(f"--rrd: the Rerun recorder needs a gait with both joints; {gait.source} has "
+                         f"{list(gait.joints)} only")
     try:
         from mjleg.viz.recorder import record_stride
     except ImportError as exc:

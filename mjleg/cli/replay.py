@@ -43,7 +43,8 @@ def replay_summary(trace: Any) -> dict[str, Any]:
     """Per-joint summary of a stride: peak/RMS motor torque, peak speed, torque-delivery error, locks."""
     out: dict[str, Any] = {"period_s": trace.period, "strides_run": trace.strides_run,
                            "periodicity_residual_Nm": trace.periodicity_residual, "joints": {}}
-    for name in ("knee", "ankle"):
+    out["joints_simulated"] = [j for j in ("knee", "ankle") if getattr(trace, j) is not None]
+    for name in out["joints_simulated"]:
         jt = trace.joint(name)
         peak_gait = float(np.max(np.abs(jt.gait_torque)))
         out["joints"][name] = {
@@ -78,12 +79,13 @@ def format_replay_table(summary: dict[str, Any]) -> str:
         ("peak knee-stop torque [N·m]", "peak_limit_torque_Nm", "{:.1f}"),
     ]
     j = summary["joints"]
-    lines = [f"{'':40s}{'knee':>12s}{'ankle':>12s}"]
+    names = list(j)
+    lines = [f"{'':40s}" + "".join(f"{n:>12s}" for n in names)]
     for label, key, fmt in rows:
-        lines.append(f"{label:40s}{fmt.format(j['knee'][key]):>12s}{fmt.format(j['ankle'][key]):>12s}")
+        lines.append(f"{label:40s}" + "".join(f"{fmt.format(j[n][key]):>12s}" for n in names))
     lines.append("")
     lines.append("lock transitions (% of stride):")
-    for name in ("knee", "ankle"):
+    for name in names:
         evs = j[name]["lock_events"]
         if not evs:
             lines.append(f"  {name}: none (no lockable spring)")
@@ -121,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(summary, indent=2))
         print(f"summary written to {args.json}")
     if args.rrd is not None:
-        record = recorder()
+        record = recorder(gait)
         record(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
                connect=args.connect)
         print(f"recording written to {args.rrd}")

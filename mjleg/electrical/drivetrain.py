@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.electrical.pipeline import PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.options import set_choice, set_flag, set_range
 from mjleg.params import BALL_SCREW_REDUCTION
 from mjleg.sim.signals import peak_abs
@@ -180,8 +180,8 @@ class DrivetrainJoint(ResultBase):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class DrivetrainResult(PerJointResult):
-    knee: DrivetrainJoint
-    ankle: DrivetrainJoint
+    knee: DrivetrainJoint | None = None
+    ankle: DrivetrainJoint | None = None
     options: DrivetrainOptions
 
 
@@ -245,5 +245,5 @@ class DrivetrainStage(StageBase):
 
     def run(self, context: PipelineContext) -> DrivetrainResult:
         options, _ = self.prepare(context)
-        joints = {j: drivetrain_joint(context, j, options) for j in JOINTS}
+        joints = {j: drivetrain_joint(context, j, options) for j in context.joints}
         return DrivetrainResult(**joints, options=options)

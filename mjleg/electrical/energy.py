@@ -190,7 +190,8 @@ def format_energy_table(result: ElectricalResult) -> str:
             f"({ratio}), model {o['gearhead_model']}, eta_s = {o['screw_efficiency']:g}, "
             f"efficiency by {o['efficiency_mode']}"
         )
-    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in JOINTS]
+    present = [j for j in JOINTS if j in energy or j in drive or j in thermal]
+    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in present]
     lines += _table(JOINT_COLUMNS, rows)
     if energy:
         eff = _fmt(_scaled(energy.get("global_efficiency"), 100.0), ".1f")
@@ -213,4 +214,6 @@ def format_energy_table(result: ElectricalResult) -> str:
             _supply_row("without transfer", supply["without_transfer"], minimum),
         ]
         lines += _table(SUPPLY_COLUMNS, rows)
+        if supply.get("transfer_note"):
+            lines.append(f"  note: {supply['transfer_note']}")
     return "\n".join(lines)

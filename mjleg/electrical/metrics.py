@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.electrical.pipeline import PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.sim.signals import peak_abs, rms, stride_integral
 
 __all__ = ["EnergyJoint", "EnergyResult", "EnergyStage"]
@@ -55,16 +55,17 @@ class EnergyResult(PerJointResult):
     """Per-joint figures and totals.
 
     Attributes:
-        total_electrical_energy: E_tot = E_knee + E_ankle [J] (eq. 19).
+        total_electrical_energy: E_tot = E_knee + E_ankle [J] (eq. 19; the joints of the stride only).
         theoretical_minimum: net joint work of the stride, both joints [J].
         global_efficiency: theoretical_minimum / total_electrical_energy [-] (NaN if the total is not > 0).
     """
 
-    knee: EnergyJoint
-    ankle: EnergyJoint
+    knee: EnergyJoint | None = None
+    ankle: EnergyJoint | None = None
     total_electrical_energy: float
     theoretical_minimum: float
     global_efficiency: float
+    joints: tuple[str, ...] = ("knee", "ankle")
 
 
 def _energy_joint(context: PipelineContext, joint: str, dt: float) -> EnergyJoint:
@@ -111,7 +112,7 @@ class EnergyStage(StageBase):
 
     def run(self, context: PipelineContext) -> EnergyResult:
         _, dt = self.prepare(context)
-        joints = {j: _energy_joint(context, j, dt) for j in JOINTS}
+        joints = {j: _energy_joint(context, j, dt) for j in context.joints}
         total = sum(e.electrical_energy for e in joints.values())
         minimum = sum(e.joint_work for e in joints.values())
         return EnergyResult(
@@ -119,4 +120,5 @@ class EnergyStage(StageBase):
             total_electrical_energy=total,
             theoretical_minimum=minimum,
             global_efficiency=minimum / total if total > 0.0 else math.nan,
+            joints=context.joints,
         )

@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.electrical.pipeline import PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.errors import DesignError
 from mjleg.motors import Motor
 from mjleg.options import set_flag, set_range
@@ -100,8 +100,8 @@ class MotorJoint(ResultBase):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class MotorResult(PerJointResult):
-    knee: MotorJoint
-    ankle: MotorJoint
+    knee: MotorJoint | None = None
+    ankle: MotorJoint | None = None
     options: MotorModelOptions
 
 
@@ -176,6 +176,6 @@ class MotorStage(StageBase):
             j: motor_electrical(
                 context.motor(j), drive.joint(j).motor_torque, context.trace.joint(j).motor_speed, dt, options
             )
-            for j in JOINTS
+            for j in context.joints
         }
         return MotorResult(**joints, options=options)

@@ -108,7 +108,19 @@ class PerJointResult(ResultBase):
     def joint(self, name: str) -> Any:
         if name not in JOINTS:
             raise KeyError(f"unknown joint {name!r}; expected one of {list(JOINTS)}")
-        return getattr(self, name)
+        value = getattr(self, name)
+        if value is None:
+            raise KeyError(f"this result has no {name} (the stride had no {name} unit)")
+        return value
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The joints this result covers."""
+        return tuple(j for j in JOINTS if getattr(self, j, None) is not None)
+
+    def summary(self) -> dict[str, Any]:
+        """As :meth:`ResultBase.summary`, without the joints the stride does not have (absent, not zeros)."""
+        return {k: v for k, v in _summarise(self).items() if not (k in JOINTS and v is None)}
 
 
 def _flatten_arrays(obj: Any, prefix: str, out: dict[str, np.ndarray]) -> None:
@@ -174,6 +186,11 @@ class PipelineContext:
 
     def motor(self, joint: str) -> Motor:
         return self.motors[joint]
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The joints the trace has (a one-joint gait's stride has one)."""
+        return trace_joints(self.trace)
 
     def result(self, stage: str) -> Any:
         """Result of an earlier stage; :class:`PluginError` if it did not run."""
@@ -386,7 +403,14 @@ def resolve_order(names: Sequence[str], *, stages: Mapping[str, Stage] | None = 
     return tuple(order)
 
 
-def resolve_motors(design: LegDesign, motors: Mapping[str, Motor] | None = None) -> dict[str, Motor]:
+def trace_joints(trace: StrideTrace) -> tuple[str, ...]:
+    """The joints with a series in ``trace``."""
+    return tuple(j for j in JOINTS if getattr(trace, j, None) is not None)
+
+
+def resolve_motors(
+    design: LegDesign, motors: Mapping[str, Motor] | None = None, *, joints: Sequence[str] = JOINTS
+) -> dict[str, Motor]:
     """The motor of each joint: ``motors`` (a user catalogue, e.g. from :func:`mjleg.motors.load_catalogue`)
     overrides the built-in catalogue.
 
@@ -396,7 +420,7 @@ def resolve_motors(design: LegDesign, motors: Mapping[str, Motor] | None = None)
     catalogue = builtin_catalogue()
     catalogue.update(motors or {})
     out = {}
-    for joint in JOINTS:
+    for joint in joints:
         name = design.joint(joint).motor
         try:
             out[joint] = get_motor(name, catalogue)
@@ -433,7 +457,8 @@ def run_pipeline(
     if stray:
         raise PluginError(f"options given for stage(s) {stray} that do not run; running: {list(order)}")
     context = PipelineContext(
-        trace=trace, design=design, motors=resolve_motors(design, motors), options=options
+        trace=trace, design=design, motors=resolve_motors(design, motors, joints=trace_joints(trace)),
+        options=options
     )
     results: dict[str, StageResult] = {}
     for name in order:

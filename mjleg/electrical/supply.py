@@ -37,7 +37,7 @@ import warnings
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from mjleg.electrical.pipeline import JOINTS, PipelineContext, ResultBase, StageBase
+from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
 from mjleg.errors import DesignError, PluginError
 from mjleg.options import set_range
 from mjleg.sim.signals import rms, stride_integral
@@ -153,7 +153,8 @@ class SupplyMode(ResultBase):
         battery_rms_current, battery_peak_current: [A].
         capacitor_min_voltage, capacitor_max_voltage: over the steady stride [V] (NaN without transfer).
         capacitor_peak_voltage_seen: highest u_cap over every simulated stride [V].
-        peak_driver_gain_knee, peak_driver_gain_ankle: max gamma_j = |u_mot,j|/u_bus [-] (> 1: the driver
+        peak_driver_gain_knee, peak_driver_gain_ankle: max gamma_j = |u_mot,j|/u_bus [-] (``None``: the
+            stride has no such joint; > 1: the driver
             cannot produce the motor voltage from the bus).
         strides: strides integrated to reach the steady state (1 without transfer).
         drift: |u_cap(end) − u_cap(start)| of the last stride [V].
@@ -179,8 +180,8 @@ class SupplyMode(ResultBase):
     capacitor_min_voltage: float
     capacitor_max_voltage: float
     capacitor_peak_voltage_seen: float
-    peak_driver_gain_knee: float
-    peak_driver_gain_ankle: float
+    peak_driver_gain_knee: float | None
+    peak_driver_gain_ankle: float | None
     strides: int
     drift: float
     converged: bool
@@ -192,6 +193,8 @@ class SupplyResult(ResultBase):
     without_transfer: SupplyMode
     options: SupplyOptions
     boost_gain: float
+    joints: tuple[str, ...] = ("knee", "ankle")
+    transfer_note: str = ""
 
 
 def _relative_error(lhs: float, rhs: float) -> float:
@@ -243,7 +246,7 @@ _depleted.terminal = True  # type: ignore[attr-defined]
 
 def _driver_gains(voltages: dict[str, np.ndarray], u_bus: np.ndarray, mode: str) -> dict[str, float]:
     """Peak driver gain gamma_j = |u_mot,j| / u_bus (eq. 21) of each joint; warns when above 1."""
-    gains = {j: float(np.max(np.abs(voltages[j]) / u_bus)) for j in JOINTS}
+    gains = {j: float(np.max(np.abs(voltages[j]) / u_bus)) for j in voltages}
     over = {j: g for j, g in gains.items() if g > 1.0}
     if over:
         warnings.warn(
@@ -349,8 +352,8 @@ def simulate_with_transfer(
         capacitor_min_voltage=float(np.min(u_cap)),
         capacitor_max_voltage=float(np.max(u_cap)),
         capacitor_peak_voltage_seen=peak_seen,
-        peak_driver_gain_knee=gains["knee"],
-        peak_driver_gain_ankle=gains["ankle"],
+        peak_driver_gain_knee=gains.get("knee"),
+        peak_driver_gain_ankle=gains.get("ankle"),
         strides=strides,
         drift=drift,
         converged=converged,
@@ -368,8 +371,8 @@ def simulate_without_transfer(
         dt: sample spacing [s].
         options: supply parameters (the capacitor and converter ones are unused).
     """
-    p_bus = sum(np.maximum(powers[j], 0.0) for j in JOINTS)
-    dumped = sum(stride_integral(np.maximum(-powers[j], 0.0), dt) for j in JOINTS)
+    p_bus = sum(np.maximum(powers[j], 0.0) for j in powers)
+    dumped = sum(stride_integral(np.maximum(-powers[j], 0.0), dt) for j in powers)
     v, rs = options.battery_voltage_V - options.diode_threshold_V, options.supply_resistance_ohm
     disc = v * v - 4.0 * rs * p_bus
     if np.any(disc < 0.0):
@@ -407,8 +410,8 @@ def simulate_without_transfer(
         capacitor_min_voltage=math.nan,
         capacitor_max_voltage=math.nan,
         capacitor_peak_voltage_seen=math.nan,
-        peak_driver_gain_knee=gains["knee"],
-        peak_driver_gain_ankle=gains["ankle"],
+        peak_driver_gain_knee=gains.get("knee"),
+        peak_driver_gain_ankle=gains.get("ankle"),
         strides=1,
         drift=0.0,
         converged=True,
@@ -435,11 +438,17 @@ class SupplyStage(StageBase):
     def run(self, context: PipelineContext) -> SupplyResult:
         options, dt = self.prepare(context)
         motor = context.result("motor")
-        powers = {j: motor.joint(j).electrical_power for j in JOINTS}
-        voltages = {j: motor.joint(j).voltage for j in JOINTS}
-        with_t = simulate_with_transfer(powers["knee"] + powers["ankle"], voltages, dt, options)
+        joints = context.joints
+        powers = {j: motor.joint(j).electrical_power for j in joints}
+        voltages = {j: motor.joint(j).voltage for j in joints}
+        with_t = simulate_with_transfer(sum(powers.values()), voltages, dt, options)
         without_t = simulate_without_transfer(powers, voltages, dt, options)
         log.info("supply: steady state after %d strides (drift %.2g V)", with_t.strides, with_t.drift)
         return SupplyResult(
-            with_transfer=with_t, without_transfer=without_t, options=options, boost_gain=options.gain
+            with_transfer=with_t, without_transfer=without_t, options=options, boost_gain=options.gain,
+            joints=joints,
+            transfer_note="" if len(joints) == 2 else (
+                f"{joints[0]} only: 'with transfer' stores the {joints[0]}'s own regenerated energy in the "
+                "capacitor for its later demand; energy transfer between the knee and the ankle needs both "
+                "joints and is not modelled"),
         )

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from mjleg.electrical.motor import COPPER_ALPHA_PER_K
-from mjleg.electrical.pipeline import JOINTS, PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.electrical.pipeline import PerJointResult, PipelineContext, ResultBase, StageBase
 from mjleg.motors import Motor
 from mjleg.options import set_choice, set_flag, set_range
 
@@ -266,8 +266,8 @@ class ThermalJoint(ResultBase):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ThermalResult(PerJointResult):
-    knee: ThermalJoint
-    ankle: ThermalJoint
+    knee: ThermalJoint | None = None
+    ankle: ThermalJoint | None = None
     options: ThermalOptions
 
 
@@ -329,6 +329,6 @@ class ThermalStage(StageBase):
         motor_result = context.result("motor")
         joints = {
             j: thermal_joint(context.motor(j), motor_result.joint(j).current, dt, options, joint=j)
-            for j in JOINTS
+            for j in context.joints
         }
         return ThermalResult(**joints, options=options)

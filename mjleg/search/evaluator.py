@@ -58,7 +58,10 @@ class _Bank:
         self.space, self.gait, self.metric = space, gait, metric
         self.base_leg = default_design()
         mid = 0.5 * (space.lower + space.upper)
-        joints = ("knee", "ankle") if whole_leg else (space.joint.value,)
+        if space.joint.value not in gait.joints:
+            raise OptimiseError(f"{gait.source}: the gait has no {space.joint.value} columns (joints: "
+                                f"{list(gait.joints)}); optimise a joint the gait has")
+        joints = gait.joints if whole_leg else (space.joint.value,)
         self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
                                  dynamics_only=True, joints=joints, catalogue=space.catalogue)
         key = (id(gait), float(timestep))

@@ -320,6 +320,11 @@ def run_study(
     """
     from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
+    if tuple(gait.joints) != ("knee", "ankle"):
+        raise OptimiseError(
+            f"{gait.source}: the study needs a gait with both joints (its supply comparison is about energy "
+            f"transfer between the knee and the ankle); this gait has {list(gait.joints)} only. Use mjleg "
+            "optimize (and replay) for a one-joint gait")
     t0 = time.perf_counter()
     jobs = [(j, c, label, m) for j, c, label in CASES for m in settings.motors]
     done: dict[tuple[str, str, str], StudyCase] = {}

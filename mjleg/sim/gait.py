@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 import re
 from collections.abc import Sequence
 from importlib import resources
@@ -56,6 +57,10 @@ PAPER_MASS_KG = 75.0
 PAPER_PERIOD_S = 1.06
 #: Default low-pass cut-off [Hz] on the scaled time base (see docs/model.md, "Gait filtering").
 DEFAULT_CUTOFF_HZ = 8.0
+#: Constant value of a channel the file does not have (rad, N·m, m): the absent joint straight and unloaded,
+#: the thigh vertical (90° from +x), the hip fixed at the Winter stride's mean height.
+STANDINS: dict[str, float] = {"knee_angle": 0.0, "knee_torque": 0.0, "ankle_angle": 0.0, "ankle_torque": 0.0,
+                              "thigh_angle": math.pi / 2, "hip_x": 0.0, "hip_y": 0.81}
 #: Fewest samples a stride file may have.
 MIN_SAMPLES = 20
 
@@ -125,6 +130,12 @@ class Gait:
         derivative: ``"spline"`` or ``"central"``.
         knots: time of the closed, filtered samples [s], shape ``(n,)`` (first 0, last = period).
         channels: closed, filtered samples per channel name, each ``(n,)`` (hip_x without progression).
+        joints: the joints the file has (angle and moment columns); a one-joint gait simulates that joint
+            alone, and the other is absent from every output.
+        standins: channels the file does not have, held at the constant :data:`STANDINS` value (the absent
+            joint straight and unloaded, a fixed vertical thigh, a fixed hip); with any, the foot contact
+            comes
+            from the stance phase (heel contact to toe-off) instead of the kinematics.
     """
 
     period: float
@@ -136,6 +147,8 @@ class Gait:
     derivative: Derivative
     knots: np.ndarray
     channels: dict[str, np.ndarray]
+    joints: tuple[str, ...] = ("knee", "ankle")
+    standins: tuple[str, ...] = ()
     _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -173,8 +186,15 @@ class Gait:
         out["hip_y"] = self._eval("hip_y", t, 0, dt)
         return GaitSample(**out)
 
+    @property
+    def kinematic_contact(self) -> bool:
+        """Whether the foot contact can come from the kinematics (every channel is in the file)."""
+        return not self.standins
+
     def net_work(self, joint: str, *, n: int = 4000) -> float:
         """Net work the gait does on the joint over one stride, ∫ tau dtheta [J] (positive = generation)."""
+        if joint not in self.joints:
+            raise GaitError(f"{self.source}: the gait has no {joint} (joints: {list(self.joints)})")
         t = np.linspace(0.0, self.period, n, endpoint=False)
         s = self.sample(t)
         return float(np.sum(s.torque(joint) * s.velocity(joint)) * self.period / n)
@@ -350,9 +370,23 @@ def load_gait(
                 f"{src}: metadata subject_mass_kg = {meta['subject_mass_kg']!r} is not a number"
             ) from None
 
+    present = {c: gait_format.pick_column(str(src), header, meta, c) for c in COLUMN_SPECS}
+    joints = tuple(j for j, chans in gait_format.JOINT_CHANNELS.items() if all(present[c] for c in chans))
+    for j, chans in gait_format.JOINT_CHANNELS.items():
+        if j not in joints and any(present[c] for c in chans):
+            have, need = (chans[0], chans[1]) if present[chans[0]] else (chans[1], chans[0])
+            raise GaitError(f"{src}: the file has a {have.replace('_', ' ')} column but no "
+                            f"{need.replace('_', ' ')}"
+                            f" column; expected one of {[c.name for c in COLUMN_SPECS[need]]}")
+    if not joints:
+        _pick(src, header, meta, "ankle_angle")  # raises: names the expected columns
+    standins = tuple(c for c in COLUMN_SPECS if present[c] is None)
     channels: dict[str, np.ndarray] = {}
     for channel in COLUMN_SPECS:
-        k, factor, mass_scaled, per_kg, col = _pick(src, header, meta, channel)
+        if present[channel] is None:  # held fixed (see STANDINS); the rollout gives the joint no unit
+            channels[channel] = np.full(t.size, STANDINS[channel])
+            continue
+        k, factor, mass_scaled, per_kg, col = present[channel]
         y = data[:, k].copy()
         _check_column(src, col, y)
         y *= factor
@@ -384,6 +418,12 @@ def load_gait(
         closed = filtered
 
     toe_off: float | None = None
+    if standins and "toe_off_percent" not in meta and "grf_y_N" not in header:
+        raise GaitError(
+            f"{src}: without the {', '.join(c.replace('_', ' ') for c in standins)} column(s) the foot "
+            "contact "
+            "cannot come from the kinematics; give the stance phase with a '# toe_off_percent = <percent>' "
+            "header line (or a grf_y_N column)")
     if "toe_off_percent" in meta:
         pct = check_range(f"{src}: header toe_off_percent", meta["toe_off_percent"], low=0.0, high=100.0,
                           low_inclusive=False, high_inclusive=False, error=GaitError)
@@ -403,6 +443,8 @@ def load_gait(
         derivative=derivative,
         knots=knots,
         channels=closed,
+        joints=joints,
+        standins=standins,
     )
 
 

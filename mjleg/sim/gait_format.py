@@ -104,8 +104,11 @@ JOINT_CHANNELS: dict[str, tuple[str, str]] = {
     "knee": ("knee_angle", "knee_torque"),
     "ankle": ("ankle_angle", "ankle_torque"),
 }
-#: Channels a file may leave out (none yet: gaits without thigh/hip columns are issue 13's open part).
-OPTIONAL_CHANNELS: tuple[str, ...] = ()
+#: Channels a file may leave out (held fixed, see :data:`mjleg.sim.gait.STANDINS`): one joint's columns and
+#: the thigh and hip columns.
+OPTIONAL_CHANNELS: tuple[str, ...] = (
+    "knee_angle", "knee_torque", "ankle_angle", "ankle_torque", "thigh_angle", "hip_x", "hip_y",
+)
 TIME_COLUMNS: tuple[str, ...] = ("time_s", "percent_stride")
 
 #: Header key → (allowed values, meaning). Values are case-insensitive.
@@ -197,9 +200,12 @@ def format_help() -> str:
         f"  time: {' or '.join(TIME_COLUMNS)} (starting at 0)",
     ]
     for channel, specs in COLUMN_SPECS.items():
-        opt = ""
+        opt = " (optional)" if channel in OPTIONAL_CHANNELS else ""
         lines.append(f"  {channel.replace('_', ' ')}{opt}: " + ", ".join(s.name for s in specs))
     lines += [
+        "  one joint's columns may be left out: that joint is simulated alone (the other is absent from the",
+        "    outputs); without thigh/hip (or one joint) the foot contact is the stance phase: give",
+        "    '# toe_off_percent = ...' (or grf_y_N)",
         "  moments: _Nm (absolute, scaled by subject/data mass) or _Nm_per_kg (scaled by subject mass)",
         "header lines '# key = value':",
     ]

@@ -133,7 +133,15 @@ def contact_schedule(
     A geom is in contact when MuJoCo reports a contact with the floor, i.e. within its margin (the ``contact``
     class of ``leg.xml``: 15 mm), which absorbs the centimetre-level foot height error of rigid-segment
     kinematics driven by tabulated joint angles.
+
+    A gait without some channels (:attr:`~mjleg.sim.gait.Gait.standins`: one joint, or no thigh/hip columns)
+    has no foot kinematics: heel and toe are then in contact over the stance phase, from heel contact (t = 0)
+    to the data's toe-off.
     """
+    if not gait.kinematic_contact:
+        t, _ = stride_grid(gait, timestep)
+        stance = t < (gait.events.toe_off if gait.events.toe_off is not None else gait.period)
+        return ContactSchedule(time=t, heel=stance.copy(), toe=stance.copy())
     usable = leg_model is not None and leg_model.n_legs == 1 and not leg_model.dynamics_only
     lm = leg_model if usable else None
     if lm is None:
@@ -235,6 +243,13 @@ def simulate(
     dead bands as the last step left them (:func:`mjleg.sim.model.apply_design` resets the anchors).
     """
     settings = settings or RolloutSettings()
+    missing = [j for j in leg_model.joints if j not in gait.joints]
+    if missing:
+        from mjleg.errors import GaitError
+
+        raise GaitError(f"{gait.source}: the gait has no {' and '.join(missing)} columns, but the model has "
+                        "a "
+                        f"{' and '.join(missing)} unit; build it with joints={list(gait.joints)}")
     m = leg_model.model
     t, dt = stride_grid(gait, m.opt.timestep)
     n = t.size
@@ -477,8 +492,11 @@ def simulate_design(
 ) -> StrideTrace:
     """Build a one-leg model of ``design`` and return its periodic stride (convenience wrapper).
 
+    Only the gait's joints get their actuation unit (a one-joint gait simulates that joint alone; the trace
+    has no series for the other).
+
     ``catalogue`` holds user motors extending the built-in catalogue (see
     :func:`mjleg.motors.user_catalogue`).
     """
-    lm = build_model(design, timestep=timestep, catalogue=catalogue)
+    lm = build_model(design, timestep=timestep, catalogue=catalogue, joints=gait.joints)
     return simulate(lm, gait, settings=settings)[0]

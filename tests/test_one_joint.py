@@ -1,0 +1,112 @@
+"""One-joint gaits: a file with only ankle (or only knee) columns simulates that joint alone; the other
+joint is absent from every output (not zeros); the supply says which joints it covers; study and check-lock
+refuse."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from mjleg.cli import main
+from mjleg.errors import GaitError, MjlegError
+from mjleg.params import default_design
+from mjleg.sim.gait import load_gait
+from mjleg.sim.rollout import RolloutSettings, simulate_design
+
+COLUMNS = {"ankle": ["percent_stride", "ankle_dorsiflexion_deg", "ankle_plantarflexor_moment_Nm"],
+           "knee": ["percent_stride", "knee_flexion_deg", "knee_extensor_moment_Nm"]}
+
+
+def one_joint_file(tmp_path, joint, meta="# subject_mass_kg = 56.7\n# toe_off_percent = 60.9\n"):
+    text = resources.files("mjleg").joinpath("data/winter2009_stride.csv").read_text()
+    rows = list(csv.reader(io.StringIO(text)))
+    idx = [rows[0].index(c) for c in COLUMNS[joint]]
+    buf = io.StringIO()
+    csv.writer(buf).writerows([[r[i] for i in idx] for r in rows])
+    path = tmp_path / f"{joint}.csv"
+    path.write_text(meta + buf.getvalue())
+    return path
+
+
+@pytest.mark.parametrize("joint", ["ankle", "knee"])
+def test_one_joint_gait_simulates_that_joint_as_in_the_full_stride(tmp_path, joint):
+    """The joints are prescribed, so a joint's unit barely feels the other (the knee through the tiny inertias
+    the ankle unit adds to the shank, ≤ 1e-8 relative): the one-joint stride equals the full stride's series
+    of that joint; the ankle lock here sees the stance-phase contact (heel contact to the data's toe-off)
+    instead of MuJoCo's, and switches at the same steps."""
+    gait = load_gait(one_joint_file(tmp_path, joint))
+    assert gait.joints == (joint,) and "thigh_angle" in gait.standins
+    with pytest.raises(GaitError, match="has no"):
+        gait.net_work("knee" if joint == "ankle" else "ankle")
+    full = load_gait()
+    assert gait.net_work(joint) == pytest.approx(full.net_work(joint), rel=0.05)  # no kinematic closure diff
+    settings = RolloutSettings(max_strides=2)
+    one = simulate_design(default_design(), gait, timestep=2e-3, settings=settings)
+    assert getattr(one, "knee" if joint == "ankle" else "ankle") is None
+    both = simulate_design(default_design(), full, timestep=2e-3, settings=settings)
+    a, b = one.joint(joint).motor_torque, both.joint(joint).motor_torque
+    assert np.max(np.abs(a - b)) <= 1e-6 * np.max(np.abs(b))
+
+
+def test_without_thigh_hip_or_toe_off_the_contact_is_refused(tmp_path):
+    with pytest.raises(GaitError, match=r"toe_off_percent"):
+        load_gait(one_joint_file(tmp_path, "ankle", meta="# subject_mass_kg = 56.7\n"))
+
+
+def test_a_joint_with_only_one_column_is_refused(tmp_path):
+    path = one_joint_file(tmp_path, "ankle")
+    text = path.read_text().replace("ankle_plantarflexor_moment_Nm", "knee_extensor_moment_Nm")
+    path.write_text(text)
+    with pytest.raises(GaitError, match="has a knee torque column but no knee angle column"):
+        load_gait(path)
+
+
+@pytest.mark.timeout(300)
+def test_replay_of_an_ankle_only_gait_has_no_knee_anywhere(tmp_path, capsys):
+    gait = one_joint_file(tmp_path, "ankle")
+    out = tmp_path / "a.json"
+    assert main(["replay", "--gait", str(gait), "--timestep", "0.002", "--json", str(out),
+                 "--out", str(tmp_path / "a.npz")]) == 0
+    text = capsys.readouterr().out
+    assert "note: ankle only" in text and "energy transfer between the knee and the ankle needs both" in text
+    data = json.loads(out.read_text())
+    assert data["joints_simulated"] == ["ankle"] and list(data["joints"]) == ["ankle"]
+    e = data["electrical"]
+    for stage in ("drivetrain", "motor", "thermal", "energy"):
+        assert "ankle" in e[stage] and "knee" not in e[stage], stage
+    assert e["energy"]["joints"] == ["ankle"] and e["supply"]["joints"] == ["ankle"]
+    assert e["energy"]["total_electrical_energy"] == pytest.approx(e["energy"]["ankle"]["electrical_energy"])
+    assert e["supply"]["with_transfer"]["peak_driver_gain_knee"] is None
+    assert not [k for k in np.load(tmp_path / "a.npz").files if k.startswith("knee")]
+    with pytest.raises(MjlegError):  # nothing half-done: the recorder refuses a one-joint gait up front
+        from mjleg.cli.common import recorder
+
+        recorder(load_gait(gait))
+
+
+@pytest.mark.timeout(300)
+def test_optimize_on_a_one_joint_gait(tmp_path, capsys):
+    gait = one_joint_file(tmp_path, "ankle")
+    base = ["optimize", "--gait", str(gait), "--swarm", "3", "--iterations", "1", "--workers", "1",
+            "--no-progress", "--timestep", "0.002"]
+    assert main([*base, "--joint", "knee", "--actuator", "sea", "--out", str(tmp_path / "k.json")]) == 2
+    assert "the gait has no knee columns" in capsys.readouterr().err
+    main([*base, "--joint", "ankle", "--actuator", "sea", "--out", str(tmp_path / "a.json")])
+    data = json.loads((tmp_path / "a.json").read_text())
+    assert "knee" not in data["electrical"]["energy"] and data["electrical"]["energy"]["joints"] == ["ankle"]
+
+
+def test_study_and_check_lock_say_they_need_both_joints(tmp_path, capsys):
+    from mjleg.checks.lock_timing import check_lock
+    from mjleg.search.study import StudySettings, run_study
+
+    gait = load_gait(one_joint_file(tmp_path, "ankle"))
+    with pytest.raises(MjlegError, match="the study needs a gait with both joints"):
+        run_study(gait, settings=StudySettings(swarm_size=2, iterations=1, workers=1))
+    with pytest.raises(MjlegError, match="check-lock needs a gait with both joints"):
+        check_lock(default_design(), gait)
