@@ -62,7 +62,7 @@ def test_a_joint_with_only_one_column_is_refused(tmp_path):
     path = one_joint_file(tmp_path, "ankle")
     text = path.read_text().replace("ankle_plantarflexor_moment_Nm", "knee_extensor_moment_Nm")
     path.write_text(text)
-    with pytest.raises(GaitError, match="has a knee torque column but no knee angle column"):
+    with pytest.raises(GaitError, match=r"missing column for knee angle \(the file has the knee torque\)"):
         load_gait(path)
 
 
@@ -110,3 +110,37 @@ def test_study_and_check_lock_say_they_need_both_joints(tmp_path, capsys):
         run_study(gait, settings=StudySettings(swarm_size=2, iterations=1, workers=1))
     with pytest.raises(MjlegError, match="check-lock needs a gait with both joints"):
         check_lock(default_design(), gait)
+
+
+@pytest.mark.timeout(300)
+def test_done_when_b_from_one_config_file(tmp_path, capsys):
+    """Issue 13 (b): a constant-efficiency, eta_me-free, ideal-regeneration ankle SEA on an ankle-only gait
+    with a user motor, from the command line and one configuration file."""
+    from pathlib import Path
+
+    cfg = Path(__file__).resolve().parents[1] / "docs" / "examples" / "constant-efficiency.toml"
+    out = tmp_path / "b.json"
+    assert main(["replay", "--config", str(cfg), "--timestep", "0.002", "--json", str(out)]) == 0
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    e = data["electrical"]
+    assert data["joints_simulated"] == ["ankle"]
+    assert e["drivetrain"]["options"]["gearhead_model"] == "constant"
+    assert e["drivetrain"]["ankle"]["chain_efficiency"] == pytest.approx(0.9)
+    assert e["motor"]["options"]["efficiency_factor"] is False
+    assert e["supply"]["options"]["boost_efficiency"] == 1.0
+    assert data["configuration"]["ankle"]["motor"] == "EC45flat_70W"
+    assert data["configuration"]["gait"]["cutoff_hz"] == 0.0
+    # eta_me-free: the motor's mechanical + copper energy is its electrical energy (no eta_me loss term)
+    ank = e["energy"]["ankle"]
+    assert ank["efficiency_factor_loss_energy"] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.timeout(300)
+def test_replay_of_a_knee_only_gait(tmp_path, capsys):
+    out = tmp_path / "k.json"
+    assert main(["replay", "--gait", str(one_joint_file(tmp_path, "knee")), "--timestep", "0.002",
+                 "--json", str(out)]) == 0
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    assert list(data["joints"]) == ["knee"] and "ankle" not in data["electrical"]["energy"]

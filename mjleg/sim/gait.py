@@ -375,9 +375,9 @@ def load_gait(
     for j, chans in gait_format.JOINT_CHANNELS.items():
         if j not in joints and any(present[c] for c in chans):
             have, need = (chans[0], chans[1]) if present[chans[0]] else (chans[1], chans[0])
-            raise GaitError(f"{src}: the file has a {have.replace('_', ' ')} column but no "
-                            f"{need.replace('_', ' ')}"
-                            f" column; expected one of {[c.name for c in COLUMN_SPECS[need]]}")
+            raise GaitError(f"{src}: missing column for {need.replace('_', ' ')} (the file has the "
+                            f"{have.replace('_', ' ')}); expected one of "
+                            f"{[c.name for c in COLUMN_SPECS[need]]}")
     if not joints:
         _pick(src, header, meta, "ankle_angle")  # raises: names the expected columns
     standins = tuple(c for c in COLUMN_SPECS if present[c] is None)
