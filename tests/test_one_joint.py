@@ -144,3 +144,12 @@ def test_replay_of_a_knee_only_gait(tmp_path, capsys):
     capsys.readouterr()
     data = json.loads(out.read_text())
     assert list(data["joints"]) == ["knee"] and "ankle" not in data["electrical"]["energy"]
+
+
+def test_gait_check_of_an_ankle_only_file(tmp_path, capsys):
+    path = one_joint_file(tmp_path, "ankle")
+    assert main(["gait", "check", str(path), "--json", str(tmp_path / "f.json")]) == 0
+    out = capsys.readouterr().out
+    assert "joints: ankle" in out and "held fixed" in out and "stance phase" in out
+    f = json.loads((tmp_path / "f.json").read_text())
+    assert list(f["joints"]) == ["ankle"] and f["joints_present"] == ["ankle"]

@@ -59,7 +59,7 @@ def gait_findings(gait: Any, contacts: Any | None) -> dict[str, Any]:  # noqa: A
     t = np.linspace(0.0, gait.period, 2000, endpoint=False)
     s = gait.sample(t)
     joints = {}
-    for j in ("knee", "ankle"):
+    for j in gait.joints:
         angle, torque = s.angle(j), s.torque(j)
         joints[j] = {
             "angle_range_deg": [math.degrees(float(angle.min())), math.degrees(float(angle.max()))],
@@ -83,7 +83,11 @@ def gait_findings(gait: Any, contacts: Any | None) -> dict[str, Any]:  # noqa: A
             )
     return {
         "source": gait.source,
-        "joints_present": ["knee", "ankle"],
+        "joints_present": list(gait.joints),
+        "held_fixed": list(gait.standins),
+        "contact_from": (
+            "kinematics (MuJoCo collision)" if gait.kinematic_contact else "stance phase (toe-off)"
+        ),
         "period_s": gait.period,
         "subject_mass_kg": gait.subject_mass_kg,
         "cutoff_hz": gait.cutoff_hz,
@@ -100,9 +104,11 @@ def format_findings(f: dict[str, Any]) -> str:
         f"  period {f['period_s']:.3f} s, moments scaled to {f['subject_mass_kg']:g} kg, filter "
         f"{'none' if f['cutoff_hz'] is None else str(f['cutoff_hz']) + ' Hz'}, stride length "
         f"{f['stride_length_m']:.2f} m",
-        f"  {'':34s}{'knee':>12s}{'ankle':>12s}",
     ]
+    if f["held_fixed"]:
+        lines.append(f"  not in the file (held fixed): {', '.join(f['held_fixed'])}")
     j = f["joints"]
+    lines.append(f"  {'':34s}" + "".join(f"{n:>12s}" for n in j))
     rows = [
         ("angle range [deg]", lambda d: f"{d['angle_range_deg'][0]:.1f}..{d['angle_range_deg'][1]:.1f}"),
         ("net work per stride [J]", lambda d: f"{d['net_work_J']:+.2f}"),
@@ -111,7 +117,7 @@ def format_findings(f: dict[str, Any]) -> str:
         ("peak |power| [W]", lambda d: f"{d['peak_power_W']:.0f}"),
     ]
     for label, fmt in rows:
-        lines.append(f"  {label:34s}{fmt(j['knee']):>12s}{fmt(j['ankle']):>12s}")
+        lines.append(f"  {label:34s}" + "".join(f"{fmt(d):>12s}" for d in j.values()))
     e = f["events"]
     to = e["data_toe_off_percent"]
     lines.append(
@@ -121,7 +127,8 @@ def format_findings(f: dict[str, Any]) -> str:
     if "simulated_toe_off_percent" in e:
         sim = e["simulated_toe_off_percent"]
         lines.append(
-            f"  MuJoCo foot contact: heel on {e['simulated_heel_contact_percent']:.0f} % of the stride, "
+            f"  foot contact from the {f['contact_from']}: heel on "
+            f"{e['simulated_heel_contact_percent']:.0f} % of the stride, "
             f"toe off at {'-' if sim is None else f'{sim:.1f} %'}"
         )
     lines.append(
