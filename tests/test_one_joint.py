@@ -105,7 +105,11 @@ def test_study_and_check_lock_say_they_need_both_joints(tmp_path, capsys):
     from mjleg.checks.lock_timing import check_lock
     from mjleg.search.study import StudySettings, run_study
 
-    gait = load_gait(one_joint_file(tmp_path, "ankle"))
+    path = one_joint_file(tmp_path, "ankle")
+    assert main(["study", "--quick", "--gait", str(path), "--out", str(tmp_path / "s")]) == 2
+    assert "the study needs a gait with both joints" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()  # nothing half-written
+    gait = load_gait(path)
     with pytest.raises(MjlegError, match="the study needs a gait with both joints"):
         run_study(gait, settings=StudySettings(swarm_size=2, iterations=1, workers=1))
     with pytest.raises(MjlegError, match="check-lock needs a gait with both joints"):

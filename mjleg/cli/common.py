@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 from collections.abc import Sequence
@@ -45,6 +46,8 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
     from mjleg.config import RunConfig, load_config
 
     cfg = load_config(args.config_file) if getattr(args, "config_file", None) is not None else RunConfig()
+    # the file is validated; whatever is refused from here on came from a flag
+    cfg = dataclasses.replace(cfg, source="command-line flags")
     gait = {"file": None if args.gait is None else str(Path(args.gait).resolve()),
             "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
             "cutoff_hz": args.cutoff}

@@ -13,6 +13,7 @@ from mjleg.cli.common import (
     parse_relax_factors,
     resolve_config,
 )
+from mjleg.errors import MjlegError
 
 
 def add_parser(sub: Any) -> None:
@@ -51,6 +52,11 @@ def run(args: argparse.Namespace) -> int:
     cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     o = cfg.optimise
     gait = cfg.load_gait()
+    if tuple(gait.joints) != ("knee", "ankle"):
+        raise MjlegError(
+            f"{gait.source}: the study needs a gait with both joints (its supply comparison is about energy "
+            f"transfer between the knee and the ankle); this gait has {list(gait.joints)} only. Use mjleg "
+            "optimize (and replay) for a one-joint gait")
     catalogue = cfg.catalogue() or {}
     user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)
     settings = StudySettings(
