@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError",
     "LimitsError",
+    "ConfigError",
 ]
 
 
@@ -42,3 +43,5 @@ class OptimiseError(MjlegError, ValueError):
 
 class LimitsError(OptimiseError):
     """An unknown limit set, or a relaxation naming a constraint the set does not hold or a factor < 1."""
+class ConfigError(MjlegError, ValueError):
+    """A run configuration file has an unknown section or key, a wrong type or a value out of range."""

@@ -31,7 +31,8 @@ name says otherwise (``_ms``, ``_percent``, ``_deg``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from mjleg.checks.foot_events import (
     foot_events,
@@ -58,6 +59,7 @@ from mjleg.checks.lock_types import (
     criterion_key,
 )
 from mjleg.electrical.feasibility import LimitSet, Verdict, design_feasibility
+from mjleg.motors import Motor
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait
 from mjleg.sim.kinematics import leg_geometry
@@ -96,8 +98,9 @@ def _rollout(
     contacts: ContactSchedule,
     timestep: float,
     settings: RolloutSettings | None,
+    catalogue: Mapping[str, Motor] | None = None,
 ) -> StrideTrace:
-    lm = build_model(design, timestep=timestep, geometry=leg_geometry(gait))
+    lm = build_model(design, timestep=timestep, geometry=leg_geometry(gait), catalogue=catalogue)
     return simulate(lm, gait, settings=settings, contacts=contacts)[0]
 
 
@@ -133,6 +136,8 @@ def check_lock(
     timestep: float = 1e-3,
     electrical: bool = True,
     limits: LimitSet | None = None,
+    motors: Mapping[str, Motor] | None = None,
+    electrical_options: Any = None,
 ) -> LockCheckReport:
     """Check the lock timing of ``design`` on ``gait`` (one rollout, plus one per shift).
 
@@ -149,6 +154,8 @@ def check_lock(
         electrical: also compute the electrical energy per stride and the design's feasibility verdict (the
             electrical pipeline).
         limits: limit set of the verdict (default ``paper``, :func:`mjleg.electrical.feasibility.limit_set`).
+        motors: user motors extending the built-in catalogue.
+        electrical_options: :class:`mjleg.electrical.energy.ElectricalOptions` of the energy figures.
 
     Returns:
         The report; ``report.passed`` is ``False`` if any applicable criterion failed.
@@ -156,13 +163,18 @@ def check_lock(
     settings = settings or CheckLockSettings()
     for v in (*shifts_ms, heel_shift_ms):
         check_range("heel-contact shift [ms]", v, low=-0.5e3 * gait.period, high=0.5e3 * gait.period)
+    if tuple(gait.joints) != ("knee", "ankle"):
+        from mjleg.errors import GaitError
+
+        raise GaitError(f"{gait.source}: check-lock needs a gait with both joints (its criteria use the knee "
+                        f"and ankle locks and the foot kinematics); this gait has {list(gait.joints)} only")
     contacts = contact_schedule(gait, timestep=timestep)
     events = foot_events(contacts, gait, settings)
     hc = events[0].simulated
 
     def run(shift_ms: float) -> tuple[StrideTrace, tuple[LockTransition, ...], tuple[Criterion, ...]]:
         seen = shift_heel_contact(contacts, 1e-3 * shift_ms) if shift_ms else contacts
-        trace = _rollout(design, gait, seen, timestep, rollout_settings)
+        trace = _rollout(design, gait, seen, timestep, rollout_settings, motors)
         return (
             trace,
             lock_transitions(trace, events, settings),
@@ -186,7 +198,8 @@ def check_lock(
                 changed=tuple(
                     criterion_key(c) for c in crit if base_status.get(criterion_key(c)) != c.passed
                 ),
-                energy=stride_energy(tr, design, electrical=electrical),
+                energy=stride_energy(tr, design, electrical=electrical, motors=motors,
+                                     options=electrical_options),
             )
         )
     ankle_lps = design.ankle.config is Config.LPS
@@ -197,17 +210,24 @@ def check_lock(
         foot_events=events,
         transitions=transitions,
         criteria=criteria,
-        energy=stride_energy(trace, design, electrical=electrical),
+        energy=stride_energy(trace, design, electrical=electrical, motors=motors,
+                             options=electrical_options),
         arming_window=arming_window(trace, hc, settings) if ankle_lps else None,
         sensitivity=tuple(rows),
         heel_shift_ms=float(heel_shift_ms),
         settings=settings,
         trace=trace,
-        feasibility=_feasibility(trace, design, limits) if electrical else None,
+        feasibility=_feasibility(trace, design, limits, motors, electrical_options) if electrical else None,
     )
 
 
-def _feasibility(trace: StrideTrace, design: LegDesign, limits: LimitSet | None) -> dict[str, Verdict]:
+def _feasibility(
+    trace: StrideTrace,
+    design: LegDesign,
+    limits: LimitSet | None,
+    motors: Mapping[str, Motor] | None,
+    options: Any,
+) -> dict[str, Verdict]:
     """The checked stride's verdict, as replay gives it (``feasibility.design_feasibility``)."""
     import warnings
 
@@ -216,5 +236,5 @@ def _feasibility(trace: StrideTrace, design: LegDesign, limits: LimitSet | None)
 
     with warnings.catch_warnings():  # the verdict states what the warnings would (voltage, temperature)
         warnings.simplefilter("ignore", RuntimeWarning)
-        summary = summary_dict(run_electrical(trace, design))
-    return design_feasibility(trace, summary, resolve_motors(design), limits)
+        summary = summary_dict(run_electrical(trace, design, options=options, motors=motors))
+    return design_feasibility(trace, summary, resolve_motors(design, motors), limits)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 from collections.abc import Sequence
@@ -10,49 +11,104 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.errors import MjlegError
+from mjleg.sim.gait_format import format_help
+
+#: The gait CSV columns and header keys (epilog of the commands that read a gait).
+GAIT_FORMAT_HELP = format_help()
+
+
+def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config") -> None:
+    """``--config FILE`` (TOML configuration or any result JSON), ``--motors FILE``, ``--override-motors``."""
+    p.add_argument(config_flag, dest="config_file", type=Path, default=None, metavar="FILE",
+                   help="run configuration (TOML, see mjleg config init) or a result JSON of replay, "
+                        "check-lock, optimize or study to repeat; the flags below override it")
+    p.add_argument("--motors", type=Path, default=None, metavar="FILE",
+                   help="user motor file ([motors.<key>] tables) extending the built-in catalogue")
+    p.add_argument("--override-motors", action="store_true", default=None,
+                   help="let --motors replace built-in motors of the same key (otherwise a clash is refused)")
 
 
 def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
-    """The gait options; ``kinematics`` is the command's default kinematic mode."""
+    """The gait, scaling and rollout flags; ``kinematics`` is the command's default kinematic mode."""
     p.add_argument("--gait", type=Path, default=None,
-                   help="stride CSV (default: embedded Winter 2009 stride)")
-    p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
-    p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
+                   help="stride CSV (default: embedded Winter 2009 stride; columns: docs/configuration.md "
+                        "and mjleg replay --help)")
+    p.add_argument("--mass", type=float, default=None, help="subject mass [kg] (default 75)")
+    p.add_argument("--period", type=float, default=None, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
     p.add_argument("--cutoff", type=float, default=None,
                    help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
-    p.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo timestep [s] (default 0.001)")
-    p.add_argument("--kinematics", choices=("tabulated", "segments"), default=kinematics,
+    p.add_argument("--timestep", type=float, default=None, help="MuJoCo timestep [s] (default 0.001)")
+    p.add_argument("--kinematics", choices=("tabulated", "segments"), default=None,
                    help="pose the leg from the tabulated joint angles (paper parity) or from the segment "
                         f"angles with the foot grounded (default: {kinematics}; docs/model.md)")
-    p.add_argument("--torques", choices=("gait", "dynamics"), default="gait",
+    p.add_argument("--torques", choices=("gait", "dynamics"), default=None,
                    help="joint torques from the gait data's moments or from MuJoCo inverse dynamics of the "
                         "prosthesis with the measured ground reaction (default: gait; docs/model.md)")
 
 
-def add_design_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("design", nargs="?", type=Path, default=None,
-                   help="design file (TOML or JSON with [knee] and [ankle] tables; "
-                        "default: built-in LPS design)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
-                   help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
+def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
+    """``--limits NAME`` (and, with ``relax``, ``--relax CONSTRAINT=FACTOR`` and ``--supply-voltage``)."""
+    from mjleg.electrical.feasibility import LIMIT_SETS
+
+    p.add_argument("--limits", default=None, choices=sorted(LIMIT_SETS),
+                   help="limit set the design is judged by: paper (default: bus voltage, RMS torque <= "
+                        "nominal, peak speed, winding temperature) or strict (paper + the gearhead's "
+                        "input-speed and output-torque limits); see docs/optimise.md")
+    if relax:
+        p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
+                       help="multiply a limit of the set by FACTOR >= 1, e.g. rms_torque=1.2 (repeatable)")
+        p.add_argument("--supply-voltage", type=float, default=None,
+                       help="bus voltage limit [V] (default: [supply] battery_voltage_V, 24)")
 
 
-def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
-    from mjleg.sim.gait import DEFAULT_CUTOFF_HZ
-    from mjleg.sim.kinematics import load_stride
+def apply_limit_flags(cfg: Any, args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
+    """``cfg`` with ``--relax`` factors and ``--supply-voltage`` (where the command has them) applied."""
+    cfg = cfg.with_values("limits", **parse_relax_factors(getattr(args, "relax", [])))
+    if getattr(args, "supply_voltage", None) is not None:
+        cfg = cfg.with_values("supply", battery_voltage_V=args.supply_voltage)
+    return cfg
 
-    cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
-    return load_stride(args.gait, kinematics=args.kinematics, torques=args.torques, subject_mass_kg=args.mass,
-                       period_s=args.period, data_mass_kg=args.data_mass, cutoff_hz=cutoff)
 
-
-def gait_provenance(gait: Any) -> dict[str, Any]:
+def gait_provenance(gait: Any) -> dict[str, Any]:  # noqa: ANN401 - mjleg.sim.gait.Gait
     """What a gait was built from, for the outputs: source, scaling, filter, kinematic mode, torque source."""
     correction = gait.hip_correction
     return {"source": gait.source, "period_s": gait.period, "subject_mass_kg": gait.subject_mass_kg,
             "cutoff_hz": gait.cutoff_hz, "kinematics": gait.kinematics, "torques": gait.torques,
             "hip_correction_max_mm": None if correction is None else 1e3 * float(max(abs(correction)))}
+
+
+def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
+    """The run configuration of ``args``: ``--config`` (or the defaults), the gait, motor and design flags
+    applied on top, resolved for ``command`` (see :meth:`mjleg.config.RunConfig.resolved`)."""
+    from mjleg.config import RunConfig, load_config
+
+    cfg = load_config(args.config_file) if getattr(args, "config_file", None) is not None else RunConfig()
+    # the file is validated; whatever is refused from here on came from a flag
+    cfg = dataclasses.replace(cfg, source="command-line flags")
+    gait = {"file": None if args.gait is None else str(Path(args.gait).resolve()),
+            "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
+            "cutoff_hz": args.cutoff, "kinematics": getattr(args, "kinematics", None),
+            "torques": getattr(args, "torques", None)}
+    cfg = cfg.with_values("gait", **{k: v for k, v in gait.items() if v is not None})
+    if args.timestep is not None:
+        cfg = cfg.with_values("rollout", timestep=args.timestep)
+    if getattr(args, "limits", None) is not None:
+        cfg = cfg.with_values("limits", set=args.limits)
+    motors = {"file": None if getattr(args, "motors", None) is None else str(Path(args.motors).resolve()),
+              "override": getattr(args, "override_motors", None)}
+    cfg = cfg.with_values("motors", **{k: v for k, v in motors.items() if v is not None})
+    if hasattr(args, "overrides"):
+        cfg = cfg.with_design(load_design_from_args(args, base=cfg.design))
+    return cfg.resolved(command)
+
+
+def add_design_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("design", nargs="?", type=Path, default=None,
+                   help="design file (TOML or JSON with [knee] and [ankle] tables; "
+                        "default: the --config file's [knee]/[ankle], else the built-in LPS design)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
+                   help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
 
 
 def parse_value(text: str) -> Any:
@@ -62,10 +118,14 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.params.LegDesign
+def load_design_from_args(args: argparse.Namespace, *, base: Any = None):  # noqa: ANN202, ANN401 - LegDesign
+    """The positional design file (default ``base``, else the built-in design) with the --set overrides."""
     from mjleg.params import LegDesign, default_design, load_design
 
-    design = default_design() if args.design is None else load_design(args.design)
+    if args.design is not None:
+        design = load_design(args.design)
+    else:
+        design = default_design() if base is None else base
     if args.overrides:
         data = design.to_dict()
         for item in args.overrides:
@@ -81,9 +141,12 @@ def load_design_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns m
     return design
 
 
-def recorder() -> Any:
-    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is
-    missing."""
+def recorder(gait: Any = None) -> Any:  # noqa: ANN401
+    """:func:`mjleg.viz.recorder.record_stride`, or a clear error when the viz package or rerun-sdk is missing
+    (or the gait has one joint only: the recorder draws both units)."""
+    if gait is not None and tuple(gait.joints) != ("knee", "ankle"):
+        raise MjlegError(f"--rrd: the Rerun recorder needs a gait with both joints; {gait.source} has "
+                         f"{list(gait.joints)} only")
     try:
         from mjleg.viz.recorder import record_stride
     except ImportError as exc:
@@ -107,28 +170,16 @@ def parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
     return out
 
 
-def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
-    """``--limits NAME`` (and, with ``relax``, ``--relax CONSTRAINT=FACTOR`` and ``--supply-voltage``)."""
-    from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS
+def parse_relax_factors(items: Sequence[str]) -> dict[str, float]:
+    """``--relax CONSTRAINT=FACTOR`` items as ``[limits]`` factors (the last of each), names checked."""
+    from mjleg.config.sections import CONSTRAINT_NAMES
+    from mjleg.errors import OptimiseError
 
-    p.add_argument("--limits", default=DEFAULT_LIMITS, choices=sorted(LIMIT_SETS),
-                   help="limit set the design is judged by: paper (default: bus voltage, RMS torque <= "
-                        "nominal, peak speed, winding temperature) or strict (paper + the gearhead's "
-                        "input-speed and output-torque limits); see docs/optimise.md")
-    if relax:
-        p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
-                       help="multiply a limit of the set by FACTOR >= 1, e.g. rms_torque=1.2 (repeatable)")
-        p.add_argument("--supply-voltage", type=float, default=24.0,
-                       help="bus voltage limit [V] (default 24)")
-
-
-def limits_from_args(args: argparse.Namespace) -> Any:
-    """The :class:`~mjleg.electrical.feasibility.LimitSet` of ``--limits``, ``--relax`` and
-    ``--supply-voltage``."""
-    from mjleg.electrical.feasibility import limit_set
-
-    relax = {k: v[-1] for k, v in parse_relax(getattr(args, "relax", []), "--relax").items()}
-    return limit_set(args.limits, relax=relax, supply_voltage=getattr(args, "supply_voltage", 24.0))
+    relax = {k: v[-1] for k, v in parse_relax(items, "--relax").items()}
+    for name in relax:
+        if name not in CONSTRAINT_NAMES:
+            raise OptimiseError(f"relax: unknown constraint {name!r}; constraints: {list(CONSTRAINT_NAMES)}")
+    return relax
 
 
 def cpus() -> int:

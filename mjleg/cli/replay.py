@@ -11,21 +11,25 @@ from typing import Any
 import numpy as np
 
 from mjleg.cli.common import (
+    GAIT_FORMAT_HELP,
+    add_config_args,
     add_design_args,
     add_gait_args,
     add_limits_args,
+    apply_limit_flags,
     gait_provenance,
-    limits_from_args,
-    load_design_from_args,
-    load_gait_from_args,
     recorder,
+    resolve_config,
 )
 
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg replay`` on the subparsers ``sub``."""
-    p = sub.add_parser("replay", help="simulate a design on a gait to the periodic state and summarise it")
+    p = sub.add_parser("replay", help="simulate a design on a gait to the periodic state and summarise it",
+                       description="Simulate a design on a gait to the periodic state and summarise it.",
+                       epilog=GAIT_FORMAT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_design_args(p)
+    add_config_args(p)
     add_gait_args(p)
     add_limits_args(p, relax=True)
     p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
@@ -45,7 +49,8 @@ def replay_summary(trace: Any) -> dict[str, Any]:
     speed, torque-delivery error, locks."""
     out: dict[str, Any] = {"period_s": trace.period, "strides_run": trace.strides_run,
                            "periodicity_residual_Nm": trace.periodicity_residual, "joints": {}}
-    for name in ("knee", "ankle"):
+    out["joints_simulated"] = [j for j in ("knee", "ankle") if getattr(trace, j) is not None]
+    for name in out["joints_simulated"]:
         jt = trace.joint(name)
         peak_gait = float(np.max(np.abs(jt.gait_torque)))
         out["joints"][name] = {
@@ -80,12 +85,13 @@ def format_replay_table(summary: dict[str, Any]) -> str:
         ("peak knee-stop torque [N·m]", "peak_limit_torque_Nm", "{:.1f}"),
     ]
     j = summary["joints"]
-    lines = [f"{'':40s}{'knee':>12s}{'ankle':>12s}"]
+    names = list(j)
+    lines = [f"{'':40s}" + "".join(f"{n:>12s}" for n in names)]
     for label, key, fmt in rows:
-        lines.append(f"{label:40s}{fmt.format(j['knee'][key]):>12s}{fmt.format(j['ankle'][key]):>12s}")
+        lines.append(f"{label:40s}" + "".join(f"{fmt.format(j[n][key]):>12s}" for n in names))
     lines.append("")
     lines.append("lock transitions (% of stride):")
-    for name in ("knee", "ankle"):
+    for name in names:
         evs = j[name]["lock_events"]
         if not evs:
             lines.append(f"  {name}: none (no lockable spring)")
@@ -101,38 +107,48 @@ def _signed_ms(value: float | None) -> str:
     return "not detected" if value is None else f"{value:+.0f} ms"
 
 
-def run(args: argparse.Namespace) -> int:
-    from mjleg.files import atomic_write_text
-    from mjleg.sim.rollout import simulate_design
-
-    gait = load_gait_from_args(args)
-    design = load_design_from_args(args)
-    trace = simulate_design(design, gait, timestep=args.timestep)
-    summary = replay_summary(trace)
-    from mjleg.checks.foot_events import contact_summary
-    from mjleg.sim.rollout import ContactSchedule
-
-    contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
-    summary["gait"] = gait_provenance(gait)
-    summary["contact"] = contact_summary(contacts, gait)
-    from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
-    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
-    from mjleg.electrical.pipeline import resolve_motors
-
-    limits = limits_from_args(args)
-    electrical = run_electrical(trace, design)
-    summary["electrical"] = summary_dict(electrical)
-    verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design), limits)
-    summary["limits"] = limits.to_dict()
-    summary["feasibility"] = {j: v.to_dict() for j, v in verdicts.items()}
-    c = summary["contact"]
-    contact_line = (
+def _contact_line(gait: Any, c: dict[str, Any]) -> str:  # noqa: ANN401 - mjleg.sim.gait.Gait
+    return (
         f"foot contact ({gait.kinematics} kinematics, torques from {gait.torques}): heel strike "
         f"{_signed_ms(c['heel_strike_error_ms'])}, toe-off {_signed_ms(c['toe_off_error_ms'])} vs the force "
         f"plate; in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm "
         f"above the floor, in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
-    print(format_replay_table(summary) + "\n" + contact_line + "\n\n" + format_energy_table(electrical)
-          + "\n\n" + format_verdicts(verdicts))
+
+
+def run(args: argparse.Namespace) -> int:
+    from mjleg.config import provenance
+    from mjleg.files import atomic_write_text
+    from mjleg.sim.rollout import simulate_design
+
+    config = apply_limit_flags(resolve_config(args, "replay"), args)
+    gait = config.load_gait()
+    design = config.design
+    catalogue = config.catalogue()
+    trace = simulate_design(design, gait, timestep=config.rollout.timestep,
+                            settings=config.rollout_settings(),
+                            catalogue=catalogue)
+    summary = replay_summary(trace)
+    summary["gait"] = gait_provenance(gait)
+    lines = [format_replay_table(summary)]
+    if gait.kinematic_contact:  # without foot kinematics the contact is the stance phase: nothing to compare
+        from mjleg.checks.foot_events import contact_summary
+        from mjleg.sim.rollout import ContactSchedule
+
+        contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
+        summary["contact"] = contact_summary(contacts, gait)
+        lines.append(_contact_line(gait, summary["contact"]))
+    from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
+    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
+    from mjleg.electrical.pipeline import resolve_motors
+
+    limits = config.limit_set()
+    electrical = run_electrical(trace, design, options=config.electrical_options(), motors=catalogue)
+    summary["electrical"] = summary_dict(electrical)
+    verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design, catalogue), limits)
+    summary["limits"] = limits.to_dict()
+    summary["feasibility"] = {j: v.to_dict() for j, v in verdicts.items()}
+    summary.update(provenance(config))
+    print("\n".join(lines) + "\n\n" + format_energy_table(electrical) + "\n\n" + format_verdicts(verdicts))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")
@@ -140,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(summary, indent=2))
         print(f"summary written to {args.json}")
     if args.rrd is not None:
-        record = recorder()
+        record = recorder(gait)
         record(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
                connect=args.connect)
         print(f"recording written to {args.rrd}")

@@ -43,7 +43,7 @@ def run_electrical(
     trace: StrideTrace,
     design: LegDesign,
     *,
-    options: Mapping[str, Any] | None = None,
+    options: Mapping[str, Any] | Any = None,
     motors: Mapping[str, Motor] | None = None,
     stages: Sequence[str] = DEFAULT_STAGES,
 ) -> ElectricalResult:
@@ -53,7 +53,8 @@ def run_electrical(
         trace: one periodic stride from the rollout.
         design: the design the trace was simulated with.
         options: ``{stage name: options}``, e.g. ``{"drivetrain": DrivetrainOptions(gearhead_ratio_basis=
-            "gearhead")}``; omitted stages use their defaults (the paper's choices).
+            "gearhead")}`` or an :class:`mjleg.electrical.options.ElectricalOptions`; omitted stages use
+            their defaults (the paper's choices).
         motors: user motor catalogue ``{key: Motor}`` (e.g. :func:`mjleg.motors.load_catalogue`), overriding
             built-in motors of the same key.
         stages: stage names to run (their dependencies are added).
@@ -63,6 +64,8 @@ def run_electrical(
         MotorError: a joint's motor is unknown.
         DesignError: bad option values (raised when the options are built).
     """
+    if hasattr(options, "for_stages"):  # an ElectricalOptions (not imported here: stages load by name)
+        options = options.for_stages(stages)
     return run_pipeline(trace, design, stages, options=options, motors=motors)
 
 
@@ -187,7 +190,8 @@ def format_energy_table(result: ElectricalResult) -> str:
             f"({ratio}), model {o['gearhead_model']}, eta_s = {o['screw_efficiency']:g}, "
             f"efficiency by {o['efficiency_mode']}"
         )
-    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in JOINTS]
+    present = [j for j in JOINTS if j in energy or j in drive or j in thermal]
+    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in present]
     lines += _table(JOINT_COLUMNS, rows)
     lines.append("  RMS tau_loss: RMS of the lossy motor torque (gearhead and screw losses included), the "
                  "torque the rms_torque limit bounds")
@@ -212,4 +216,6 @@ def format_energy_table(result: ElectricalResult) -> str:
             _supply_row("without transfer", supply["without_transfer"], minimum),
         ]
         lines += _table(SUPPLY_COLUMNS, rows)
+        if supply.get("transfer_note"):
+            lines.append(f"  note: {supply['transfer_note']}")
     return "\n".join(lines)

@@ -33,6 +33,7 @@ from mjleg.electrical.feasibility import (
     limit_set,
     trace_metrics,
 )
+from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
 from mjleg.params import LegDesign
@@ -68,6 +69,7 @@ class Problem:
         (default):
             a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
             makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
+        electrical: options of the drivetrain, motor and thermal models the metrics use (supply: unused).
     """
 
     space: DesignSpace
@@ -79,6 +81,7 @@ class Problem:
     timestep: float = DEFAULT_TIMESTEP
     max_strides: int = 1
     limits: str = DEFAULT_LIMITS
+    electrical: ElectricalOptions = dataclasses.field(default_factory=ElectricalOptions)
 
     @property
     def joint(self) -> str:
@@ -86,7 +89,13 @@ class Problem:
 
     @property
     def motor(self) -> Motor:
-        return get_motor(self.space.motor)
+        return get_motor(self.space.motor, self.space.catalogue)
+
+    def metric(self) -> Any:
+        """The per-particle metric function with this problem's electrical options and motors (picklable)."""
+        import functools
+
+        return functools.partial(joint_metrics, options=self.electrical, motors=self.space.catalogue)
 
     @property
     def limit_set(self) -> LimitSet:
@@ -111,6 +120,8 @@ class Problem:
         }
         if self.limits != DEFAULT_LIMITS:  # keeps the fingerprints of runs made before limit sets existed
             payload["limits"] = self.limits
+        if self.electrical != ElectricalOptions():
+            payload["electrical"] = {k: dataclasses.asdict(v) for k, v in vars(self.electrical).items()}
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -138,6 +149,8 @@ def make_problem(
     timestep: float = DEFAULT_TIMESTEP,
     max_strides: int = 1,
     limits: str = DEFAULT_LIMITS,
+    motors: Mapping[str, Motor] | None = None,
+    electrical: ElectricalOptions | None = None,
 ) -> Problem:
     """Validated :class:`Problem` for one joint, configuration and motor.
 
@@ -146,7 +159,7 @@ def make_problem(
             voltage or timestep.
         LimitsError: unknown limit set, a constraint in ``relax`` the set does not hold, or a factor < 1.
     """
-    space = default_space(joint, config, motor)
+    space = default_space(joint, config, motor, motors=motors)
     if bounds:
         space = space.with_bounds(bounds)
     ew, pw = check_weight("energy_weight", energy_weight), check_weight("power_weight", power_weight)
@@ -171,6 +184,7 @@ def make_problem(
         timestep=float(timestep),
         max_strides=max_strides,
         limits=limits,
+        electrical=electrical or ElectricalOptions(),
     )
 
 
@@ -226,8 +240,18 @@ def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
     return float(np.linalg.solve(a, -(net.b0 + mean_current_sq * net.b1))[0])
 
 
-def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str, float]:
-    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions (defaults).
+def joint_metrics(
+    trace: StrideTrace,
+    design: LegDesign,
+    joint: str,
+    *,
+    options: ElectricalOptions | None = None,
+    motors: Mapping[str, Motor] | None = None,
+) -> dict[str, float]:
+    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions.
+
+    ``options`` (default: the paper's) give the drivetrain, motor and thermal models; ``motors`` extends the
+    built-in catalogue.
 
     Drivetrain losses (eq. 11), motor current, voltage and power (eqs. 12–17) and the periodic winding
     temperature (two-node thermal network). The thermal network is driven by i² averaged over blocks of
@@ -245,10 +269,10 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     Returns:
         ``{metric: value}`` for every name in :data:`METRICS`; non-finite values mark a failed rollout.
     """
-    from mjleg.electrical.drivetrain import DrivetrainOptions, drivetrain_joint
-    from mjleg.electrical.motor import MotorModelOptions, motor_electrical
+    from mjleg.electrical.drivetrain import drivetrain_joint
+    from mjleg.electrical.motor import motor_electrical
     from mjleg.electrical.pipeline import PipelineContext, resolve_motors
-    from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, periodic_steady_state
+    from mjleg.electrical.thermal import ThermalNetwork, periodic_steady_state
     from mjleg.sim.signals import peak_abs, rms, stride_integral
 
     jt = trace.joint(joint)
@@ -257,11 +281,12 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     if not (np.all(np.isfinite(jt.motor_torque)) and np.all(np.isfinite(jt.motor_speed))):
         return {k: math.inf for k in METRICS} | {"reduction": float(jt.reduction)}
     from_trace = trace_metrics(trace, joint)  # the feasibility module's own rollout figures
-    motors = resolve_motors(design)
+    opts = options or ElectricalOptions()
+    motors = resolve_motors(design, motors)
     ctx = PipelineContext(trace=trace, design=design, motors=motors)
-    drive = drivetrain_joint(ctx, joint, DrivetrainOptions())
-    mot = motor_electrical(motors[joint], drive.motor_torque, jt.motor_speed, dt, MotorModelOptions())
-    topts = ThermalOptions()
+    drive = drivetrain_joint(ctx, joint, opts.drivetrain)
+    mot = motor_electrical(motors[joint], drive.motor_torque, jt.motor_speed, dt, opts.motor_model)
+    topts = opts.thermal
     net = ThermalNetwork.from_motor(motors[joint], topts)
     b = _block_length(n, dt)
     q = np.square(mot.current).reshape(-1, b).mean(axis=1)

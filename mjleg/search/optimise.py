@@ -36,7 +36,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -215,9 +215,10 @@ class OptimisationResult:
             "wall_time_s": self.wall_time_s,
         }
 
-    def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` atomically."""
-        return atomic_write_text(path, json.dumps(self.to_dict(), indent=2, allow_nan=False))
+    def write_json(self, path: str | Path, *, extra: Mapping[str, Any] | None = None) -> Path:
+        """Write :meth:`to_dict` atomically, with ``extra`` keys (e.g. the run configuration) added."""
+        payload = {**self.to_dict(), **_sanitize(dict(extra or {}))}
+        return atomic_write_text(path, json.dumps(payload, indent=2, allow_nan=False))
 
 
 def _json_float(v: Any) -> Any:
@@ -226,7 +227,7 @@ def _json_float(v: Any) -> Any:
     return v
 
 
-def _electrical_summary(trace: StrideTrace, design: LegDesign) -> dict[str, Any]:
+def _electrical_summary(trace: StrideTrace, design: LegDesign, problem: Problem) -> dict[str, Any]:
     import warnings
 
     from mjleg.electrical.energy import run_electrical, summary_dict
@@ -235,7 +236,8 @@ def _electrical_summary(trace: StrideTrace, design: LegDesign) -> dict[str, Any]
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
             # thermal is in the metrics already (and is the slow stage); supply is the study's business
-            result = run_electrical(trace, design, stages=("drivetrain", "motor", "energy"))
+            result = run_electrical(trace, design, stages=("drivetrain", "motor", "energy"),
+                                    options=problem.electrical, motors=problem.space.catalogue)
         except MjlegError as exc:  # keep the optimisation result even if a stage refuses
             return {"error": str(exc)}
     return _sanitize(summary_dict(result))
@@ -336,7 +338,7 @@ def optimise(
         metrics=metrics,
         constraints=best_verdict.checks,
         verdict=best_verdict,
-        electrical=_electrical_summary(trace, design),
+        electrical=_electrical_summary(trace, design, problem),
         history=run.history,
         resumed_from=run.resumed_from,
         wall_time_s=time.perf_counter() - t0,

@@ -36,6 +36,7 @@ from scipy.interpolate import CubicSpline
 
 from mjleg.errors import GaitError
 from mjleg.params import check_range, read_text_file
+from mjleg.sim import gait_format
 
 __all__ = [
     "Gait",
@@ -58,31 +59,17 @@ PAPER_MASS_KG = 75.0
 PAPER_PERIOD_S = 1.06
 #: Default low-pass cut-off [Hz] on the scaled time base (see docs/model.md, "Gait filtering").
 DEFAULT_CUTOFF_HZ = 8.0
+#: Constant value of a channel the file does not have (rad, N·m, m): the absent joint straight and unloaded,
+#: the thigh vertical (90° from +x), the hip fixed at the Winter stride's mean height.
+STANDINS: dict[str, float] = {"knee_angle": 0.0, "knee_torque": 0.0, "ankle_angle": 0.0, "ankle_torque": 0.0,
+                              "thigh_angle": math.pi / 2, "hip_x": 0.0, "hip_y": 0.81}
 #: Fewest samples a stride file may have.
 MIN_SAMPLES = 20
 
 Derivative = Literal["spline", "central"]
 
-# Channel name -> list of (column name, factor to SI generalised convention, needs mass scaling, per-kg).
-# Angles: factor converts to rad with flexion/dorsiflexion positive. Moments: factor converts to the torque
-# the prosthesis applies along the positive angle (so an extensor/plantarflexor moment gets -1).
-_DEG = math.pi / 180.0
-COLUMN_SPECS: dict[str, tuple[tuple[str, float, bool], ...]] = {
-    "knee_angle": (("knee_flexion_deg", _DEG, False), ("knee_flexion_rad", 1.0, False),
-                   ("knee_extension_deg", -_DEG, False), ("knee_extension_rad", -1.0, False)),
-    "ankle_angle": (("ankle_dorsiflexion_deg", _DEG, False), ("ankle_dorsiflexion_rad", 1.0, False),
-                    ("ankle_plantarflexion_deg", -_DEG, False), ("ankle_plantarflexion_rad", -1.0, False)),
-    "knee_torque": (("knee_extensor_moment_Nm", -1.0, True), ("knee_flexor_moment_Nm", 1.0, True),
-                    ("knee_extensor_moment_Nm_per_kg", -1.0, True),
-                    ("knee_flexor_moment_Nm_per_kg", 1.0, True)),
-    "ankle_torque": (("ankle_plantarflexor_moment_Nm", -1.0, True),
-                     ("ankle_dorsiflexor_moment_Nm", 1.0, True),
-                     ("ankle_plantarflexor_moment_Nm_per_kg", -1.0, True),
-                     ("ankle_dorsiflexor_moment_Nm_per_kg", 1.0, True)),
-    "thigh_angle": (("thigh_angle_deg", _DEG, False), ("thigh_angle_rad", 1.0, False)),
-    "hip_x": (("hip_x_m", 1.0, False),),
-    "hip_y": (("hip_y_m", 1.0, False),),
-}
+#: Accepted columns per channel (names carry unit and sign convention; see :mod:`mjleg.sim.gait_format`).
+COLUMN_SPECS = gait_format.COLUMN_SPECS
 _TIME_COLUMNS = ("time_s", "percent_stride")
 _CONVENTION_HINT = re.compile(r"^(knee|ankle)_.*(angle|moment|torque)", re.IGNORECASE)
 
@@ -176,12 +163,16 @@ class Gait:
         knots: time of the closed, filtered samples [s], shape ``(n,)`` (first 0, last = period).
         channels: closed, filtered samples per channel name, each ``(n,)`` (hip_x without progression).
         kinematics: ``"tabulated"`` (joint angles as tabulated) or ``"segments"`` (joint angles = differences
-        of
-            the segment angles, foot grounded; :mod:`mjleg.sim.kinematics`).
+            of the segment angles, foot grounded; :mod:`mjleg.sim.kinematics`).
         torques: ``"gait"`` (the data's joint moments) or ``"dynamics"`` (inverse dynamics of the leg model
             itself with the measured ground reaction; :mod:`mjleg.sim.dynamics`).
         ground: the measured ground reaction, if the data have one.
         hip_correction: vertical hip correction added to ``hip_y`` on ``knots`` [m], or ``None``.
+        joints: the joints the file has (angle and moment columns); a one-joint gait simulates that joint
+            alone, and the other is absent from every output.
+        standins: channels the file does not have, held at the constant :data:`STANDINS` value (the absent
+            joint straight and unloaded, a fixed vertical thigh, a fixed hip); with any, the foot contact
+            comes from the stance phase (heel contact to toe-off) instead of the kinematics.
     """
 
     period: float
@@ -197,6 +188,8 @@ class Gait:
     torques: str = "gait"
     ground: GroundReaction | None = dataclasses.field(default=None, repr=False, compare=False)
     hip_correction: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    joints: tuple[str, ...] = ("knee", "ankle")
+    standins: tuple[str, ...] = ()
     _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -247,9 +240,15 @@ class Gait:
         if name == "hip_x" and order < 2:
             y = y + (self.stride_length * t / self.period if order == 0 else self.stride_length / self.period)
         return y
+    @property
+    def kinematic_contact(self) -> bool:
+        """Whether the foot contact can come from the kinematics (every channel is in the file)."""
+        return not self.standins
 
     def net_work(self, joint: str, *, n: int = 4000) -> float:
         """Net work the gait does on the joint over one stride, ∫ tau dtheta [J] (positive = generation)."""
+        if joint not in self.joints:
+            raise GaitError(f"{self.source}: the gait has no {joint} (joints: {list(self.joints)})")
         t = np.linspace(0.0, self.period, n, endpoint=False)
         s = self.sample(t)
         return float(np.sum(s.torque(joint) * s.velocity(joint)) * self.period / n)
@@ -319,12 +318,14 @@ def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, s
     return header, data, meta
 
 
-def _pick(path: Path, header: list[str], channel: str) -> tuple[int, float, bool, str]:
-    for name, factor, mass_scaled in COLUMN_SPECS[channel]:
-        if name in header:
-            return header.index(name), factor, mass_scaled, name
-    names = [n for n, _, _ in COLUMN_SPECS[channel]]
-    raise GaitError(f"{path}: missing column for {channel.replace('_', ' ')}; expected one of {names}")
+def _pick(
+    path: Path, header: list[str], meta: dict[str, str], channel: str
+) -> tuple[int, float, bool, bool, str]:
+    found = gait_format.pick_column(str(path), header, meta, channel)
+    if found is None:
+        names = [c.name for c in COLUMN_SPECS[channel]]
+        raise GaitError(f"{path}: missing column for {channel.replace('_', ' ')}; expected one of {names}")
+    return found
 
 
 def _check_column(path: Path, col: str, y: np.ndarray, row_offset: int = 2) -> None:
@@ -348,8 +349,10 @@ def load_gait(
     """Load a stride CSV (``None``: the embedded Winter 2009 stride) and return a periodic :class:`Gait`.
 
     Args:
-        path: CSV file with named columns (see :data:`COLUMN_SPECS`); ``#`` lines may carry metadata
-            ``# subject_mass_kg = 56.7`` and ``# toe_off_percent = 60.9``.
+        path: CSV file with named columns (see :data:`COLUMN_SPECS` and :mod:`mjleg.sim.gait_format`); ``#``
+            lines may carry metadata such as ``# subject_mass_kg = 56.7``, ``# toe_off_percent = 60.9`` and
+            the sign convention and unit of generic columns (``# knee_moment_positive = extensor``,
+            ``# moment_unit = Nm_per_kg``; :data:`mjleg.sim.gait_format.HEADER_KEYS`).
         subject_mass_kg: mass to scale the moments to [kg], in (20, 250).
         period_s: stride period to scale time to [s], in (0.4, 3).
         data_mass_kg: the data subject's mass [kg], if not in the file (needed for moments in N·m).
@@ -386,8 +389,9 @@ def load_gait(
     header, data, meta = _read_csv(src, text)
     if data.shape[0] < MIN_SAMPLES:
         raise GaitError(f"{src}: {data.shape[0]} samples; a stride needs at least {MIN_SAMPLES}")
+    known_columns = gait_format.known_columns()
     for col in header:
-        known = any(col == n for specs in COLUMN_SPECS.values() for n, _, _ in specs)
+        known = col in known_columns
         if _CONVENTION_HINT.match(col) and not known and not col.endswith(("_vel_rad_s", "_acc_rad_s2")):
             raise GaitError(
                 f"{src}: column {col!r} has no known sign convention; name it e.g. knee_flexion_deg, "
@@ -420,14 +424,28 @@ def load_gait(
                 f"{src}: metadata subject_mass_kg = {meta['subject_mass_kg']!r} is not a number"
             ) from None
 
+    present = {c: gait_format.pick_column(str(src), header, meta, c) for c in COLUMN_SPECS}
+    joints = tuple(j for j, chans in gait_format.JOINT_CHANNELS.items() if all(present[c] for c in chans))
+    for j, chans in gait_format.JOINT_CHANNELS.items():
+        if j not in joints and any(present[c] for c in chans):
+            have, need = (chans[0], chans[1]) if present[chans[0]] else (chans[1], chans[0])
+            raise GaitError(f"{src}: missing column for {need.replace('_', ' ')} (the file has the "
+                            f"{have.replace('_', ' ')}); expected one of "
+                            f"{[c.name for c in COLUMN_SPECS[need]]}")
+    if not joints:
+        _pick(src, header, meta, "ankle_angle")  # raises: names the expected columns
+    standins = tuple(c for c in COLUMN_SPECS if present[c] is None)
     channels: dict[str, np.ndarray] = {}
     for channel in COLUMN_SPECS:
-        k, factor, mass_scaled, col = _pick(src, header, channel)
+        if present[channel] is None:  # held fixed (see STANDINS); the rollout gives the joint no unit
+            channels[channel] = np.full(t.size, STANDINS[channel])
+            continue
+        k, factor, mass_scaled, per_kg, col = present[channel]
         y = data[:, k].copy()
         _check_column(src, col, y)
         y *= factor
         if mass_scaled:
-            if col.endswith("_per_kg"):
+            if per_kg:
                 y *= subject_mass_kg
             else:
                 if data_mass_kg is None:
@@ -454,8 +472,16 @@ def load_gait(
         closed = filtered
 
     toe_off: float | None = None
+    if standins and "toe_off_percent" not in meta and "grf_y_N" not in header:
+        raise GaitError(
+            f"{src}: without the {', '.join(c.replace('_', ' ') for c in standins)} column(s) the foot "
+            "contact "
+            "cannot come from the kinematics; give the stance phase with a '# toe_off_percent = <percent>' "
+            "header line (or a grf_y_N column)")
     if "toe_off_percent" in meta:
-        toe_off = float(meta["toe_off_percent"]) / 100.0 * period_s
+        pct = check_range(f"{src}: header toe_off_percent", meta["toe_off_percent"], low=0.0, high=100.0,
+                          low_inclusive=False, high_inclusive=False, error=GaitError)
+        toe_off = pct / 100.0 * period_s
     elif "grf_y_N" in header:
         grf = np.nan_to_num(data[:, header.index("grf_y_N")])
         swing = np.flatnonzero(grf <= 0.0)
@@ -471,6 +497,8 @@ def load_gait(
         derivative=derivative,
         knots=knots,
         channels=closed,
+        joints=joints,
+        standins=standins,
     )
 
 
