@@ -47,7 +47,7 @@ def test_every_key_of_every_section_is_documented_in_the_template():
 def test_resolved_fills_each_commands_defaults():
     assert RunConfig().resolved("optimize").optimise.iterations == 100
     study = RunConfig().resolved("study")
-    assert (study.optimise.iterations, study.rollout.timestep) == (50, 1e-3)
+    assert (study.optimise.iterations, study.rollout.timestep) == (100, 1e-3)
     assert study.optimise.relax_if_infeasible == ((("rms_torque", 1.2),), (("rms_torque", 1.4),))
     quick = RunConfig().resolved("study-quick")
     assert (quick.optimise.swarm_size, quick.rollout.timestep) == (6, 2e-3)
