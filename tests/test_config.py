@@ -79,7 +79,7 @@ def test_resolved_fills_each_commands_defaults():
         ({"thermal": {"model": "three_node"}}, r"\[thermal\] .*model must be one of"),
         ({"supply": {"boost_efficiency": 0}}, r"\[supply\] .*boost_efficiency = 0 is out of range"),
         ({"supply": {"diode_threshold_V": 4, "battery_voltage_V": 3}}, r"\[supply\] .*must be below"),
-        ({"limits": {"set": "lax"}}, r"\[limits\] set must be one of \['paper'\]"),
+        ({"limits": {"set": "lax"}}, r"\[limits\] set must be one of \['paper', 'strict'\]"),
         ({"limits": {"rms_torque": 0.9}}, r"\[limits\] rms_torque = 0.9 is out of range \[1, 100\]"),
         ({"rollout": {"timestep": 0.1}}, r"\[rollout\] timestep = 0.1 is out of range"),
         ({"rollout": {"max_strides": 1.5}}, r"\[rollout\] max_strides must be an integer ≥ 1"),
@@ -162,7 +162,7 @@ def test_config_init_and_show(tmp_path, capsys):
     capsys.readouterr()
     assert main(["config", "show", "--config", str(out), "--for", "study"]) == 0
     shown = capsys.readouterr().out
-    assert "iterations = 50" in shown and "[ankle]" in shown
+    assert "iterations = 100" in shown and "[ankle]" in shown
 
 
 @pytest.mark.timeout(300)
