@@ -38,6 +38,8 @@ def test_quick_study_runs_every_optimisation_and_supply_combination(report):
         assert c.attempts[0][0] == {}  # the nominal limits are always tried first
         assert c.attempts[-1][1] == c.result.feasible
         assert len(c.attempts) == 1 or not c.attempts[0][1]  # relaxed only when the previous step failed
+        assert len(c.attempt_verdicts) == len(c.attempts)  # each step's verdict, e.g. what binds at nominal
+        assert all(line.startswith("INFEASIBLE: ") for line in c.attempt_verdicts[:-1])
     for s in result.supply:
         for mode in ("with_transfer", "without_transfer"):
             assert s.summary["supply"][mode]["battery_energy"] > 0

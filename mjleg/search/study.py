@@ -206,6 +206,8 @@ class StudyCase:
         result: the accepted optimisation (first feasible relaxation step, else the last step).
         attempts: ``(relaxation, feasible)`` of each step run.
         seed: the PSO seed; limits: the limit set it was optimised under.
+        attempt_verdicts: the verdict line of each step's best design (e.g. the nominal step's
+            ``INFEASIBLE: rms_torque +27 %``, which says which limit binds before any relaxation).
     """
 
     joint: str
@@ -216,6 +218,7 @@ class StudyCase:
     attempts: tuple[tuple[dict[str, float], bool], ...]
     seed: int = 0
     limits: str = DEFAULT_LIMITS
+    attempt_verdicts: tuple[str, ...] = ()
 
     @property
     def key(self) -> str:
@@ -363,6 +366,7 @@ def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
     """One optimisation with the relaxation steps (in whichever process runs it)."""
     warnings.simplefilter("ignore", RuntimeWarning)
     attempts = []
+    lines = []
     result = None
     pso = PSOSettings(swarm_size=settings.swarm_size, iterations=settings.iterations, seed=task.seed)
     problems = [
@@ -382,13 +386,14 @@ def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
         for step, problem in zip(settings.relax_steps, problems, strict=True):
             result = optimise(problem, gait, settings=pso, keep_trace=True, evaluator=evaluator)
             attempts.append((dict(step), result.feasible))
+            lines.append(result.verdict.line)
             if result.feasible:
                 break
     if result is None:  # relax_steps is never empty (StudySettings refuses it)
         raise OptimiseError("no relaxation step was run")
     return StudyCase(
         joint=task.joint, config=task.config, label=task.label, motor=task.motor, result=result,
-        attempts=tuple(attempts), seed=task.seed, limits=task.limits,
+        attempts=tuple(attempts), seed=task.seed, limits=task.limits, attempt_verdicts=tuple(lines),
     )
 
 

@@ -50,15 +50,19 @@ def _spread_text(values: tuple[float, float, float], spec: str) -> str:
     return " / ".join(_fmt(v, spec) for v in values)
 
 
-def _binding_text(verdict: Verdict) -> str:
-    """Which limit binds and by how much: the violated ones (excess), else the tightest margin."""
+def _binding_text(verdict: Verdict, case: StudyCase | None = None) -> str:
+    """Which limit binds and by how much: the violated ones (excess), else the tightest margin; for a design
+    accepted only after relaxing, first what the nominal limits' best design violated."""
+    nominal = ""
+    if case is not None and len(case.attempt_verdicts) > 1 and case.limits == verdict.limits:
+        nominal = f"at nominal limits {case.attempt_verdicts[0].removeprefix('INFEASIBLE: ')}; "
     if not verdict.feasible:
-        return verdict.line.removeprefix("INFEASIBLE: ")
+        return nominal + verdict.line.removeprefix("INFEASIBLE: ")
     applicable = [c for c in verdict.checks if c.applies and math.isfinite(c.relative_margin)]
     if not applicable:
-        return "-"
+        return nominal + "-"
     c = min(applicable, key=lambda c: c.relative_margin)
-    return f"tightest {c.name}: {100 * c.relative_margin:.0f} % below its limit"
+    return nominal + f"tightest {c.name}: {100 * c.relative_margin:.0f} % below its limit"
 
 
 def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[str]]]:
@@ -133,7 +137,7 @@ def _feasibility_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
             relax = _relax_text(other.best)
             relaxed = "" if relax == "none" else (f" with {relax}" if v.feasible else f" even with {relax}")
             row += [("FEASIBLE" if v.feasible else "INFEASIBLE") + relaxed,
-                    _binding_text(v), source]
+                    _binding_text(v, other.best), source]
         rows.append(row)
     return header, rows
 
@@ -543,7 +547,11 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
                 "motor": c.motor,
                 "seed": c.seed,
                 "limits": c.limits,
-                "attempts": [{"relax": a, "feasible": f} for a, f in c.attempts],
+                "attempts": [
+                    {"relax": a, "feasible": f, "verdict": line}
+                    for (a, f), line in zip(c.attempts, c.attempt_verdicts or [None] * len(c.attempts),
+                                            strict=True)
+                ],
                 "result": c.result.to_dict(),
             }
             for c in result.cases
