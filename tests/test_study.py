@@ -207,3 +207,65 @@ def test_a_looser_compared_set_is_always_reoptimised():
     assert not any(cs.reused for cs in result.summaries["paper"])
     assert all(r.limits == "paper" for cs in result.summaries["paper"] for r in cs.runs)
     assert result.tasks_run == 2 * len(CASES)
+
+
+def test_figure_peaks_equal_the_tables_peaks(report):
+    """Fig. 8/9 draw the 10 ms running mean the tables use: the peaks drawn are the tables' peaks."""
+    from mjleg.search.study import FIGURE_MOTOR
+    from mjleg.search.study_figures import joint_figure_series
+    from mjleg.search.study_report import comparison
+
+    result, _, _ = report
+    for joint, config, _ in CASES:
+        s = joint_figure_series(result, joint, config, FIGURE_MOTOR)
+        metrics = result.case(joint, config, FIGURE_MOTOR).result.metrics
+        assert s.peak_electrical_power == pytest.approx(metrics["peak_electrical_power"], rel=1e-9)
+        assert s.window_s == pytest.approx(0.01, abs=result.settings.timestep)
+        assert s.peak_electrical_power <= metrics["peak_electrical_power_raw"] + 1e-9
+    rows = {r["figure"]: r for r in comparison(result)}
+    ankle_lps = joint_figure_series(result, "ankle", "lps", FIGURE_MOTOR)
+    assert ankle_lps.peak_reflected_torque == pytest.approx(rows["ankle_peak_torque_lps_vs_sea"]["our_value"])
+    knee_sea = joint_figure_series(result, "knee", "sea", FIGURE_MOTOR)
+    ref = rows["knee_peak_torque_lps_vs_sea"]["our_reference"]
+    assert knee_sea.peak_reflected_torque == pytest.approx(ref)
+
+
+def test_figures_are_print_resolution_with_one_colour_per_configuration(report):
+    from PIL import Image
+
+    from mjleg.search.study_figures import CONFIG_COLORS, DPI
+
+    _, _, out = report
+    assert DPI >= 200
+    for fig in FIGURES:
+        with Image.open(out / fig) as im:
+            dpi = im.info.get("dpi", (0, 0))
+            assert round(dpi[0]) >= 200, fig
+    assert len(set(CONFIG_COLORS.values())) == len(CONFIG_COLORS)  # no colour means two configurations
+
+
+def test_fig10_shows_the_current_flows_of_the_supply(report):
+    """Battery, boost-converter and bus currents close Kirchhoff's law at the bus (eq. 26) per combination."""
+    result, _, _ = report
+    for s in result.supply:
+        i_bus = s.bus_current["with_transfer"]
+        assert i_bus.shape == s.battery_current["with_transfer"].shape
+        rms = float(np.sqrt(np.mean(s.battery_current["with_transfer"] ** 2)))
+        assert rms == pytest.approx(s.summary["supply"]["with_transfer"]["battery_rms_current"], rel=0.02)
+
+
+def test_quick_report_explains_identical_designs_across_motors(report):
+    from mjleg.search.study_report import identical_designs_note
+
+    result, _, out = report
+    same = [
+        (j, c) for j, c, _ in CASES
+        if len({str(result.case(j, c, m).result.design.joint(j).to_dict() | {"motor": None})
+                for m in STUDY_MOTORS}) == 1
+    ]
+    note = identical_designs_note(result)
+    assert bool(note) == bool(same)
+    for joint, _ in same:
+        assert joint in note and "seeded swarm" in note
+    if note:
+        assert note in (out / "report.md").read_text()

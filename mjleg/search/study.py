@@ -294,6 +294,9 @@ class SupplyCase:
         trace: the stride of the combined design.
         battery_current: ``{"with_transfer": i_d, "without_transfer": i_d}`` over the stride [A].
         electrical_power: ``{"knee": p_e, "ankle": p_e}`` [W].
+        mechanical_power: ``{"knee": p_m, "ankle": p_m}`` [W].
+        bus_current: ``{"with_transfer": i_bus, "without_transfer": i_bus}``, the motor drivers' bus current
+            [A] (the paper's Fig. 10).
     """
 
     name: str
@@ -303,6 +306,7 @@ class SupplyCase:
     battery_current: dict[str, np.ndarray]
     electrical_power: dict[str, np.ndarray]
     mechanical_power: dict[str, np.ndarray]
+    bus_current: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -456,6 +460,10 @@ def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult,
         },
         electrical_power={j: mot.joint(j).electrical_power for j in ("knee", "ankle")},
         mechanical_power={j: drv.joint(j).mechanical_power for j in ("knee", "ankle")},
+        bus_current={
+            "with_transfer": sup.with_transfer.bus_current,
+            "without_transfer": sup.without_transfer.bus_current,
+        },
     )
 
 

@@ -8,7 +8,6 @@ import dataclasses
 import io
 import json
 import math
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.electrical.feasibility import Verdict
-from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.files import atomic_write_text
 from mjleg.search.objective import peak_filtered
 from mjleg.search.optimise import OptimisationResult
 from mjleg.search.study import (
@@ -29,6 +28,7 @@ from mjleg.search.study import (
     StudyCase,
     StudyResult,
 )
+from mjleg.search.study_figures import FIGURES, write_figures
 from mjleg.sim.trace import StrideTrace
 
 
@@ -326,105 +326,7 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
     return header, out
 
 
-# ----------------------------------------------------------------------------------------------- figures
-def _plot_joint(path: Path, result: StudyResult, joint: str, configs: Sequence[tuple[str, str]]) -> None:
-    plt = _pyplot()
-    from mjleg.electrical.energy import run_electrical
-
-    fig, axes = plt.subplots(2, len(configs), figsize=(5.5 * len(configs), 7), sharex=True, squeeze=False)
-    motor = FIGURE_MOTOR if FIGURE_MOTOR in result.settings.motors else result.settings.motors[0]
-    for col, (config, label) in enumerate(configs):
-        r = result.case(joint, config, motor).result
-        tr = r.trace
-        ax_t, ax_p = axes[0, col], axes[1, col]
-        if tr is None:
-            continue
-        jt = tr.joint(joint)
-        pct = tr.percent_stride
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            el = run_electrical(tr, r.design, stages=("drivetrain", "motor"))
-        ax_t.plot(pct, jt.gait_torque, "k", lw=2, label="gait torque")
-        ax_t.plot(pct, jt.motor_torque * jt.reduction, label="motor torque × N_red")
-        ax_t.plot(pct, jt.series_torque, "--", label="series spring")
-        if np.any(jt.parallel_torque):
-            ax_t.plot(pct, jt.parallel_torque, label="parallel spring")
-        if np.any(jt.limit_torque):
-            ax_t.plot(pct, jt.limit_torque, label="knee stop")
-        ax_t.set_title(f"{joint} {label} ({motor}){'' if r.feasible else ' - INFEASIBLE'}")
-        ax_t.set_ylabel("torque [N·m]")
-        ax_t.legend(fontsize=7)
-        ax_p.plot(pct, el["motor"].joint(joint).electrical_power, label="electrical p_e")
-        ax_p.plot(pct, el["drivetrain"].joint(joint).mechanical_power, "--", label="mechanical p_m")
-        ax_p.plot(pct, jt.gait_torque * jt.velocity, "k", lw=1, label="joint power")
-        ax_p.set_ylabel("power [W]")
-        ax_p.set_xlabel("stride [%]")
-        ax_p.legend(fontsize=7)
-        for ax in (ax_t, ax_p):
-            ax.grid(alpha=0.3)
-    fig.tight_layout()
-    _save_fig(fig, path)
-
-
-def _pyplot() -> Any:
-    """``matplotlib.pyplot`` on the non-interactive Agg backend."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save_fig(fig: Any, path: Path) -> None:
-    plt = _pyplot()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
-
-
-def _plot_battery(path: Path, result: StudyResult) -> None:
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for ax, key, title in (
-        (axes[0], "with_transfer", "with energy transfer"),
-        (axes[1], "without_transfer", "without energy transfer"),
-    ):
-        for s in result.supply:
-            rms = s.summary["supply"][key]["battery_rms_current"]
-            ax.plot(s.trace.percent_stride, s.battery_current[key], label=f"{s.name} (RMS {rms:.2f} A)")
-        ax.set_title(f"battery current, {title}")
-        ax.set_xlabel("stride [%]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[0].set_ylabel("i_batt [A]")
-    fig.tight_layout()
-    _save_fig(fig, path)
-
-
-def _plot_total_energy(path: Path, result: StudyResult) -> None:
-    plt = _pyplot()
-    names = [s.name for s in result.supply]
-    with_t = [s.summary["supply"]["with_transfer"]["battery_energy"] for s in result.supply]
-    without = [s.summary["supply"]["without_transfer"]["battery_energy"] for s in result.supply]
-    x = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    ax.bar(x - 0.2, without, 0.4, label="without transfer")
-    ax.bar(x + 0.2, with_t, 0.4, label="with transfer")
-    minimum = sum(result.net_work.values())
-    ax.axhline(minimum, color="k", ls="--", lw=1, label=f"net joint work {minimum:.1f} J")
-    ax.set_xticks(x, names)
-    ax.set_ylabel("battery energy per stride [J]")
-    ax.set_title("total energy per configuration")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
-    _save_fig(fig, path)
-
-
 # ------------------------------------------------------------------------------------------------ report
-FIGURES = ("fig8_ankle.png", "fig9_knee.png", "fig10_battery_current.png", "fig11_total_energy.png")
 TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison")
 
 
@@ -465,6 +367,52 @@ def _notes(result: StudyResult) -> str:
     )
 
 
+def _seeds_text(s: Any) -> str:
+    n = getattr(s, "seeds", 1)
+    return f"seed {s.seed}" if n == 1 else f"seeds {s.seed}-{s.seed + n - 1}"
+
+
+def identical_designs_note(result: StudyResult) -> str:
+    """Markdown note on joint/configuration groups whose optimised design is the same for every motor ("" if
+    none), with the reason the data show (same seeded swarm; ranking by motor-independent violations)."""
+    lines = []
+    for joint, config, label in CASES:
+        cases = [c for c in result.cases if (c.joint, c.config) == (joint, config)]
+        if len(cases) < 2:
+            continue
+        designs = [c.result.design.joint(joint).to_dict() | {"motor": None} for c in cases]
+        if any(d != designs[0] for d in designs[1:]):
+            continue
+        worst = []
+        for c in cases:
+            violated = [k for k in c.result.constraints if not k.satisfied]
+            if violated:
+                worst.append(min(violated, key=lambda k: k.relative_margin).name)
+        s = result.settings
+        reason = (
+            f"every optimisation starts from the same seeded swarm ({_seeds_text(s)}, {s.swarm_size} particles "
+            f"x {s.iterations} iterations), so the candidate designs are the same for every motor"
+        )
+        if len(worst) == len(cases):
+            reason += (
+                "; no candidate was feasible, so they were ranked by their constraint violation, led here by "
+                f"{', '.join(sorted(set(worst)))}"
+            )
+            if set(worst) == {"gearhead_speed"}:
+                reason += (
+                    " (the gearhead input speed N_red·ω_joint against one gearhead limit: it depends on the "
+                    "design's kinematics, not on the motor)"
+                )
+            reason += ", and the same candidate won each time"
+        else:
+            reason += "; the motor changed the cost of the candidates but not which one was best"
+        lines.append(
+            f"* {joint} {label}: the same design for {', '.join(c.motor for c in cases)}: {reason}. Only the "
+            "energy and the motor figures differ. A larger swarm or more iterations separates them."
+        )
+    return "" if not lines else "## Identical designs across motors\n\n" + "\n".join(lines) + "\n"
+
+
 def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     """Write the report directory; returns ``{file name: path}`` of everything written."""
     out = Path(out_dir)
@@ -486,11 +434,7 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         put(f"{name}.md", _markdown(header, rows))
         put(f"{name}.csv", _csv(header, rows))
     put("comparison_raw.csv", _csv(list(comp_rows[0]), [list(r.values()) for r in comp_rows]))
-    _plot_joint(out / FIGURES[0], result, "ankle", [("sea", "SEA"), ("fss", "FSS+SEA"), ("lps", "LPS+SEA")])
-    _plot_joint(out / FIGURES[1], result, "knee", [("sea", "SEA+FSS"), ("lps", "LPS+SEA")])
-    _plot_battery(out / FIGURES[2], result)
-    _plot_total_energy(out / FIGURES[3], result)
-    written.update({f: out / f for f in FIGURES})
+    written.update(write_figures(result, out))
     s = result.settings
     infeasible = [c.key for c in result.cases if not c.result.feasible]
     relaxed = [
@@ -514,6 +458,7 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         f"seeds): median {100 * float(np.median(conv)):.2f} %, max {100 * float(np.max(conv)):.2f} %.\n",
         "## Feasibility per case and limit set\n",
         _markdown(*tables["feasibility"]),
+        identical_designs_note(result),
         "## Table II equivalent: ankle (energy consumed per stride)\n",
         _markdown(*tables["table2_ankle"]),
         "## Table III equivalent: knee (E_elec < 0: the knee returns energy to the supply)\n",
