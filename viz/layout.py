@@ -1,71 +1,156 @@
-"""Default Rerun blueprint of an mjleg recording: the 3D leg, one time-series panel per physical group, the
-state timeline, the event log and the metadata document (rerun-sdk 0.41 ``rerun.blueprint`` API)."""
+"""Default Rerun blueprint of an mjleg recording: the 3D leg, one time-series panel per physical quantity and
+joint, the state timeline, the event log, the colour key and the metadata document (rerun-sdk 0.41
+``rerun.blueprint`` API).
+
+The recording opens **paused** at the start of its ``sim_time`` timeline, the first recorded heel contact
+(0 % of the stride): the 0.41 blueprint sets the play state (``TimePanel(play_state=...)``) but has no
+initial time cursor, and the viewer then places the cursor at the start of the timeline. Every time-series
+panel has its y-range set to its data (:func:`panel_range`) with room left for the legend in a corner the
+curves do not cross.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import dataclasses
+from collections.abc import Sequence
 
+import numpy as np
 import rerun.blueprint as rrb
 
-from .paths import PLOT_GROUPS, TIMELINE_TIME, EntityPaths
+from .paths import TIMELINE_TIME, EntityPaths
 
-__all__ = ["default_blueprint"]
+__all__ = ["OPENING_PLAY_STATE", "Panel", "default_blueprint", "panel_range"]
 
-_TABS = ("Mechanics", "Motor", "Energy")
+#: Play state the recording opens in.
+OPENING_PLAY_STATE = "paused"
+_TABS = ("Mechanics", "Motor", "Energy", "Supply")
+_CORNERS = ("RightTop", "LeftTop", "RightBottom", "LeftBottom")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Panel:
+    """One time-series panel of the blueprint.
+
+    Attributes:
+        origin: entity path whose series the panel shows.
+        title: panel title with the unit.
+        tab: tab of the right-hand side the panel goes into (``"Events"``: the lower-left tabs).
+        y_range: (low, high) of the y-axis [unit of the panel].
+        legend_corner: ``"RightTop"``, ``"LeftTop"``, ``"RightBottom"`` or ``"LeftBottom"``.
+    """
+
+    origin: str
+    title: str
+    tab: str
+    y_range: tuple[float, float]
+    legend_corner: str
+
+
+def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[tuple[float, float], str]:
+    """Y-range and legend corner of a panel showing ``series`` (each ``(m,)``, the same time grid).
+
+    The range is the data's with ``margin`` of its span on each side. The legend (about 0.1 of the height per
+    series, 0.3 of the width) goes in the first corner the curves stay out of; when every corner is crossed,
+    the top of the range is raised to make room above the data and the legend goes top right (``"RightTop"``).
+
+    Returns:
+        ``((low, high), corner)``.
+    """
+    values = [np.asarray(v, dtype=float) for v in series if np.size(v)]
+    finite = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.zeros(0)
+    if finite.size == 0:
+        return (-1.0, 1.0), "RightTop"
+    lo, hi = float(finite.min()), float(finite.max())
+    span = hi - lo
+    if span <= 1e-12 * max(1.0, abs(hi)):
+        pad = max(abs(hi) * 0.1, 0.5)
+        return (lo - pad, hi + pad), "RightTop"
+    lo, hi = lo - margin * span, hi + margin * span
+    legend_h = min(0.12 * len(values) + 0.04, 0.6)
+    m = values[0].size
+    edge = max(1, int(0.3 * m))
+    for corner in _CORNERS:
+        cols = slice(m - edge, m) if corner.startswith("Right") else slice(0, edge)
+        if corner.endswith("Top"):
+            band = (hi - legend_h * (hi - lo), hi)
+        else:
+            band = (lo, lo + legend_h * (hi - lo))
+        crossed = any(np.any((v[cols] >= band[0]) & (v[cols] <= band[1])) for v in values if v.size == m)
+        if not crossed:
+            return (lo, hi), corner
+    top = hi + legend_h / (1.0 - legend_h) * (hi - lo)
+    return (lo, top), "RightTop"
 
 
 def default_blueprint(
-    paths: EntityPaths, groups: Iterable[str], *, hip_start: tuple[float, float, float]
+    paths: EntityPaths,
+    panels: Sequence[Panel],
+    *,
+    hip_start: tuple[float, float, float],
+    other_arrays: bool = False,
+    check_document: bool = False,
 ) -> rrb.Blueprint:
     """Blueprint sent with the recording as its default layout.
 
     Args:
         paths: the recording's entity paths.
-        groups: plot-group keys that hold data (empty groups get no panel).
+        panels: the time-series panels (in display order within each tab).
         hip_start: hip position at the first frame [m]; the 3D camera frames the first stance beside it.
+        other_arrays: add a panel for the plugin-pipeline arrays outside every plot group.
+        check_document: the recording carries a check result (:attr:`EntityPaths.check`); its tab is shown
+            first.
 
     Returns:
-        The blueprint: left the 3D view above a tab of state timeline / events / metadata, right one tab per
-        group family (mechanics, motor, energy) with one time-series panel per group.
+        The blueprint: left the 3D view above a tab of check result / state timeline /
+        events / colour key / state codes / metadata; right one tab per family of time series (mechanics,
+        motor, energy, supply) with a panel per quantity and joint (knee left, ankle right).
     """
-    present = set(groups)
     hx = hip_start[0]
     view3d = rrb.Spatial3DView(
         origin=paths.world,
-        name="Leg (3D)",
+        name="Leg (3D), side view from the right; colours: see the Colour key tab",
         background=[245, 245, 248, 255],
         line_grid=rrb.LineGrid3D(visible=False),
-        # Side view from the subject's right (−y), framing the first stride's stance; the camera does not
-        # follow the leg (orbit or double-click an entity in the viewer to re-frame later strides).
+        # Side view from the subject's right (−y), slightly from the front and above so the joint axes show,
+        # framing the first stride's stance. A blueprint camera that tracks an entity made the 0.41 viewer
+        # fail to load the file (see docs/viz.md), so the camera does not follow later strides.
         eye_controls=rrb.EyeControls3D(
-            position=[hx + 0.55, -1.5, 0.62],
-            look_target=[hx + 0.55, 0.0, 0.5],
+            position=[hx + 0.75, -1.25, 0.75],
+            look_target=[hx + 0.3, 0.0, 0.45],
             eye_up=[0.0, 0.0, 1.0],
         ),
     )
-    lower = rrb.Tabs(
+
+    def series_view(panel: Panel) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(
+            origin=panel.origin,
+            name=panel.title,
+            axis_y=rrb.ScalarAxis(range=(float(panel.y_range[0]), float(panel.y_range[1]))),
+            plot_legend=rrb.PlotLegend(corner=panel.legend_corner, visible=True),
+        )
+
+    lower_tabs = []
+    if check_document:
+        lower_tabs.append(rrb.TextDocumentView(origin=paths.check, name="Check result"))
+    lower_tabs += [
         rrb.StateTimelineView(origin=paths.state, name="State timeline"),
         rrb.TextLogView(origin=paths.events, name="Events"),
-        rrb.TimeSeriesView(origin=paths.group("state_code"), name="State codes"),
+        rrb.TextDocumentView(origin=paths.legend, name="Colour key"),
         rrb.TextDocumentView(origin=paths.meta, name="Recording metadata"),
-        active_tab=0,
-    )
+    ]
+    lower = rrb.Tabs(*lower_tabs, active_tab=0)
     left = rrb.Vertical(view3d, lower, row_shares=[3, 2])
     tabs = []
     for tab in _TABS:
-        views = [
-            rrb.TimeSeriesView(origin=paths.group(g.key), name=g.title)
-            for g in PLOT_GROUPS
-            if g.tab == tab and g.key in present
-        ]
+        views = [series_view(p) for p in panels if p.tab == tab]
         if views:
-            tabs.append(rrb.Grid(*views, grid_columns=1 if len(views) <= 3 else 2, name=tab))
-    if paths.pipeline in present:
-        tabs.append(rrb.TimeSeriesView(origin=paths.pipeline, name="Other pipeline arrays"))
+            tabs.append(rrb.Grid(*views, grid_columns=1 if len(views) <= 2 else 2, name=tab))
+    if other_arrays:
+        tabs.append(rrb.TimeSeriesView(origin=paths.pipeline, name="Other pipeline arrays (mixed units)"))
     right = rrb.Tabs(*tabs, active_tab=0, name="Time series")
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
-        rrb.TimePanel(timeline=TIMELINE_TIME, state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE_TIME, state="collapsed", play_state=OPENING_PLAY_STATE),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         auto_views=False,

@@ -44,6 +44,10 @@ class EntityPaths:
         state: parent of the state timelines (lock state per joint, heel/toe contact).
         events: text log of contact and lock events.
         meta: static markdown document with the design, motors, gait source and versions.
+        follow: a point that moves with the hip's forward progression only (the 3D camera tracks it).
+        legend: static markdown colour key of the 3D scene and the state codes.
+        check: static markdown of a check's verdict and criteria (``mjleg check-lock --rrd``).
+        markers: state timeline of external time markers, e.g. the gait data's own heel contact and toe-off.
     """
 
     world: str = "world"
@@ -57,6 +61,10 @@ class EntityPaths:
     state: str = "state"
     events: str = "events"
     meta: str = "meta"
+    follow: str = "world/follow"
+    legend: str = "legend"
+    check: str = "check"
+    markers: str = "state/gait_data_events"
 
     def body(self, name: str) -> str:
         """Entity of MuJoCo body ``name`` (its world pose)."""
@@ -89,31 +97,37 @@ class PlotGroup:
 
     Attributes:
         key: path segment under ``plots/``.
-        title: panel title, with the unit.
-        tab: blueprint tab the panel goes into.
+        title: panel title, with the unit (per-joint panels are titled ``"<Joint> <title>"``).
+        tab: blueprint tab the panel goes into (``"none"``: recorded, but no panel in the default layout;
+            the 0.41 viewer loads a file whose blueprint has many views unreliably, see docs/viz.md).
+        per_joint: one panel per joint (``plots/<key>/<joint>``) rather than one for the group (off for
+            every built-in group: the 0.41 viewer loads a file whose blueprint has ~30 views unreliably).
     """
 
     key: str
     title: str
     tab: str
+    per_joint: bool = False
 
 
 PLOT_GROUPS: tuple[PlotGroup, ...] = (
     PlotGroup(key="angle", title="Joint angle [deg]", tab="Mechanics"),
     PlotGroup(key="torque", title="Joint torque: gait vs delivered [N·m]", tab="Mechanics"),
-    PlotGroup(key="spring", title="τ_ss / τ_ps / limit torque [N·m]", tab="Mechanics"),
+    PlotGroup(key="spring", title="Spring torques τ_ss / τ_ps / knee stop [N·m]", tab="Mechanics"),
     PlotGroup(key="motor_torque", title="Motor torque [N·m]", tab="Motor"),
     PlotGroup(key="motor_speed", title="Motor speed [rad/s]", tab="Motor"),
     PlotGroup(key="current", title="Motor current [A]", tab="Motor"),
-    PlotGroup(key="voltage", title="Motor voltage [V]", tab="Motor"),
-    PlotGroup(key="power", title="Electrical / mechanical power [W]", tab="Energy"),
-    PlotGroup(key="temperature", title="Winding temperature [°C]", tab="Energy"),
-    PlotGroup(key="capacitor_voltage", title="Capacitor voltage [V]", tab="Energy"),
-    PlotGroup(key="battery_current", title="Battery current [A]", tab="Energy"),
+    PlotGroup(key="voltage", title="Motor voltage and back-EMF [V]", tab="Motor"),
+    PlotGroup(key="power", title="Power: electrical / mechanical [W]", tab="Energy"),
+    PlotGroup(key="losses", title="Power losses [W]", tab="Energy"),
+    PlotGroup(key="temperature", title="Winding and housing temperature [°C]", tab="Energy"),
+    PlotGroup(key="efficiency", title="Drivetrain efficiency factor [-]", tab="none"),
+    PlotGroup(key="capacitor_voltage", title="Supply voltages: capacitor and bus [V]", tab="Supply"),
+    PlotGroup(key="battery_current", title="Supply currents: battery, bus, capacitor [A]", tab="Supply"),
     PlotGroup(
         key="state_code",
-        title="State codes (lock: 0 free, 1 armed, 2 locked, 3 fixed; contact 0/1)",
-        tab="Events",
+        title="State codes (lock: 0 free, 1 armed, 2 locked, 3 fixed; contact: 0 off, 1 on)",
+        tab="none",
     ),
 )
 
@@ -126,11 +140,21 @@ PIPELINE_QUANTITIES: dict[str, tuple[str, str]] = {
     "back_emf": ("voltage", "back_emf"),
     "electrical_power": ("power", "electrical"),
     "mechanical_power": ("power", "mechanical"),
+    "terminal_power": ("power", "terminal"),
+    "series_power": ("power", "series_spring"),
+    "copper_loss": ("losses", "copper"),
+    "transmission_loss_power": ("losses", "transmission"),
+    "efficiency_factor_loss": ("losses", "efficiency_factor"),
+    "efficiency_factor": ("efficiency", "efficiency"),
     "motor_torque": ("motor_torque", "lossy"),
+    "friction_torque": ("motor_torque", "friction"),
     "winding_temperature": ("temperature", "winding"),
     "housing_temperature": ("temperature", "housing"),
     "capacitor_voltage": ("capacitor_voltage", "capacitor"),
+    "bus_voltage": ("capacitor_voltage", "bus"),
     "battery_current": ("battery_current", "battery"),
+    "bus_current": ("battery_current", "bus"),
+    "capacitor_current": ("battery_current", "capacitor"),
 }
 
 

@@ -50,9 +50,23 @@ from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
 from mjleg.sim.trace import StrideTrace
 
+from .annotations import (
+    CONTACT_COLORS,
+    LOCK_COLORS,
+    colour_key_markdown,
+    send_joint_axes,
+    send_markers,
+)
 from .forces import send_ground_reaction
 from .layout import default_blueprint
-from .paths import PIPELINE_QUANTITIES, TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME, EntityPaths
+from .panels import SeriesBook
+from .paths import (
+    PIPELINE_QUANTITIES,
+    TIMELINE_FRAME,
+    TIMELINE_PERCENT,
+    TIMELINE_TIME,
+    EntityPaths,
+)
 from .poses import LegPoses, leg_poses, quat_wxyz_to_xyzw
 
 __all__ = ["RERUN_VERSION", "RecordingError", "StrideRecorder", "record_stride", "pipeline_arrays"]
@@ -68,36 +82,11 @@ _MJ_MESH, _MJ_BOX, _MJ_CAPSULE = (
     int(mujoco.mjtGeom.mjGEOM_CAPSULE),
 )
 
-#: Lock state colours (RGBA): free grey, armed amber, locked red, fixed (no lock) blue.
-LOCK_COLORS: dict[int, tuple[int, int, int, int]] = {
-    int(LockState.FREE): (150, 150, 150, 255),
-    int(LockState.ARMED): (240, 170, 30, 255),
-    int(LockState.LOCKED): (215, 40, 40, 255),
-    int(LockState.FIXED): (60, 110, 200, 255),
-}
-_CONTACT_COLORS = {True: (30, 170, 60, 255), False: (170, 170, 170, 120)}
-_JOINT_COLORS = {"knee": (31, 119, 180, 255), "ankle": (255, 127, 14, 255)}
-_MODE_COLORS = {"with_transfer": (44, 160, 44, 255), "without_transfer": (148, 103, 189, 255)}
-_SHADE = {
-    "reference": 0.55,
-    "gait": 0.55,
-    "parallel": 0.7,
-    "limit": 0.45,
-    "lossy": 0.6,
-    "back_emf": 0.55,
-    "mechanical": 0.55,
-    "housing": 0.55,
-}
+_CONTACT_COLORS = CONTACT_COLORS
 
 
 class RecordingError(MjlegError, OSError):
     """The recording could not be written (the message names the path)."""
-
-
-def _shade(rgba: tuple[int, int, int, int], series: str) -> tuple[int, int, int, int]:
-    f = _SHADE.get(series, 1.0)
-    r, g, b, a = rgba
-    return (int(r + (255 - r) * (1 - f)), int(g + (255 - g) * (1 - f)), int(b + (255 - b) * (1 - f)), a)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,15 +180,18 @@ class StrideRecorder:
     def send_scalars(
         self, path: str, values: np.ndarray, *, name: str, color: tuple[int, int, int, int] | None = None
     ) -> None:
-        """Buffer a scalar series with one value per frame and its static line style."""
+        """Buffer a scalar series with one value per frame and its line style.
+
+        The style is sent in the same columns as the values (one chunk per series instead of a static chunk
+        plus a temporal one: fewer chunks load faster in the viewer).
+        """
         values = np.asarray(values, dtype=float)
         if values.shape != (self.frames,):
             raise ValueError(f"{path}: expected {self.frames} values, got shape {values.shape}")
-        style: dict[str, Any] = {"names": [name]}
+        style: dict[str, Any] = {"names": [name] * self.frames}
         if color is not None:
-            style["colors"] = [color]
-        self.log_static(path, rr.SeriesLines(**style))
-        self.send(path, rr.Scalars.columns(scalars=values))
+            style["colors"] = np.tile(np.asarray(color, np.uint8), (self.frames, 1))
+        self.send(path, [*rr.Scalars.columns(scalars=values), *rr.SeriesLines.columns(**style)])
 
     def property(self, name: str, **values: Any) -> None:
         """Add a recording property (shown in the viewer's recording info; JSON-able scalars or strings)."""
@@ -456,9 +448,13 @@ def _metadata_markdown(
     strides: int,
     versions: dict[str, str],
     series: Sequence[str],
+    *,
+    title: str,
 ) -> str:
     lines = [
-        "# mjleg stride replay",
+        f"# {title}",
+        "",
+        f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride).",
         "",
         f"* strides recorded: **{strides}** × {trace.time.size} samples (Δt = {trace.timestep * 1e3:.3f} ms, "
         f"period {trace.period:.3f} s); rollout reached the periodic state after {trace.strides_run} strides "
@@ -504,6 +500,9 @@ def record_stride(
     geometry: LegGeometry | None = None,
     paths: EntityPaths | None = None,
     notes: Sequence[Any] = (),
+    markers: Sequence[Any] = (),
+    title: str = "mjleg stride replay",
+    check_markdown: str | None = None,
 ) -> Path:
     """Write a Rerun recording of ``trace`` repeated ``strides`` times to ``path`` (no viewer needed).
 
@@ -526,6 +525,14 @@ def record_stride(
             ``path`` (entity path), ``text`` and ``level`` attributes, e.g.
             :func:`mjleg.checks.lock_timing.rerun_entries`; logged as ``TextLog`` rows in every recorded
             stride.
+            Notes under ``events/foot`` replace the recorder's own heel-contact/toe-off rows, notes under
+            ``events/lock`` its lock-transition rows, so each event is logged once.
+        markers: time markers of another source, each with ``time`` (since the start of the stride [s]) and
+            ``label`` attributes, e.g. the gait data's own heel contact and toe-off
+            (:func:`mjleg.checks.lock_timing.rerun_markers`): a state timeline, an event row and a point on
+            each joint-angle panel per stride.
+        title: title of the metadata document and of the recording.
+        check_markdown: a check's verdict and criteria (markdown), shown in its own tab, opened first.
 
     Returns:
         The path written.
@@ -554,7 +561,7 @@ def record_stride(
         **{k: str(v) for k, v in trace.meta.get("versions", {}).items() if k != "mjleg"},
     }
     name = (
-        f"mjleg replay: knee {design.knee.config.value}/{design.knee.motor}, "
+        f"{title}: knee {design.knee.config.value}/{design.knee.motor}, "
         f"ankle {design.ankle.config.value}/{design.ankle.motor}, {strides} stride(s)"
     )
     recorder = StrideRecorder(
@@ -572,60 +579,72 @@ def record_stride(
         send_ground_reaction(recorder, trace, gait, poses, strides)
         _send_springs(recorder, trace, poses, strides)
         _send_notes(recorder, trace, notes, strides)
+        send_joint_axes(recorder, leg_model)
 
         # ---- time series
+        book = SeriesBook(p)
         series: list[str] = []
 
         def scalars(group: str, owner: str, sname: str, values: np.ndarray, label: str) -> None:
-            ep = p.series(group, owner, sname)
-            color = _JOINT_COLORS.get(owner) or _MODE_COLORS.get(owner)
-            recorder.send_scalars(
-                ep, rep(values), name=label, color=None if color is None else _shade(color, sname)
-            )
-            series.append(ep)
+            added = book.add(group, owner, sname, values, label)
+            if added is None:  # the same quantity from a second stage (e.g. copper loss in motor and thermal)
+                log.debug("%s/%s/%s already recorded; %s not recorded twice", group, owner, sname, label)
+                return
+            recorder.send_scalars(added.path, rep(values), name=label, color=added.color)
+            series.append(added.path)
 
         for j in JOINTS:
             jt = trace.joint(j)
-            scalars("angle", j, "angle", np.degrees(jt.angle), f"{j} angle")
+            scalars("angle", j, "angle", np.degrees(jt.angle), f"{j} angle (MuJoCo)")
             scalars("angle", j, "reference", np.degrees(jt.reference_angle), f"{j} gait reference")
             scalars("torque", j, "gait", jt.gait_torque, f"{j} gait moment")
             scalars("torque", j, "delivered", jt.delivered_torque, f"{j} delivered")
-            scalars("spring", j, "series", jt.series_torque, f"{j} τ_ss")
-            scalars("spring", j, "parallel", jt.parallel_torque, f"{j} τ_ps")
+            scalars("spring", j, "series", jt.series_torque, f"{j} τ_ss series spring")
+            scalars("spring", j, "parallel", jt.parallel_torque, f"{j} τ_ps parallel spring")
             if j == "knee" or np.any(jt.limit_torque):
-                scalars("spring", j, "limit", jt.limit_torque, f"{j} limit")
+                scalars("spring", j, "limit", jt.limit_torque, f"{j} end stop (K_p2)")
             scalars("motor_torque", j, "torque", jt.motor_torque, f"{j} τ_mot (MuJoCo)")
             scalars("motor_speed", j, "speed", jt.motor_speed, f"{j} ω_mot")
-            scalars("state_code", j, "lock", jt.lock_state, f"{j} lock state")
-        scalars("state_code", "foot", "heel", trace.heel_contact.astype(float), "heel contact")
-        scalars("state_code", "foot", "toe", trace.toe_contact.astype(float), "toe contact")
+            scalars("state_code", j, "lock", jt.lock_state,
+                    f"{j} lock (0 free, 1 armed, 2 locked, 3 fixed)")
+        scalars("state_code", "foot", "heel", trace.heel_contact.astype(float), "heel contact (0 off, 1 on)")
+        scalars("state_code", "foot", "toe", trace.toe_contact.astype(float), "toe contact (0 off, 1 on)")
 
         extra = pipeline_arrays(electrical)
-        groups = {g.split("/")[1] for g in series}
+        other_arrays = False
         for key, arr in sorted(extra.items()):
             if arr.shape != (n,):
                 raise ValueError(f"electrical array {key!r} has shape {arr.shape}, the trace {n} samples")
             parts = key.split("/")
             quantity = parts[-1]
             owner = parts[-2] if len(parts) >= 3 else parts[0]
+            if not np.any(np.isfinite(arr)):
+                log.debug("electrical array %r has no finite value; not recorded", key)
+                continue
             if quantity in PIPELINE_QUANTITIES:
                 group, sname = PIPELINE_QUANTITIES[quantity]
-                scalars(group, owner, sname, arr, f"{owner} {quantity.replace('_', ' ')} ({parts[0]})")
-                groups.add(group)
+                scalars(group, owner, sname, arr,
+                        f"{owner.replace('_', ' ')} {quantity.replace('_', ' ')} ({parts[0]})")
             else:
                 ep = f"{p.pipeline}/{key}"
                 recorder.send_scalars(ep, rep(arr), name=key)
                 series.append(ep)
-                groups.add(p.pipeline)
+                other_arrays = True
 
-        # ---- events and state timelines
-        _send_events(recorder, trace, strides, gait)
+        # ---- events, state timelines, markers and the colour key
+        own_contacts = not any(str(note.path).startswith(f"{p.events}/foot") for note in notes)
+        own_locks = not any(str(note.path).startswith(f"{p.events}/lock") for note in notes)
+        _send_events(recorder, trace, strides, gait, contacts=own_contacts, locks=own_locks)
+        send_markers(recorder, trace, markers, strides)
+        recorder.log_static(p.legend, rr.TextDocument(colour_key_markdown(), media_type="text/markdown"))
+        if check_markdown is not None:
+            recorder.log_static(p.check, rr.TextDocument(check_markdown, media_type="text/markdown"))
 
         # ---- metadata and layout
         recorder.log_static(
             p.meta,
             rr.TextDocument(
-                _metadata_markdown(trace, design, gait, motors, strides, versions, series),
+                _metadata_markdown(trace, design, gait, motors, strides, versions, series, title=title),
                 media_type="text/markdown",
             ),
         )
@@ -640,7 +659,13 @@ def record_stride(
             period_s=trace.period,
             **{f"version_{k}": v for k, v in versions.items()},
         )
-        recorder.blueprint = default_blueprint(p, groups, hip_start=tuple(poses.hip[0]))
+        recorder.blueprint = default_blueprint(
+            p,
+            book.panels(),
+            hip_start=tuple(poses.hip[0]),
+            other_arrays=other_arrays,
+            check_document=check_markdown is not None,
+        )
     return recorder.path
 
 
@@ -680,8 +705,14 @@ def _send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses,
         peak = float(load.max()) or 1.0
         radii = (0.002 + 0.004 * load / peak).astype(np.float32)
         path = recorder.paths.spring(j)
+        names = [s.name.lower() for s in LockState]
+        labels = [f"{j} spring: {names[int(c)]}" for c in np.clip(code, 0, 3)]
+        recorder.log_static(path, rr.LineStrips3D.from_fields(show_labels=True))
         recorder.send(
-            path, rr.LineStrips3D.columns(strips=_zigzag(poses.spring[j]), colors=colors, radii=radii)
+            path,
+            rr.LineStrips3D.columns(
+                strips=_zigzag(poses.spring[j]), colors=colors, radii=radii, labels=labels
+            ),
         )
         # The carriage arm takes the lock colour too (only where the state changes: latest-at holds it).
         changes = _change_frames(code)
@@ -710,8 +741,17 @@ def _send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[An
 
 
 def _send_events(
-    recorder: StrideRecorder, trace: StrideTrace, strides: int, gait: Gait | None = None
+    recorder: StrideRecorder,
+    trace: StrideTrace,
+    strides: int,
+    gait: Gait | None = None,
+    *,
+    contacts: bool = True,
+    locks: bool = True,
 ) -> None:
+    """Event log rows (heel contact, toe-off when ``contacts``; the gait data's force-plate events when
+    ``gait`` is given; lock transitions when ``locks``) and the state timelines of the lock states and the
+    foot contacts."""
     p = recorder.paths
     n = trace.time.size
     dt = trace.period / n
@@ -723,20 +763,22 @@ def _send_events(
     ]
     for s in range(strides):
         base = s * n
-        rows += [
-            (base + int(k), f"heel contact (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 170, 60, 255))
-            for k in heel_on
-        ]
-        rows += [
-            (base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
-            for k in toe_off
-        ]
+        if contacts:
+            rows += [
+                (base + int(k), f"heel contact (stride {s + 1}, {100 * k / n:.1f} %)", "INFO",
+                 (30, 170, 60, 255))
+                for k in heel_on
+            ]
+            rows += [
+                (base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
+                for k in toe_off
+            ]
         rows += [
             (base + min(int(round(te / dt)), n - 1), f"force plate {name} (stride {s + 1}, "
              f"{100 * te / trace.period:.1f} %)", "INFO", (120, 120, 120, 255))
             for name, te in plate if te is not None
         ]
-        for e in trace.events:
+        for e in trace.events if locks else ():
             k = min(int(round(e.time / dt)), n - 1)
             verb = {"armed": "armed", "locked": "locked", "free": "unlocked", "fixed": "fixed"}.get(
                 e.target, e.target

@@ -1,0 +1,159 @@
+"""What helps a reader of a recording: the colour key, the joint axes, the point the 3D camera follows and
+external time markers (e.g. the gait data's own heel contact and toe-off)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import rerun as rr
+
+from mjleg.sim.lock import LockState
+from mjleg.sim.model import JOINTS, LegModel
+from mjleg.sim.trace import StrideTrace
+
+if TYPE_CHECKING:
+    from .recorder import StrideRecorder
+
+__all__ = [
+    "CONTACT_COLORS",
+    "LOCK_COLORS",
+    "colour_key_markdown",
+    "send_follow_point",
+    "send_joint_axes",
+    "send_markers",
+]
+
+#: Lock state colours (RGBA): free grey, armed amber, locked red, fixed (no lock) blue.
+LOCK_COLORS: dict[int, tuple[int, int, int, int]] = {
+    int(LockState.FREE): (150, 150, 150, 255),
+    int(LockState.ARMED): (240, 170, 30, 255),
+    int(LockState.LOCKED): (215, 40, 40, 255),
+    int(LockState.FIXED): (60, 110, 200, 255),
+}
+#: Heel/toe contact point colours: in contact green, off grey (translucent).
+CONTACT_COLORS = {True: (30, 170, 60, 255), False: (170, 170, 170, 120)}
+_AXIS_COLOR = (20, 20, 20, 255)
+_MARKER_COLOR = (0, 0, 0, 255)
+#: Height of the point the 3D camera follows [m] (about knee height, the middle of the leg).
+FOLLOW_HEIGHT = 0.55
+
+_LOCK_MEANING = {
+    "FREE": "free: the parallel spring is disengaged",
+    "ARMED": "armed: the lock waits for its engagement event",
+    "LOCKED": "locked: the parallel spring carries load",
+    "FIXED": "fixed: the configuration has no lock (a fixed spring, or none)",
+}
+
+
+def _hex(rgba: tuple[int, int, int, int]) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*rgba[:3])
+
+
+def colour_key_markdown() -> str:
+    """Markdown colour key of the 3D scene and the state codes."""
+    lines = [
+        "# Colour key",
+        "",
+        "## 3D scene",
+        "",
+        "Zig-zag springs and carriage arms take the colour of their joint's lock state (the spring's label "
+        "names it; the spring gets thicker with its load):",
+        "",
+        "| colour | lock state | code |",
+        "|---|---|---|",
+    ]
+    for s in LockState:
+        lines.append(f"| {_hex(LOCK_COLORS[int(s)])} ({_colour_name(s.name)}) | {_LOCK_MEANING[s.name]} | "
+                     f"{int(s)} |")
+    lines += [
+        "",
+        f"Heel and toe points: {_hex(CONTACT_COLORS[True])} (green) in contact with the floor, grey off.",
+        "Black arrows: the knee and ankle joint axes (positive rotation by the right-hand rule: knee flexion "
+        "and ankle dorsiflexion).",
+        "",
+        "## State codes panel",
+        "",
+        "lock: 0 free, 1 armed, 2 locked, 3 fixed; heel/toe contact: 0 off, 1 on.",
+        "",
+        "## Time series",
+        "",
+        "Every series of a panel has its own colour; the legend names it (joint first). The gait's own "
+        "reference (gait angle, gait moment) is a series of its own next to the simulated one.",
+    ]
+    return "\n".join(lines)
+
+
+def _colour_name(state: str) -> str:
+    return {"FREE": "grey", "ARMED": "amber", "LOCKED": "red", "FIXED": "blue"}[state]
+
+
+def send_joint_axes(recorder: StrideRecorder, leg_model: LegModel, *, length: float = 0.16) -> None:
+    """Static arrows along the knee and ankle axes, centred on each joint, in its body's frame."""
+    m = leg_model.model
+    prefix = leg_model.prefix[0]
+    for j in JOINTS:
+        jid = m.joint(prefix + j).id
+        body = m.body(int(m.jnt_bodyid[jid])).name.removeprefix(prefix)
+        axis = np.asarray(m.jnt_axis[jid], dtype=float)
+        pos = np.asarray(m.jnt_pos[jid], dtype=float)
+        recorder.log_static(
+            recorder.paths.geom(body, f"{j}_axis"),
+            rr.Arrows3D(
+                origins=[pos - 0.5 * length * axis],
+                vectors=[length * axis],
+                colors=[_AXIS_COLOR],
+                radii=[0.003],
+                labels=[f"{j} axis"],
+                show_labels=False,
+            ),
+        )
+
+
+def send_follow_point(
+    recorder: StrideRecorder, hip: np.ndarray, *, period: float, stride_length: float
+) -> None:
+    """The point the 3D camera tracks: the hip's mean forward progression (a steady ``stride_length`` per
+    ``period``, so the camera glides instead of bobbing with the hip), at :data:`FOLLOW_HEIGHT`."""
+    x0 = float(np.mean(hip[:, 0] - stride_length * recorder.time / period))
+    x = x0 + stride_length * recorder.time / period
+    translation = np.stack([x, np.zeros_like(x), np.full_like(x, FOLLOW_HEIGHT)], axis=1)
+    path = recorder.paths.follow
+    # An invisible box the size of the leg: the camera frames what it tracks by the tracked entity's bounds.
+    recorder.log_static(
+        path,
+        rr.Boxes3D(half_sizes=[[0.5, 0.2, 0.55]], colors=[(0, 0, 0, 0)], fill_mode="solid"),
+    )
+    recorder.send(path, rr.Transform3D.columns(translation=translation))
+
+
+def send_markers(recorder: StrideRecorder, trace: StrideTrace, markers: Sequence[Any], strides: int) -> None:
+    """External time markers (``time`` since the start of the stride [s], ``label``) in every stride: a state
+    timeline whose state is the last marker passed, an event row, and a cross on each joint-angle panel."""
+    if not markers:
+        return
+    n = trace.time.size
+    p = recorder.paths
+    sample = lambda t: min(max(int(round(float(t) / trace.period * n)), 0), n - 1)  # noqa: E731
+    items = sorted(((sample(mk.time), str(mk.label)) for mk in markers), key=lambda item: item[0])
+    frames = np.array([s * n + k for s in range(strides) for k, _ in items], dtype=np.int64)
+    labels = [label for _ in range(strides) for _, label in items]
+    recorder.log_static(
+        p.markers,
+        rr.StateConfiguration(values=sorted(set(labels)), labels=sorted(set(labels))),
+    )
+    recorder.send(p.markers, rr.StateChange.columns(state=labels), frames=frames)
+    recorder.send(
+        f"{p.events}/markers",
+        rr.TextLog.columns(text=[f"{label} (stride {1 + int(f) // n})" for f, label in zip(frames, labels,
+                                                                                          strict=True)],
+                           level=["INFO"] * len(labels)),
+        frames=frames,
+    )
+    for j in JOINTS:
+        angle = np.degrees(trace.joint(j).angle)
+        path = p.series("angle", j, "markers")
+        recorder.log_static(path, rr.SeriesPoints(names=["gait-data events"], colors=[_MARKER_COLOR],
+                                                  markers=["cross"], marker_sizes=[6.0]))
+        recorder.send(path, rr.Scalars.columns(scalars=angle[frames % n]), frames=frames)
