@@ -26,9 +26,27 @@ log = logging.getLogger("mjleg")
 COMMANDS = (replay, check_lock, optimize, study, validate_dynamics)
 
 
+def version_text() -> str:
+    """``mjleg X (python Y, mujoco Z, numpy W)``: what ``--version`` prints."""
+    import platform
+    from importlib import metadata
+
+    from mjleg import __version__
+
+    libs = []
+    for dist in ("mujoco", "numpy", "scipy", "rerun-sdk"):
+        try:
+            libs.append(f"{dist} {metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            libs.append(f"{dist} not installed")
+    return f"mjleg {__version__} (python {platform.python_version()}, {', '.join(libs)})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument("--version", action="version", version=version_text(),
+                        help="print mjleg's version and those of the libraries it runs on, and exit")
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)

@@ -14,8 +14,15 @@ from mjleg.errors import MjlegError
 
 def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
     """The gait options; ``kinematics`` is the command's default kinematic mode."""
-    p.add_argument("--gait", type=Path, default=None,
-                   help="stride CSV (default: embedded Winter 2009 stride)")
+    p.add_argument("--gait", type=Path, default=None, metavar="CSV",
+                   help="stride CSV from heel contact to the next one (default: embedded Winter 2009 "
+                        "stride). Columns are named with their unit and sign: a time column time_s or "
+                        "percent_stride; knee_flexion_deg (or _rad, or knee_extension_*); "
+                        "ankle_dorsiflexion_deg (or _rad, or ankle_plantarflexion_*); knee and ankle "
+                        "moments, e.g. knee_extensor_moment_Nm and ankle_plantarflexor_moment_Nm (or "
+                        "flexor/dorsiflexor, or *_Nm_per_kg); thigh_angle_deg (or _rad); hip_x_m, hip_y_m. "
+                        "'# subject_mass_kg = ...' and '# toe_off_percent = ...' lines are read as "
+                        "metadata (docs/model.md)")
     p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
     p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
@@ -35,7 +42,25 @@ def add_design_args(p: argparse.ArgumentParser) -> None:
                    help="design file (TOML or JSON with [knee] and [ankle] tables; "
                         "default: built-in LPS design)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
-                   help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
+                   help="override one design parameter in SI units (stiffness N·m/rad, angles rad, not "
+                        "degrees), e.g. --set ankle.series_stiffness=800 or "
+                        "--set ankle.engagement_angle=-0.17 (-0.17 rad = -9.7 deg); repeatable; "
+                        "examples/design.toml lists every field")
+
+
+def add_strides_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strides", type=_positive_int, default=1, metavar="N",
+                   help="with --rrd: strides laid end to end in the recording (default 1)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
 
 
 def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait

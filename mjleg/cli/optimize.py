@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,9 @@ def add_parser(sub: Any) -> None:
                    help="weight of the peak electrical power [1/W]")
     p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
     p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
-                   help="override a parameter's bounds (SI units, rad), e.g. ankle.series_stiffness=200:2000")
+                   help="override a parameter's bounds in SI units (stiffness N·m/rad, angles rad, not "
+                        "degrees), e.g. ankle.series_stiffness=200:2000 or ankle.engagement_angle=-0.35:0.1 "
+                        "(-20 to 5.7 deg)")
     add_limits_args(p)
     p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
                    help="multiply a limit of the set, e.g. rms_torque=1.2 (repeatable)")
@@ -68,8 +71,10 @@ def format_optimisation(result: Any) -> str:
              f"  cost {result.cost:.6g} (objective {result.objective:.6g} = {p.energy_weight:g}/J x E "
              f"+ {p.power_weight:g}/W x P_peak)", "  parameters:"]
     for par in p.space.parameters:
-        lines.append(f"    {par.name:20s} {result.parameters[par.name]:12.5g} {par.unit:8s} "
-                     f"bounds [{par.low:g}, {par.high:g}]")
+        value = result.parameters[par.name]
+        deg = f" = {math.degrees(value):.1f} deg" if par.unit == "rad" else ""
+        lines.append(f"    {par.name:20s} {value:12.5g} {par.unit:8s} "
+                     f"bounds [{par.low:g}, {par.high:g}] {par.unit}{deg}")
     m = result.metrics
     lines.append(f"  electrical energy {m['electrical_energy']:.3f} J/stride, peak electrical power "
                  f"{m['peak_electrical_power']:.1f} W, joint work {m['joint_work']:.2f} J")

@@ -14,6 +14,7 @@ from mjleg.cli.common import (
     add_design_args,
     add_gait_args,
     add_limits_args,
+    add_strides_arg,
     gait_provenance,
     limits_from_args,
     load_design_from_args,
@@ -29,14 +30,35 @@ def add_parser(sub: Any) -> None:
     add_gait_args(p)
     add_limits_args(p, relax=True)
     p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
+    p.add_argument("--csv", type=Path, default=None,
+                   help="write the stride's trace as CSV here: one row per sample, the unit in every column "
+                        "name (angles in deg)")
     p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
     p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
+    add_strides_arg(p)
     p.add_argument("--spawn", action="store_true",
                    help="with --rrd: also spawn a Rerun viewer and stream the recording to it "
                         "(needs a display)")
     p.add_argument("--connect", default=None, metavar="URL",
                    help="with --rrd: also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     p.set_defaults(func=run)
+
+
+#: Legend of the abbreviations in the replay output (printed under the tables).
+ABBREVIATIONS = """\
+Abbreviations:
+  E_elec   electrical energy drawn by the motor per stride (negative: regenerated) [J]
+  E_mech   mechanical energy at the motor shaft per stride [J];  W_joint  net joint work of the gait [J]
+  p_e      motor electrical power [W];  tau  motor torque (RMS in mN·m);  w  motor speed [rad/s]
+  u        motor terminal voltage [V];  eta_g  gearhead efficiency at the total ratio N_red [-]
+  eta_s    ball-screw efficiency [-];  T_w  winding temperature, peak over the stride / allowed maximum [°C]
+  G_cap    boost-converter gain u_bus/u_cap [-];  u_batt  battery voltage [V];  u_ft  diode forward drop [V]
+  R_s      supply wiring resistance [ohm];  C  ultracapacitor capacitance [F];  u_cap  capacitor voltage [V]
+  E_batt   energy drawn from the battery per stride [J];  i_batt  battery current [A]
+  dumped   regenerated energy burnt in the brake resistors (no transfer) [J]
+  strides  strides integrated until the capacitor voltage repeats;  drift  its change over the last stride [V]
+  eff      net joint work / battery energy [%];  gamma k/a  peak driver gain |u_mot|/u_bus, knee/ankle [-]
+           (> 1: the driver cannot make the motor voltage from the bus)"""
 
 
 def replay_summary(trace: Any) -> dict[str, Any]:
@@ -132,17 +154,22 @@ def run(args: argparse.Namespace) -> int:
         f"plate; in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm "
         f"above the floor, in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
     print(format_replay_table(summary) + "\n" + contact_line + "\n\n" + format_energy_table(electrical)
-          + "\n\n" + format_verdicts(verdicts))
+          + "\n\n" + format_verdicts(verdicts) + "\n\n" + ABBREVIATIONS)
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")
+    if args.csv is not None:
+        from mjleg.sim.trace_csv import trace_csv
+
+        atomic_write_text(args.csv, trace_csv(trace))
+        print(f"trace written to {args.csv} ({trace.time.size} rows, one per sample)")
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(summary, indent=2))
         print(f"summary written to {args.json}")
     if args.rrd is not None:
         record = recorder()
         record(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
-               connect=args.connect)
+               connect=args.connect, strides=args.strides)
         print(f"recording written to {args.rrd}")
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -76,10 +77,17 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{case.key} seed {case.seed} {case.limits}: "
                                 f"{'ok' if case.result.feasible else 'infeasible'}")
             bar.update(1)
+            if done == total:
+                bar.set_postfix_str("optimisations done; simulating the supply (SEA, FSS, LPS: 1 ms rollouts "
+                                    "and the capacitor to its steady state)")
+                bar.refresh()
 
     result = run_study(gait, settings=settings, on_case=progress)
     if bar is not None:
         bar.close()
+    if not args.no_progress:
+        print(f"writing tables, figures (Fig. 8-11) and study.json to {args.out} ...", file=sys.stderr,
+              flush=True)
     written = write_report(result, args.out)
     print((Path(args.out) / "report.md").read_text(encoding="utf-8").split("## Why")[0])
     print(f"report written to {args.out} ({len(written)} files, {result.wall_time_s:.0f} s)")
