@@ -293,3 +293,108 @@ def test_notes_are_logged_per_path_in_every_stride(replay, tmp_path):
     assert {row[0] if isinstance(row, list) else row for row in level} == {"WARN"}
     t, _ = _column(store, "/events/foot", "TextLog:text")
     np.testing.assert_allclose(seconds(t), 0.1 + np.arange(STRIDES) * trace.period, atol=trace.timestep)
+
+
+def _blueprint_components(path) -> dict[str, dict[str, object]]:
+    """``{entity: {component: first value}}`` of the recording's blueprint store (static and temporal)."""
+    reader = RrdReader(path)
+    out: dict[str, dict[str, object]] = {}
+    for chunk in reader.store(store=reader.blueprints()[0]).stream():
+        rb = chunk.to_record_batch()
+        for name in rb.schema.names:
+            if ":" in name:
+                value = rb.column(name).to_pylist()[0]
+                out.setdefault(chunk.entity_path, {})[name] = value[0] if isinstance(value, list) else value
+    return out
+
+
+def test_recording_opens_paused_on_sim_time_with_every_plot_ranged_to_its_data(recording, replay):
+    """Read back from the .rrd: the time panel is paused on ``sim_time`` and each time-series panel's y-range
+    holds all of its data (joint angles: the panel titled "Joint angle")."""
+    _, _, trace, _ = replay
+    path, _ = recording
+    bp = _blueprint_components(path)
+    assert bp["/time_panel"]["TimePanelBlueprint:play_state"] == 1  # rerun.blueprint PlayState.Paused
+    assert bp["/time_panel"]["TimePanelBlueprint:timeline"] == TIMELINE_TIME
+    ranges = {e.removesuffix("/ScalarAxis"): v["ScalarAxis:range"] for e, v in bp.items()
+              if e.endswith("/ScalarAxis")}
+    names = {e: v["ViewBlueprint:display_name"] for e, v in bp.items() if "ViewBlueprint:display_name" in v}
+    assert len(ranges) >= 10
+    for lo, hi in ranges.values():
+        assert np.isfinite(lo) and np.isfinite(hi) and lo < hi
+    (angle_view,) = [e for e, n in names.items() if n == "Joint angle [deg]"]
+    lo, hi = ranges[angle_view]
+    angles = np.degrees(np.concatenate([trace.knee.angle, trace.ankle.angle, trace.knee.reference_angle,
+                                        trace.ankle.reference_angle]))
+    assert lo <= angles.min() and hi >= angles.max()
+    assert hi - lo < 1.5 * (angles.max() - angles.min())  # the data fill the panel, not a default ±1
+    legends = [v["PlotLegend:corner"] for e, v in bp.items() if e.endswith("/PlotLegend")]
+    assert legends and all(c in (1, 2, 3, 4) for c in legends)
+
+
+def test_panel_range_puts_the_legend_in_a_corner_the_data_leave_free():
+    from mjleg.viz.layout import panel_range
+
+    t = np.linspace(0.0, 1.0, 200)
+    rising = 10.0 * t  # low on the left, high on the right: left-top and right-bottom are free
+    (lo, hi), corner = panel_range([rising])
+    assert lo < 0.0 < 10.0 < hi and corner in ("LeftTop", "RightBottom")
+    hump = np.sin(np.pi * t)  # crosses every corner band at the ends? no: zero at both ends, top free
+    (lo, hi), corner = panel_range([hump, -hump])  # fills top and bottom: room is made above the data
+    assert corner == "RightTop" and hi > 1.0 + 0.3
+    assert panel_range([np.full(10, 3.0)])[0][0] < 3.0 < panel_range([np.full(10, 3.0)])[0][1]
+
+
+def test_series_of_a_panel_have_distinct_colours_and_the_colour_key_is_recorded(recording):
+    path, store = recording
+    p = EntityPaths()
+    colours = {}
+    for j in ("knee", "ankle"):
+        for name in ("series", "parallel", "limit"):
+            entity = f"/{p.series('spring', j, name)}"
+            if entity in set(store.schema().entity_paths()):
+                _, c = _column(store, entity, "SeriesLines:colors")
+                colours[entity] = c[0] if not isinstance(c[0], list) else c[0][0]
+    assert len(colours) >= 4 and len(set(colours.values())) == len(colours)
+    _, key = _column_static(store, f"/{p.legend}", "TextDocument:text")
+    assert "locked" in key and "armed" in key and "joint axes" in key
+
+
+def test_check_lock_recording_has_verdict_criteria_markers_and_each_event_once(replay, tmp_path):
+    from mjleg.checks.lock_timing import (
+        check_lock,
+        rerun_check_markdown,
+        rerun_entries,
+        rerun_markers,
+    )
+
+    design, gait, _, _ = replay
+    report = check_lock(design, gait, shifts_ms=())
+    out = record_stride(
+        tmp_path / "check.rrd", report.trace, design=design, gait=gait, strides=STRIDES,
+        notes=rerun_entries(report), markers=rerun_markers(report),
+        check_markdown=rerun_check_markdown(report), title="mjleg check-lock (PASS)",
+    )
+    store = RrdReader(out).store()
+    p = EntityPaths()
+    _, doc = _column_static(store, f"/{p.check}", "TextDocument:text")
+    assert ("PASS" in doc) == report.passed and "| criterion |" in doc
+    for c in report.criteria:
+        assert c.name in doc
+    _, meta = _column_static(store, f"/{p.meta}", "TextDocument:text")
+    assert meta.startswith("# mjleg check-lock")
+    lock_rows = 0
+    for entity in store.schema().entity_paths():
+        if entity.startswith(f"/{p.events}"):
+            _, text = _column(store, entity, "TextLog:text")
+            own = entity.startswith(f"/{p.events}/lock")
+            lines = [row[0] if isinstance(row, list) else row for row in text]
+            lock_rows += sum(1 for line in lines if own or " lock " in line)
+    assert lock_rows == STRIDES * len(report.transitions)
+    t, states = _column(store, f"/{p.markers}", "StateChange:state")
+    labels = [row[0] for row in states]
+    data_events = [e for e in report.foot_events if e.data is not None]
+    assert len(labels) == STRIDES * len(data_events) and all("(gait data)" in s for s in labels)
+    seconds = t.astype("timedelta64[ns]").astype(np.int64) * 1e-9
+    np.testing.assert_allclose(sorted(seconds)[: len(data_events)], sorted(e.data for e in data_events),
+                               atol=report.trace.timestep)

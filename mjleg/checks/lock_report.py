@@ -268,3 +268,61 @@ def rerun_entries(report: LockCheckReport) -> tuple[RerunEntry, ...]:
         for c in report.failed
     ]
     return tuple(sorted(out, key=lambda r: r.time))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RerunMarker:
+    """A time marker for a Rerun recording: an event of the gait data itself (not of the simulation).
+
+    Attributes:
+        time: time since the start of the stride [s].
+        label: e.g. ``"toe-off (gait data)"``.
+    """
+
+    time: float
+    label: str
+
+
+def rerun_markers(report: LockCheckReport) -> tuple[RerunMarker, ...]:
+    """The gait data's own foot events (the times the check compares the MuJoCo contact with)."""
+    return tuple(
+        RerunMarker(time=e.data, label=f"{e.name} (gait data)")
+        for e in report.foot_events
+        if e.data is not None
+    )
+
+
+def _fmt_value(v: float | None, unit: str) -> str:
+    return "-" if v is None else f"{v:.4g} {unit}".strip()
+
+
+def rerun_check_markdown(report: LockCheckReport) -> str:
+    """Markdown of the verdict, the criteria table and the foot events (the recording's "Check result")."""
+    failed = ", ".join(criterion_key(c) for c in report.failed)
+    verdict = "**PASS**: every applicable criterion holds" if report.passed else f"**FAIL**: {failed}"
+    lines = [
+        f"# check-lock: {'PASS' if report.passed else 'FAIL'}",
+        "",
+        verdict,
+        "",
+        f"knee {report.configs['knee']}, ankle {report.configs['ankle']}; stride {report.period:.3f} s, "
+        f"timestep {1e3 * report.timestep:g} ms. The gait data's own heel contact and toe-off are the "
+        "markers on the joint-angle panel and the `gait_data_events` state timeline.",
+        "",
+        "## Criteria",
+        "",
+        "| joint | criterion | result | value | threshold | detail |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in report.criteria:
+        result = {True: "pass", False: "**FAIL**", None: "n/a"}[c.passed]
+        threshold = "-" if c.threshold is None else f"{c.relation} {_fmt_value(c.threshold, c.unit)}"
+        lines.append(f"| {c.joint} | {c.name} | {result} | {_fmt_value(c.value, c.unit)} | {threshold} | "
+                     f"{c.detail} |")
+    lines += ["", "## Foot events: MuJoCo contact vs gait data", "",
+              "| event | MuJoCo [% stride] | gait data [% stride] | offset [ms] |", "|---|---|---|---|"]
+    pct = lambda t: "-" if t is None else f"{100 * t / report.period:.1f}"  # noqa: E731
+    for e in report.foot_events:
+        offset = "-" if e.offset is None else f"{1e3 * e.offset:+.1f}"
+        lines.append(f"| {e.name} | {pct(e.simulated)} | {pct(e.data)} | {offset} |")
+    return "\n".join(lines)

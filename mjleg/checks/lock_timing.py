@@ -45,7 +45,15 @@ from mjleg.checks.lock_criteria import (
     lock_transitions,
     stride_energy,
 )
-from mjleg.checks.lock_report import RerunEntry, format_report, report_dict, rerun_entries
+from mjleg.checks.lock_report import (
+    RerunEntry,
+    RerunMarker,
+    format_report,
+    report_dict,
+    rerun_check_markdown,
+    rerun_entries,
+    rerun_markers,
+)
 from mjleg.checks.lock_types import (
     ArmingWindow,
     CheckLockSettings,
@@ -83,6 +91,9 @@ __all__ = [
     "lock_transitions",
     "report_dict",
     "rerun_entries",
+    "RerunMarker",
+    "rerun_check_markdown",
+    "rerun_markers",
     "shift_heel_contact",
     "stride_energy",
 ]

@@ -13,6 +13,7 @@ from mjleg.cli.common import (
     add_design_args,
     add_gait_args,
     add_limits_args,
+    add_strides_arg,
     limits_from_args,
     load_design_from_args,
     load_gait_from_args,
@@ -31,7 +32,9 @@ def add_parser(sub: Any) -> None:
     add_limits_args(p, relax=True)
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--rrd", type=Path, default=None,
-                   help="write a Rerun recording of the checked stride with the check's events here")
+                   help="write a Rerun recording of the checked stride here, with the verdict, the "
+                        "criteria and the gait data's own contact events as markers")
+    add_strides_arg(p)
     p.add_argument("--shift-ms", type=float, default=10.0,
                    help="rerun with the heel-contact signal advanced and delayed by this [ms] "
                         "(default 10; 0: off)")
@@ -75,9 +78,11 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(report_dict(report), indent=2, allow_nan=False))
         print(f"report written to {args.json}")
     if args.rrd is not None:
-        from mjleg.checks.lock_timing import rerun_entries
+        from mjleg.checks.lock_timing import rerun_check_markdown, rerun_entries, rerun_markers
 
         record = recorder()
-        record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report))
+        record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report),
+               markers=rerun_markers(report), check_markdown=rerun_check_markdown(report),
+               title=f"mjleg check-lock ({'PASS' if report.passed else 'FAIL'})", strides=args.strides)
         print(f"recording written to {args.rrd}")
     return 0 if report.passed else 1
