@@ -327,22 +327,24 @@ def test_recording_opens_paused_on_sim_time_with_every_plot_ranged_to_its_data(r
     angles = np.degrees(np.concatenate([trace.knee.angle, trace.ankle.angle, trace.knee.reference_angle,
                                         trace.ankle.reference_angle]))
     assert lo <= angles.min() and hi >= angles.max()
-    assert hi - lo < 1.5 * (angles.max() - angles.min())  # the data fill the panel, not a default ±1
-    legends = [v["PlotLegend:corner"] for e, v in bp.items() if e.endswith("/PlotLegend")]
-    assert legends and all(c in (1, 2, 3, 4) for c in legends)
+    assert hi - lo < 2.0 * (angles.max() - angles.min())  # data and legend fill the panel, not a default ±1
 
 
-def test_panel_range_puts_the_legend_in_a_corner_the_data_leave_free():
-    from mjleg.viz.layout import panel_range
+def test_panel_range_leaves_the_legend_corner_free():
+    """The viewer draws the legend bottom left: a curve through that corner gets room made below it."""
+    from mjleg.viz.layout import LEGEND_CORNER, panel_range
 
     t = np.linspace(0.0, 1.0, 200)
-    rising = 10.0 * t  # low on the left, high on the right: left-top and right-bottom are free
+    rising = 10.0 * t  # starts low on the left: through the legend corner
     (lo, hi), corner = panel_range([rising])
-    assert lo < 0.0 < 10.0 < hi and corner in ("LeftTop", "RightBottom")
-    hump = np.sin(np.pi * t)  # crosses every corner band at the ends? no: zero at both ends, top free
-    (lo, hi), corner = panel_range([hump, -hump])  # fills top and bottom: room is made above the data
-    assert corner == "RightTop" and hi > 1.0 + 0.3
-    assert panel_range([np.full(10, 3.0)])[0][0] < 3.0 < panel_range([np.full(10, 3.0)])[0][1]
+    assert corner == LEGEND_CORNER == "LeftBottom"
+    legend_top = lo + (0.08 + 0.04) * (hi - lo)
+    assert legend_top <= 0.0 and hi > 10.0  # the legend ends below the lowest value of the curve
+    falling = 10.0 - rising  # starts high: the corner is free, the range is the data's with a margin
+    (lo, hi), _ = panel_range([falling])
+    assert lo == pytest.approx(-0.6) and hi == pytest.approx(10.6)
+    (lo, hi), _ = panel_range([np.full(10, 3.0)])
+    assert lo < 3.0 < hi
 
 
 def test_series_of_a_panel_have_distinct_colours_and_the_colour_key_is_recorded(recording):
@@ -358,6 +360,8 @@ def test_series_of_a_panel_have_distinct_colours_and_the_colour_key_is_recorded(
     assert len(colours) >= 4 and len(set(colours.values())) == len(colours)
     _, key = _column_static(store, f"/{p.legend}", "TextDocument:text")
     assert "locked" in key and "armed" in key and "joint axes" in key
+    _, meta = _column_static(store, f"/{p.meta}", "TextDocument:text")
+    assert "## Colour key" in meta
 
 
 def test_check_lock_recording_has_verdict_criteria_markers_and_each_event_once(replay, tmp_path):

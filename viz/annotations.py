@@ -51,12 +51,13 @@ def _hex(rgba: tuple[int, int, int, int]) -> str:
     return "#{:02x}{:02x}{:02x}".format(*rgba[:3])
 
 
-def colour_key_markdown() -> str:
-    """Markdown colour key of the 3D scene and the state codes."""
+def colour_key_markdown(*, level: int = 1) -> str:
+    """Markdown colour key of the 3D scene and the state codes, its title a heading of ``level``."""
+    h, sub = "#" * level, "#" * (level + 1)
     lines = [
-        "# Colour key",
+        f"{h} Colour key",
         "",
-        "## 3D scene",
+        f"{sub} 3D scene",
         "",
         "Zig-zag springs and carriage arms take the colour of their joint's lock state (the spring's label "
         "names it; the spring gets thicker with its load):",
@@ -73,14 +74,16 @@ def colour_key_markdown() -> str:
         "Black arrows: the knee and ankle joint axes (positive rotation by the right-hand rule: knee flexion "
         "and ankle dorsiflexion).",
         "",
-        "## State codes panel",
+        f"{sub} State codes",
         "",
-        "lock: 0 free, 1 armed, 2 locked, 3 fixed; heel/toe contact: 0 off, 1 on.",
+        "`plots/state_code` (no panel; the state timeline shows the states by name): lock 0 free, 1 armed, "
+        "2 locked, 3 fixed; heel/toe contact 0 off, 1 on.",
         "",
-        "## Time series",
+        f"{sub} Time series",
         "",
-        "Every series of a panel has its own colour; the legend names it (joint first). The gait's own "
-        "reference (gait angle, gait moment) is a series of its own next to the simulated one.",
+        "Every series of a panel has its own colour; the legend (bottom left, below the curves) names it, "
+        "joint first. The gait's own reference (gait angle, gait moment) is a series next to the simulated "
+        "one. Crosses on the joint-angle panel (check-lock): the gait data's own heel contact and toe-off.",
     ]
     return "\n".join(lines)
 

@@ -1,12 +1,11 @@
-"""Default Rerun blueprint of an mjleg recording: the 3D leg, one time-series panel per physical quantity and
-joint, the state timeline, the event log, the colour key and the metadata document (rerun-sdk 0.41
+"""Default Rerun blueprint of an mjleg recording: the 3D leg, one time-series panel per physical quantity,
+the state timeline, the event log and the metadata document with the colour key (rerun-sdk 0.41
 ``rerun.blueprint`` API).
 
 The recording opens **paused** at the start of its ``sim_time`` timeline, the first recorded heel contact
 (0 % of the stride): the 0.41 blueprint sets the play state (``TimePanel(play_state=...)``) but has no
 initial time cursor, and the viewer then places the cursor at the start of the timeline. Every time-series
-panel has its y-range set to its data (:func:`panel_range`) with room left for the legend in a corner the
-curves do not cross.
+panel has its y-range set to its data (:func:`panel_range`) with room left for the legend below the curves.
 """
 
 from __future__ import annotations
@@ -24,7 +23,8 @@ __all__ = ["OPENING_PLAY_STATE", "Panel", "default_blueprint", "panel_range"]
 #: Play state the recording opens in.
 OPENING_PLAY_STATE = "paused"
 _TABS = ("Mechanics", "Motor", "Energy", "Supply")
-_CORNERS = ("RightTop", "LeftTop", "RightBottom", "LeftBottom")
+#: Corner of a time-series panel where the 0.41 viewer draws the legend (no ``PlotLegend`` is sent).
+LEGEND_CORNER = "LeftBottom"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -36,7 +36,7 @@ class Panel:
         title: panel title with the unit.
         tab: tab of the right-hand side the panel goes into (``"Events"``: the lower-left tabs).
         y_range: (low, high) of the y-axis [unit of the panel].
-        legend_corner: ``"RightTop"``, ``"LeftTop"``, ``"RightBottom"`` or ``"LeftBottom"``.
+        legend_corner: where the legend is drawn (:data:`LEGEND_CORNER`).
     """
 
     origin: str
@@ -47,39 +47,35 @@ class Panel:
 
 
 def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[tuple[float, float], str]:
-    """Y-range and legend corner of a panel showing ``series`` (each ``(m,)``, the same time grid).
+    """Y-range of a panel showing ``series`` (each ``(m,)``, the same time grid), with room for the legend.
 
-    The range is the data's with ``margin`` of its span on each side. The legend (about 0.1 of the height per
-    series, 0.3 of the width) goes in the first corner the curves stay out of; when every corner is crossed,
-    the top of the range is raised to make room above the data and the legend goes top right (``"RightTop"``).
+    The range is the data's with ``margin`` of its span on each side. The 0.41 viewer draws a panel's legend
+    in its left-bottom corner (:data:`LEGEND_CORNER`; a ``PlotLegend`` per view would move it, but adds a
+    blueprint chunk per panel, and a larger blueprint makes the viewer slower to open the file). The legend
+    takes about 0.08 of the height per series and 0.3 of the width; when a curve crosses that corner, the
+    bottom of the range is lowered so the legend sits under the data.
 
     Returns:
-        ``((low, high), corner)``.
+        ``((low, high), corner)``; the corner is always :data:`LEGEND_CORNER`.
     """
     values = [np.asarray(v, dtype=float) for v in series if np.size(v)]
     finite = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.zeros(0)
     if finite.size == 0:
-        return (-1.0, 1.0), "RightTop"
+        return (-1.0, 1.0), LEGEND_CORNER
     lo, hi = float(finite.min()), float(finite.max())
     span = hi - lo
     if span <= 1e-12 * max(1.0, abs(hi)):
         pad = max(abs(hi) * 0.1, 0.5)
-        return (lo - pad, hi + pad), "RightTop"
+        return (lo - pad, hi + pad), LEGEND_CORNER
     lo, hi = lo - margin * span, hi + margin * span
-    legend_h = min(0.12 * len(values) + 0.04, 0.6)
+    legend_h = min(0.08 * len(values) + 0.04, 0.5)
     m = values[0].size
-    edge = max(1, int(0.3 * m))
-    for corner in _CORNERS:
-        cols = slice(m - edge, m) if corner.startswith("Right") else slice(0, edge)
-        if corner.endswith("Top"):
-            band = (hi - legend_h * (hi - lo), hi)
-        else:
-            band = (lo, lo + legend_h * (hi - lo))
-        crossed = any(np.any((v[cols] >= band[0]) & (v[cols] <= band[1])) for v in values if v.size == m)
-        if not crossed:
-            return (lo, hi), corner
-    top = hi + legend_h / (1.0 - legend_h) * (hi - lo)
-    return (lo, top), "RightTop"
+    cols = slice(0, max(1, int(0.3 * m)))
+    band = (lo, lo + legend_h * (hi - lo))
+    crossed = any(np.any((v[cols] >= band[0]) & (v[cols] <= band[1])) for v in values if v.size == m)
+    if crossed:
+        lo -= legend_h / (1.0 - legend_h) * (hi - lo)
+    return (lo, hi), LEGEND_CORNER
 
 
 def default_blueprint(
@@ -108,7 +104,7 @@ def default_blueprint(
     hx = hip_start[0]
     view3d = rrb.Spatial3DView(
         origin=paths.world,
-        name="Leg (3D), side view from the right; colours: see the Colour key tab",
+        name="Leg (3D), side view from the right; colour key: Recording metadata tab",
         background=[245, 245, 248, 255],
         line_grid=rrb.LineGrid3D(visible=False),
         # Side view from the subject's right (−y), slightly from the front and above so the joint axes show,
@@ -126,7 +122,6 @@ def default_blueprint(
             origin=panel.origin,
             name=panel.title,
             axis_y=rrb.ScalarAxis(range=(float(panel.y_range[0]), float(panel.y_range[1]))),
-            plot_legend=rrb.PlotLegend(corner=panel.legend_corner, visible=True),
         )
 
     lower_tabs = []
@@ -135,7 +130,6 @@ def default_blueprint(
     lower_tabs += [
         rrb.StateTimelineView(origin=paths.state, name="State timeline"),
         rrb.TextLogView(origin=paths.events, name="Events"),
-        rrb.TextDocumentView(origin=paths.legend, name="Colour key"),
         rrb.TextDocumentView(origin=paths.meta, name="Recording metadata"),
     ]
     lower = rrb.Tabs(*lower_tabs, active_tab=0)

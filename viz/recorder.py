@@ -456,6 +456,8 @@ def _metadata_markdown(
         "",
         f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride).",
         "",
+        colour_key_markdown(level=2),
+        "",
         f"* strides recorded: **{strides}** × {trace.time.size} samples (Δt = {trace.timestep * 1e3:.3f} ms, "
         f"period {trace.period:.3f} s); rollout reached the periodic state after {trace.strides_run} strides "
         f"(residual {trace.periodicity_residual:.2e} N·m)",
