@@ -390,8 +390,8 @@ def identical_designs_note(result: StudyResult) -> str:
                 worst.append(min(violated, key=lambda k: k.relative_margin).name)
         s = result.settings
         reason = (
-            f"every optimisation starts from the same seeded swarm ({_seeds_text(s)}, {s.swarm_size} particles "
-            f"x {s.iterations} iterations), so the candidate designs are the same for every motor"
+            f"every optimisation starts from the same seeded swarm ({_seeds_text(s)}, {s.swarm_size} "
+            f"particles x {s.iterations} iterations), so the candidate designs are the same for every motor"
         )
         if len(worst) == len(cases):
             reason += (
