@@ -3,15 +3,20 @@ external time markers (e.g. the gait data's own heel contact and toe-off)."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rerun as rr
 
+from mjleg.params import LegDesign
+from mjleg.sim.gait import Gait
 from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegModel
 from mjleg.sim.trace import StrideTrace
+
+from .paths import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME
 
 if TYPE_CHECKING:
     from .recorder import StrideRecorder
@@ -20,6 +25,7 @@ __all__ = [
     "CONTACT_COLORS",
     "LOCK_COLORS",
     "colour_key_markdown",
+    "metadata_markdown",
     "send_follow_point",
     "send_joint_axes",
     "send_markers",
@@ -160,3 +166,53 @@ def send_markers(recorder: StrideRecorder, trace: StrideTrace, markers: Sequence
         recorder.log_static(path, rr.SeriesPoints(names=["gait-data events"], colors=[_MARKER_COLOR],
                                                   markers=["cross"], marker_sizes=[6.0]))
         recorder.send(path, rr.Scalars.columns(scalars=angle[frames % n]), frames=frames)
+
+
+def metadata_markdown(
+    trace: StrideTrace,
+    design: LegDesign,
+    gait: Gait,
+    motors: dict[str, Any],
+    strides: int,
+    versions: dict[str, str],
+    series: Sequence[str],
+    *,
+    title: str,
+) -> str:
+    """The recording's metadata document: opening time, the colour key, strides, gait, versions, timelines,
+    units, design, motors and the list of series."""
+    lines = [
+        f"# {title}",
+        "",
+        f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride).",
+        "",
+        colour_key_markdown(level=2),
+        "",
+        f"* strides recorded: **{strides}** × {trace.time.size} samples (Δt = {trace.timestep * 1e3:.3f} ms, "
+        f"period {trace.period:.3f} s); rollout reached the periodic state after {trace.strides_run} strides "
+        f"(residual {trace.periodicity_residual:.2e} N·m)",
+        f"* gait source: `{gait.source}` (stride length {gait.stride_length:.3f} m)",
+        "* versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
+        f"* timelines: `{TIMELINE_TIME}` (s, continuous over the strides), "
+        f"`{TIMELINE_FRAME}` (sample index), "
+        f"`{TIMELINE_PERCENT}` (percent of stride × 100, cumulative: 10000 = one stride)",
+        "* units: SI, angles in degrees in the plots; signs as in `mjleg.sim.trace` (knee flexion / ankle "
+        "dorsiflexion positive, torques along the positive joint angle)",
+        "",
+        "## Design",
+        "",
+        "```json",
+        json.dumps(design.to_dict(), indent=2),
+        "```",
+        "",
+        "## Motors",
+        "",
+        "```json",
+        json.dumps(motors, indent=2, default=str),
+        "```",
+        "",
+        "## Time series in this recording",
+        "",
+        *(f"* `{s}`" for s in series),
+    ]
+    return "\n".join(lines)

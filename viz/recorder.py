@@ -54,6 +54,7 @@ from .annotations import (
     CONTACT_COLORS,
     LOCK_COLORS,
     colour_key_markdown,
+    metadata_markdown,
     send_joint_axes,
     send_markers,
 )
@@ -440,54 +441,6 @@ def _floor(
     )
 
 
-def _metadata_markdown(
-    trace: StrideTrace,
-    design: LegDesign,
-    gait: Gait,
-    motors: dict[str, Any],
-    strides: int,
-    versions: dict[str, str],
-    series: Sequence[str],
-    *,
-    title: str,
-) -> str:
-    lines = [
-        f"# {title}",
-        "",
-        f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride).",
-        "",
-        colour_key_markdown(level=2),
-        "",
-        f"* strides recorded: **{strides}** × {trace.time.size} samples (Δt = {trace.timestep * 1e3:.3f} ms, "
-        f"period {trace.period:.3f} s); rollout reached the periodic state after {trace.strides_run} strides "
-        f"(residual {trace.periodicity_residual:.2e} N·m)",
-        f"* gait source: `{gait.source}` (stride length {gait.stride_length:.3f} m)",
-        "* versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
-        f"* timelines: `{TIMELINE_TIME}` (s, continuous over the strides), "
-        f"`{TIMELINE_FRAME}` (sample index), "
-        f"`{TIMELINE_PERCENT}` (percent of stride × 100, cumulative: 10000 = one stride)",
-        "* units: SI, angles in degrees in the plots; signs as in `mjleg.sim.trace` (knee flexion / ankle "
-        "dorsiflexion positive, torques along the positive joint angle)",
-        "",
-        "## Design",
-        "",
-        "```json",
-        json.dumps(design.to_dict(), indent=2),
-        "```",
-        "",
-        "## Motors",
-        "",
-        "```json",
-        json.dumps(motors, indent=2, default=str),
-        "```",
-        "",
-        "## Time series in this recording",
-        "",
-        *(f"* `{s}`" for s in series),
-    ]
-    return "\n".join(lines)
-
-
 def record_stride(
     path: str | os.PathLike[str],
     trace: StrideTrace,
@@ -646,7 +599,7 @@ def record_stride(
         recorder.log_static(
             p.meta,
             rr.TextDocument(
-                _metadata_markdown(trace, design, gait, motors, strides, versions, series, title=title),
+                metadata_markdown(trace, design, gait, motors, strides, versions, series, title=title),
                 media_type="text/markdown",
             ),
         )
