@@ -139,7 +139,8 @@ def send_follow_point(
 
 def send_markers(recorder: StrideRecorder, trace: StrideTrace, markers: Sequence[Any], strides: int) -> None:
     """External time markers (``time`` since the start of the stride [s], ``label``) in every stride: a state
-    timeline whose state is the last marker passed, an event row, and a cross on each joint-angle panel."""
+    timeline whose state is the last marker passed and a cross on each joint-angle panel (the event log
+    already lists the gait data's force-plate events)."""
     if not markers:
         return
     n = trace.time.size
@@ -153,13 +154,6 @@ def send_markers(recorder: StrideRecorder, trace: StrideTrace, markers: Sequence
         rr.StateConfiguration(values=sorted(set(labels)), labels=sorted(set(labels))),
     )
     recorder.send(p.markers, rr.StateChange.columns(state=labels), frames=frames)
-    recorder.send(
-        f"{p.events}/markers",
-        rr.TextLog.columns(text=[f"{label} (stride {1 + int(f) // n})" for f, label in zip(frames, labels,
-                                                                                          strict=True)],
-                           level=["INFO"] * len(labels)),
-        frames=frames,
-    )
     for j in JOINTS:
         angle = np.degrees(trace.joint(j).angle)
         path = p.series("angle", j, "markers")
