@@ -30,9 +30,13 @@ def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config"
 
 def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
     """The gait, scaling and rollout flags; ``kinematics`` is the command's default kinematic mode."""
-    p.add_argument("--gait", type=Path, default=None,
-                   help="stride CSV (default: embedded Winter 2009 stride; columns: docs/configuration.md "
-                        "and mjleg replay --help)")
+    p.add_argument("--gait", type=Path, default=None, metavar="CSV",
+                   help="stride CSV from heel contact to the next one (default: embedded Winter 2009 "
+                        "stride); its columns are named with their unit and sign, e.g. time_s or "
+                        "percent_stride, knee_flexion_deg, ankle_dorsiflexion_deg, moments in N·m or "
+                        "N·m/kg, thigh_angle_deg, hip_x_m, hip_y_m; the full list of columns and '# key = "
+                        "value' header lines is at the end of mjleg replay --help and in "
+                        "docs/configuration.md")
     p.add_argument("--mass", type=float, default=None, help="subject mass [kg] (default 75)")
     p.add_argument("--period", type=float, default=None, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
@@ -60,6 +64,21 @@ def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
                        help="multiply a limit of the set by FACTOR >= 1, e.g. rms_torque=1.2 (repeatable)")
         p.add_argument("--supply-voltage", type=float, default=None,
                        help="bus voltage limit [V] (default: [supply] battery_voltage_V, 24)")
+
+
+def add_strides_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strides", type=_positive_int, default=1, metavar="N",
+                   help="with --rrd: strides laid end to end in the recording (default 1)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
 
 
 def apply_limit_flags(cfg: Any, args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
@@ -108,7 +127,10 @@ def add_design_args(p: argparse.ArgumentParser) -> None:
                    help="design file (TOML or JSON with [knee] and [ankle] tables; "
                         "default: the --config file's [knee]/[ankle], else the built-in LPS design)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
-                   help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
+                   help="override one design parameter in SI units (stiffness N·m/rad, angles rad, not "
+                        "degrees), e.g. --set ankle.series_stiffness=800 or "
+                        "--set ankle.engagement_angle=-0.17 (-0.17 rad = -9.7 deg); repeatable; "
+                        "examples/design.toml lists every field")
 
 
 def parse_value(text: str) -> Any:
