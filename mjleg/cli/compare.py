@@ -14,7 +14,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, load_gait_from_args
+from mjleg.cli.common import add_config_args, add_gait_args, resolve_config
 from mjleg.errors import MjlegError
 
 #: Units of the design fields.
@@ -71,6 +71,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--simulate", action="store_true",
                    help="also replay both designs on the gait and compare energy, peaks and supply")
     p.add_argument("--all", action="store_true", help="list unchanged parameters too")
+    add_config_args(p)
     add_gait_args(p)
     p.set_defaults(func=run)
 
@@ -148,12 +149,14 @@ def simulated_rows(a: CompareInput, b: CompareInput, args: argparse.Namespace) -
     from mjleg.electrical.energy import run_electrical, summary_dict
     from mjleg.sim.rollout import simulate_design
 
-    gait = load_gait_from_args(args)
+    config = resolve_config(args, "replay")
+    gait = config.load_gait()
     figures = []
     for side in (a, b):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            trace = simulate_design(side.design, gait, timestep=args.timestep)
+            trace = simulate_design(side.design, gait, timestep=config.rollout.timestep,
+                                    catalogue=config.catalogue())
             summary = summary_dict(run_electrical(trace, side.design))
         energy, supply = summary["energy"], summary["supply"]["with_transfer"]
         f = {}

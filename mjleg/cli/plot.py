@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import add_design_args, add_gait_args, load_design_from_args, load_gait_from_args
+from mjleg.cli.common import add_config_args, add_design_args, add_gait_args, resolve_config
 
 #: Lock-state shading (state code → colour, label), the recording's colours.
 _LOCK_SHADES = {1: ("#f0aa1e", "armed"), 2: ("#d72828", "locked")}
@@ -23,6 +23,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("plot", help="PNG plot of one replayed stride (angles, torques, motor, power; "
                                     "no Rerun needed)")
     add_design_args(p)
+    add_config_args(p)
     add_gait_args(p)
     p.add_argument("--out", type=Path, required=True, help="PNG file to write")
     p.add_argument("--dpi", type=int, default=150, help="resolution [dots per inch] (default 150)")
@@ -89,9 +90,9 @@ def run(args: argparse.Namespace) -> int:
     from mjleg.files import atomic_write_bytes
     from mjleg.sim.rollout import simulate_design
 
-    gait = load_gait_from_args(args)
-    design = load_design_from_args(args)
-    trace = simulate_design(design, gait, timestep=args.timestep)
+    config = resolve_config(args, "replay")
+    gait, design = config.load_gait(), config.design
+    trace = simulate_design(design, gait, timestep=config.rollout.timestep, catalogue=config.catalogue())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         electrical = run_electrical(trace, design, stages=("drivetrain", "motor"))
