@@ -109,7 +109,7 @@ def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, 
     result, _, _ = report
     seen = {}
 
-    def fake_run_study(gait, *, settings, on_case=None):
+    def fake_run_study(gait, *, settings, on_case=None, **executor_and_store):
         seen["settings"] = settings
         return result
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
-from collections.abc import Sequence
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -137,3 +139,59 @@ def cpus() -> int:
         return max(len(os.sched_getaffinity(0)), 1)
     except AttributeError:  # not Linux
         return max(os.cpu_count() or 1, 1)
+
+
+def add_executor_args(p: argparse.ArgumentParser) -> None:
+    """``--cluster local:N`` / ``--scheduler ADDRESS``: run the tasks on Dask instead of the local pool."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--cluster", default=None, metavar="local:N",
+                   help="run the tasks on a Dask LocalCluster of N worker processes (needs mjleg[cluster])")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the tasks on an existing Dask cluster, e.g. tcp://head:8786 (docs/cluster.md)")
+
+
+def executor_from_args(args: argparse.Namespace):  # noqa: ANN201 - returns mjleg.search.executors.ExecutorSpec
+    from mjleg.search.executors import ExecutorSpec, import_distributed, parse_cluster
+
+    n = parse_cluster(args.cluster) if args.cluster is not None else None
+    spec = ExecutorSpec(workers=args.workers, scheduler=args.scheduler, cluster_workers=n)
+    if spec.kind == "dask":
+        import_distributed()  # a clear error before any work when the extra is missing
+        import logging
+
+        # distributed logs every connection at INFO (and shutdown races with tracebacks); show them with -vv
+        level = logging.DEBUG if getattr(args, "verbose", 0) >= 2 else logging.WARNING
+        logging.getLogger("distributed").setLevel(level)
+    return spec
+
+
+@contextlib.contextmanager
+def progress_bar(*, total: int, desc: str, unit: str, enabled: bool) -> Iterator[Callable[..., None]]:
+    """A tqdm bar (with ETA) as ``step(n=1, postfix=None, total=None)`` (``total``: the bar grows to it when
+    more work turns up); closed on exit. ``enabled=False``: no bar."""
+    bar = None
+    if enabled:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True)
+
+    def step(n: int = 1, postfix: str | None = None, total: int | None = None) -> None:
+        if bar is not None:
+            if total is not None and total > bar.total:
+                bar.total = total
+            if postfix is not None:
+                bar.set_postfix_str(postfix)
+            bar.update(n)
+
+    try:
+        yield step
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def interrupted(store: Any, what: str) -> int:
+    """Say what an interrupted task run kept (``store``: a TaskStore) and how to resume; exit code 130."""
+    print(f"mjleg: interrupted; {len(store.keys())} finished {what} kept in {store.folder}, rerun the same "
+          "command with --resume", file=sys.stderr)
+    return 130

@@ -9,13 +9,19 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
+    add_executor_args,
     add_gait_args,
     add_limits_args,
     cpus,
+    executor_from_args,
     gait_provenance,
+    interrupted,
     load_gait_from_args,
     parse_relax,
+    progress_bar,
 )
+from mjleg.errors import MjlegError
+from mjleg.files import atomic_write_text
 
 
 def add_parser(sub: Any) -> None:
@@ -28,6 +34,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--swarm", type=int, default=40, help="particles (default 40)")
     p.add_argument("--iterations", type=int, default=100, help="iterations (default 100)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
+    p.add_argument("--seeds", type=int, default=1, metavar="K",
+                   help="run the optimisation from K seeds (SEED, SEED+1, ...), one task each on the local "
+                        "pool or the cluster; the result file is the winning seed's, with every seed's "
+                        "figures and the spread under 'seeds' (default 1)")
     p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
     p.add_argument("--power-weight", type=float, default=0.01,
                    help="weight of the peak electrical power [1/W]")
@@ -47,6 +57,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--log", default=None, help="per-iteration JSON-lines log (default OUT.log.jsonl)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_executor_args(p)
     add_gait_args(p)
     p.set_defaults(func=run)
 
@@ -100,6 +111,9 @@ def run(args: argparse.Namespace) -> int:
                              supply_voltage=args.supply_voltage, relax=relax, timestep=args.timestep,
                              limits=args.limits)
                 for relax in stages]
+    executor = executor_from_args(args)
+    if args.seeds != 1 or executor.kind == "dask":
+        return _run_seeds(args, gait, problems, settings, executor, out)
     result = None
     for i, problem in enumerate(problems):
         suffix = "" if i == 0 else f".relax{i}"
@@ -136,9 +150,43 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result.message}\n  retrying with relaxation {problems[i + 1].relax}")
     assert result is not None
     print(format_optimisation(result))
-    from mjleg.files import atomic_write_text
-
     atomic_write_text(out, json.dumps({**result.to_dict(), "gait": gait_provenance(gait)}, indent=2,
                                       allow_nan=False))
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")
     return 0 if result.feasible else 1
+
+
+def _run_seeds(args: argparse.Namespace, gait: Any, problems: list[Any], settings: Any, executor: Any,
+               out: Path) -> int:
+    """``--seeds K`` (or a cluster): one task per seed, finished seeds kept in OUT.tasks for --resume."""
+    from mjleg.search.executors import TaskStore
+    from mjleg.search.seeds import optimise_seeds
+
+    if args.seeds < 1:
+        raise MjlegError(f"--seeds must be ≥ 1, got {args.seeds}")
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    store = TaskStore(out.with_name(out.name + ".tasks"))
+    try:
+        with progress_bar(total=len(seeds), desc=f"{args.joint} {args.config} {args.motor} seeds",
+                          unit="seed", enabled=not args.no_progress) as step:
+            multi = optimise_seeds(
+                problems, gait, settings=settings, seeds=seeds, executor=executor, store=store,
+                resume=args.resume,
+                on_seed=lambda run, done, total: step(1, f"seed {run.seed} cost {run.result.cost:.4g}"))
+    except KeyboardInterrupt:
+        return interrupted(store, "seeds")
+    print("  seed  feasible        cost   E_elec J/stride")
+    for r in multi.runs:
+        print(f"  {r.seed:4d}  {'yes' if r.result.feasible else 'no':8s} {r.result.cost:11.5g} "
+              f"{r.result.metrics['electrical_energy']:12.4f}")
+    best = multi.best
+    spread = multi.spread()
+    print(f"winning seed {best.seed} of {len(seeds)} ({spread['feasible_seeds']} feasible; objective "
+          f"min/median/max {spread['objective']['min']:.5g}/{spread['objective']['median']:.5g}/"
+          f"{spread['objective']['max']:.5g}; {multi.executor}"
+          + (f", {multi.resumed} seeds resumed" if multi.resumed else "") + ")")
+    print(format_optimisation(best.result))
+    payload = best.result.to_dict() | {"gait": gait_provenance(gait), "seeds": multi.to_dict()}
+    atomic_write_text(out, json.dumps(payload, indent=2, allow_nan=False))
+    print(f"result written to {out} (finished seeds in {store.folder})")
+    return 0 if best.result.feasible else 1

@@ -7,11 +7,15 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
+    add_executor_args,
     add_gait_args,
     add_limits_args,
     cpus,
+    executor_from_args,
+    interrupted,
     load_gait_from_args,
     parse_relax,
+    progress_bar,
 )
 
 
@@ -39,15 +43,21 @@ def add_parser(sub: Any) -> None:
                         "relaxation steps, e.g. gearhead_speed=1.5 (repeatable)")
     p.add_argument("--motor", dest="motors", action="append", default=[],
                    help="only this motor (repeatable; default EC30-4p, EC22-4p, BP3274-4p)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted study in --out: reuse its finished optimisations "
+                        "(OUT/tasks) and run only the others")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_executor_args(p)
     add_gait_args(p)
     p.set_defaults(func=run, timestep=None)  # None: the study's own default (1 ms; quick 2 ms)
 
 
 def run(args: argparse.Namespace) -> int:
+    from mjleg.search.executors import TaskStore
     from mjleg.search.study import StudySettings, quick_settings, run_study
     from mjleg.search.study_report import write_report
 
+    executor = executor_from_args(args)
     gait = load_gait_from_args(args)
     compare = () if args.compare_limits in ("none", args.limits) else (args.compare_limits,)
     over: dict[str, Any] = {"workers": args.workers, "seed": args.seed, "seeds": args.seeds,
@@ -63,23 +73,17 @@ def run(args: argparse.Namespace) -> int:
     relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
     if relax:
         settings = settings.relaxed(relax)
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
-                   dynamic_ncols=True)
-
-    def progress(case: Any, done: int, total: int) -> None:
-        if bar is not None:
-            bar.total = max(bar.total, total)
-            bar.set_postfix_str(f"{case.key} seed {case.seed} {case.limits}: "
-                                f"{'ok' if case.result.feasible else 'infeasible'}")
-            bar.update(1)
-
-    result = run_study(gait, settings=settings, on_case=progress)
-    if bar is not None:
-        bar.close()
+    store = TaskStore(Path(args.out) / "tasks")
+    try:
+        with progress_bar(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
+                          enabled=not args.no_progress) as step:
+            result = run_study(
+                gait, settings=settings, executor=executor, store=store, resume=args.resume,
+                on_case=lambda case, done, total: step(
+                    1, f"{case.key} seed {case.seed} {case.limits}: "
+                       f"{'ok' if case.result.feasible else 'infeasible'}", total=total))
+    except KeyboardInterrupt:
+        return interrupted(store, "optimisations")
     written = write_report(result, args.out)
     print((Path(args.out) / "report.md").read_text(encoding="utf-8").split("## Why")[0])
     print(f"report written to {args.out} ({len(written)} files, {result.wall_time_s:.0f} s)")

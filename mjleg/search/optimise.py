@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.electrical.feasibility import LIMIT_SETS, Verdict
-from mjleg.errors import MjlegError
+from mjleg.errors import MjlegError, OptimiseError
 from mjleg.files import atomic_write_text
 from mjleg.params import LegDesign
 from mjleg.search.evaluator import RolloutEvaluator
@@ -94,6 +94,7 @@ __all__ = [
     "joint_metrics",
     "make_problem",
     "optimise",
+    "optimise_relaxed",
     "parse_bound",
     "run_pso",
     "verdict",
@@ -343,3 +344,26 @@ def optimise(
         workers=ev.workers,
         trace=trace if keep_trace else None,
     )
+
+
+def optimise_relaxed(
+    problems: Sequence[Problem], gait: Gait, *, settings: PSOSettings, keep_trace: bool = False
+) -> tuple[OptimisationResult, tuple[tuple[dict[str, float], bool], ...]]:
+    """Optimise ``problems`` (the same design space, e.g. ever more relaxed limits) in turn until one has a
+    feasible design; one evaluator in this process (``workers = 1``: the unit of work of the study, of
+    ``optimize --seeds`` and of a cluster task).
+
+    Returns:
+        ``(result, attempts)``: the first feasible result (else the last problem's) and ``(relax, feasible)``
+        of each problem run.
+    """
+    if not problems:
+        raise OptimiseError("optimise_relaxed needs at least one problem")
+    attempts: list[tuple[dict[str, float], bool]] = []
+    with RolloutEvaluator(problems[0], gait, swarm_size=settings.swarm_size, workers=1) as evaluator:
+        for problem in problems:
+            result = optimise(problem, gait, settings=settings, keep_trace=keep_trace, evaluator=evaluator)
+            attempts.append((dict(problem.relax), result.feasible))
+            if result.feasible:
+                break
+    return result, tuple(attempts)

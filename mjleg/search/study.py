@@ -2,7 +2,9 @@
 
 :func:`run_study` runs the optimisations of Tables II and III on one gait (ankle: SEA, FSS+SEA, LPS+SEA; knee:
 SEA+FSS, i.e. our knee ``sea`` with the K_p2 stop, and LPS+SEA; each with EC30-4p, EC22-4p and BP3274-4p),
-independent optimisations in parallel worker processes (one optimisation per process, one core each). An
+independent optimisations as tasks of :func:`mjleg.search.executors.run_tasks` (one optimisation per task, one
+core each: a local process pool by default, or a Dask cluster), each finished one kept in a task store so an
+interrupted study resumes. An
 optimisation with no feasible design is rerun with the RMS-torque limit relaxed step by step (the paper's
 +20 %
 and +40 %, :attr:`StudySettings.relax_steps`); the report says which relaxation each design needed, and flags
@@ -24,12 +26,10 @@ the notes on why absolute values differ) and ``study.json`` (every optimisation 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import logging
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 import numpy as np
@@ -37,9 +37,10 @@ import numpy as np
 from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, Verdict, limit_set
 from mjleg.errors import OptimiseError
 from mjleg.params import LegDesign
-from mjleg.search.evaluator import RolloutEvaluator, mp_context, prepare_worker_process
+from mjleg.search.executors import ExecutorSpec, Task, TaskStore, digest
+from mjleg.search.executors import run_tasks as run_executor_tasks
 from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
-from mjleg.search.optimise import OptimisationResult, optimise
+from mjleg.search.optimise import OptimisationResult, optimise_relaxed
 from mjleg.search.swarm import PSOSettings
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
@@ -52,6 +53,8 @@ __all__ = [
     "study_tasks",
     "run_task",
     "run_tasks",
+    "study_inputs",
+    "task_key",
     "StudyResult",
     "PAPER",
     "CASES",
@@ -313,6 +316,8 @@ class StudyResult:
         cases: the best run of every case under the main limit set (:attr:`StudySettings.limits`).
         summaries: ``{limit set: every case's seeds and verdict}``, the main set first.
         tasks_run: optimisations run (seeds × cases, plus re-optimisations under a compared set).
+        executor: where the optimisations ran (:meth:`ExecutorSpec.describe`); resumed_cases: optimisations
+            loaded from the task store instead of run (a resumed study).
     """
 
     settings: StudySettings
@@ -323,6 +328,8 @@ class StudyResult:
     net_work: dict[str, float]
     summaries: Mapping[str, tuple[CaseSummary, ...]] = dataclasses.field(default_factory=dict)
     tasks_run: int = 0
+    executor: str = "local"
+    resumed_cases: int = 0
 
     def summary(self, joint: str, config: str, motor: str, limits: str | None = None) -> CaseSummary:
         name = self.settings.limits if limits is None else limits
@@ -361,9 +368,6 @@ def study_tasks(
 
 def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
     """One optimisation with the relaxation steps (in whichever process runs it)."""
-    warnings.simplefilter("ignore", RuntimeWarning)
-    attempts = []
-    result = None
     pso = PSOSettings(swarm_size=settings.swarm_size, iterations=settings.iterations, seed=task.seed)
     problems = [
         make_problem(
@@ -378,18 +382,24 @@ def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
         )
         for step in settings.relax_steps
     ]
-    with RolloutEvaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
-        for step, problem in zip(settings.relax_steps, problems, strict=True):
-            result = optimise(problem, gait, settings=pso, keep_trace=True, evaluator=evaluator)
-            attempts.append((dict(step), result.feasible))
-            if result.feasible:
-                break
-    if result is None:  # relax_steps is never empty (StudySettings refuses it)
-        raise OptimiseError("no relaxation step was run")
+    result, ran = optimise_relaxed(problems, gait, settings=pso, keep_trace=True)
+    # the study's own steps (a step may relax a constraint of another limit set, see relax_for)
+    attempts = [(dict(step), ok) for step, (_, ok) in zip(settings.relax_steps, ran, strict=False)]
     return StudyCase(
         joint=task.joint, config=task.config, label=task.label, motor=task.motor, result=result,
         attempts=tuple(attempts), seed=task.seed, limits=task.limits,
     )
+
+
+def task_key(task: StudyTask, inputs: str) -> str:
+    """Task-store key of ``task``: the case, seed and limit set, and ``inputs`` (:func:`study_inputs`)."""
+    return f"{task.joint}-{task.config}-{task.motor}-seed{task.seed}-{task.limits}-{inputs}"
+
+
+def study_inputs(gait: Gait, settings: StudySettings) -> str:
+    """Digest of everything a study task's answer depends on: the settings except the worker count, and the
+    gait's data (a stored optimisation is only reused for the same inputs)."""
+    return digest(dataclasses.replace(settings, workers=1), gait)
 
 
 def run_tasks(
@@ -400,27 +410,27 @@ def run_tasks(
     *,
     done_before: int = 0,
     total: int | None = None,
-) -> list[StudyCase]:
-    """Run independent tasks, ``settings.workers`` at a time (one process each), results in task order."""
+    executor: ExecutorSpec | None = None,
+    store: TaskStore | None = None,
+    resume: bool = False,
+) -> tuple[list[StudyCase], int]:
+    """Run independent tasks on ``executor`` (default: ``settings.workers`` local processes, one task each),
+    each finished one kept in ``store``; with ``resume`` the stored ones are loaded instead of run.
+
+    Returns:
+        ``(cases, loaded)``: the results in task order and how many came from the store.
+    """
     total = len(tasks) if total is None else total
-    out: dict[int, StudyCase] = {}
-    if settings.workers == 1 or len(tasks) <= 1:
-        for i, task in enumerate(tasks):
-            out[i] = run_task(task, gait, settings)
-            if on_case is not None:
-                on_case(out[i], done_before + len(out), total)
-    else:
-        with ProcessPoolExecutor(
-            max_workers=min(settings.workers, len(tasks)), mp_context=mp_context(),
-            initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
-        ) as pool:
-            futures = {pool.submit(run_task, task, gait, settings): i for i, task in enumerate(tasks)}
-            for fut in as_completed(futures):
-                i = futures[fut]
-                out[i] = fut.result()
-                if on_case is not None:
-                    on_case(out[i], done_before + len(out), total)
-    return [out[i] for i in range(len(tasks))]
+    spec = executor if executor is not None else ExecutorSpec(workers=settings.workers)
+    inputs = study_inputs(gait, settings)
+    jobs = [Task(key=task_key(t, inputs), fn=run_task, args=(t, gait, settings)) for t in tasks]
+
+    def done(key: str, case: StudyCase, n: int, _: int) -> None:
+        if on_case is not None:
+            on_case(case, done_before + n, total)
+
+    run = run_executor_tasks(jobs, executor=spec, store=store, resume=resume, on_done=done)
+    return [run.results[j.key] for j in jobs], len(run.loaded)
 
 
 def _summaries(runs: Sequence[StudyCase], limits: str, *, reused: bool = False) -> list[CaseSummary]:
@@ -464,6 +474,9 @@ def run_study(
     *,
     settings: StudySettings = StudySettings(),
     on_case: Callable[[StudyCase, int, int], None] | None = None,
+    executor: ExecutorSpec | None = None,
+    store: TaskStore | None = None,
+    resume: bool = False,
 ) -> StudyResult:
     """Run every optimisation (in parallel) and the supply combinations.
 
@@ -471,13 +484,20 @@ def run_study(
         gait: the reference stride.
         settings: study settings.
         on_case: called as ``on_case(case, done, total)`` when an optimisation finishes (progress).
+        executor: where the optimisations run (default: a local pool of ``settings.workers`` processes).
+        store: where each finished optimisation is kept (e.g. ``TaskStore(out / "tasks")``).
+        resume: reuse the optimisations ``store`` holds for these inputs and run only the others.
     """
     from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
     t0 = time.perf_counter()
+    spec = executor if executor is not None else ExecutorSpec(workers=settings.workers)
+    seam = {"executor": spec, "store": store, "resume": resume}
+    if store is not None and not resume:
+        store.clear()
     main = study_tasks(settings)
     n_main = len(main)
-    main_runs = run_tasks(main, gait, settings, on_case, total=n_main)
+    main_runs, resumed = run_tasks(main, gait, settings, on_case, total=n_main, **seam)
     summaries = {settings.limits: tuple(_summaries(main_runs, settings.limits))}
     tasks_run = n_main
     for name in settings.compare_limits:
@@ -501,7 +521,9 @@ def run_study(
                     for seed in settings.seed_values
                 ]
         tasks = tuple(redo)  # only the (case, motor) pairs whose best design violates the compared set
-        extra = run_tasks(tasks, gait, settings, on_case, done_before=tasks_run, total=tasks_run + len(tasks))
+        extra, loaded = run_tasks(tasks, gait, settings, on_case, done_before=tasks_run,
+                                  total=tasks_run + len(tasks), **seam)
+        resumed += loaded
         tasks_run += len(tasks)
         order = {(cs.joint, cs.config, cs.motor): i for i, cs in enumerate(summaries[settings.limits])}
         merged = reuse + _summaries(extra, name)
@@ -533,4 +555,6 @@ def run_study(
         net_work=net,
         summaries=summaries,
         tasks_run=tasks_run,
+        executor=spec.describe(),
+        resumed_cases=resumed,
     )

@@ -506,7 +506,9 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         f"{s.power_weight:g}/W; "
         f"limit set {s.limits!r} (compared: {', '.join(s.compare_limits) or 'none'}); relaxation steps "
         f"{list(map(dict, s.relax_steps))}; {result.tasks_run} optimisations; "
-        f"wall time {result.wall_time_s:.0f} s.\n",
+        f"wall time {result.wall_time_s:.0f} s on a {result.executor}"
+        + (f" ({result.resumed_cases} optimisations resumed from the task store)" if result.resumed_cases
+           else "") + ".\n",
         f"Ankle configurations feasible under {s.limits!r} limits, per motor: {ankle_text}.\n",
         f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
         f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
@@ -534,6 +536,7 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         "tasks_run": result.tasks_run,
         "summaries": {name: [_summary_dict(cs) for cs in group] for name, group in result.summaries.items()},
         "wall_time_s": result.wall_time_s,
+        "run": {"executor": result.executor, "resumed_cases": result.resumed_cases},
         "net_work_J": result.net_work,
         "cases": [
             {
