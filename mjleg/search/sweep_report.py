@@ -221,7 +221,9 @@ def plot_landscape(result: SweepResult, path: Path, *, plot: Sequence[str] | Non
     if len(axes) == 1:
         ax.legend(fontsize=8)
     n_ok = int(np.count_nonzero(feasible))
-    fig.text(0.01, 0.01, f"{result.size} designs ({result.spec.method}), {n_ok} feasible", fontsize=8)
+    relax = ", ".join(f"{k} ×{v:g}" for k, v in p.relax.items())
+    fig.text(0.01, 0.01, f"{result.size} designs ({result.spec.method}), {n_ok} feasible under the "
+             f"{p.limits!r} limits" + (f" ({relax})" if relax else ""), fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
