@@ -109,6 +109,20 @@ def parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
     return out
 
 
+def add_unit_args(p: argparse.ArgumentParser) -> None:
+    """``--joint``, ``--config``, ``--motor``: the actuation unit a command designs (optimize, sweep)."""
+    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
+    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
+    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+
+
+def add_weight_args(p: argparse.ArgumentParser) -> None:
+    """``--energy-weight`` [1/J] and ``--power-weight`` [1/W] of the objective (optimize, sweep)."""
+    p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
+    p.add_argument("--power-weight", type=float, default=0.01,
+                   help="weight of the peak electrical power [1/W]")
+
+
 def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
     """``--limits NAME`` (and, with ``relax``, ``--relax CONSTRAINT=FACTOR`` and ``--supply-voltage``)."""
     from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS

@@ -12,6 +12,8 @@ from mjleg.cli.common import (
     add_executor_args,
     add_gait_args,
     add_limits_args,
+    add_unit_args,
+    add_weight_args,
     cpus,
     executor_from_args,
     gait_provenance,
@@ -28,9 +30,7 @@ def add_parser(sub: Any) -> None:
     """Register ``mjleg optimize`` on the subparsers ``sub``."""
     p = sub.add_parser("optimize", help="PSO of one joint's design (configuration, motor) on the MuJoCo "
                                         "rollout; exit 1 if no feasible design")
-    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
-    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
-    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+    add_unit_args(p)
     p.add_argument("--swarm", type=int, default=40, help="particles (default 40)")
     p.add_argument("--iterations", type=int, default=100, help="iterations (default 100)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
@@ -38,9 +38,7 @@ def add_parser(sub: Any) -> None:
                    help="run the optimisation from K seeds (SEED, SEED+1, ...), one task each on the local "
                         "pool or the cluster; the result file is the winning seed's, with every seed's "
                         "figures and the spread under 'seeds' (default 1)")
-    p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
-    p.add_argument("--power-weight", type=float, default=0.01,
-                   help="weight of the peak electrical power [1/W]")
+    add_weight_args(p)
     p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
     p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
                    help="override a parameter's bounds (SI units, rad), e.g. ankle.series_stiffness=200:2000")

@@ -10,6 +10,8 @@ from mjleg.cli.common import (
     add_executor_args,
     add_gait_args,
     add_limits_args,
+    add_unit_args,
+    add_weight_args,
     cpus,
     executor_from_args,
     interrupted,
@@ -24,9 +26,7 @@ def add_parser(sub: Any) -> None:
     """Register ``mjleg sweep`` on the subparsers ``sub``."""
     p = sub.add_parser("sweep", help="evaluate a grid or Latin hypercube of designs of one joint (table, "
                                      "Parquet, energy landscape)")
-    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
-    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
-    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+    add_unit_args(p)
     p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
                    help="a swept parameter and its range, as optimize --bound (SI units, rad; repeatable, "
                         "at least one)")
@@ -40,19 +40,14 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--chunk", type=int, default=128, help="designs per task and MuJoCo bank (default 128)")
     p.add_argument("--plot", default=None, metavar="X,Y",
                    help="the two swept parameters of the landscape (default the first two --bound)")
-    p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
-    p.add_argument("--power-weight", type=float, default=0.01,
-                   help="weight of the peak electrical power [1/W]")
-    p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
-    p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
-                   help="multiply a constraint's limit, e.g. rms_torque=1.2 (repeatable)")
+    add_weight_args(p)
     p.add_argument("--workers", type=int, default=cpus(),
                    help=f"local worker processes (default: the CPUs available, here {cpus()})")
     p.add_argument("--out", default="sweep", help="output directory (default sweep)")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted sweep in --out: reuse its finished chunks (OUT/tasks)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_limits_args(p)
+    add_limits_args(p, relax=True)
     add_executor_args(p)
     add_gait_args(p)
     p.set_defaults(func=run)
