@@ -15,7 +15,18 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from mjleg.cli import check_lock, compare, config, gait, optimize, plot, replay, study, validate_dynamics
+from mjleg.cli import (
+    check_lock,
+    compare,
+    config,
+    gait,
+    optimize,
+    plot,
+    replay,
+    study,
+    sweep,
+    validate_dynamics,
+)
 from mjleg.errors import MjlegError
 
 __all__ = ["main", "build_parser"]
@@ -23,7 +34,7 @@ __all__ = ["main", "build_parser"]
 log = logging.getLogger("mjleg")
 
 #: The subcommands, in ``--help`` order.
-COMMANDS = (replay, check_lock, optimize, study, validate_dynamics, compare, plot, config, gait)
+COMMANDS = (replay, check_lock, optimize, study, sweep, validate_dynamics, compare, plot, config, gait)
 
 
 def version_text() -> str:

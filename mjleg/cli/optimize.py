@@ -10,12 +10,16 @@ from typing import Any
 
 from mjleg.cli.common import (
     add_config_args,
+    add_executor_args,
     add_gait_args,
     add_limits_args,
     cpus,
+    executor_from_args,
     gait_provenance,
+    interrupted,
     parse_relax,
     parse_relax_factors,
+    progress_bar,
     resolve_config,
 )
 from mjleg.errors import MjlegError
@@ -41,6 +45,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--swarm", type=int, default=None, help="particles (default 40)")
     p.add_argument("--iterations", type=int, default=None, help="iterations (default 100)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default 0): same seed, same result")
+    p.add_argument("--seeds", type=int, default=1, metavar="K",
+                   help="run the optimisation from K seeds (SEED, SEED+1, ...), one task each on the local "
+                        "pool or the cluster; the result file is the winning seed's, with every seed's "
+                        "figures and the spread under 'seeds' (default 1)")
     p.add_argument("--energy-weight", type=float, default=None,
                    help="weight of the energy per stride [1/J] (default 1)")
     p.add_argument("--power-weight", type=float, default=None,
@@ -63,6 +71,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--log", default=None, help="per-iteration JSON-lines log (default OUT.log.jsonl)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_executor_args(p)
     add_gait_args(p)
     p.set_defaults(func=run)
 
@@ -151,6 +160,9 @@ def run(args: argparse.Namespace) -> int:
                              timestep=cfg.rollout.timestep, motors=catalogue,
                              electrical=cfg.electrical_options(), limits=cfg.limits.set)
                 for relax in stages]
+    executor = executor_from_args(args)
+    if args.seeds != 1 or executor.kind == "dask":
+        return _run_seeds(args, cfg, gait, problems, settings, executor, out)
     result = None
     for i, problem in enumerate(problems):
         suffix = "" if i == 0 else f".relax{i}"
@@ -190,3 +202,41 @@ def run(args: argparse.Namespace) -> int:
     result.write_json(out, extra={**provenance(cfg), "gait": gait_provenance(gait)})
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")
     return 0 if result.feasible else 1
+
+
+def _run_seeds(args: argparse.Namespace, cfg: Any, gait: Any, problems: list[Any], settings: Any,
+               executor: Any, out: Path) -> int:
+    """``--seeds K`` (or a cluster): one task per seed, finished seeds kept in OUT.tasks for --resume."""
+    from mjleg.config import provenance
+    from mjleg.search.executors import TaskStore
+    from mjleg.search.seeds import optimise_seeds
+
+    if args.seeds < 1:
+        raise MjlegError(f"--seeds must be ≥ 1, got {args.seeds}")
+    seeds = list(range(settings.seed, settings.seed + args.seeds))
+    store = TaskStore(out.with_name(out.name + ".tasks"))
+    o = cfg.optimise
+    try:
+        with progress_bar(total=len(seeds), desc=f"{o.joint} {o.actuator} {o.motor} seeds",
+                          unit="seed", enabled=not args.no_progress) as step:
+            multi = optimise_seeds(
+                problems, gait, settings=settings, seeds=seeds, executor=executor, store=store,
+                resume=args.resume,
+                on_seed=lambda run, done, total: step(1, f"seed {run.seed} cost {run.result.cost:.4g}"))
+    except KeyboardInterrupt:
+        return interrupted(store, "seeds")
+    print("  seed  feasible        cost   E_elec J/stride")
+    for r in multi.runs:
+        print(f"  {r.seed:4d}  {'yes' if r.result.feasible else 'no':8s} {r.result.cost:11.5g} "
+              f"{r.result.metrics['electrical_energy']:12.4f}")
+    best = multi.best
+    spread = multi.spread()
+    print(f"winning seed {best.seed} of {len(seeds)} ({spread['feasible_seeds']} feasible; objective "
+          f"min/median/max {spread['objective']['min']:.5g}/{spread['objective']['median']:.5g}/"
+          f"{spread['objective']['max']:.5g}; {multi.executor}"
+          + (f", {multi.resumed} seeds resumed" if multi.resumed else "") + ")")
+    print(format_optimisation(best.result))
+    extra = {**provenance(cfg), "gait": gait_provenance(gait), "seeds": multi.to_dict()}
+    best.result.write_json(out, extra=extra)
+    print(f"result written to {out} (finished seeds in {store.folder})")
+    return 0 if best.result.feasible else 1

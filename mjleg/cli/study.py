@@ -9,10 +9,14 @@ from typing import Any
 
 from mjleg.cli.common import (
     add_config_args,
+    add_executor_args,
     add_gait_args,
     add_limits_args,
     cpus,
+    executor_from_args,
+    interrupted,
     parse_relax_factors,
+    progress_bar,
     resolve_config,
 )
 from mjleg.errors import MjlegError
@@ -42,7 +46,11 @@ def add_parser(sub: Any) -> None:
                         "relaxation steps, e.g. gearhead_speed=1.5 (repeatable)")
     p.add_argument("--motor", dest="study_motors", action="append", default=[],
                    help="only this motor (repeatable; default EC30-4p, EC22-4p, BP3274-4p)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted study in --out: reuse its finished optimisations "
+                        "(OUT/tasks) and run only the others")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_executor_args(p)
     add_config_args(p)
     add_gait_args(p)
     p.set_defaults(func=run)
@@ -77,27 +85,26 @@ def run(args: argparse.Namespace) -> int:
     relax = cfg.limits.relax()
     if relax:
         settings = settings.relaxed(relax)
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
+    from mjleg.search.executors import TaskStore
 
-        bar = tqdm(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
-                   dynamic_ncols=True)
+    executor = executor_from_args(args)
+    store = TaskStore(Path(args.out) / "tasks")
+    supply_note = ("optimisations done; simulating the supply (SEA, FSS, LPS: 1 ms rollouts and the "
+                   "capacitor to its steady state)")
 
-    def progress(case: Any, done: int, total: int) -> None:
-        if bar is not None:
-            bar.total = max(bar.total, total)
-            bar.set_postfix_str(f"{case.key} seed {case.seed} {case.limits}: "
-                                f"{'ok' if case.result.feasible else 'infeasible'}")
-            bar.update(1)
-            if done == total:
-                bar.set_postfix_str("optimisations done; simulating the supply (SEA, FSS, LPS: 1 ms rollouts "
-                                    "and the capacitor to its steady state)")
-                bar.refresh()
+    def progress(step: Any, case: Any, done: int, total: int) -> None:
+        verdict = "ok" if case.result.feasible else "infeasible"
+        step(1, f"{case.key} seed {case.seed} {case.limits}: {verdict}", total=total)
+        if done == total:
+            step(0, supply_note)
 
-    result = run_study(gait, settings=settings, on_case=progress)
-    if bar is not None:
-        bar.close()
+    try:
+        with progress_bar(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
+                          enabled=not args.no_progress) as step:
+            result = run_study(gait, settings=settings, executor=executor, store=store, resume=args.resume,
+                               on_case=lambda case, done, total: progress(step, case, done, total))
+    except KeyboardInterrupt:
+        return interrupted(store, "optimisations")
     if not args.no_progress:
         print(f"writing tables, figures (Fig. 8-11) and study.json to {args.out} ...", file=sys.stderr,
               flush=True)
