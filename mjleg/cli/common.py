@@ -8,7 +8,7 @@ import dataclasses
 import json
 import os
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,13 @@ def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config"
                    help="user motor file ([motors.<key>] tables) extending the built-in catalogue")
     p.add_argument("--override-motors", action="store_true", default=None,
                    help="let --motors replace built-in motors of the same key (otherwise a clash is refused)")
+
+
+def output_file(text: str) -> Path:
+    """argparse type of an output file: a name ending in a separator names a folder, refused (exit 2)."""
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(f"{text!r} names a folder; give a file name")
+    return Path(text)
 
 
 def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
@@ -284,3 +291,16 @@ def add_weight_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--energy-weight", type=float, default=1.0, help="weight of the energy per stride [1/J]")
     p.add_argument("--power-weight", type=float, default=0.01,
                    help="weight of the peak electrical power [1/W]")
+@contextlib.contextmanager
+def claimed_outputs(
+    files: Mapping[str, Path | None], *, folders: Mapping[str, Path | None] | None = None
+) -> Iterator[None]:
+    """Check every output before any work (exit 2 naming the path and the reason) and hold an advisory lock
+    on each until the command ends; a stale lock of a run that is gone is taken over with a note."""
+    from mjleg.files import locked_outputs
+
+    notes: list[str] = []
+    with locked_outputs(files, folders=folders, notes=notes):
+        for note in notes:
+            print(f"mjleg: note: {note}", file=sys.stderr)
+        yield
