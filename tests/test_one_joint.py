@@ -1,6 +1,6 @@
 """One-joint gaits: a file with only ankle (or only knee) columns simulates that joint alone; the other
-joint is absent from every output (not zeros); the supply says which joints it covers; study and check-lock
-refuse."""
+joint is absent from every output (not zeros); the supply says which joints it covers; the study runs that
+joint's optimisations only; check-lock refuses."""
 
 from __future__ import annotations
 
@@ -101,19 +101,77 @@ def test_optimize_on_a_one_joint_gait(tmp_path, capsys):
     assert "knee" not in data["electrical"]["energy"] and data["electrical"]["energy"]["joints"] == ["ankle"]
 
 
-def test_study_and_check_lock_say_they_need_both_joints(tmp_path, capsys):
+def test_check_lock_says_it_needs_both_joints(tmp_path):
     from mjleg.checks.lock_timing import check_lock
-    from mjleg.search.study import StudySettings, run_study
 
-    path = one_joint_file(tmp_path, "ankle")
-    assert main(["study", "--quick", "--gait", str(path), "--out", str(tmp_path / "s")]) == 2
-    assert "the study needs a gait with both joints" in capsys.readouterr().err
-    assert not (tmp_path / "s").exists()  # nothing half-written
-    gait = load_gait(path)
-    with pytest.raises(MjlegError, match="the study needs a gait with both joints"):
-        run_study(gait, settings=StudySettings(swarm_size=2, iterations=1, workers=1))
+    gait = load_gait(one_joint_file(tmp_path, "ankle"))
     with pytest.raises(MjlegError, match="check-lock needs a gait with both joints"):
         check_lock(default_design(), gait)
+
+
+def _keys(obj, path=()):
+    """Every (path, key) of a JSON document."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield path, k
+            yield from _keys(v, (*path, k))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _keys(v, (*path, i))
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("joint", ["ankle", "knee"])
+def test_study_of_a_one_joint_gait_covers_that_joint_only(tmp_path, capsys, joint):
+    """mjleg study on an ankle-only (the shipped example) or a knee-only gait: that joint's optimisations
+    only, its table and figure only, no supply numbers, the paper rows that need the other joint or the supply
+    omitted with a note, and the report says what it covers."""
+    from pathlib import Path
+
+    from mjleg.search.study import CASES, PAPER, SUPPLY_NEEDS_BOTH_JOINTS
+
+    other = "knee" if joint == "ankle" else "ankle"
+    example = Path(__file__).resolve().parents[1] / "docs" / "examples" / "winter2009-ankle-only.csv"
+    gait = example if joint == "ankle" else one_joint_file(tmp_path, "knee")
+    out = tmp_path / "s"
+    assert main(["study", "--quick", "--gait", str(gait), "--motor", "EC30-4p", "--compare-limits", "none",
+                 "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert f"{joint} only" in printed.err and "need both joints" in printed.err
+    data = json.loads((out / "study.json").read_text())
+    assert data["joints"] == [joint] and list(data["net_work_J"]) == [joint]
+    expected = [(c, label) for j, c, label in CASES if j == joint]
+    assert [(c["config"], c["label"]) for c in data["cases"]] == expected
+    assert data["tasks_run"] == len(expected)
+    assert all(c["joint"] == joint for group in data["summaries"].values() for c in group)
+    assert data["supply"] == [] and data["supply_note"] == SUPPLY_NEEDS_BOTH_JOINTS
+    # the other joint appears nowhere as a key (the run configuration, the input, keeps its [knee]/[ankle])
+    results = {k: v for k, v in data.items() if k != "configuration"}
+    assert not [(p, k) for p, k in _keys(results) if k == other], f"{other} in study.json"
+    supply_keys = {"battery_energy", "battery_rms_current", "battery_peak_current", "dumped_energy",
+                   "with_transfer", "without_transfer"}
+    assert not [k for _, k in _keys(results) if k in supply_keys]  # no supply numbers
+    for c in data["cases"]:
+        assert list(c["result"]["design"]) == [joint]
+    compared = [r["figure"] for r in data["comparison"]]
+    omitted = {r["figure"]: r["note"] for r in data["comparison_omitted"]}
+    assert compared and set(compared) | set(omitted) == set(PAPER) and not set(compared) & set(omitted)
+    assert all(f.startswith(joint) for f in compared)
+    assert all(n.startswith("omitted: ") for n in omitted.values())
+    assert "needs both joints" in omitted["total_energy_transfer_lps_vs_sea"]
+    files = {p.name for p in out.iterdir()}
+    tables = {"ankle": ("table2_ankle", "fig8_ankle.png"), "knee": ("table3_knee", "fig9_knee.png")}
+    mine, figure = tables[joint]
+    absent = {f"{tables[other][0]}.md", tables[other][1]}
+    assert {f"{mine}.md", f"{mine}.csv", figure} <= files
+    assert not files & (absent | {"supply.md", "supply.csv", "fig10_battery_current.png",
+                                  "fig11_total_energy.png"})
+    report = (out / "report.md").read_text()
+    assert f"Joints covered: **{joint} only** (the gait has no {other} columns)" in report
+    assert "## Supply: not computed (one joint)" in report and "Fig. 10-11 not drawn" in report
+    assert f"net {joint} work" in report and f"net {other} work" not in report
+    for key in omitted:
+        assert f"* {key}: omitted: " in report
 
 
 @pytest.mark.timeout(300)

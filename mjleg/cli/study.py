@@ -15,7 +15,6 @@ from mjleg.cli.common import (
     parse_relax_factors,
     resolve_config,
 )
-from mjleg.errors import MjlegError
 
 
 def add_parser(sub: Any) -> None:
@@ -51,7 +50,7 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
     from mjleg.motors import builtin_catalogue
-    from mjleg.search.study import StudySettings, run_study
+    from mjleg.search.study import StudySettings, cases_for, run_study
     from mjleg.search.study_report import write_report
 
     cfg = resolve_config(args, "study-quick" if args.quick else "study")
@@ -61,11 +60,6 @@ def run(args: argparse.Namespace) -> int:
     cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     o = cfg.optimise
     gait = cfg.load_gait()
-    if tuple(gait.joints) != ("knee", "ankle"):
-        raise MjlegError(
-            f"{gait.source}: the study needs a gait with both joints (its supply comparison is about energy "
-            f"transfer between the knee and the ankle); this gait has {list(gait.joints)} only. Use mjleg "
-            "optimize (and replay) for a one-joint gait")
     catalogue = cfg.catalogue() or {}
     user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)
     settings = StudySettings(
@@ -81,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
-                   dynamic_ncols=True)
+        bar = tqdm(total=len(cases_for(gait.joints)) * len(settings.motors) * settings.seeds, desc="study",
+                   unit="opt", dynamic_ncols=True)
 
     def progress(case: Any, done: int, total: int) -> None:
         if bar is not None:
@@ -90,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{case.key} seed {case.seed} {case.limits}: "
                                 f"{'ok' if case.result.feasible else 'infeasible'}")
             bar.update(1)
-            if done == total:
+            if done == total and len(gait.joints) == 2:
                 bar.set_postfix_str("optimisations done; simulating the supply (SEA, FSS, LPS: 1 ms rollouts "
                                     "and the capacitor to its steady state)")
                 bar.refresh()
@@ -98,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
     result = run_study(gait, settings=settings, on_case=progress)
     if bar is not None:
         bar.close()
+    if len(gait.joints) == 1:
+        print(f"note: {gait.joints[0]} only: {result.supply_note}", file=sys.stderr)
     if not args.no_progress:
         print(f"writing tables, figures (Fig. 8-11) and study.json to {args.out} ...", file=sys.stderr,
               flush=True)

@@ -14,6 +14,11 @@ combinations of best designs with the EC30-4p at both joints (the paper's Fig. 1
 SEA+FSS), FSS (ankle FSS+SEA + knee SEA+FSS) and LPS (ankle LPS+SEA + knee LPS+SEA), with and without energy
 transfer.
 
+A one-joint gait (:attr:`mjleg.sim.gait.Gait.joints` ``("ankle",)`` or ``("knee",)``) runs only that joint's
+optimisations (:func:`cases_for`); the supply combinations, the energy-transfer comparison and Fig. 10–11 need
+both joints and are not computed (:attr:`StudyResult.supply` is empty, :attr:`StudyResult.supply_note` says
+why), and the absent joint appears in no output.
+
 :func:`write_report` writes a directory with ``table2_ankle.{md,csv}``, ``table3_knee.{md,csv}``,
 ``supply.{md,csv}``, ``comparison.{md,csv}`` (ratios against the paper's headline figures),
 ``fig8_ankle.png``,
@@ -56,6 +61,8 @@ __all__ = [
     "run_tasks",
     "StudyResult",
     "PAPER",
+    "SUPPLY_NEEDS_BOTH_JOINTS",
+    "cases_for",
     "CASES",
     "MOTORS",
     "run_study",
@@ -74,6 +81,18 @@ CASES: tuple[tuple[str, str, str], ...] = (
     ("knee", "sea", "SEA+FSS"),
     ("knee", "lps", "LPS+SEA"),
 )
+#: Why a one-joint study has no supply section (:attr:`StudyResult.supply_note`).
+SUPPLY_NEEDS_BOTH_JOINTS = (
+    "the supply combinations (SEA, FSS, LPS), the energy transfer between the knee and the ankle and "
+    "Fig. 10-11 need both joints and are not computed for a one-joint gait"
+)
+
+
+def cases_for(joints: Sequence[str]) -> tuple[tuple[str, str, str], ...]:
+    """The cases of :data:`CASES` on the joints ``joints`` (the gait's), in the paper's order."""
+    return tuple(case for case in CASES if case[0] in joints)
+
+
 #: Supply combinations: name → (ankle config, knee config).
 COMBINATIONS: dict[str, tuple[str, str]] = {
     "SEA": ("sea", "sea"),
@@ -332,6 +351,9 @@ class StudyResult:
         cases: the best run of every case under the main limit set (:attr:`StudySettings.limits`).
         summaries: ``{limit set: every case's seeds and verdict}``, the main set first.
         tasks_run: optimisations run (seeds × cases, plus re-optimisations under a compared set).
+        joints: the joints the study covers (the gait's, ``("knee", "ankle")`` or one of them).
+        supply_note: why :attr:`supply` is empty ("" when the supply was simulated).
+        net_work: net joint work of the gait per stride [J], the joints covered only.
     """
 
     settings: StudySettings
@@ -342,6 +364,13 @@ class StudyResult:
     net_work: dict[str, float]
     summaries: Mapping[str, tuple[CaseSummary, ...]] = dataclasses.field(default_factory=dict)
     tasks_run: int = 0
+    joints: tuple[str, ...] = ("knee", "ankle")
+    supply_note: str = ""
+
+    @property
+    def both_joints(self) -> bool:
+        """Whether the study covers the knee and the ankle (the supply and the transfer need both)."""
+        return {"knee", "ankle"} <= set(self.joints)
 
     def summary(self, joint: str, config: str, motor: str, limits: str | None = None) -> CaseSummary:
         name = self.settings.limits if limits is None else limits
@@ -497,6 +526,9 @@ def run_study(
 ) -> StudyResult:
     """Run every optimisation (in parallel) and the supply combinations.
 
+    A one-joint gait runs that joint's cases only and no supply combination
+    (:data:`SUPPLY_NEEDS_BOTH_JOINTS`).
+
     Args:
         gait: the reference stride.
         settings: study settings.
@@ -504,13 +536,12 @@ def run_study(
     """
     from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
-    if tuple(gait.joints) != ("knee", "ankle"):
-        raise OptimiseError(
-            f"{gait.source}: the study needs a gait with both joints (its supply comparison is about energy "
-            f"transfer between the knee and the ankle); this gait has {list(gait.joints)} only. Use mjleg "
-            "optimize (and replay) for a one-joint gait")
+    joints = tuple(gait.joints)
+    cases_run = cases_for(joints)
+    if not cases_run:
+        raise OptimiseError(f"{gait.source}: the gait has neither knee nor ankle (joints: {list(joints)})")
     t0 = time.perf_counter()
-    main = study_tasks(settings)
+    main = study_tasks(settings, cases=cases_run)
     n_main = len(main)
     main_runs = run_tasks(main, gait, settings, on_case, total=n_main)
     summaries = {settings.limits: tuple(_summaries(main_runs, settings.limits))}
@@ -545,7 +576,8 @@ def run_study(
     by_key = {(c.joint, c.config, c.motor): c for c in cases}
     supply = []
     motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
-    for name, (ankle_cfg, knee_cfg) in COMBINATIONS.items():
+    both = {"knee", "ankle"} <= set(joints)
+    for name, (ankle_cfg, knee_cfg) in COMBINATIONS.items() if both else ():
         supply.append(
             _supply_case(
                 name,
@@ -555,11 +587,14 @@ def run_study(
                 settings,
             )
         )
-    ref = supply[0].trace  # 1 ms rollout: the gait's net joint work does not depend on the design
-    net = {
-        j: float(np.sum(ref.joint(j).gait_torque * ref.joint(j).velocity) * ref.period / ref.time.size)
-        for j in ("ankle", "knee")
-    }
+    if supply:
+        ref = supply[0].trace  # 1 ms rollout: the gait's net joint work does not depend on the design
+        net = {
+            j: float(np.sum(ref.joint(j).gait_torque * ref.joint(j).velocity) * ref.period / ref.time.size)
+            for j in ("ankle", "knee")
+        }
+    else:  # one joint: no supply rollout; the gait's own ∫ tau dtheta (the same quantity, sampled at 4000)
+        net = {j: gait.net_work(j) for j in ("ankle", "knee") if j in joints}
     return StudyResult(
         settings=settings,
         cases=cases,
@@ -569,4 +604,6 @@ def run_study(
         net_work=net,
         summaries=summaries,
         tasks_run=tasks_run,
+        joints=tuple(j for j in ("knee", "ankle") if j in joints),
+        supply_note="" if both else SUPPLY_NEEDS_BOTH_JOINTS,
     )

@@ -303,11 +303,14 @@ def _plot_energy(path: Path, result: StudyResult) -> Path:
 
 
 def write_figures(result: StudyResult, out_dir: Path) -> dict[str, Path]:
-    """Write Fig. 8–11 into ``out_dir``; returns ``{file name: path}``."""
-    paths = [
-        _plot_joint(out_dir / FIGURES[0], result, "ankle", ANKLE_ROWS),
-        _plot_joint(out_dir / FIGURES[1], result, "knee", KNEE_ROWS),
-        _plot_currents(out_dir / FIGURES[2], result),
-        _plot_energy(out_dir / FIGURES[3], result),
-    ]
-    return dict(zip(FIGURES, paths, strict=True))
+    """Write Fig. 8–11 into ``out_dir``; returns ``{file name: path}``. A one-joint study draws its joint's
+    figure only (Fig. 10–11 are the supply's, which needs both joints)."""
+    written = {}
+    if "ankle" in result.joints:
+        written[FIGURES[0]] = _plot_joint(out_dir / FIGURES[0], result, "ankle", ANKLE_ROWS)
+    if "knee" in result.joints:
+        written[FIGURES[1]] = _plot_joint(out_dir / FIGURES[1], result, "knee", KNEE_ROWS)
+    if result.supply:
+        written[FIGURES[2]] = _plot_currents(out_dir / FIGURES[2], result)
+        written[FIGURES[3]] = _plot_energy(out_dir / FIGURES[3], result)
+    return written

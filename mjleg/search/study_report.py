@@ -8,7 +8,7 @@ import dataclasses
 import io
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ from mjleg.search.study import (
     CaseSummary,
     StudyCase,
     StudyResult,
+    cases_for,
 )
 from mjleg.search.study_figures import FIGURES, write_figures
 from mjleg.sim.trace import StrideTrace
@@ -207,6 +208,40 @@ def _energy_flow(e: float) -> str:
 #: The designs each comparison row depends on: (joint, config) pairs, EC30-4p.
 _SUPPLY_DESIGNS = {"SEA": (("ankle", "sea"), ("knee", "sea")), "FSS": (("ankle", "fss"), ("knee", "sea")),
                    "LPS": (("ankle", "lps"), ("knee", "lps"))}
+_ANKLE_SEA_LPS = (("ankle", "sea"), ("ankle", "lps"))
+_KNEE_SEA_LPS = (("knee", "sea"), ("knee", "lps"))
+#: (joint, config) designs of every comparison row (the supply rows: their combinations' designs).
+_ROW_DESIGNS: dict[str, tuple[tuple[str, str], ...]] = {
+    "ankle_energy_lps_vs_sea": _ANKLE_SEA_LPS,
+    "ankle_energy_lps_vs_fss": (("ankle", "fss"), ("ankle", "lps")),
+    "knee_harvest_lps_vs_sea": _KNEE_SEA_LPS,
+    "ankle_peak_torque_lps_vs_sea": _ANKLE_SEA_LPS,
+    "ankle_peak_power_lps_vs_sea": _ANKLE_SEA_LPS,
+    "knee_peak_torque_lps_vs_sea": _KNEE_SEA_LPS,
+    "battery_rms_current_lps_vs_sea": _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["LPS"],
+    "total_energy_transfer_lps_vs_sea": _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["LPS"],
+    "total_energy_transfer_fss_vs_sea": _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["FSS"],
+}
+#: Comparison rows that read the supply (they need both joints).
+_SUPPLY_ROWS = frozenset(k for k in _ROW_DESIGNS if k.startswith(("battery_", "total_energy_")))
+
+
+def omitted_comparisons(result: StudyResult) -> list[dict[str, str]]:
+    """The paper's headline figures a one-joint study cannot compare (``[]`` with both joints):
+    ``{"figure", "note"}`` per row, the note naming the absent joint or the supply."""
+    out = []
+    for key in PAPER:
+        missing = [j for j in ("knee", "ankle") if j in {d[0] for d in _ROW_DESIGNS[key]}
+                   and j not in result.joints]
+        if key in _SUPPLY_ROWS and missing:
+            note = ("omitted: the supply with energy transfer needs both joints; the gait has "
+                    f"{' and '.join(result.joints)} only")
+        elif missing:
+            note = f"omitted: needs the {' and the '.join(missing)}, which the gait does not have"
+        else:
+            continue
+        out.append({"figure": key, "note": note})
+    return out
 
 
 def comparison(result: StudyResult) -> list[dict[str, Any]]:
@@ -214,57 +249,45 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
 
     A row whose designs are not all feasible under the main limit set gets no ratio (``our_change`` NaN) and a
     ``note`` naming the infeasible design and its verdict; the knee-harvest row compares the energy the knee
-    returns to the supply, and its ``note`` states each design's energy flow in words.
+    returns to the supply, and its ``note`` states each design's energy flow in words. Rows that need a joint
+    the study does not cover (or the supply, on a one-joint gait) are left out (:func:`omitted_comparisons`).
     """
     motor = FIGURE_MOTOR if FIGURE_MOTOR in result.settings.motors else result.settings.motors[0]
 
     def res(j: str, c: str) -> OptimisationResult:
         return result.case(j, c, motor).result
 
-    e = {(j, c): res(j, c).metrics["electrical_energy"] for j, c, _ in CASES}
+    e = {(j, c): res(j, c).metrics["electrical_energy"] for j, c, _ in cases_for(result.joints)}
     sup = {s.name: s.summary["supply"]["with_transfer"] for s in result.supply}
-    ankle, knee = (("ankle", "sea"), ("ankle", "lps")), (("knee", "sea"), ("knee", "lps"))
-    ours: dict[str, tuple[float, float, str, tuple[tuple[str, str], ...]]] = {
-        "ankle_energy_lps_vs_sea": (e[("ankle", "sea")], e[("ankle", "lps")], "J", ankle),
-        "ankle_energy_lps_vs_fss": (e[("ankle", "fss")], e[("ankle", "lps")], "J",
-                                    (("ankle", "fss"), ("ankle", "lps"))),
-        "knee_harvest_lps_vs_sea": (-e[("knee", "sea")], -e[("knee", "lps")],
-                                    "J/stride returned to the supply", knee),
-        "ankle_peak_torque_lps_vs_sea": (
-            _peak_reflected_torque(res("ankle", "sea").trace, "ankle"),
-            _peak_reflected_torque(res("ankle", "lps").trace, "ankle"),
-            "N·m",
-            ankle,
-        ),
-        "ankle_peak_power_lps_vs_sea": (
-            res("ankle", "sea").metrics["peak_electrical_power"],
-            res("ankle", "lps").metrics["peak_electrical_power"],
-            "W",
-            ankle,
-        ),
-        "knee_peak_torque_lps_vs_sea": (
-            _peak_reflected_torque(res("knee", "sea").trace, "knee"),
-            _peak_reflected_torque(res("knee", "lps").trace, "knee"),
-            "N·m",
-            knee,
-        ),
-        "battery_rms_current_lps_vs_sea": (
-            sup["SEA"]["battery_rms_current"], sup["LPS"]["battery_rms_current"], "A",
-            _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["LPS"],
-        ),
-        "total_energy_transfer_lps_vs_sea": (
-            sup["SEA"]["battery_energy"], sup["LPS"]["battery_energy"], "J",
-            _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["LPS"],
-        ),
-        "total_energy_transfer_fss_vs_sea": (
-            sup["SEA"]["battery_energy"], sup["FSS"]["battery_energy"], "J",
-            _SUPPLY_DESIGNS["SEA"] + _SUPPLY_DESIGNS["FSS"],
-        ),
+
+    def peak_torque(j: str, c: str) -> float:
+        return _peak_reflected_torque(res(j, c).trace, j)
+
+    ours: dict[str, Callable[[], tuple[float, float, str]]] = {
+        "ankle_energy_lps_vs_sea": lambda: (e[("ankle", "sea")], e[("ankle", "lps")], "J"),
+        "ankle_energy_lps_vs_fss": lambda: (e[("ankle", "fss")], e[("ankle", "lps")], "J"),
+        "knee_harvest_lps_vs_sea": lambda: (-e[("knee", "sea")], -e[("knee", "lps")],
+                                            "J/stride returned to the supply"),
+        "ankle_peak_torque_lps_vs_sea": lambda: (peak_torque("ankle", "sea"), peak_torque("ankle", "lps"),
+                                                 "N·m"),
+        "ankle_peak_power_lps_vs_sea": lambda: (res("ankle", "sea").metrics["peak_electrical_power"],
+                                                res("ankle", "lps").metrics["peak_electrical_power"], "W"),
+        "knee_peak_torque_lps_vs_sea": lambda: (peak_torque("knee", "sea"), peak_torque("knee", "lps"),
+                                                "N·m"),
+        "battery_rms_current_lps_vs_sea": lambda: (sup["SEA"]["battery_rms_current"],
+                                                   sup["LPS"]["battery_rms_current"], "A"),
+        "total_energy_transfer_lps_vs_sea": lambda: (sup["SEA"]["battery_energy"],
+                                                     sup["LPS"]["battery_energy"], "J"),
+        "total_energy_transfer_fss_vs_sea": lambda: (sup["SEA"]["battery_energy"],
+                                                     sup["FSS"]["battery_energy"], "J"),
     }
+    omitted = {r["figure"] for r in omitted_comparisons(result)}
     rows = []
     for key, paper in PAPER.items():
-        ref, new, unit, designs = ours[key]
-        bad = [(j, c) for j, c in dict.fromkeys(designs) if not res(j, c).feasible]
+        if key in omitted:
+            continue
+        ref, new, unit = ours[key]()
+        bad = [(j, c) for j, c in dict.fromkeys(_ROW_DESIGNS[key]) if not res(j, c).feasible]
         notes = [f"not compared: {j} {c} ({motor}) is {res(j, c).verdict.line}" for j, c in bad]
         if key == "knee_harvest_lps_vs_sea":
             notes.append(f"knee SEA+FSS {_energy_flow(e[('knee', 'sea')])}, knee LPS+SEA "
@@ -334,19 +357,40 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
 TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison")
 
 
-def _notes(result: StudyResult) -> str:
+def _gait_note(result: StudyResult) -> str:
+    """The first note: the gait's net joint work against the paper's, for the joints the study covers."""
     w = result.net_work
+    if result.both_joints:
+        return (
+            f"* Gait data: our stride ({result.gait_source}) needs a net ankle work of {w['ankle']:+.1f} J "
+            f"and a net knee work of {w['knee']:+.1f} J per stride at 75 kg; the paper's data need "
+            f"+{PAPER_NET_WORK['ankle']:g} J and {PAPER_NET_WORK['knee']:g} J. The ankle must therefore "
+            f"deliver ~{100 * (w['ankle'] / PAPER_NET_WORK['ankle'] - 1):.0f} % more net work, which raises "
+            "its energy, RMS torque and temperature and makes the motor constraints harder to meet; the knee "
+            "has more energy available to harvest. Compare the ratios, not the joules.\n"
+        )
+    (joint,) = result.joints
+    return (
+        f"* Gait data: our stride ({result.gait_source}) needs a net {joint} work of {w[joint]:+.1f} J per "
+        f"stride; the paper's data need {PAPER_NET_WORK[joint]:+g} J. Compare the ratios, not the joules.\n"
+    )
+
+
+def covered_text(result: StudyResult) -> str:
+    """One line: which joint(s) the study covers and what a one-joint study leaves out."""
+    if result.both_joints:
+        return "Joints covered: knee and ankle (the gait has both).\n"
+    (joint,) = result.joints
+    other = "knee" if joint == "ankle" else "ankle"
+    return (f"Joints covered: **{joint} only** (the gait has no {other} columns): only the {joint}'s "
+            f"optimisations were run; {result.supply_note}.\n")
+
+
+def _notes(result: StudyResult) -> str:
     return (
         "## Why absolute values differ from the paper\n\n"
-        f"* Gait data: our stride ({result.gait_source}) needs a net ankle work of {w['ankle']:+.1f} J and a "
-        f"net knee work of {w['knee']:+.1f} J per stride at 75 kg; the paper's data need "
-        f"+{PAPER_NET_WORK['ankle']:g} J "
-        f"and {PAPER_NET_WORK['knee']:g} J. The ankle must therefore deliver ~"
-        f"{100 * (w['ankle'] / PAPER_NET_WORK['ankle'] - 1):.0f} % more net work, which raises its energy, "
-        "RMS "
-        "torque and temperature and makes the motor constraints harder to meet; the knee has more energy "
-        "available to harvest. Compare the ratios, not the joules.\n"
-        "* Physics: our rollout is a MuJoCo simulation (SEA controller with feedback, lock state machine "
+        + _gait_note(result)
+        + "* Physics: our rollout is a MuJoCo simulation (SEA controller with feedback, lock state machine "
         "driven "
         "by MuJoCo contacts, discrete-time springs), not the paper's closed-form model; lock timing and the "
         "spring engagement therefore differ in detail.\n"
@@ -429,36 +473,55 @@ def write_report(
     def put(name: str, text: str) -> None:
         written[name] = atomic_write_text(out / name, text)
 
-    tables = {
-        "feasibility": _feasibility_rows(result),
-        "table2_ankle": _joint_rows(result, "ankle"),
-        "table3_knee": _joint_rows(result, "knee"),
-        "supply": _supply_rows(result),
-    }
+    tables = {"feasibility": _feasibility_rows(result)}
+    if "ankle" in result.joints:
+        tables["table2_ankle"] = _joint_rows(result, "ankle")
+    if "knee" in result.joints:
+        tables["table3_knee"] = _joint_rows(result, "knee")
+    if result.supply:
+        tables["supply"] = _supply_rows(result)
     comp_rows = comparison(result)
+    omitted = omitted_comparisons(result)
     tables["comparison"] = _comparison_table(comp_rows)
     for name, (header, rows) in tables.items():
         put(f"{name}.md", _markdown(header, rows))
         put(f"{name}.csv", _csv(header, rows))
-    put("comparison_raw.csv", _csv(list(comp_rows[0]), [list(r.values()) for r in comp_rows]))
+    if comp_rows:
+        put("comparison_raw.csv", _csv(list(comp_rows[0]), [list(r.values()) for r in comp_rows]))
     written.update(write_figures(result, out))
     s = result.settings
     infeasible = [c.key for c in result.cases if not c.result.feasible]
     relaxed = [
         f"{c.key} ({_relax_text(c)})" for c in result.cases if c.result.problem.relax and c.result.feasible
     ]
-    ankle = feasible_configurations(result, "ankle")
-    ankle_text = "; ".join(f"{m}: {', '.join(v) or 'none'}" for m, v in ankle.items())
+    joint_lines = [
+        f"{j.capitalize()} configurations feasible under {s.limits!r} limits, per motor: "
+        + "; ".join(f"{m}: {', '.join(v) or 'none'}" for m, v in feasible_configurations(result, j).items())
+        + ".\n"
+        for j in (("ankle",) if "ankle" in result.joints else result.joints)
+    ]
     conv = [c.result.convergence for c in result.cases]
+    joint_sections = [
+        *(["## Table II equivalent: ankle (energy consumed per stride)\n", _markdown(*tables["table2_ankle"])]
+          if "table2_ankle" in tables else []),
+        *(["## Table III equivalent: knee (E_elec < 0: the knee returns energy to the supply)\n",
+           _markdown(*tables["table3_knee"])] if "table3_knee" in tables else []),
+    ]
+    supply_section = (
+        _markdown(*tables["supply"]) if "supply" in tables
+        else f"Not computed: {result.supply_note} (the study covers the {' and the '.join(result.joints)}).\n"
+    )
+    omitted_text = "".join(f"* {r['figure']}: {r['note']}\n" for r in omitted)
     parts = [
         "# mjleg study: the paper's optimisations and supply comparison\n",
+        covered_text(result),
         f"PSO {s.swarm_size} particles × {s.iterations} iterations, {s.seeds} seed(s) per case from seed "
         f"{s.seed}, timestep {1e3 * s.timestep:g} ms, weights {s.energy_weight:g}/J and "
         f"{s.power_weight:g}/W; "
         f"limit set {s.limits!r} (compared: {', '.join(s.compare_limits) or 'none'}); relaxation steps "
         f"{list(map(dict, s.relax_steps))}; {result.tasks_run} optimisations; "
         f"wall time {result.wall_time_s:.0f} s.\n",
-        f"Ankle configurations feasible under {s.limits!r} limits, per motor: {ankle_text}.\n",
+        *joint_lines,
         f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
         f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
         f"Convergence (relative improvement of the best cost over the last 20 % of the iterations, best "
@@ -466,17 +529,16 @@ def write_report(
         "## Feasibility per case and limit set\n",
         _markdown(*tables["feasibility"]),
         identical_designs_note(result),
-        "## Table II equivalent: ankle (energy consumed per stride)\n",
-        _markdown(*tables["table2_ankle"]),
-        "## Table III equivalent: knee (E_elec < 0: the knee returns energy to the supply)\n",
-        _markdown(*tables["table3_knee"]),
-        "## Supply (EC30-4p at both joints)\n",
-        _markdown(*tables["supply"]),
+        *joint_sections,
+        "## Supply (EC30-4p at both joints)\n" if result.supply else "## Supply: not computed (one joint)\n",
+        supply_section,
         "## Comparison with the paper's headline figures\n",
         _markdown(*tables["comparison"]),
+        *(["Omitted (the study does not cover what they need):\n", omitted_text] if omitted else []),
         _notes(result),
         "## Figures\n",
-        *(f"![{f}]({f})\n" for f in FIGURES),
+        *(f"![{f}]({f})\n" for f in FIGURES if f in written),
+        *([f"Fig. 10-11 not drawn: {result.supply_note}.\n"] if not result.supply else []),
     ]
     put("report.md", "\n".join(parts))
     payload = {
@@ -487,6 +549,7 @@ def write_report(
         "summaries": {name: [_summary_dict(cs) for cs in group] for name, group in result.summaries.items()},
         "wall_time_s": result.wall_time_s,
         "net_work_J": result.net_work,
+        "joints": list(result.joints),
         "cases": [
             {
                 "joint": c.joint,
@@ -500,7 +563,7 @@ def write_report(
                     for (a, f), line in zip(c.attempts, c.attempt_verdicts or [None] * len(c.attempts),
                                             strict=True)
                 ],
-                "result": c.result.to_dict(),
+                "result": _case_result_dict(c.result, result.joints),
             }
             for c in result.cases
         ],
@@ -513,11 +576,21 @@ def write_report(
             }
             for sc in result.supply
         ],
+        "supply_note": result.supply_note or None,
         "comparison": [_clean(r) for r in comp_rows],
+        "comparison_omitted": omitted,
         **_clean(dict(extra or {})),
     }
     put("study.json", json.dumps(payload, indent=2, allow_nan=False))
     return written
+
+
+def _case_result_dict(result: OptimisationResult, joints: Sequence[str]) -> dict[str, Any]:
+    """:meth:`OptimisationResult.to_dict` with the design of the joints the study covers only (on a one-joint
+    gait the other unit was never simulated, so it is left out rather than shown as the default)."""
+    d = result.to_dict()
+    d["design"] = {j: v for j, v in d["design"].items() if j in joints}
+    return d
 
 
 def _summary_dict(cs: CaseSummary) -> dict[str, Any]:
