@@ -20,7 +20,10 @@ from mjleg.cli.common import (
 def add_parser(sub: Any) -> None:
     """Register ``mjleg study`` on the subparsers ``sub``."""
     p = sub.add_parser("study", help="the paper's study: every optimisation, the supply with and without "
-                                     "transfer, tables, figures and the comparison with the paper")
+                                     "transfer, tables, figures and the comparison with the paper",
+                       description="The paper's study. A one-joint gait (ankle or knee columns only) runs "
+                                   "that joint's optimisations only; the supply, energy transfer and "
+                                   "Fig. 10-11 need both joints and are not computed (report.md says so)")
     p.add_argument("--out", default="study-report", help="report directory (default study-report)")
     p.add_argument("--quick", action="store_true", help="small swarm (6 x 4 iterations, 2 ms): a smoke run")
     p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 40; quick 6)")
