@@ -20,13 +20,15 @@ from mjleg.cli.common import (
     progress_bar,
     resolve_config,
 )
-from mjleg.errors import MjlegError
 
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg study`` on the subparsers ``sub``."""
     p = sub.add_parser("study", help="the paper's study: every optimisation, the supply with and without "
-                                     "transfer, tables, figures and the comparison with the paper")
+                                     "transfer, tables, figures and the comparison with the paper",
+                       description="The paper's study. A one-joint gait (ankle or knee columns only) runs "
+                                   "that joint's optimisations only; the supply, energy transfer and "
+                                   "Fig. 10-11 need both joints and are not computed (report.md says so)")
     p.add_argument("--out", default="study-report", help="report directory (default study-report)")
     p.add_argument("--quick", action="store_true", help="small swarm (6 x 4 iterations, 2 ms): a smoke run")
     p.add_argument("--swarm", type=int, default=None, help="particles per optimisation (default 40; quick 6)")
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
     from mjleg.motors import builtin_catalogue
-    from mjleg.search.study import StudySettings, run_study
+    from mjleg.search.study import StudySettings, cases_for, run_study
     from mjleg.search.study_report import write_report
 
     cfg = resolve_config(args, "study-quick" if args.quick else "study")
@@ -75,11 +77,6 @@ def _run(args: argparse.Namespace) -> int:
     cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     o = cfg.optimise
     gait = cfg.load_gait()
-    if tuple(gait.joints) != ("knee", "ankle"):
-        raise MjlegError(
-            f"{gait.source}: the study needs a gait with both joints (its supply comparison is about energy "
-            f"transfer between the knee and the ankle); this gait has {list(gait.joints)} only. Use mjleg "
-            "optimize (and replay) for a one-joint gait")
     catalogue = cfg.catalogue() or {}
     user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)
     settings = StudySettings(
@@ -101,16 +98,18 @@ def _run(args: argparse.Namespace) -> int:
     def progress(step: Any, case: Any, done: int, total: int) -> None:
         verdict = "ok" if case.result.feasible else "infeasible"
         step(1, f"{case.key} seed {case.seed} {case.limits}: {verdict}", total=total)
-        if done == total:
+        if done == total and len(gait.joints) == 2:
             step(0, supply_note)
 
     try:
-        with progress_bar(total=5 * len(settings.motors) * settings.seeds, desc="study", unit="opt",
-                          enabled=not args.no_progress) as step:
+        with progress_bar(total=len(cases_for(gait.joints)) * len(settings.motors) * settings.seeds,
+                          desc="study", unit="opt", enabled=not args.no_progress) as step:
             result = run_study(gait, settings=settings, executor=executor, store=store, resume=args.resume,
                                on_case=lambda case, done, total: progress(step, case, done, total))
     except KeyboardInterrupt:
         return interrupted(store, "optimisations")
+    if len(gait.joints) == 1:
+        print(f"note: {gait.joints[0]} only: {result.supply_note}", file=sys.stderr)
     if not args.no_progress:
         print(f"writing tables, figures (Fig. 8-11) and study.json to {args.out} ...", file=sys.stderr,
               flush=True)
