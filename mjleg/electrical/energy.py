@@ -30,7 +30,9 @@ __all__ = [
 ]
 
 #: Stages run by :func:`run_electrical` unless told otherwise.
-DEFAULT_STAGES: tuple[str, ...] = ("drivetrain", "motor", "thermal", "supply", "energy")
+DEFAULT_STAGES: tuple[str, ...] = (
+    "drivetrain", "motor", "thermal", "supply", "energy", "lock_actuation", "autonomy",
+)
 
 #: The pipeline result is the electrical result.
 ElectricalResult = PipelineResult

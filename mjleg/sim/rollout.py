@@ -78,6 +78,9 @@ class RolloutSettings:
         settle_time: the rotors are reset onto the final motor reference this long before the measured
             strides, so that the controller's reset transient has decayed when they start [s].
         lock: thresholds of the overcenter lock.
+        drivers_off: the motor drivers are off (battery empty): no motor torque (ctrl 0; the model's actuator
+            bias must be off too, see :func:`mjleg.sim.fallback.passive_model`, which also sets the rotor
+            damping of an open or shorted winding); periodicity is judged on the series-spring torque.
     """
 
     smoothing_window: float = 0.01
@@ -85,6 +88,7 @@ class RolloutSettings:
     max_strides: int = 4
     settle_time: float = 0.1
     lock: LockSettings = dataclasses.field(default_factory=LockSettings)
+    drivers_off: bool = False
 
     def __post_init__(self) -> None:
         check_range("smoothing_window", self.smoothing_window, low=0.0, high=0.2)
@@ -288,6 +292,9 @@ def simulate(
     rq, rv = cat["rotor_qpos"], cat["rotor_dof"]
     cq, cv = cat["carriage_qpos"], cat["carriage_dof"]
     act = cat["actuator"]
+    if settings.drivers_off and np.any(m.actuator_biasprm[act, :3] != 0.0):
+        raise ValueError("drivers_off needs the motor actuators' bias (PD) off: build the model with "
+                         "mjleg.sim.fallback.passive_model")
     follow_eq, lps_tendon = cat["follow_eq"], cat["lps_tendon"]
     configs = [d_.joint(j).config for j in unit_joints for d_ in leg_model.designs]
     lockable = np.array([c is Config.LPS for c in configs])
@@ -304,6 +311,11 @@ def simulate(
                 for i, j in enumerate(unit_joints)]
 
     red = np.concatenate([[dd.joint(j).reduction for dd in leg_model.designs] for j in unit_joints])
+
+    def drive(refs: list[_Reference]) -> np.ndarray:
+        """Motor commands per step: the SEA controller's, or zero with the drivers off."""
+        ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
+        return np.zeros_like(ctrl) if settings.drivers_off else ctrl
 
     def set_rotors(refs: list[_Reference], k: int) -> None:
         d.qpos[rq] = np.concatenate([r.motor_angle[k] for r in refs]) / red
@@ -322,7 +334,7 @@ def simulate(
     n_units = len(unit_joints) * legs
     refs = references(np.zeros((n, n_units)))
     set_rotors(refs, start)
-    ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
+    ctrl = drive(refs)
 
     # Whole rows of MuJoCo arrays are recorded every step (one contiguous copy each) and split afterwards.
     rec_qpos, rec_qnext = np.zeros((n, m.nq)), np.zeros((n, m.nq))
@@ -420,7 +432,7 @@ def simulate(
     parallel[n - settle:] = tail
     width = int(round(settings.smoothing_window / dt))
     refs = references(periodic_running_mean(parallel, width))
-    ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
+    ctrl = drive(refs)
     # ... and settle the rotors on the new reference before the measured strides start.
     set_rotors(refs, n - settle)
     run(n - settle, n, 0.0, 0.0)
@@ -429,7 +441,7 @@ def simulate(
         events.clear()
         strides += 1
         run(0, n, 0.0, measured * gait.stride_length)
-        motor_torque = column(rec_force, act)
+        motor_torque = -column(rec_spring, rv) if settings.drivers_off else column(rec_force, act)
         if previous_motor_torque is not None:
             residual = float(np.max(np.abs(motor_torque - previous_motor_torque)))
             if residual < settings.periodic_tolerance:
@@ -485,7 +497,7 @@ def simulate(
             meta={
                 "design": leg_model.designs[leg].to_dict(),
                 "gait": {"source": gait.source, "period_s": gait.period,
-                         "subject_mass_kg": gait.subject_mass_kg,
+                         "subject_mass_kg": gait.subject_mass_kg, "stride_length_m": gait.stride_length,
                          "kinematics": gait.kinematics, "torques": gait.torques,
                          "cutoff_hz": gait.cutoff_hz, "derivative": gait.derivative},
                 "versions": {"mjleg": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__},
