@@ -20,6 +20,7 @@ from mjleg.cli.common import (
     load_gait_from_args,
     recorder,
 )
+from mjleg.cli.power_args import add_power_args, power_options
 
 
 def add_parser(sub: Any) -> None:
@@ -36,6 +37,9 @@ def add_parser(sub: Any) -> None:
                         "(needs a display)")
     p.add_argument("--connect", default=None, metavar="URL",
                    help="with --rrd: also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--no-fallback", action="store_true",
+                   help="skip the passive-fallback rollouts (drivers off, open and shorted winding)")
+    add_power_args(p)
     p.set_defaults(func=run)
 
 
@@ -119,8 +123,11 @@ def run(args: argparse.Namespace) -> int:
     from mjleg.electrical.feasibility import design_feasibility, format_verdicts
     from mjleg.electrical.pipeline import resolve_motors
 
+    from mjleg.electrical.autonomy import format_autonomy_table
+    from mjleg.sim.fallback import format_fallback_table, passive_fallback
+
     limits = limits_from_args(args)
-    electrical = run_electrical(trace, design)
+    electrical = run_electrical(trace, design, options=power_options(args))
     summary["electrical"] = summary_dict(electrical)
     verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design), limits)
     summary["limits"] = limits.to_dict()
@@ -131,8 +138,14 @@ def run(args: argparse.Namespace) -> int:
         f"{_signed_ms(c['heel_strike_error_ms'])}, toe-off {_signed_ms(c['toe_off_error_ms'])} vs the force "
         f"plate; in stance the foot's lowest point is at most {c['stance_max_foot_height_mm']:.1f} mm "
         f"above the floor, in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
-    print(format_replay_table(summary) + "\n" + contact_line + "\n\n" + format_energy_table(electrical)
-          + "\n\n" + format_verdicts(verdicts))
+    summary["autonomy"] = summary["electrical"]["autonomy"]
+    summary["lock_actuation"] = summary["electrical"]["lock_actuation"]
+    tables = [format_replay_table(summary) + "\n" + contact_line, format_energy_table(electrical),
+              format_verdicts(verdicts), format_autonomy_table(summary["autonomy"], summary["lock_actuation"])]
+    if not args.no_fallback:
+        summary["passive_fallback"] = passive_fallback(design, gait, timestep=args.timestep).to_dict()
+        tables.append(format_fallback_table(summary["passive_fallback"]))
+    print("\n\n".join(tables))
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")

@@ -245,6 +245,10 @@ def format_autonomy_table(summary: dict[str, Any], lock: dict[str, Any] | None =
     if not summary["usage_consistent"]:
         lines.append(f"  NOTE: {u['steps_per_day']:g} steps/day take {summary['walking_hours_per_day']:.1f} h, "
                      f"more than the {u['worn_hours_per_day']:g} h worn")
-    lines.append(f"  sources: battery {b['source'] or 'given by the user'}; standby {s['source'] or 'given by the user'}"
-                 " (mjleg/data/power-sources.md)")
+    estimated = [name for name, part in (("battery", b), ("standby", s), ("usage", u))
+                 if "ESTIMATE" in str(part.get("source", ""))]
+    if lock and "ESTIMATE" in str(lock["options"]["solenoid"].get("source", "")):
+        estimated.append("solenoid")
+    if estimated:
+        lines.append(f"  ESTIMATES (no datasheet; mjleg/data/power-sources.md): {', '.join(estimated)}")
     return "\n".join(lines)
