@@ -15,7 +15,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from mjleg.cli import check_lock, optimize, replay, study, validate_dynamics
+from mjleg.cli import check_lock, optimize, pareto, replay, study, validate_dynamics
 from mjleg.errors import MjlegError
 
 __all__ = ["main", "build_parser"]
@@ -23,7 +23,7 @@ __all__ = ["main", "build_parser"]
 log = logging.getLogger("mjleg")
 
 #: The subcommands, in ``--help`` order.
-COMMANDS = (replay, check_lock, optimize, study, validate_dynamics)
+COMMANDS = (replay, check_lock, optimize, pareto, study, validate_dynamics)
 
 
 def build_parser() -> argparse.ArgumentParser:

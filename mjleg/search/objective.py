@@ -285,8 +285,9 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
     }
 
 
-def _violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Relative excess of each constraint of the problem's limit set (the feasibility module decides)."""
+def constraint_violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Relative excess of each constraint of the problem's limit set, ``{name: (n,)}`` clipped to [0, 1e3] (the
+    feasibility module decides)."""
     return problem.limit_set.violations(problem.motor, metrics)
 
 
@@ -302,7 +303,7 @@ def evaluate_cost(
     e = np.asarray(metrics["electrical_energy"], dtype=float)
     p = np.asarray(metrics["peak_electrical_power"], dtype=float)
     objective = problem.energy_weight * e + problem.power_weight * p
-    violation = sum(_violations(problem, metrics).values())
+    violation = sum(constraint_violations(problem, metrics).values())
     bad = ~np.isfinite(objective)
     violation = np.where(bad, np.maximum(violation, MAX_EXCESS), violation)
     cost = np.where(violation > 0.0, PENALTY_OFFSET + problem.penalty * violation, objective)

@@ -1,0 +1,119 @@
+"""``mjleg pareto``: NSGA-II trade-off front of one joint's design, energy per stride vs peak power."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from mjleg.cli.common import add_gait_args, cpus, load_gait_from_args, parse_relax
+from mjleg.errors import MjlegError
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``mjleg pareto`` on the subparsers ``sub``."""
+    p = sub.add_parser("pareto", help="NSGA-II front of one joint's design: electrical energy per stride vs "
+                                      "filtered peak electrical power, under the optimiser's constraints")
+    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
+    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
+    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+    p.add_argument("--population", type=int, default=40, help="designs per generation (default 40)")
+    p.add_argument("--generations", type=int, default=50, help="generations (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same front")
+    p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
+    p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
+                   help="override a parameter's bounds (SI units, rad)")
+    p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
+                   help="multiply a constraint's limit, e.g. rms_torque=1.2 (repeatable)")
+    p.add_argument("--optimum", type=Path, default=None, metavar="RESULT.json",
+                   help="a `mjleg optimize` result of the same problem: mark its weighted-sum optimum and "
+                        "report its distance to the front")
+    p.add_argument("--workers", type=int, default=cpus(),
+                   help=f"worker processes (default: the CPUs available, here {cpus()}; result independent)")
+    p.add_argument("--out", default=None, help="output stem: STEM.csv, STEM.png, STEM.json "
+                                               "(default pareto-JOINT-CONFIG-MOTOR)")
+    p.add_argument("--checkpoint", default=None, help="checkpoint file (default STEM.ckpt.npz)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_gait_args(p)
+    p.set_defaults(func=run)
+
+
+def read_optimum(path: Path) -> dict[str, float]:
+    """Energy, peak power and weights of a ``mjleg optimize`` result file."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        o = data["objective"]
+        return {"electrical_energy": float(o["electrical_energy_J"]),
+                "peak_electrical_power": float(o["peak_electrical_power_W"]),
+                "energy_weight": float(o["energy_weight_per_J"]), "power_weight": float(o["power_weight_per_W"]),
+                "feasible": bool(data.get("feasible", False))}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise MjlegError(f"--optimum {path}: not a readable `mjleg optimize` result ({exc})") from None
+
+
+def format_front(result: Any, optimum: dict[str, float] | None) -> str:
+    """Plain-text summary of a :class:`~mjleg.search.pareto.ParetoResult`."""
+    from mjleg.search.pareto import front_distance
+
+    p = result.problem
+    lines = [f"{p.joint} {p.space.config.value} with {p.space.motor}: {len(result.x)} designs on the front "
+             f"({int(result.archive_feasible.sum())} feasible of {len(result.archive_x)} evaluated)"]
+    if len(result.x):
+        names = p.space.names
+        lines.append("  " + "  ".join(f"{n:>18s}" for n in (*names, "E_elec J", "peak P_e W")))
+        for x, f in zip(result.x, result.objectives, strict=True):
+            lines.append("  " + "  ".join(f"{v:18.5g}" for v in (*x, *f)))
+    if optimum is not None and len(result.x):
+        d = front_distance(result.objectives, (optimum["electrical_energy"], optimum["peak_electrical_power"]))
+        lines.append(f"  weighted-sum optimum: E {optimum['electrical_energy']:.3f} J, peak "
+                     f"{optimum['peak_electrical_power']:.1f} W; distance to the front {d:.3f} (fractions of the "
+                     "front's extent)")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mjleg.search.objective import make_problem
+    from mjleg.search.pareto import ParetoSettings, run_pareto, write_outputs
+    from mjleg.search.space import parse_bound
+
+    gait = load_gait_from_args(args)
+    bounds = dict(parse_bound(b) for b in args.bounds)
+    relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
+    problem = make_problem(args.joint, args.config, args.motor, bounds=bounds, relax=relax,
+                           supply_voltage=args.supply_voltage, timestep=args.timestep)
+    settings = ParetoSettings(population=args.population, generations=args.generations, seed=args.seed)
+    optimum = read_optimum(args.optimum) if args.optimum is not None else None
+    stem = Path(args.out) if args.out is not None else Path(f"pareto-{args.joint}-{args.config}-{args.motor}")
+    ckpt = Path(args.checkpoint) if args.checkpoint is not None else stem.with_name(stem.name + ".ckpt.npz")
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=settings.generations, desc=f"pareto {args.joint} {args.config}", unit="gen",
+                   dynamic_ncols=True)
+
+    def progress(gen: int, total: int) -> None:
+        if bar is not None:
+            bar.n = gen
+            bar.refresh()
+
+    try:
+        result = run_pareto(problem, gait, settings=settings, workers=args.workers, checkpoint=ckpt,
+                            resume=args.resume, on_generation=progress)
+    except KeyboardInterrupt:
+        print(f"mjleg: interrupted; checkpoint {ckpt} kept, rerun the same command with --resume",
+              file=sys.stderr)
+        return 130
+    finally:
+        if bar is not None:
+            bar.close()
+    written = write_outputs(result, stem, optimum=optimum)
+    print(format_front(result, optimum))
+    print(f"front written to {written['csv']}, {written['png']} and {written['json']} (checkpoint {ckpt})")
+    if not len(result.x):
+        print("NO FEASIBLE DESIGN: the front is empty; relax a limit (--relax) or widen the bounds")
+        return 1
+    return 0
