@@ -13,7 +13,7 @@ from mjleg.cli import main
 from mjleg.electrical.feasibility import LIMIT_SETS
 from mjleg.errors import OptimiseError
 from mjleg.search.study import CASES, MOTORS, PAPER, StudySettings, quick_settings, run_study
-from mjleg.search.study_report import FIGURES, TABLES, comparison, write_report
+from mjleg.search.study_report import FIGURES, POWER_FIGURES, TABLES, comparison, write_report
 from mjleg.sim.gait import default_gait
 
 #: The fixture's study: every case from two seeds, two motors (keeps the suite's one quick study short).
@@ -61,7 +61,7 @@ def test_report_has_every_table_and_figure(report):
         assert len(list(csv.reader(fh))) == 1 + 3 * len(STUDY_MOTORS)
     with (out / "table3_knee.csv").open() as fh:
         assert len(list(csv.reader(fh))) == 1 + 2 * len(STUDY_MOTORS)
-    for fig in FIGURES:
+    for fig in FIGURES + POWER_FIGURES:
         data = (out / fig).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     text = (out / "report.md").read_text()
@@ -72,6 +72,8 @@ def test_report_has_every_table_and_figure(report):
         "Comparison",
         "Why absolute values differ",
         "net ankle work",
+        "Autonomy per charge",
+        "Passive fallback",
     ):
         assert needle in text
     comp = (out / "comparison.md").read_text()
@@ -81,6 +83,24 @@ def test_report_has_every_table_and_figure(report):
     assert len(data["cases"]) == len(CASES) * len(STUDY_MOTORS)
     assert {r["figure"] for r in data["comparison"]} == set(PAPER)
     assert set(written) >= {f"{t}.md" for t in TABLES} | {f"{t}.csv" for t in TABLES} | set(FIGURES)
+    with (out / "autonomy.csv").open() as fh:
+        assert len(list(csv.reader(fh))) == 1 + 2 * 3  # every combination, with and without transfer
+    with (out / "fallback.csv").open() as fh:
+        assert len(list(csv.reader(fh))) == 1 + 3 * 2 * 2  # combination × winding × joint
+
+
+def test_study_power_budget_per_combination(report):
+    result, _, out = report
+    data = {s["name"]: s for s in json.loads((out / "study.json").read_text())["supply"]}
+    toggles = {name: s["lock_actuation"]["total_toggles"] for name, s in data.items()}
+    assert toggles["SEA"] == 0 and toggles["FSS"] == 0 and toggles["LPS"] == 4  # engage + release per lock
+    for s in result.supply:
+        a = s.summary["autonomy"]
+        assert a["with_transfer"]["strides"] == pytest.approx(a["usable_energy"] /
+                                                              a["with_transfer"]["energy_per_stride"])
+        assert s.fallback is not None and data[s.name]["passive_fallback"]["shorted"]["knee_holds"] is not None
+    lps, sea = result.supply_case("LPS").fallback, result.supply_case("SEA").fallback
+    assert lps.open.ankle.stance_support > sea.open.ankle.stance_support  # the LPS's passive stiffness
 
 
 def test_study_settings_refuse_bad_input():

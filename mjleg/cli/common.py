@@ -14,8 +14,14 @@ from mjleg.errors import MjlegError
 
 def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
     """The gait options; ``kinematics`` is the command's default kinematic mode."""
-    p.add_argument("--gait", type=Path, default=None,
-                   help="stride CSV (default: embedded Winter 2009 stride)")
+    p.add_argument("--gait", type=Path, nargs="+", default=None, metavar="CSV_OR_FOLDER",
+                   help="stride CSV (default: embedded Winter 2009 stride); optimize, pareto and study take "
+                        "several files or a folder of them (one design on the weighted set)")
+    p.add_argument("--gait-weight", type=float, action="append", default=[], metavar="W",
+                   help="weight of each gait, in order (repeatable; default equal weights)")
+    p.add_argument("--gait-variant", action="append", default=[], metavar="mass=KG|period=S",
+                   help="add a variant of the (first) stride rescaled to another subject mass or stride "
+                        "period, e.g. --gait-variant mass=90 --gait-variant period=0.95 (repeatable)")
     p.add_argument("--mass", type=float, default=75.0, help="subject mass [kg] (default 75)")
     p.add_argument("--period", type=float, default=1.06, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
@@ -38,13 +44,50 @@ def add_design_args(p: argparse.ArgumentParser) -> None:
                    help="override one design parameter, e.g. --set ankle.series_stiffness=800 (repeatable)")
 
 
-def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
+def _gait_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     from mjleg.sim.gait import DEFAULT_CUTOFF_HZ
-    from mjleg.sim.kinematics import load_stride
 
     cutoff = DEFAULT_CUTOFF_HZ if args.cutoff is None else (None if args.cutoff == 0 else args.cutoff)
-    return load_stride(args.gait, kinematics=args.kinematics, torques=args.torques, subject_mass_kg=args.mass,
-                       period_s=args.period, data_mass_kg=args.data_mass, cutoff_hz=cutoff)
+    return {"kinematics": args.kinematics, "torques": args.torques, "data_mass_kg": args.data_mass,
+            "cutoff_hz": cutoff}
+
+
+def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
+    """The one gait of a command that simulates a single stride (refuses several ``--gait`` files)."""
+    from mjleg.sim.kinematics import load_stride
+
+    paths = list(args.gait or [])
+    if len(paths) > 1 or getattr(args, "gait_variant", None) or getattr(args, "gait_weight", None):
+        raise MjlegError(f"mjleg {args.command} simulates one gait; several gaits, --gait-weight and "
+                         "--gait-variant are for optimize, pareto and study")
+    return load_stride(paths[0] if paths else None, subject_mass_kg=args.mass, period_s=args.period,
+                       **_gait_kwargs(args))
+
+
+def load_gaits_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.search.gaits.GaitSet
+    """The weighted gait set of ``--gait`` (files or folders), ``--gait-variant`` and ``--gait-weight``."""
+    from mjleg.search.gaits import GaitSet, gait_files
+    from mjleg.sim.kinematics import load_stride
+
+    files = gait_files(args.gait) if args.gait else [None]
+    kw = _gait_kwargs(args)
+    gaits = [load_stride(f, subject_mass_kg=args.mass, period_s=args.period, **kw) for f in files]
+    names = [Path(f).stem if f is not None else "winter2009" for f in files]
+    for item in args.gait_variant:
+        key, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not sep or key not in ("mass", "period") or number is None:
+            raise MjlegError(f"--gait-variant {item!r}: expected mass=KG or period=S, e.g. mass=90")
+        mass, period = (number, args.period) if key == "mass" else (args.mass, number)
+        gaits.append(load_stride(files[0], subject_mass_kg=mass, period_s=period, **kw))
+        names.append(f"{names[0]}-{'m' if key == 'mass' else 'T'}{number:g}{'kg' if key == 'mass' else 's'}")
+    weights = list(args.gait_weight) or [1.0] * len(gaits)
+    if len(weights) != len(gaits):
+        raise MjlegError(f"--gait-weight: {len(weights)} weight(s) for {len(gaits)} gait(s) ({names})")
+    return GaitSet(gaits=tuple(gaits), names=tuple(names), weights=tuple(weights))
 
 
 def gait_provenance(gait: Any) -> dict[str, Any]:

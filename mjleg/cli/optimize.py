@@ -13,7 +13,7 @@ from mjleg.cli.common import (
     add_limits_args,
     cpus,
     gait_provenance,
-    load_gait_from_args,
+    load_gaits_from_args,
     parse_relax,
 )
 
@@ -47,6 +47,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--log", default=None, help="per-iteration JSON-lines log (default OUT.log.jsonl)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--robustness", action="store_true",
+                   help="with several gaits: also optimise on each gait alone and evaluate every design on "
+                        "every gait (writes OUT.robustness.csv)")
     add_gait_args(p)
     p.set_defaults(func=run)
 
@@ -85,10 +88,32 @@ def format_optimisation(result: Any) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    from mjleg.search.optimise import PSOSettings, make_problem, optimise, parse_bound
+def _several_gaits(args: argparse.Namespace, result: Any, gaits: Any, ev: Any, settings: Any, out: Path) -> str:
+    """Each gait's figures for the chosen design (and, with ``--robustness``, the design-A-on-gait-B table);
+    written next to the result as ``OUT.gaits.csv`` / ``OUT.robustness.csv``. Returns the text to print."""
+    from mjleg.files import atomic_write_text
+    from mjleg.search.gaits import format_robustness, robustness_csv, robustness_table
+    from mjleg.search.optimise import optimise
 
-    gait = load_gait_from_args(args)
+    best = result.problem.space.vector(result.design.joint(result.problem.joint))
+    designs = {"weighted set": best}
+    if args.robustness:
+        for name, single in zip(gaits.names, ev.evaluators, strict=True):
+            alone = optimise(result.problem, single.gait, settings=settings, evaluator=single)
+            designs[name] = alone.problem.space.vector(alone.design.joint(alone.problem.joint))
+    rows = robustness_table(result.problem, designs, gaits, evaluator=ev)
+    name = ".robustness.csv" if args.robustness else ".gaits.csv"
+    atomic_write_text(out.with_name(out.name + name), robustness_csv(rows))
+    weights = ", ".join(f"{n} {w:.2f}" for n, w in zip(gaits.names, gaits.weights, strict=True))
+    return (f"design on each gait (weights {weights}; objective = weighted mean, constraints on the worst "
+            f"gait):\n{format_robustness(rows)}\n(table written to {out.with_name(out.name + name)})")
+
+
+def run(args: argparse.Namespace) -> int:
+    from mjleg.search.gaits import make_evaluator
+    from mjleg.search.optimise import PSOSettings, make_problem, parse_bound
+
+    gaits = load_gaits_from_args(args)
     bounds = dict(parse_bound(b) for b in args.bounds)
     settings = PSOSettings(swarm_size=args.swarm, iterations=args.iterations, seed=args.seed)
     default_out = f"optimise-{args.joint}-{args.config}-{args.motor}.json"
@@ -100,6 +125,15 @@ def run(args: argparse.Namespace) -> int:
                              supply_voltage=args.supply_voltage, relax=relax, timestep=args.timestep,
                              limits=args.limits)
                 for relax in stages]
+    with make_evaluator(problems[0], gaits, swarm_size=settings.swarm_size, workers=args.workers) as ev:
+        return _run_stages(args, problems, gaits, ev, settings, out, log_path)
+
+
+def _run_stages(args: argparse.Namespace, problems: list[Any], gaits: Any, ev: Any, settings: Any, out: Path,
+                log_path: Path) -> int:
+    """Optimise with each relaxation stage in turn until one is feasible; report and write the result."""
+    from mjleg.search.optimise import optimise
+
     result = None
     for i, problem in enumerate(problems):
         suffix = "" if i == 0 else f".relax{i}"
@@ -121,8 +155,8 @@ def run(args: argparse.Namespace) -> int:
                 bar.refresh()
 
         try:
-            result = optimise(problem, gait, settings=settings, workers=args.workers, checkpoint=ckpt,
-                              resume=args.resume, log_path=logp, on_iteration=progress)
+            result = optimise(problem, gaits.gaits[0], settings=settings, checkpoint=ckpt,
+                              resume=args.resume, log_path=logp, on_iteration=progress, evaluator=ev)
         except KeyboardInterrupt:
             if bar is not None:
                 bar.close()
@@ -138,7 +172,9 @@ def run(args: argparse.Namespace) -> int:
     print(format_optimisation(result))
     from mjleg.files import atomic_write_text
 
-    atomic_write_text(out, json.dumps({**result.to_dict(), "gait": gait_provenance(gait)}, indent=2,
+    atomic_write_text(out, json.dumps({**result.to_dict(), "gait": gait_provenance(gaits.gaits[0])}, indent=2,
                                       allow_nan=False))
+    if len(gaits) > 1:
+        print(_several_gaits(args, result, gaits, ev, settings, out))
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")
     return 0 if result.feasible else 1

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, cpus, load_gait_from_args, parse_relax
+from mjleg.cli.common import add_gait_args, cpus, load_gaits_from_args, parse_relax
 from mjleg.errors import MjlegError
 
 
@@ -75,11 +75,12 @@ def format_front(result: Any, optimum: dict[str, float] | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mjleg.search.gaits import make_evaluator
     from mjleg.search.objective import make_problem
     from mjleg.search.pareto import ParetoSettings, run_pareto, write_outputs
     from mjleg.search.space import parse_bound
 
-    gait = load_gait_from_args(args)
+    gaits = load_gaits_from_args(args)
     bounds = dict(parse_bound(b) for b in args.bounds)
     relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
     problem = make_problem(args.joint, args.config, args.motor, bounds=bounds, relax=relax,
@@ -101,8 +102,9 @@ def run(args: argparse.Namespace) -> int:
             bar.refresh()
 
     try:
-        result = run_pareto(problem, gait, settings=settings, workers=args.workers, checkpoint=ckpt,
-                            resume=args.resume, on_generation=progress)
+        with make_evaluator(problem, gaits, swarm_size=settings.population, workers=args.workers) as ev:
+            result = run_pareto(problem, settings=settings, checkpoint=ckpt, resume=args.resume,
+                                on_generation=progress, evaluator=ev)
     except KeyboardInterrupt:
         print(f"mjleg: interrupted; checkpoint {ckpt} kept, rerun the same command with --resume",
               file=sys.stderr)

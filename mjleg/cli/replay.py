@@ -119,11 +119,11 @@ def run(args: argparse.Namespace) -> int:
     contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
     summary["gait"] = gait_provenance(gait)
     summary["contact"] = contact_summary(contacts, gait)
-    from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
     from mjleg.electrical.feasibility import design_feasibility, format_verdicts
     from mjleg.electrical.pipeline import resolve_motors
 
     from mjleg.electrical.autonomy import format_autonomy_table
+    from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
     from mjleg.sim.fallback import format_fallback_table, passive_fallback
 
     limits = limits_from_args(args)

@@ -10,7 +10,7 @@ from mjleg.cli.common import (
     add_gait_args,
     add_limits_args,
     cpus,
-    load_gait_from_args,
+    load_gaits_from_args,
     parse_relax,
 )
 
@@ -48,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
     from mjleg.search.study import StudySettings, quick_settings, run_study
     from mjleg.search.study_report import write_report
 
-    gait = load_gait_from_args(args)
+    gaits = load_gaits_from_args(args)
+    gait = gaits if len(gaits) > 1 else gaits.gaits[0]
     compare = () if args.compare_limits in ("none", args.limits) else (args.compare_limits,)
     over: dict[str, Any] = {"workers": args.workers, "seed": args.seed, "seeds": args.seeds,
                             "limits": args.limits, "compare_limits": compare}

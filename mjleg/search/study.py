@@ -37,10 +37,12 @@ import numpy as np
 from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, Verdict, limit_set
 from mjleg.errors import OptimiseError
 from mjleg.params import LegDesign
-from mjleg.search.evaluator import RolloutEvaluator, mp_context, prepare_worker_process
+from mjleg.search.evaluator import mp_context, prepare_worker_process
+from mjleg.search.gaits import GaitSet, MultiGaitEvaluator, RobustnessRow, make_evaluator, robustness_table
 from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
 from mjleg.search.optimise import OptimisationResult, optimise
 from mjleg.search.swarm import PSOSettings
+from mjleg.sim.fallback import FallbackResult, passive_fallback
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
 
@@ -206,6 +208,8 @@ class StudyCase:
         result: the accepted optimisation (first feasible relaxation step, else the last step).
         attempts: ``(relaxation, feasible)`` of each step run.
         seed: the PSO seed; limits: the limit set it was optimised under.
+        gait_rows: with several gaits, the chosen design on each gait (:func:`mjleg.search.gaits.
+            robustness_table`); empty for one gait.
     """
 
     joint: str
@@ -216,6 +220,7 @@ class StudyCase:
     attempts: tuple[tuple[dict[str, float], bool], ...]
     seed: int = 0
     limits: str = DEFAULT_LIMITS
+    gait_rows: tuple[RobustnessRow, ...] = ()
 
     @property
     def key(self) -> str:
@@ -294,6 +299,7 @@ class SupplyCase:
         trace: the stride of the combined design.
         battery_current: ``{"with_transfer": i_d, "without_transfer": i_d}`` over the stride [A].
         electrical_power: ``{"knee": p_e, "ankle": p_e}`` [W].
+        fallback: the design with the drivers off (open and shorted winding, :mod:`mjleg.sim.fallback`).
     """
 
     name: str
@@ -303,6 +309,7 @@ class SupplyCase:
     battery_current: dict[str, np.ndarray]
     electrical_power: dict[str, np.ndarray]
     mechanical_power: dict[str, np.ndarray]
+    fallback: FallbackResult | None = None
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -323,6 +330,8 @@ class StudyResult:
     net_work: dict[str, float]
     summaries: Mapping[str, tuple[CaseSummary, ...]] = dataclasses.field(default_factory=dict)
     tasks_run: int = 0
+    #: with a gait set: each gait's name and weight, ``"name (weight)"``; empty for one gait
+    gait_names: tuple[str, ...] = ()
 
     def summary(self, joint: str, config: str, motor: str, limits: str | None = None) -> CaseSummary:
         name = self.settings.limits if limits is None else limits
@@ -359,7 +368,7 @@ def study_tasks(
     )
 
 
-def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
+def run_task(task: StudyTask, gait: Gait | GaitSet, settings: StudySettings) -> StudyCase:
     """One optimisation with the relaxation steps (in whichever process runs it)."""
     warnings.simplefilter("ignore", RuntimeWarning)
     attempts = []
@@ -378,23 +387,29 @@ def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
         )
         for step in settings.relax_steps
     ]
-    with RolloutEvaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
+    reference = gait.gaits[0] if isinstance(gait, GaitSet) else gait
+    rows: tuple[RobustnessRow, ...] = ()
+    with make_evaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
         for step, problem in zip(settings.relax_steps, problems, strict=True):
-            result = optimise(problem, gait, settings=pso, keep_trace=True, evaluator=evaluator)
+            result = optimise(problem, reference, settings=pso, keep_trace=True, evaluator=evaluator)
             attempts.append((dict(step), result.feasible))
             if result.feasible:
                 break
-    if result is None:  # relax_steps is never empty (StudySettings refuses it)
-        raise OptimiseError("no relaxation step was run")
+        if result is None:  # relax_steps is never empty (StudySettings refuses it)
+            raise OptimiseError("no relaxation step was run")
+        if isinstance(evaluator, MultiGaitEvaluator):
+            best = result.problem.space.vector(result.design.joint(task.joint))
+            rows = tuple(robustness_table(result.problem, {"weighted set": best}, evaluator.gaits,
+                                          evaluator=evaluator))
     return StudyCase(
         joint=task.joint, config=task.config, label=task.label, motor=task.motor, result=result,
-        attempts=tuple(attempts), seed=task.seed, limits=task.limits,
+        attempts=tuple(attempts), seed=task.seed, limits=task.limits, gait_rows=rows,
     )
 
 
 def run_tasks(
     tasks: Sequence[StudyTask],
-    gait: Gait,
+    gait: Gait | GaitSet,
     settings: StudySettings,
     on_case: Callable[[StudyCase, int, int], None] | None = None,
     *,
@@ -444,6 +459,7 @@ def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult,
             design, gait, timestep=DEFAULT_TIMESTEP, settings=RolloutSettings(max_strides=2)
         )
         result = run_electrical(trace, design)
+        fallback = passive_fallback(design, gait, timestep=DEFAULT_TIMESTEP)
     sup, mot, drv = result["supply"], result["motor"], result["drivetrain"]
     return SupplyCase(
         name=name,
@@ -456,11 +472,12 @@ def _supply_case(name: str, ankle: OptimisationResult, knee: OptimisationResult,
         },
         electrical_power={j: mot.joint(j).electrical_power for j in ("knee", "ankle")},
         mechanical_power={j: drv.joint(j).mechanical_power for j in ("knee", "ankle")},
+        fallback=fallback,
     )
 
 
 def run_study(
-    gait: Gait,
+    gait: Gait | GaitSet,
     *,
     settings: StudySettings = StudySettings(),
     on_case: Callable[[StudyCase, int, int], None] | None = None,
@@ -468,7 +485,8 @@ def run_study(
     """Run every optimisation (in parallel) and the supply combinations.
 
     Args:
-        gait: the reference stride.
+        gait: the reference stride, or a weighted gait set (each design optimised on the set: weighted-mean
+            objective, constraints on the worst gait; the supply combinations and figures use its first gait).
         settings: study settings.
         on_case: called as ``on_case(case, done, total)`` when an optimisation finishes (progress).
     """
@@ -507,6 +525,9 @@ def run_study(
         merged = reuse + _summaries(extra, name)
         summaries[name] = tuple(sorted(merged, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
     cases = tuple(cs.best for cs in summaries[settings.limits])
+    names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
+        if isinstance(gait, GaitSet) else ()
+    gait = gait.gaits[0] if isinstance(gait, GaitSet) else gait
     by_key = {(c.joint, c.config, c.motor): c for c in cases}
     supply = []
     motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
@@ -533,4 +554,5 @@ def run_study(
         net_work=net,
         summaries=summaries,
         tasks_run=tasks_run,
+        gait_names=names,
     )

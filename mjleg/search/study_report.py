@@ -17,6 +17,7 @@ import numpy as np
 
 from mjleg.electrical.feasibility import Verdict
 from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.search import study_power
 from mjleg.search.objective import peak_filtered
 from mjleg.search.optimise import OptimisationResult
 from mjleg.search.study import (
@@ -425,7 +426,8 @@ def _plot_total_energy(path: Path, result: StudyResult) -> None:
 
 # ------------------------------------------------------------------------------------------------ report
 FIGURES = ("fig8_ankle.png", "fig9_knee.png", "fig10_battery_current.png", "fig11_total_energy.png")
-TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison")
+POWER_FIGURES = ("fig12_autonomy.png", "fig13_fallback.png")
+TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison", "autonomy", "fallback")
 
 
 def _notes(result: StudyResult) -> str:
@@ -482,6 +484,8 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     }
     comp_rows = comparison(result)
     tables["comparison"] = _comparison_table(comp_rows)
+    tables["autonomy"] = study_power.autonomy_rows(result)
+    tables["fallback"] = study_power.fallback_rows(result)
     for name, (header, rows) in tables.items():
         put(f"{name}.md", _markdown(header, rows))
         put(f"{name}.csv", _csv(header, rows))
@@ -490,7 +494,9 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     _plot_joint(out / FIGURES[1], result, "knee", [("sea", "SEA+FSS"), ("lps", "LPS+SEA")])
     _plot_battery(out / FIGURES[2], result)
     _plot_total_energy(out / FIGURES[3], result)
-    written.update({f: out / f for f in FIGURES})
+    _save_fig(study_power.plot_autonomy(result, _pyplot()), out / POWER_FIGURES[0])
+    _save_fig(study_power.plot_fallback(result, _pyplot()), out / POWER_FIGURES[1])
+    written.update({f: out / f for f in FIGURES + POWER_FIGURES})
     s = result.settings
     infeasible = [c.key for c in result.cases if not c.result.feasible]
     relaxed = [
@@ -522,9 +528,14 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         _markdown(*tables["supply"]),
         "## Comparison with the paper's headline figures\n",
         _markdown(*tables["comparison"]),
+        "## Autonomy per charge and lock actuation (EC30-4p at both joints)\n",
+        _markdown(*tables["autonomy"]),
+        "## Passive fallback: drivers off (battery empty)\n",
+        _markdown(*tables["fallback"]),
+        study_power.power_notes(),
         _notes(result),
         "## Figures\n",
-        *(f"![{f}]({f})\n" for f in FIGURES),
+        *(f"![{f}]({f})\n" for f in FIGURES + POWER_FIGURES),
     ]
     put("report.md", "\n".join(parts))
     payload = {
@@ -554,6 +565,9 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
                 "design": sc.design.to_dict(),
                 "supply": _clean(sc.summary.get("supply", {})),
                 "energy": _clean(sc.summary.get("energy", {})),
+                "autonomy": _clean(sc.summary.get("autonomy", {})),
+                "lock_actuation": _clean(sc.summary.get("lock_actuation", {})),
+                "passive_fallback": _clean(sc.fallback.to_dict()) if sc.fallback is not None else None,
             }
             for sc in result.supply
         ],
