@@ -115,7 +115,8 @@ def test_cli_folder_of_gaits_and_one_gait_commands(tmp_path, capsys):
     assert main(["replay", "--gait", str(folder / "a.csv"), str(folder / "b.csv")]) == 2
     assert "simulates one gait" in capsys.readouterr().err
     assert main(["optimize", "--joint", "knee", "--config", "lps", "--gait", str(folder),
-                 "--data-mass", "56.7", "--gait-weight", "1", "--no-progress", "--out", str(tmp_path / "x.json")]) == 2
+                 "--data-mass", "56.7", "--gait-weight", "1", "--no-progress",
+                 "--out", str(tmp_path / "x.json")]) == 2
     assert "1 weight(s) for 2 gait(s)" in capsys.readouterr().err
 
 

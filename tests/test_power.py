@@ -65,7 +65,8 @@ def test_autonomy_is_usable_energy_over_energy_per_stride_exactly(electrical):
     period = a.stride_period
     for mode in ("with_transfer", "without_transfer"):
         m = getattr(a, mode)
-        per_stride = (getattr(supply, mode).battery_energy + lock.total_energy / opts.standby.converter_efficiency
+        conv = opts.standby.converter_efficiency
+        per_stride = (getattr(supply, mode).battery_energy + lock.total_energy / conv
                       + opts.standby.power_W / opts.standby.converter_efficiency * period)
         assert m.energy_per_stride == pytest.approx(per_stride, rel=1e-12)
         assert m.strides == usable / m.energy_per_stride

@@ -88,7 +88,8 @@ def format_optimisation(result: Any) -> str:
     return "\n".join(lines)
 
 
-def _several_gaits(args: argparse.Namespace, result: Any, gaits: Any, ev: Any, settings: Any, out: Path) -> str:
+def _several_gaits(args: argparse.Namespace, result: Any, gaits: Any, ev: Any, settings: Any,
+                   out: Path) -> str:
     """Each gait's figures for the chosen design (and, with ``--robustness``, the design-A-on-gait-B table);
     written next to the result as ``OUT.gaits.csv`` / ``OUT.robustness.csv``. Returns the text to print."""
     from mjleg.files import atomic_write_text

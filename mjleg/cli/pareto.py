@@ -48,7 +48,8 @@ def read_optimum(path: Path) -> dict[str, float]:
         o = data["objective"]
         return {"electrical_energy": float(o["electrical_energy_J"]),
                 "peak_electrical_power": float(o["peak_electrical_power_W"]),
-                "energy_weight": float(o["energy_weight_per_J"]), "power_weight": float(o["power_weight_per_W"]),
+                "energy_weight": float(o["energy_weight_per_J"]),
+                "power_weight": float(o["power_weight_per_W"]),
                 "feasible": bool(data.get("feasible", False))}
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise MjlegError(f"--optimum {path}: not a readable `mjleg optimize` result ({exc})") from None
@@ -67,10 +68,11 @@ def format_front(result: Any, optimum: dict[str, float] | None) -> str:
         for x, f in zip(result.x, result.objectives, strict=True):
             lines.append("  " + "  ".join(f"{v:18.5g}" for v in (*x, *f)))
     if optimum is not None and len(result.x):
-        d = front_distance(result.objectives, (optimum["electrical_energy"], optimum["peak_electrical_power"]))
+        point = (optimum["electrical_energy"], optimum["peak_electrical_power"])
+        d = front_distance(result.objectives, point)
         lines.append(f"  weighted-sum optimum: E {optimum['electrical_energy']:.3f} J, peak "
-                     f"{optimum['peak_electrical_power']:.1f} W; distance to the front {d:.3f} (fractions of the "
-                     "front's extent)")
+                     f"{optimum['peak_electrical_power']:.1f} W; distance to the front {d:.3f} (fractions "
+                     "of the front's extent)")
     return "\n".join(lines)
 
 

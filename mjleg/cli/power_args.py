@@ -10,7 +10,8 @@ from mjleg.errors import MjlegError
 
 
 def add_power_args(p: argparse.ArgumentParser) -> None:
-    """Battery, standby, solenoid and usage overrides (defaults: ``mjleg/data/power.toml``, mostly estimates)."""
+    """Battery, standby, solenoid and usage overrides (defaults: ``mjleg/data/power.toml``, mostly
+    estimates)."""
     g = p.add_argument_group("power budget (defaults: mjleg/data/power.toml; see power-sources.md)")
     size = g.add_mutually_exclusive_group()
     size.add_argument("--battery-Ah", type=float, default=None, help="battery capacity [Ah] (default 2.0)")
@@ -26,7 +27,8 @@ def add_power_args(p: argparse.ArgumentParser) -> None:
 
 
 def power_options(args: argparse.Namespace) -> dict[str, Any]:
-    """``{stage name: options}`` for ``lock_actuation`` and ``autonomy`` from :func:`add_power_args`' flags."""
+    """``{stage name: options}`` for ``lock_actuation`` and ``autonomy`` from :func:`add_power_args`'
+    flags."""
     from mjleg.electrical.autonomy import AutonomyOptions
     from mjleg.electrical.parts import (
         SolenoidPulse,

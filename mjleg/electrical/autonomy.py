@@ -64,7 +64,8 @@ class AutonomyOptions:
         if self.stride_length_m is not None and not (
             math.isfinite(self.stride_length_m) and 0.0 < self.stride_length_m <= 10.0
         ):
-            raise DesignError(f"AutonomyOptions.stride_length_m = {self.stride_length_m!r} is out of (0, 10] m")
+            raise DesignError(
+                f"AutonomyOptions.stride_length_m = {self.stride_length_m!r} is out of (0, 10] m")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -128,8 +129,8 @@ def autonomy_figures(
     *, motor_energy: float, lock_energy: float, period: float, stride_length: float, options: AutonomyOptions,
     transfer: bool,
 ) -> AutonomyMode:
-    """Autonomy of one supply mode from the per-stride energies [J] (motor: at the battery; lock: at the coil),
-    the stride period [s] and stride length [m] (NaN: unknown)."""
+    """Autonomy of one supply mode from the per-stride energies [J] (motor: at the battery; lock: at the
+    coil), the stride period [s] and stride length [m] (NaN: unknown)."""
     conv = options.standby.converter_efficiency
     lock = lock_energy / conv
     standby = options.standby.battery_power_W * period
@@ -212,19 +213,21 @@ def format_autonomy_table(summary: dict[str, Any], lock: dict[str, Any] | None =
     cap = f"{b['capacity_Ah']:g} Ah" if b.get("capacity_Ah") is not None else f"{b['energy_Wh']:g} Wh"
     lines = []
     if lock:
-        so = lock["options"]["solenoid"]
+        so, share = lock["options"]["solenoid"], lock["fraction_of_total"]
         lines += [
             "Lock actuation (bistable solenoid, "
-            f"{so['pulse_voltage_V']:g} V x {so['pulse_current_A']:g} A x {1e3 * so['pulse_duration_s']:g} ms "
+            f"{so['pulse_voltage_V']:g} V x {so['pulse_current_A']:g} A x "
+            f"{1e3 * so['pulse_duration_s']:g} ms "
             f"= {lock['pulse_energy']:.3f} J per toggle)",
             f"  toggles per stride: knee {lock['knee']['toggles']}, ankle {lock['ankle']['toggles']}; "
             f"energy {lock['total_energy']:.3f} J/stride at the coils = "
-            f"{_fmt(100 * lock['fraction_of_total'] if lock['fraction_of_total'] is not None else None, '.2f')} % "
+            f"{_fmt(None if share is None else 100 * share, '.2f')} % "
             f"of the motors' {lock['motor_energy']:.2f} J + lock",
             "",
         ]
     lines += [
-        f"Autonomy per charge ({b['nominal_voltage_V']:g} V, {cap}, {100 * b['usable_depth_of_discharge']:.0f} % "
+        f"Autonomy per charge ({b['nominal_voltage_V']:g} V, {cap}, "
+        f"{100 * b['usable_depth_of_discharge']:.0f} % "
         f"usable, pack eff. {100 * b['pack_efficiency']:.0f} %: {summary['usable_energy_Wh']:.1f} Wh usable; "
         f"standby {summary['standby_power']:.2f} W at the pack)",
     ]
@@ -240,10 +243,11 @@ def format_autonomy_table(summary: dict[str, Any], lock: dict[str, Any] | None =
                      _fmt(a["walking_hours"], ".2f"), _fmt(a["days"], ".2f")))
     widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
     for r in (header, *rows):
-        lines.append("  " + "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths,
-                                                                                                      strict=True))))
+        cells = zip(r, widths, strict=True)
+        lines.append("  " + "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(cells)))
     if not summary["usage_consistent"]:
-        lines.append(f"  NOTE: {u['steps_per_day']:g} steps/day take {summary['walking_hours_per_day']:.1f} h, "
+        lines.append(f"  NOTE: {u['steps_per_day']:g} steps/day take "
+                     f"{summary['walking_hours_per_day']:.1f} h, "
                      f"more than the {u['worn_hours_per_day']:g} h worn")
     estimated = [name for name, part in (("battery", b), ("standby", s), ("usage", u))
                  if "ESTIMATE" in str(part.get("source", ""))]

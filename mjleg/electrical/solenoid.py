@@ -1,4 +1,4 @@
-"""Lock-actuation stage ``lock_actuation``: the energy of the bistable solenoids that switch the overcenter locks.
+"""Lock-actuation stage ``lock_actuation``: energy of the bistable solenoids that switch the overcenter locks.
 
 A bistable (latching) solenoid holds either position without power and changes it on one short coil pulse.
 It moves the lock's pawl between *disengaged* (lock ``FREE``) and *engaged* (``ARMED``: the ratchet holds one

@@ -122,7 +122,9 @@ def gait_variants(
     return GaitSet(gaits=gaits, names=tuple(s[0] for s in specs), weights=(1.0,) * len(specs))
 
 
-def combine_metrics(per_gait: Sequence[Mapping[str, np.ndarray]], weights: Sequence[float]) -> dict[str, np.ndarray]:
+def combine_metrics(
+    per_gait: Sequence[Mapping[str, np.ndarray]], weights: Sequence[float]
+) -> dict[str, np.ndarray]:
     """Weighted mean of every metric over the gaits, except :data:`WORST_METRICS` (maximum) and ``reduction``
     (the design's, identical on every gait). A non-finite value on any gait stays non-finite."""
     out: dict[str, np.ndarray] = {}
@@ -140,8 +142,8 @@ def combine_metrics(per_gait: Sequence[Mapping[str, np.ndarray]], weights: Seque
 class MultiGaitEvaluator:
     """The optimiser's evaluator on a gait set: one :class:`RolloutEvaluator` per gait, metrics combined by
     :func:`combine_metrics`. It has the interface :func:`~mjleg.search.optimise.optimise` and
-    :func:`~mjleg.search.pareto.run_pareto` use (``metrics``, ``__call__``, ``evaluate_one``, ``with_problem``,
-    ``workers``, ``close``).
+    :func:`~mjleg.search.pareto.run_pareto` use (``metrics``, ``__call__``, ``evaluate_one``,
+    ``with_problem``, ``workers``, ``close``).
     """
 
     def __init__(self, problem: Problem, gaits: GaitSet, *, swarm_size: int, workers: int = 1) -> None:
@@ -186,7 +188,7 @@ class MultiGaitEvaluator:
 
 def make_evaluator(problem: Problem, gaits: Gait | GaitSet, *, swarm_size: int,
                    workers: int = 1) -> RolloutEvaluator | MultiGaitEvaluator:
-    """A :class:`RolloutEvaluator` for one gait (or a one-gait set), a :class:`MultiGaitEvaluator` otherwise."""
+    """A :class:`RolloutEvaluator` for one gait (or a one-gait set), else a :class:`MultiGaitEvaluator`."""
     if isinstance(gaits, Gait):
         return RolloutEvaluator(problem, gaits, swarm_size=swarm_size, workers=workers)
     if len(gaits) == 1:
@@ -215,8 +217,8 @@ class RobustnessRow:
 
 
 def robustness_table(
-    problem: Problem, designs: Mapping[str, np.ndarray], gaits: GaitSet, *, evaluator: MultiGaitEvaluator | None
-    = None,
+    problem: Problem, designs: Mapping[str, np.ndarray], gaits: GaitSet, *,
+    evaluator: MultiGaitEvaluator | None = None,
 ) -> list[RobustnessRow]:
     """Every design vector of ``designs`` (``{optimised on: x}``) on every gait of ``gaits``."""
     own = evaluator is None
@@ -234,7 +236,8 @@ def robustness_table(
         for i, dname in enumerate(names):
             one = {k: float(v[i]) for k, v in metrics.items()}
             bad = tuple(c.name for c in constraint_reports(problem, one) if not c.satisfied)
-            rows.append(RobustnessRow(design_from=dname, gait=gname, electrical_energy=one["electrical_energy"],
+            rows.append(RobustnessRow(design_from=dname, gait=gname,
+                                      electrical_energy=one["electrical_energy"],
                                       peak_electrical_power=one["peak_electrical_power"],
                                       objective=float(objective[i]), feasible=not bad, violated=bad))
     return rows
@@ -242,7 +245,8 @@ def robustness_table(
 
 def robustness_csv(rows: Sequence[RobustnessRow]) -> str:
     """The robustness table as CSV."""
-    lines = ["optimised_on,evaluated_on,electrical_energy_J,peak_electrical_power_W,objective,feasible,violated"]
+    lines = ["optimised_on,evaluated_on,electrical_energy_J,peak_electrical_power_W,objective,feasible,"
+             "violated"]
     lines += [f"{r.design_from},{r.gait},{r.electrical_energy!r},{r.peak_electrical_power!r},{r.objective!r},"
               f"{r.feasible},{' '.join(r.violated)}" for r in rows]
     return "\n".join(lines) + "\n"

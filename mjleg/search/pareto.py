@@ -67,7 +67,8 @@ class ParetoSettings:
         population: designs per generation, ≥ 4.
         generations: generations (one batched evaluation each), ≥ 1.
         seed: seed of the algorithm's random generator (same seed → same front).
-        crossover_eta, mutation_eta: distribution indices of pymoo's SBX crossover and polynomial mutation [-].
+        crossover_eta, mutation_eta: distribution indices of pymoo's SBX crossover and polynomial
+            mutation [-].
         crossover_prob: SBX probability per mating [-].
     """
 
@@ -88,7 +89,8 @@ class ParetoSettings:
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise OptimiseError(f"ParetoSettings.{name} must be > 0, got {v!r}")
         if not 0.0 <= float(self.crossover_prob) <= 1.0:
-            raise OptimiseError(f"ParetoSettings.crossover_prob must be in [0, 1], got {self.crossover_prob!r}")
+            raise OptimiseError(
+                f"ParetoSettings.crossover_prob must be in [0, 1], got {self.crossover_prob!r}")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -196,7 +198,9 @@ def non_dominated(objectives: np.ndarray) -> np.ndarray:
     return keep
 
 
-def front_distance(front: np.ndarray, point: Sequence[float], *, scale: Sequence[float] | None = None) -> float:
+def front_distance(
+    front: np.ndarray, point: Sequence[float], *, scale: Sequence[float] | None = None
+) -> float:
     """Distance from ``point`` to the boundary of the region ``front`` dominates (2 objectives, minimised).
 
     The boundary is the front's attainment staircase (segments between consecutive front points, extended

@@ -1,5 +1,5 @@
-"""The study's power-budget sections: autonomy per charge, lock actuation energy and passive fallback for every
-supply combination (SEA, FSS, LPS), with and without energy transfer.
+"""The study's power-budget sections: autonomy per charge, lock actuation energy and passive fallback for
+every supply combination (SEA, FSS, LPS), with and without energy transfer.
 
 Tables are returned as ``(header, rows)`` and figures as matplotlib figures; :mod:`mjleg.search.study_report`
 writes them (``autonomy.{md,csv}``, ``fallback.{md,csv}``, ``fig12_autonomy.png``, ``fig13_fallback.png``).
@@ -38,7 +38,8 @@ def autonomy_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
         for key, label in _MODES:
             m = a[key]
             rows.append([s.name, label, _f(m["energy_per_stride"], ".2f"), _f(m["motor_energy"], ".2f"),
-                         _f(m["lock_energy"], ".3f"), _f(m["standby_energy"], ".2f"), str(lock["total_toggles"]),
+                         _f(m["lock_energy"], ".3f"), _f(m["standby_energy"], ".2f"),
+                         str(lock["total_toggles"]),
                          _f(None if m["lock_fraction"] is None else 100 * m["lock_fraction"], ".2f"),
                          _f(m["strides"], ".0f"), _f(m["distance_km"], ".2f"), _f(m["walking_hours"], ".2f"),
                          _f(m["days"], ".2f")])
@@ -84,7 +85,8 @@ def plot_autonomy(result: StudyResult, plt: Any) -> Any:
         a = cases[0].summary["autonomy"]
         u = a["options"]["usage"]
         fig.suptitle(f"autonomy per charge: {a['usable_energy_Wh']:.1f} Wh usable, standby "
-                     f"{a['standby_power']:.2f} W, {u['steps_per_day']:g} steps/day, {u['worn_hours_per_day']:g} h "
+                     f"{a['standby_power']:.2f} W, {u['steps_per_day']:g} steps/day, "
+                     f"{u['worn_hours_per_day']:g} h "
                      "worn (battery, standby, solenoid: ESTIMATES, mjleg/data/power-sources.md)", fontsize=9)
     fig.tight_layout()
     return fig
@@ -103,7 +105,8 @@ def plot_fallback(result: StudyResult, plt: Any) -> Any:
             tr = fb.open.trace
             pct = tr.percent_stride
             ax.plot(pct, fb.open.joint(j).gait_torque, "k", lw=2, label="gait asks")
-            ax.plot(pct, fb.open.joint(j).delivered_torque, label=f"open ({100 * fb.open.joint(j).stance_support:.0f} %)")
+            opened = fb.open.joint(j)
+            ax.plot(pct, opened.delivered_torque, label=f"open ({100 * opened.stance_support:.0f} %)")
             shorted = fb.shorted.joint(j)
             ax.plot(pct, np.clip(shorted.delivered_torque, -300, 300), "--",
                     label=f"shorted ({100 * shorted.stance_support:.0f} %, clipped ±300)")

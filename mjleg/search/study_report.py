@@ -183,6 +183,18 @@ def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+def _gait_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
+    """With several gaits: every case's chosen design on each gait."""
+    header = ["joint", "config", "motor", "gait", "E_elec J", "peak P_e W", "objective", "feasible"]
+    rows = []
+    for c in result.cases:
+        for r in c.gait_rows:
+            rows.append([c.joint, c.label, c.motor, r.gait, _fmt(r.electrical_energy, ".2f"),
+                         _fmt(r.peak_electrical_power, ".0f"), _fmt(r.objective, ".4g"),
+                         "yes" if r.feasible else "NO (" + ", ".join(r.violated) + ")"])
+    return header, rows
+
+
 def _peak_reflected_torque(trace: StrideTrace | None, joint: str) -> float:
     """Peak motor torque reflected to the joint, max |tau_mot · N_red| after the 10 ms periodic running mean
     the peak power gets (:func:`mjleg.search.optimise.peak_filtered`) [N·m] (the paper's Fig. 8–9 torque).
@@ -486,6 +498,8 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
     tables["comparison"] = _comparison_table(comp_rows)
     tables["autonomy"] = study_power.autonomy_rows(result)
     tables["fallback"] = study_power.fallback_rows(result)
+    if result.gait_names:
+        tables["gaits"] = _gait_rows(result)
     for name, (header, rows) in tables.items():
         put(f"{name}.md", _markdown(header, rows))
         put(f"{name}.csv", _csv(header, rows))
@@ -514,6 +528,9 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         f"{list(map(dict, s.relax_steps))}; {result.tasks_run} optimisations; "
         f"wall time {result.wall_time_s:.0f} s.\n",
         f"Ankle configurations feasible under {s.limits!r} limits, per motor: {ankle_text}.\n",
+        *([f"Gait set (weights): {', '.join(result.gait_names)}; objective = weighted mean, constraints "
+           "on the worst gait; supply, autonomy and fallback on the first gait.\n"]
+          if result.gait_names else []),
         f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
         f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
         f"Convergence (relative improvement of the best cost over the last 20 % of the iterations, best "
@@ -533,6 +550,8 @@ def write_report(result: StudyResult, out_dir: str | Path) -> dict[str, Path]:
         "## Passive fallback: drivers off (battery empty)\n",
         _markdown(*tables["fallback"]),
         study_power.power_notes(),
+        *(["## Each gait (designs optimised on the weighted gait set)\n", _markdown(*tables["gaits"])]
+          if "gaits" in tables else []),
         _notes(result),
         "## Figures\n",
         *(f"![{f}]({f})\n" for f in FIGURES + POWER_FIGURES),

@@ -9,7 +9,8 @@ bias) and the winding either
   :attr:`FallbackSettings.open_damping_ratio`, an ESTIMATE of the gearhead and screw friction, without which
   the free rotor on the series spring would ring for ever); or
 * **shorted** (the driver shorts the phases, the common safe stop): back-EMF braking. The winding current is
-  ``i = -K·omega_mot/R`` (inductance neglected: L/R ≈ 0.1 ms), the motor torque ``tau_mot = -(K²/R)·omega_mot``,
+  ``i = -K·omega_mot/R`` (inductance neglected: L/R ≈ 0.1 ms), the motor torque
+  ``tau_mot = -(K²/R)·omega_mot``,
   reflected through the drivetrain to the joint side of the series spring as ``N·tau_mot = -(K²/R)·N²·q̇_m``
   (``q_m = theta_mot/N``, the rotor coordinate of ``leg.xml``): a damper ``c = (K²/R + b)·N²`` (lossless
   drivetrain).
@@ -303,7 +304,8 @@ def format_fallback_table(summary: dict[str, Any]) -> str:
         for j in JOINTS:
             r = summary[w][j]
             early = r["early_stance_support"]
-            rows.append((w, j, _pct(r["stance_support"]), f"{r['rms_deficit']:.1f}", f"{r['peak_deficit']:.1f}",
+            rows.append((w, j, _pct(r["stance_support"]), f"{r['rms_deficit']:.1f}",
+                         f"{r['peak_deficit']:.1f}",
                          f"{r['peak_delivered_torque']:.0f}/{r['peak_gait_torque']:.0f}",
                          _pct(early), "-" if r["holds"] is None else ("yes" if r["holds"] else "NO")))
     widths = [max(len(str(r[i])) for r in (header, *rows)) for i in range(len(header))]
