@@ -113,3 +113,12 @@ def test_drivers_off_refuses_a_model_with_the_controller_bias(gait):
     lm = build_model(default_design())
     with pytest.raises(ValueError, match="passive_model"):
         simulate(lm, gait, settings=RolloutSettings(drivers_off=True))
+
+
+def test_passive_figures_converge_with_the_timestep(gait, lps):
+    fine = passive_fallback(default_design(), gait, timestep=5e-4)
+    for mode in ("open", "shorted"):
+        for j in ("knee", "ankle"):
+            a, b = getattr(lps, mode).joint(j), getattr(fine, mode).joint(j)
+            assert a.stance_support == pytest.approx(b.stance_support, abs=0.02)
+            assert a.stance_rms_deficit == pytest.approx(b.stance_rms_deficit, rel=0.05, abs=0.5)

@@ -25,7 +25,7 @@ from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
 from mjleg.errors import MotorError, PluginError
 from mjleg.sim.trace import StrideTrace
 
-BUILTIN = {"drivetrain", "motor", "thermal", "supply", "energy"}
+BUILTIN = {"drivetrain", "motor", "thermal", "supply", "energy", "lock_actuation", "autonomy"}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -425,9 +425,12 @@ def plot_front(result: ParetoResult, path: str | Path, *, optimum: Mapping[str, 
         ax.plot([e], [pk], "*", color="C3", ms=14, label=f"weighted-sum optimum (distance {dist:.3f})")
         we, wp = float(optimum.get("energy_weight", 0.0)), float(optimum.get("power_weight", 0.0))
         if we > 0.0 and wp > 0.0:
-            xs = np.array(ax.get_xlim())
+            xlim, ylim = ax.get_xlim(), ax.get_ylim()
+            xs = np.array(xlim)
             ax.plot(xs, pk + (we / wp) * (e - xs), "--", color="C3", lw=0.8,
                     label=f"iso-cost {we:g}/J·E + {wp:g}/W·P")
+            ax.set_xlim(xlim)
+            ax.set_ylim(ylim)
     ax.set_xlabel("electrical energy per stride [J]")
     ax.set_ylabel("filtered peak electrical power [W]")
     ax.set_title(f"{p.joint} {p.space.config.value} ({p.space.motor}): NSGA-II "
