@@ -22,9 +22,7 @@ def add_parser(sub: Any) -> None:
     """Register ``mjleg optimize`` on the subparsers ``sub``."""
     p = sub.add_parser("optimize", help="PSO of one joint's design (configuration, motor) on the MuJoCo "
                                         "rollout; exit 1 if no feasible design")
-    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
-    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
-    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+    add_problem_args(p)
     p.add_argument("--swarm", type=int, default=40, help="particles (default 40)")
     p.add_argument("--iterations", type=int, default=100, help="iterations (default 100)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, cpus, load_gaits_from_args, parse_relax
+from mjleg.cli.common import add_gait_args, add_problem_args, cpus, load_gaits_from_args, parse_relax
 from mjleg.errors import MjlegError
 
 
@@ -16,17 +16,10 @@ def add_parser(sub: Any) -> None:
     """Register ``mjleg pareto`` on the subparsers ``sub``."""
     p = sub.add_parser("pareto", help="NSGA-II front of one joint's design: electrical energy per stride vs "
                                       "filtered peak electrical power, under the optimiser's constraints")
-    p.add_argument("--joint", required=True, choices=["knee", "ankle"])
-    p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
-    p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+    add_problem_args(p)
     p.add_argument("--population", type=int, default=40, help="designs per generation (default 40)")
     p.add_argument("--generations", type=int, default=50, help="generations (default 50)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same front")
-    p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
-    p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
-                   help="override a parameter's bounds (SI units, rad)")
-    p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
-                   help="multiply a constraint's limit, e.g. rms_torque=1.2 (repeatable)")
     p.add_argument("--optimum", type=Path, default=None, metavar="RESULT.json",
                    help="a `mjleg optimize` result of the same problem: mark its weighted-sum optimum and "
                         "report its distance to the front")

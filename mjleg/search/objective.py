@@ -114,6 +114,13 @@ class Problem:
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def check_count(name: str, value: Any, low: int) -> int:
+    """``value`` as an int ≥ ``low`` (bools refused), or :class:`OptimiseError` naming ``name``."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise OptimiseError(f"{name} must be an int ≥ {low}, got {value!r}")
+    return value
+
+
 def check_weight(name: str, value: Any) -> float:
     try:
         v = float(value)

@@ -38,7 +38,7 @@ from mjleg.electrical.pipeline import to_jsonable
 from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.objective import CONSTRAINTS, Problem, constraint_violations
+from mjleg.search.objective import CONSTRAINTS, Problem, check_count, check_weight, constraint_violations
 from mjleg.sim.gait import Gait
 
 __all__ = [
@@ -81,13 +81,10 @@ class ParetoSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("population", 4), ("generations", 1), ("seed", 0)):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < low:
-                raise OptimiseError(f"ParetoSettings.{name} must be an int ≥ {low}, got {v!r}")
+            check_count(f"ParetoSettings.{name}", getattr(self, name), low)
         for name in ("crossover_eta", "mutation_eta"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise OptimiseError(f"ParetoSettings.{name} must be > 0, got {v!r}")
+            if check_weight(f"ParetoSettings.{name}", getattr(self, name)) == 0.0:
+                raise OptimiseError(f"ParetoSettings.{name} must be > 0")
         if not 0.0 <= float(self.crossover_prob) <= 1.0:
             raise OptimiseError(
                 f"ParetoSettings.crossover_prob must be in [0, 1], got {self.crossover_prob!r}")

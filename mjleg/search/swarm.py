@@ -25,6 +25,7 @@ from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes
 from mjleg.search.objective import (
     PENALTY_OFFSET,
+    check_count,
     check_weight,
 )
 
@@ -55,9 +56,7 @@ class PSOSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("swarm_size", 2), ("iterations", 1), ("seed", 0)):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < low:
-                raise OptimiseError(f"{name} must be an int ≥ {low}, got {v!r}")
+            check_count(name, getattr(self, name), low)
         for name in ("inertia", "cognitive", "social"):
             check_weight(name, getattr(self, name))
         if self.velocity_clamp is not None and not (0.0 < float(self.velocity_clamp) <= 1.0):
