@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,7 @@ from mjleg.sim.fallback import (
     format_fallback_table,
     passive_fallback,
     rotor_damping,
+    stance_mask,
 )
 from mjleg.sim.model import build_model
 from mjleg.sim.rollout import RolloutSettings, simulate
@@ -74,6 +77,18 @@ def test_open_winding_series_spring_carries_only_the_rotor_inertia(lps):
         np.testing.assert_array_equal(jt.motor_torque, 0.0)  # no actuator force with the drivers off
 
 
+def test_stance_is_heel_contact_to_the_gaits_toe_off(lps, gait):
+    tr = lps.open.trace
+    stance = stance_mask(tr)
+    np.testing.assert_array_equal(stance, tr.time < gait.events.toe_off)
+    assert 0.55 < stance.mean() < 0.65  # Winter's stride: toe-off at 61 %
+    # without the gait's toe-off: the contacts' window from heel touch-down to toe lift-off
+    meta = {**tr.meta, "gait": {k: v for k, v in tr.meta["gait"].items() if k != "toe_off_s"}}
+    bare = dataclasses.replace(tr, meta=meta)
+    assert np.mean(stance_mask(bare) != stance) < 0.07  # the 15 mm contact margin shifts both edges a little
+    assert stance_mask(bare).mean() > 0.55  # the contact flags alone miss mid-stance (foot flat)
+
+
 def test_passive_strides_are_periodic(lps):
     for mode in (lps.open, lps.shorted):
         assert mode.trace.periodicity_residual < FallbackSettings().periodic_tolerance
@@ -91,7 +106,7 @@ def test_lps_gives_more_passive_support_than_sea(lps, sea):
 
 def test_support_and_deficit_follow_their_definitions(lps):
     fj = lps.open.knee
-    stance = lps.open.trace.heel_contact | lps.open.trace.toe_contact
+    stance = stance_mask(lps.open.trace)
     g, d = fj.gait_torque[stance], fj.delivered_torque[stance]
     given = np.clip(d * np.sign(g), 0.0, np.abs(g))
     assert fj.stance_support == pytest.approx(given.sum() / np.abs(g).sum())

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.search.study import StudyResult
+from mjleg.sim.fallback import stance_mask
 
 __all__ = ["autonomy_rows", "fallback_rows", "plot_autonomy", "plot_fallback", "power_notes"]
 
@@ -110,7 +111,7 @@ def plot_fallback(result: StudyResult, plt: Any) -> Any:
             shorted = fb.shorted.joint(j)
             ax.plot(pct, np.clip(shorted.delivered_torque, -300, 300), "--",
                     label=f"shorted ({100 * shorted.stance_support:.0f} %, clipped ±300)")
-            stance = tr.heel_contact | tr.toe_contact
+            stance = stance_mask(tr)
             ax.fill_between(pct, 0, 1, where=stance, transform=ax.get_xaxis_transform(), color="0.9",
                             zorder=0)
             ax.set_title(f"{s.name}: {j} {s.design.joint(j).config.value}, drivers off", fontsize=9)

@@ -19,10 +19,10 @@ The springs (series, parallel, knee stop) and the overcenter lock keep acting (t
 to have a small reserve; see ``docs/electrical.md``). The joints follow the gait's kinematics as in every
 rollout, so the result is the torque the passive device *would* give along the normal stride against what the
 gait asks: an open-loop estimate of the deficit (a real user adapts the gait to it). Reported per joint: the
-delivered torque (series + parallel + knee stop), the stance support (the fraction of the stance torque
-impulse the device supplies in the right direction, capped at the demand), RMS and peak deficit, and for the
-knee whether it still *holds* in early stance: support over heel contact → the loading-response flexion peak
-of at least :attr:`FallbackSettings.hold_fraction`.
+delivered torque (series + parallel + knee stop), the stance support (stance: heel contact to the gait's
+toe-off; the fraction of the stance torque impulse the device supplies in the right direction, capped at the
+demand), RMS and peak deficit, and for the knee whether it still *holds* in early stance: support over heel
+contact → the loading-response flexion peak of at least :attr:`FallbackSettings.hold_fraction`.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ __all__ = [
     "passive_model",
     "simulate_passive",
     "fallback_joint",
+    "stance_mask",
     "passive_fallback",
     "format_fallback_table",
 ]
@@ -182,10 +183,30 @@ def _support(gait: np.ndarray, delivered: np.ndarray) -> float:
     return float(np.sum(given)) / total
 
 
-def _early_stance(trace: StrideTrace) -> np.ndarray:
+def stance_mask(trace: StrideTrace) -> np.ndarray:
+    """Stance samples: heel contact (t = 0) to the gait's toe-off (stored in the trace's provenance), else the
+    MuJoCo contacts' window from the heel's touch-down to the toe's lift-off.
+
+    The contact flags alone are not stance: with rigid segments on tabulated angles the contact spheres lift
+    above their 15 mm margin in mid-stance (foot flat), so neither flag is set there.
+    """
+    toe_off = trace.meta.get("gait", {}).get("toe_off_s")
+    if toe_off is not None:
+        return np.asarray(trace.time) < float(toe_off)
+    heel, toe = np.asarray(trace.heel_contact, bool), np.asarray(trace.toe_contact, bool)
+    down = np.flatnonzero(heel & ~np.roll(heel, 1))
+    up = np.flatnonzero(~toe & np.roll(toe, 1))
+    if down.size == 0 or up.size == 0:
+        return heel | toe
+    n = heel.size
+    start = int(down[0])
+    stop = int(min(up, key=lambda k: (k - start) % n))
+    return (np.arange(n) - start) % n < (stop - start) % n
+
+
+def _early_stance(trace: StrideTrace, stance: np.ndarray) -> np.ndarray:
     """Samples from heel contact (t = 0) to the knee's loading-response flexion peak: the knee's largest
-    flexion within the first half of the stance duration (stance = heel or toe on the floor)."""
-    stance = trace.heel_contact | trace.toe_contact
+    flexion within the first half of stance."""
     half = max(int(0.5 * np.count_nonzero(stance)), 2)
     peak = int(np.argmax(trace.joint("knee").angle[:half]))
     mask = np.zeros(stance.size, bool)
@@ -208,8 +229,9 @@ def fallback_joint(
     braking = -unit.reduction * k2r * jt.motor_speed if shorted else np.zeros_like(jt.motor_speed)
     gait, given = np.asarray(jt.gait_torque), np.asarray(jt.delivered_torque)
     deficit = gait - given
-    stance = trace.heel_contact | trace.toe_contact
-    early = _support(gait[_early_stance(trace)], given[_early_stance(trace)]) if joint == "knee" else math.nan
+    stance = stance_mask(trace)
+    early_mask = _early_stance(trace, stance)
+    early = _support(gait[early_mask], given[early_mask]) if joint == "knee" else math.nan
     return FallbackJoint(
         delivered_torque=given,
         gait_torque=gait,

@@ -499,6 +499,7 @@ def simulate(
                 "gait": {"source": gait.source, "period_s": gait.period,
                          "subject_mass_kg": gait.subject_mass_kg, "stride_length_m": gait.stride_length,
                          "kinematics": gait.kinematics, "torques": gait.torques,
+                         "toe_off_s": gait.events.toe_off,
                          "cutoff_hz": gait.cutoff_hz, "derivative": gait.derivative},
                 "versions": {"mjleg": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__},
                 "timestep": dt,
