@@ -149,3 +149,16 @@ def test_pareto_cli_on_the_mujoco_objective(tmp_path, capsys):
     if len(front):
         assert non_dominated(front).all()
     assert stem.with_suffix(".png").exists() and (tmp_path / "knee.ckpt.npz").exists()
+
+
+def test_coordinates_near_a_bound_are_set_onto_it():
+    # the feasible set can be a face of the box (N_red = 150: no gearhead, no gearhead-speed limit)
+    problem = make_problem("ankle", "sea")
+    r = run_pareto(problem, settings=ParetoSettings(population=12, generations=4, seed=2, bound_snap=0.05),
+                   evaluator=AnalyticEvaluator(problem))
+    u = (r.archive_x - problem.space.lower) / (problem.space.upper - problem.space.lower)
+    on_bound = (u == 0.0) | (u == 1.0)
+    assert np.all(on_bound | ((u >= 0.05 - 1e-12) & (u <= 0.95 + 1e-12)))
+    assert on_bound.any()
+    with pytest.raises(OptimiseError, match="bound_snap"):
+        ParetoSettings(bound_snap=0.5)

@@ -70,6 +70,11 @@ class ParetoSettings:
         crossover_eta, mutation_eta: distribution indices of pymoo's SBX crossover and polynomial
             mutation [-].
         crossover_prob: SBX probability per mating [-].
+        bound_snap: a design coordinate within this fraction of its range from a bound is set onto the bound
+            [-], in [0, 0.1) (default 0.01; 0 disables). The feasible set can be a face of the box: the
+            gearhead-speed limit applies only with a gearhead (N_red > 150), so many feasible knee designs
+            have N_red = 150 exactly, which a continuous sampler never draws (the PSO reaches it with its
+            ``nearest`` boundary handling).
     """
 
     population: int = 40
@@ -78,6 +83,7 @@ class ParetoSettings:
     crossover_eta: float = 15.0
     crossover_prob: float = 0.9
     mutation_eta: float = 20.0
+    bound_snap: float = 0.01
 
     def __post_init__(self) -> None:
         for name, low in (("population", 4), ("generations", 1), ("seed", 0)):
@@ -85,6 +91,8 @@ class ParetoSettings:
         for name in ("crossover_eta", "mutation_eta"):
             if check_weight(f"ParetoSettings.{name}", getattr(self, name)) == 0.0:
                 raise OptimiseError(f"ParetoSettings.{name} must be > 0")
+        if not 0.0 <= float(self.bound_snap) < 0.1:
+            raise OptimiseError(f"ParetoSettings.bound_snap must be in [0, 0.1), got {self.bound_snap!r}")
         if not 0.0 <= float(self.crossover_prob) <= 1.0:
             raise OptimiseError(
                 f"ParetoSettings.crossover_prob must be in [0, 1], got {self.crossover_prob!r}")
@@ -314,6 +322,7 @@ def run_pareto(
         from pymoo.algorithms.moo.nsga2 import NSGA2
         from pymoo.core.evaluator import Evaluator
         from pymoo.core.problem import Problem as PymooProblem
+        from pymoo.core.repair import Repair
         from pymoo.operators.crossover.sbx import SBX
         from pymoo.operators.mutation.pm import PM
         from pymoo.problems.static import StaticProblem
@@ -324,10 +333,20 @@ def run_pareto(
     lo, hi = problem.space.lower, problem.space.upper
     d = lo.size
     unit = PymooProblem(n_var=d, n_obj=len(OBJECTIVES), n_ieq_constr=len(CONSTRAINTS), xl=0.0, xu=1.0)
+    snap = float(settings.bound_snap)
+
+    class SnapToBounds(Repair):
+        """Coordinates (normalised to [0, 1]) within ``bound_snap`` of a bound go onto the bound."""
+
+        def _do(self, problem: Any, X: np.ndarray, **kwargs: Any) -> np.ndarray:  # noqa: N803 - pymoo's name
+            X = np.clip(np.asarray(X, dtype=float), 0.0, 1.0)  # noqa: N806
+            return np.where(X < snap, 0.0, np.where(X > 1.0 - snap, 1.0, X))
+
     algorithm = NSGA2(
         pop_size=settings.population,
         crossover=SBX(eta=settings.crossover_eta, prob=settings.crossover_prob),
         mutation=PM(eta=settings.mutation_eta),
+        repair=SnapToBounds(),
         eliminate_duplicates=True,
     )
     algorithm.setup(unit, termination=("n_gen", settings.generations), seed=settings.seed, verbose=False)
