@@ -98,7 +98,8 @@ def test_study_power_budget_per_combination(report):
         a = s.summary["autonomy"]
         assert a["with_transfer"]["strides"] == pytest.approx(a["usable_energy"] /
                                                               a["with_transfer"]["energy_per_stride"])
-        assert s.fallback is not None and data[s.name]["passive_fallback"]["shorted"]["knee_holds"] is not None
+        assert s.fallback is not None
+        assert data[s.name]["passive_fallback"]["shorted"]["knee_holds"] is not None
     lps, sea = result.supply_case("LPS").fallback, result.supply_case("SEA").fallback
     assert lps.open.ankle.stance_support > sea.open.ankle.stance_support  # the LPS's passive stiffness
 

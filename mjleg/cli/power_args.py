@@ -50,11 +50,14 @@ def power_options(args: argparse.Namespace) -> dict[str, Any]:
     if args.depth_of_discharge is not None:
         changes["usable_depth_of_discharge"] = args.depth_of_discharge
     if changes:
-        battery = dataclasses.replace(battery, **changes, source="command line")
+        given = ", ".join(sorted(changes))
+        source = f"command line ({given}); rest: {battery.source}"
+        battery = dataclasses.replace(battery, **changes, source=source)
     standby = builtin_standby()
     if args.standby_W is not None:
         standby = StandbyLoad(controller_W=args.standby_W, converter_efficiency=standby.converter_efficiency,
-                              name="--standby-W", source="command line")
+                              name="--standby-W",
+                              source=f"command line (standby power); converter efficiency: {standby.source}")
     usage = builtin_usage()
     if args.steps_per_day is not None:
         usage = dataclasses.replace(usage, steps_per_day=args.steps_per_day)
