@@ -15,6 +15,7 @@ from mjleg.search.pareto import (
     ParetoSettings,
     front_distance,
     non_dominated,
+    optimum_distance,
     run_pareto,
     write_outputs,
 )
@@ -81,6 +82,7 @@ def test_weighted_sum_optimum_lies_on_the_front(analytic):
     m = ev.metrics(run.best_position[None, :])
     point = (float(m["electrical_energy"][0]), float(m["peak_electrical_power"][0]))
     assert front_distance(r.objectives, point) < 0.02
+    assert optimum_distance(r, point) < 0.02  # scaled by the feasible designs' extent
     # the distance is that of the staircase: a point on the front is at 0, one beyond it is not
     assert front_distance(r.objectives, r.objectives[3]) == 0.0
     assert front_distance(r.objectives, r.objectives[0] - [5.0, 0.0]) > 0.0

@@ -50,7 +50,7 @@ def read_optimum(path: Path) -> dict[str, float]:
 
 def format_front(result: Any, optimum: dict[str, float] | None) -> str:
     """Plain-text summary of a :class:`~mjleg.search.pareto.ParetoResult`."""
-    from mjleg.search.pareto import front_distance
+    from mjleg.search.pareto import optimum_distance
 
     p = result.problem
     lines = [f"{p.joint} {p.space.config.value} with {p.space.motor}: {len(result.x)} designs on the front "
@@ -62,10 +62,10 @@ def format_front(result: Any, optimum: dict[str, float] | None) -> str:
             lines.append("  " + "  ".join(f"{v:18.5g}" for v in (*x, *f)))
     if optimum is not None and len(result.x):
         point = (optimum["electrical_energy"], optimum["peak_electrical_power"])
-        d = front_distance(result.objectives, point)
+        d = optimum_distance(result, point)
         lines.append(f"  weighted-sum optimum: E {optimum['electrical_energy']:.3f} J, peak "
                      f"{optimum['peak_electrical_power']:.1f} W; distance to the front {d:.3f} (fractions "
-                     "of the front's extent)")
+                     "of the feasible designs' extent)")
     return "\n".join(lines)
 
 

@@ -49,6 +49,7 @@ __all__ = [
     "run_pareto",
     "non_dominated",
     "front_distance",
+    "optimum_distance",
     "plot_front",
     "write_outputs",
 ]
@@ -233,6 +234,13 @@ def front_distance(
         t = 0.0 if not np.any(ab) else float(np.clip(np.dot(q - a, ab) / np.dot(ab, ab), 0.0, 1.0))
         best = min(best, float(np.linalg.norm(q - (a + t * ab))))
     return best
+
+
+def optimum_distance(result: ParetoResult, point: Sequence[float]) -> float:
+    """:func:`front_distance` of ``point`` with each objective scaled by the range of every feasible design
+    evaluated and the point (so a front of a few close designs does not inflate the distance)."""
+    f = np.vstack([result.archive_objectives[result.archive_feasible], np.asarray(point, dtype=float)])
+    return front_distance(result.objectives, point, scale=np.ptp(f, axis=0))
 
 
 def _objectives(metrics: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -437,7 +445,7 @@ def plot_front(result: ParetoResult, path: str | Path, *, optimum: Mapping[str, 
         ax.plot(f[:, 0], f[:, 1], "o", color="C0", ms=4, label=f"front ({len(f)} designs)")
     if optimum is not None:
         e, pk = float(optimum["electrical_energy"]), float(optimum["peak_electrical_power"])
-        dist = front_distance(f, (e, pk)) if len(f) else math.nan
+        dist = optimum_distance(result, (e, pk)) if len(f) else math.nan
         ax.plot([e], [pk], "*", color="C3", ms=14, label=f"weighted-sum optimum (distance {dist:.3f})")
         we, wp = float(optimum.get("energy_weight", 0.0)), float(optimum.get("power_weight", 0.0))
         if we > 0.0 and wp > 0.0:
@@ -467,8 +475,7 @@ def write_outputs(result: ParetoResult, stem: str | Path, *,
     summary = result.to_dict()
     if optimum is not None and len(result.objectives):
         point = (optimum["electrical_energy"], optimum["peak_electrical_power"])
-        summary["weighted_sum_optimum"] = {**dict(optimum),
-                                           "front_distance": front_distance(result.objectives, point)}
+        summary["weighted_sum_optimum"] = {**dict(optimum), "front_distance": optimum_distance(result, point)}
     return {
         "csv": atomic_write_text(stem.with_suffix(".csv"), result.csv_text()),
         "png": plot_front(result, stem.with_suffix(".png"), optimum=optimum),
