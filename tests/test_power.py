@@ -153,3 +153,26 @@ def test_options_reach_the_stages(rollout):
 def test_parts_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         builtin_battery().capacity_Ah = 3.0  # type: ignore[misc]
+
+
+def test_replay_reports_the_contract_keys(tmp_path, capsys):
+    import json
+
+    from mjleg.cli import main
+
+    out = tmp_path / "replay.json"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        assert main(["replay", "--json", str(out), "--battery-Wh", "60", "--steps-per-day", "4000"]) == 0
+    text = capsys.readouterr().out
+    for needle in ("Lock actuation", "Autonomy per charge", "Passive fallback", "shorted"):
+        assert needle in text
+    data = json.loads(out.read_text())
+    assert {"autonomy", "lock_actuation", "passive_fallback"} <= set(data)
+    a = data["autonomy"]
+    assert a["options"]["battery"]["energy_Wh"] == 60.0 and a["options"]["usage"]["steps_per_day"] == 4000.0
+    mode = a["with_transfer"]
+    assert mode["strides"] == pytest.approx(a["usable_energy"] / mode["energy_per_stride"])
+    assert data["lock_actuation"]["knee"]["toggles"] == 2
+    assert data["passive_fallback"]["shorted"]["knee_holds"] is True
+    assert main(["replay", "--solenoid-pulse", "12,0.8"]) == 2
