@@ -139,7 +139,7 @@ def test_pareto_cli_on_the_mujoco_objective(tmp_path, capsys):
     args = ["pareto", "--joint", "knee", "--config", "sea", "--population", "6", "--generations", "2",
             "--timestep", "0.002", "--workers", "1", "--no-progress", "--out", str(stem),
             "--relax", "voltage=3", "--relax", "rms_torque=3", "--relax", "motor_speed=3",
-            "--relax", "gearhead_speed=3", "--relax", "winding_temperature=3"]
+            "--relax", "winding_temperature=3"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         code = main(args)

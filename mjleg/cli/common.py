@@ -37,15 +37,10 @@ def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") 
 
 
 def add_problem_args(p: argparse.ArgumentParser) -> None:
-    """What one joint's search optimises and under which limits (``optimize``, ``pareto``)."""
+    """What one joint's search optimises (``optimize``, ``pareto``): joint, configuration, motor."""
     p.add_argument("--joint", required=True, choices=["knee", "ankle"])
     p.add_argument("--config", required=True, help="ankle: sea, fss, lps; knee: sea (SEA+FSS stop), lps")
     p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
-    p.add_argument("--supply-voltage", type=float, default=24.0, help="bus voltage limit [V] (default 24)")
-    p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
-                   help="override a parameter's bounds (SI units, rad), e.g. ankle.series_stiffness=200:2000")
-    p.add_argument("--relax", action="append", default=[], metavar="CONSTRAINT=FACTOR",
-                   help="multiply a constraint's limit, e.g. rms_torque=1.2 (repeatable)")
 
 
 def add_design_args(p: argparse.ArgumentParser) -> None:

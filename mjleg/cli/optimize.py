@@ -11,6 +11,7 @@ from typing import Any
 from mjleg.cli.common import (
     add_gait_args,
     add_limits_args,
+    add_problem_args,
     cpus,
     gait_provenance,
     load_gaits_from_args,

@@ -8,7 +8,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_gait_args, add_problem_args, cpus, load_gaits_from_args, parse_relax
+from mjleg.cli.common import (
+    add_gait_args,
+    add_limits_args,
+    add_problem_args,
+    cpus,
+    load_gaits_from_args,
+    parse_relax,
+)
 from mjleg.errors import MjlegError
 
 
@@ -17,6 +24,9 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("pareto", help="NSGA-II front of one joint's design: electrical energy per stride vs "
                                       "filtered peak electrical power, under the optimiser's constraints")
     add_problem_args(p)
+    p.add_argument("--bound", dest="bounds", action="append", default=[], metavar="[JOINT.]NAME=LOW:HIGH",
+                   help="override a parameter's bounds (SI units, rad), e.g. knee.reduction=150:600")
+    add_limits_args(p, relax=True)
     p.add_argument("--population", type=int, default=40, help="designs per generation (default 40)")
     p.add_argument("--generations", type=int, default=50, help="generations (default 50)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same front")
@@ -79,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     bounds = dict(parse_bound(b) for b in args.bounds)
     relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
     problem = make_problem(args.joint, args.config, args.motor, bounds=bounds, relax=relax,
-                           supply_voltage=args.supply_voltage, timestep=args.timestep)
+                           supply_voltage=args.supply_voltage, timestep=args.timestep, limits=args.limits)
     settings = ParetoSettings(population=args.population, generations=args.generations, seed=args.seed)
     optimum = read_optimum(args.optimum) if args.optimum is not None else None
     stem = Path(args.out) if args.out is not None else Path(f"pareto-{args.joint}-{args.config}-{args.motor}")

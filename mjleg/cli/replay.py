@@ -119,11 +119,10 @@ def run(args: argparse.Namespace) -> int:
     contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
     summary["gait"] = gait_provenance(gait)
     summary["contact"] = contact_summary(contacts, gait)
-    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
-    from mjleg.electrical.pipeline import resolve_motors
-
     from mjleg.electrical.autonomy import format_autonomy_table
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
+    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
+    from mjleg.electrical.pipeline import resolve_motors
     from mjleg.sim.fallback import format_fallback_table, passive_fallback
 
     limits = limits_from_args(args)
@@ -141,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
     summary["autonomy"] = summary["electrical"]["autonomy"]
     summary["lock_actuation"] = summary["electrical"]["lock_actuation"]
     tables = [format_replay_table(summary) + "\n" + contact_line, format_energy_table(electrical),
-              format_verdicts(verdicts), format_autonomy_table(summary["autonomy"], summary["lock_actuation"])]
+              format_verdicts(verdicts),
+              format_autonomy_table(summary["autonomy"], summary["lock_actuation"])]
     if not args.no_fallback:
         summary["passive_fallback"] = passive_fallback(design, gait, timestep=args.timestep).to_dict()
         tables.append(format_fallback_table(summary["passive_fallback"]))

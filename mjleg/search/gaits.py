@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.feasibility import FEASIBILITY_METRICS
 from mjleg.errors import GaitError
 from mjleg.search.evaluator import RolloutEvaluator
 from mjleg.search.objective import Problem, constraint_reports, evaluate_cost
@@ -46,8 +47,7 @@ __all__ = [
 ]
 
 #: Metrics whose worst (largest) value over the gaits counts: the constraint metrics.
-WORST_METRICS: tuple[str, ...] = ("peak_voltage", "rms_motor_torque", "peak_motor_speed",
-                                  "peak_winding_temperature")
+WORST_METRICS: tuple[str, ...] = tuple(m for m in FEASIBILITY_METRICS if m != "reduction")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

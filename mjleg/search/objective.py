@@ -293,8 +293,8 @@ def joint_metrics(trace: StrideTrace, design: LegDesign, joint: str) -> dict[str
 
 
 def constraint_violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Relative excess of each constraint of the problem's limit set, ``{name: (n,)}`` clipped to [0, 1e3] (the
-    feasibility module decides)."""
+    """Relative excess of each constraint of the problem's limit set, ``{name: (n,)}`` clipped to [0, 1e3]
+    (the feasibility module decides)."""
     return problem.limit_set.violations(problem.motor, metrics)
 
 

@@ -38,7 +38,7 @@ from mjleg.electrical.pipeline import to_jsonable
 from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.objective import CONSTRAINTS, Problem, check_count, check_weight, constraint_violations
+from mjleg.search.objective import Problem, check_count, check_weight, constraint_violations
 from mjleg.sim.gait import Gait
 
 __all__ = [
@@ -250,7 +250,7 @@ def _objectives(metrics: Mapping[str, np.ndarray]) -> np.ndarray:
 
 def _constraints(problem: Problem, metrics: Mapping[str, np.ndarray]) -> np.ndarray:
     viol = constraint_violations(problem, metrics)
-    g = np.column_stack([viol[c] for c in CONSTRAINTS])
+    g = np.column_stack([viol[c] for c in problem.limit_set.constraints])
     bad = ~np.all(np.isfinite(_raw_objectives(metrics)), axis=1)
     g[bad] = np.maximum(g[bad], 1e3)
     return g
@@ -340,7 +340,8 @@ def run_pareto(
     t0 = time.perf_counter()
     lo, hi = problem.space.lower, problem.space.upper
     d = lo.size
-    unit = PymooProblem(n_var=d, n_obj=len(OBJECTIVES), n_ieq_constr=len(CONSTRAINTS), xl=0.0, xu=1.0)
+    n_constraints = len(problem.limit_set.constraints)
+    unit = PymooProblem(n_var=d, n_obj=len(OBJECTIVES), n_ieq_constr=n_constraints, xl=0.0, xu=1.0)
     snap = float(settings.bound_snap)
 
     class SnapToBounds(Repair):
