@@ -100,8 +100,11 @@ def test_study_power_budget_per_combination(report):
                                                               a["with_transfer"]["energy_per_stride"])
         assert s.fallback is not None
         assert data[s.name]["passive_fallback"]["shorted"]["knee_holds"] is not None
-    lps, sea = result.supply_case("LPS").fallback, result.supply_case("SEA").fallback
-    assert lps.open.ankle.stance_support > sea.open.ankle.stance_support  # the LPS's passive stiffness
+    # (the quick study's designs are arbitrary, e.g. K_p at its lower bound: the LPS-vs-SEA claim is tested on
+    # fixed designs in test_fallback.py)
+    for s_ in result.supply:
+        for mode in (s_.fallback.open, s_.fallback.shorted):
+            assert all(0.0 <= mode.joint(j).stance_support <= 1.0 for j in ("knee", "ankle"))
 
 
 def test_study_settings_refuse_bad_input():

@@ -39,6 +39,7 @@ from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.search.evaluator import RolloutEvaluator
 from mjleg.search.objective import Problem, check_count, check_weight, constraint_violations
+from mjleg.search.swarm import read_checkpoint
 from mjleg.sim.gait import Gait
 
 __all__ = [
@@ -280,12 +281,7 @@ def _save_checkpoint(path: Path, fingerprint: str, records: Sequence[GenerationR
 
 
 def _load_checkpoint(path: Path, fingerprint: str) -> list[GenerationRecord]:
-    try:
-        with np.load(path) as z:
-            data = {k: z[k] for k in z.files}
-        header = json.loads(bytes(data.pop("header")).decode())
-    except (OSError, ValueError, KeyError) as exc:
-        raise OptimiseError(f"{path}: cannot read pareto checkpoint ({exc})") from None
+    data, header = read_checkpoint(path)
     if header.get("fingerprint") != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different pareto run (fingerprint {header.get('fingerprint')}, "

@@ -225,8 +225,8 @@ def _save_checkpoint(
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Arrays and JSON header of a checkpoint file."""
+def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and JSON header of a checkpoint file (PSO or NSGA-II: NPZ with a JSON ``header`` array)."""
     try:
         with np.load(path) as z:
             data = {k: z[k] for k in z.files}
@@ -237,7 +237,7 @@ def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]
 
 
 def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, Any]:
-    data, header = _read_checkpoint(path)
+    data, header = read_checkpoint(path)
     if header["fingerprint"] != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
@@ -254,7 +254,7 @@ def checkpoint_history(path: str | Path) -> list[IterationRecord]:
     p = Path(path)
     if not p.exists():
         return []
-    return _records(_read_checkpoint(p)[1]["history"])
+    return _records(read_checkpoint(p)[1]["history"])
 
 
 def _records(rows: Sequence[Mapping[str, Any]]) -> list[IterationRecord]:
