@@ -21,6 +21,7 @@ from mjleg.cli import (
     config,
     gait,
     optimize,
+    pareto,
     plot,
     replay,
     study,
@@ -34,7 +35,19 @@ __all__ = ["main", "build_parser"]
 log = logging.getLogger("mjleg")
 
 #: The subcommands, in ``--help`` order.
-COMMANDS = (replay, check_lock, optimize, study, sweep, validate_dynamics, compare, plot, config, gait)
+COMMANDS = (
+    replay,
+    check_lock,
+    optimize,
+    pareto,
+    study,
+    sweep,
+    validate_dynamics,
+    compare,
+    plot,
+    config,
+    gait,
+)
 
 
 def version_text() -> str:

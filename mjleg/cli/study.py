@@ -15,6 +15,7 @@ from mjleg.cli.common import (
     cpus,
     executor_from_args,
     interrupted,
+    load_gaits,
     parse_relax_factors,
     progress_bar,
     resolve_config,
@@ -52,7 +53,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_executor_args(p)
     add_config_args(p)
-    add_gait_args(p)
+    add_gait_args(p, several=True)
     p.set_defaults(func=run)
 
 
@@ -68,11 +69,14 @@ def run(args: argparse.Namespace) -> int:
     cfg = cfg.with_values("optimise", **{k: v for k, v in opt.items() if v is not None})
     cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     o = cfg.optimise
-    gait = cfg.load_gait()
-    if tuple(gait.joints) != ("knee", "ankle"):
+    gaits = load_gaits(cfg, args)
+    gait = gaits if len(gaits) > 1 else gaits.gaits[0]
+    for one in gaits.gaits:
+        if tuple(one.joints) == ("knee", "ankle"):
+            continue
         raise MjlegError(
-            f"{gait.source}: the study needs a gait with both joints (its supply comparison is about energy "
-            f"transfer between the knee and the ankle); this gait has {list(gait.joints)} only. Use mjleg "
+            f"{one.source}: the study needs a gait with both joints (its supply comparison is about energy "
+            f"transfer between the knee and the ankle); this gait has {list(one.joints)} only. Use mjleg "
             "optimize (and replay) for a one-joint gait")
     catalogue = cfg.catalogue() or {}
     user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)

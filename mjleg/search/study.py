@@ -36,15 +36,17 @@ import numpy as np
 
 from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, Verdict, limit_set
 from mjleg.electrical.options import ElectricalOptions
+from mjleg.electrical.pipeline import resolve_motors
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor
 from mjleg.params import LegDesign
-from mjleg.search.evaluator import RolloutEvaluator
 from mjleg.search.executors import ExecutorSpec, Task, TaskStore, digest
 from mjleg.search.executors import run_tasks as run_executor_tasks
+from mjleg.search.gaits import GaitSet, MultiGaitEvaluator, RobustnessRow, make_evaluator, robustness_table
 from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
 from mjleg.search.optimise import OptimisationResult, optimise
 from mjleg.search.swarm import PSOSettings
+from mjleg.sim.fallback import FallbackResult, passive_fallback
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
 
@@ -224,6 +226,8 @@ class StudyCase:
         seed: the PSO seed; limits: the limit set it was optimised under.
         attempt_verdicts: the verdict line of each step's best design (e.g. the nominal step's
             ``INFEASIBLE: rms_torque +27 %``, which says which limit binds before any relaxation).
+        gait_rows: with several gaits, the chosen design on each gait (:func:`mjleg.search.gaits.
+            robustness_table`); empty for one gait.
     """
 
     joint: str
@@ -235,6 +239,7 @@ class StudyCase:
     seed: int = 0
     limits: str = DEFAULT_LIMITS
     attempt_verdicts: tuple[str, ...] = ()
+    gait_rows: tuple[RobustnessRow, ...] = ()
 
     @property
     def key(self) -> str:
@@ -316,6 +321,7 @@ class SupplyCase:
         mechanical_power: ``{"knee": p_m, "ankle": p_m}`` [W].
         bus_current: ``{"with_transfer": i_bus, "without_transfer": i_bus}``, the motor drivers' bus current
             [A] (the paper's Fig. 10).
+        fallback: the design with the drivers off (open and shorted winding, :mod:`mjleg.sim.fallback`).
     """
 
     name: str
@@ -326,6 +332,7 @@ class SupplyCase:
     electrical_power: dict[str, np.ndarray]
     mechanical_power: dict[str, np.ndarray]
     bus_current: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    fallback: FallbackResult | None = None
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -350,6 +357,8 @@ class StudyResult:
     tasks_run: int = 0
     executor: str = "local"
     resumed_cases: int = 0
+    #: with a gait set: each gait's name and weight, ``"name (weight)"``; empty for one gait
+    gait_names: tuple[str, ...] = ()
 
     def summary(self, joint: str, config: str, motor: str, limits: str | None = None) -> CaseSummary:
         name = self.settings.limits if limits is None else limits
@@ -386,7 +395,7 @@ def study_tasks(
     )
 
 
-def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
+def run_task(task: StudyTask, gait: Gait | GaitSet, settings: StudySettings) -> StudyCase:
     """One optimisation with the relaxation steps (in whichever process runs it)."""
     warnings.simplefilter("ignore", RuntimeWarning)
     attempts = []
@@ -408,18 +417,25 @@ def run_task(task: StudyTask, gait: Gait, settings: StudySettings) -> StudyCase:
         )
         for step in settings.relax_steps
     ]
-    with RolloutEvaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
+    reference = gait.gaits[0] if isinstance(gait, GaitSet) else gait
+    rows: tuple[RobustnessRow, ...] = ()
+    with make_evaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
         for step, problem in zip(settings.relax_steps, problems, strict=True):
-            result = optimise(problem, gait, settings=pso, keep_trace=True, evaluator=evaluator)
+            result = optimise(problem, reference, settings=pso, keep_trace=True, evaluator=evaluator)
             attempts.append((dict(step), result.feasible))
             lines.append(result.verdict.line)
             if result.feasible:
                 break
-    if result is None:  # relax_steps is never empty (StudySettings refuses it)
-        raise OptimiseError("no relaxation step was run")
+        if result is None:  # relax_steps is never empty (StudySettings refuses it)
+            raise OptimiseError("no relaxation step was run")
+        if isinstance(evaluator, MultiGaitEvaluator):
+            best = result.problem.space.vector(result.design.joint(task.joint))
+            rows = tuple(robustness_table(result.problem, {"weighted set": best}, evaluator.gaits,
+                                          evaluator=evaluator))
     return StudyCase(
         joint=task.joint, config=task.config, label=task.label, motor=task.motor, result=result,
         attempts=tuple(attempts), seed=task.seed, limits=task.limits, attempt_verdicts=tuple(lines),
+        gait_rows=rows,
     )
 
 
@@ -428,7 +444,7 @@ def task_key(task: StudyTask, inputs: str) -> str:
     return f"{task.joint}-{task.config}-{task.motor}-seed{task.seed}-{task.limits}-{inputs}"
 
 
-def study_inputs(gait: Gait, settings: StudySettings) -> str:
+def study_inputs(gait: Gait | GaitSet, settings: StudySettings) -> str:
     """Digest of everything a study task's answer depends on: the settings except the worker count, and the
     gait's data (a stored optimisation is only reused for the same inputs)."""
     return digest(dataclasses.replace(settings, workers=1), gait)
@@ -436,7 +452,7 @@ def study_inputs(gait: Gait, settings: StudySettings) -> str:
 
 def run_tasks(
     tasks: Sequence[StudyTask],
-    gait: Gait,
+    gait: Gait | GaitSet,
     settings: StudySettings,
     on_case: Callable[[StudyCase, int, int], None] | None = None,
     *,
@@ -489,6 +505,8 @@ def _supply_case(
             catalogue=settings.catalogue,
         )
         result = run_electrical(trace, design, options=settings.electrical, motors=settings.catalogue)
+        fallback = passive_fallback(design, gait, timestep=DEFAULT_TIMESTEP,
+                                    motors=resolve_motors(design, settings.catalogue))
     sup, mot, drv = result["supply"], result["motor"], result["drivetrain"]
     return SupplyCase(
         name=name,
@@ -505,11 +523,12 @@ def _supply_case(
             "with_transfer": sup.with_transfer.bus_current,
             "without_transfer": sup.without_transfer.bus_current,
         },
+        fallback=fallback,
     )
 
 
 def run_study(
-    gait: Gait,
+    gait: Gait | GaitSet,
     *,
     settings: StudySettings = StudySettings(),
     on_case: Callable[[StudyCase, int, int], None] | None = None,
@@ -520,7 +539,8 @@ def run_study(
     """Run every optimisation (in parallel) and the supply combinations.
 
     Args:
-        gait: the reference stride.
+        gait: the reference stride, or a weighted gait set (each design optimised on the set: weighted-mean
+            objective, constraints on the worst gait; the supply combinations and figures use its first gait).
         settings: study settings.
         on_case: called as ``on_case(case, done, total)`` when an optimisation finishes (progress).
         executor: where the optimisations run (default: a local pool of ``settings.workers`` processes).
@@ -573,6 +593,9 @@ def run_study(
         merged = reuse + _summaries(extra, name)
         summaries[name] = tuple(sorted(merged, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
     cases = tuple(cs.best for cs in summaries[settings.limits])
+    names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
+        if isinstance(gait, GaitSet) else ()
+    gait = gait.gaits[0] if isinstance(gait, GaitSet) else gait
     by_key = {(c.joint, c.config, c.motor): c for c in cases}
     supply = []
     motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
@@ -602,4 +625,5 @@ def run_study(
         tasks_run=tasks_run,
         executor=spec.describe(),
         resumed_cases=resumed,
+        gait_names=names,
     )
