@@ -37,15 +37,31 @@ def output_file(text: str) -> Path:
     return Path(text)
 
 
-def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
-    """The gait, scaling and rollout flags; ``kinematics`` is the command's default kinematic mode."""
-    p.add_argument("--gait", type=Path, default=None, metavar="CSV",
-                   help="stride CSV from heel contact to the next one (default: embedded Winter 2009 "
-                        "stride); its columns are named with their unit and sign, e.g. time_s or "
-                        "percent_stride, knee_flexion_deg, ankle_dorsiflexion_deg, moments in N·m or "
-                        "N·m/kg, thigh_angle_deg, hip_x_m, hip_y_m; the full list of columns and '# key = "
-                        "value' header lines is at the end of mjleg replay --help and in "
-                        "docs/configuration.md")
+def add_gait_args(
+    p: argparse.ArgumentParser, *, kinematics: str = "tabulated", several: bool = False
+) -> None:
+    """The gait, scaling and rollout flags; ``kinematics`` is the command's default kinematic mode;
+    ``several``: ``--gait`` takes several files or folders, with ``--gait-weight`` and ``--gait-variant``
+    (optimize, pareto, study: one design on the weighted set)."""
+    if several:
+        p.add_argument("--gait", type=Path, nargs="+", default=None, metavar="CSV_OR_FOLDER",
+                       help="stride CSV(s) from heel contact to the next one, or folders of them (default: "
+                            "the --config file's [gait], else the embedded Winter 2009 stride); several: "
+                            "one design on the weighted set (objective = weighted mean, constraints on the "
+                            "worst gait); columns as in mjleg replay --help and docs/configuration.md")
+        p.add_argument("--gait-weight", type=float, action="append", default=[], metavar="W",
+                       help="weight of each gait, in order (repeatable; default equal weights)")
+        p.add_argument("--gait-variant", action="append", default=[], metavar="mass=KG|period=S",
+                       help="add a variant of the first stride rescaled to another subject mass or stride "
+                            "period, e.g. --gait-variant mass=90 --gait-variant period=0.95 (repeatable)")
+    else:
+        p.add_argument("--gait", type=Path, nargs="+", default=None, metavar="CSV",
+                       help="stride CSV from heel contact to the next one (default: embedded Winter 2009 "
+                            "stride); its columns are named with their unit and sign, e.g. time_s or "
+                            "percent_stride, knee_flexion_deg, ankle_dorsiflexion_deg, moments in N·m or "
+                            "N·m/kg, thigh_angle_deg, hip_x_m, hip_y_m; the full list of columns and '# key "
+                            "= value' header lines is at the end of mjleg replay --help and in "
+                            "docs/configuration.md")
     p.add_argument("--mass", type=float, default=None, help="subject mass [kg] (default 75)")
     p.add_argument("--period", type=float, default=None, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
@@ -78,6 +94,73 @@ def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
 def add_strides_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--strides", type=_positive_int, default=1, metavar="N",
                    help="with --rrd: strides laid end to end in the recording (default 1)")
+
+
+#: Actuation configurations; also the values of ``optimize``/``pareto``'s old ``--config`` flag.
+ACTUATORS = ("sea", "fss", "lps")
+
+
+def accept_old_config_flag(args: argparse.Namespace) -> None:
+    """``--config sea|fss|lps`` (the old name of ``--actuator``, before ``--config`` named the run
+    configuration file): move it to ``args.actuator``."""
+    if args.config_file is not None and str(args.config_file) in ACTUATORS:
+        if args.actuator is not None:
+            raise MjlegError(f"--config {args.config_file} and --actuator {args.actuator}: give the "
+                             "actuation configuration once (--actuator)")
+        args.actuator, args.config_file = str(args.config_file), None
+
+
+def _gait_paths(args: argparse.Namespace) -> list[Path]:
+    """The ``--gait`` files (folders expanded), ``[]`` without ``--gait``; a command without
+    ``--gait-variant`` (replay, check-lock, ...) takes one file and refuses several with a clear error."""
+    if args.gait is None:
+        return []
+    paths = [args.gait] if isinstance(args.gait, (str, Path)) else list(args.gait)
+    if not hasattr(args, "gait_variant"):
+        if len(paths) > 1 or Path(paths[0]).is_dir():
+            raise MjlegError(f"mjleg {getattr(args, 'command', '')}: simulates one gait, got --gait "
+                             f"{' '.join(map(str, paths))}; several gaits (files or a folder), --gait-weight "
+                             "and --gait-variant are for optimize, pareto and study")
+        return [Path(paths[0])]
+    from mjleg.search.gaits import gait_files
+
+    return [Path(f) for f in gait_files(paths)]
+
+
+def load_gaits(cfg: Any, args: argparse.Namespace):  # noqa: ANN201, ANN401 - mjleg.search.gaits.GaitSet
+    """The weighted gait set: the configuration's gait first (``cfg.load_gait()``: the first ``--gait`` file
+    or the ``[gait]`` file, with its scaling and processing), then the other ``--gait`` files processed the
+    same way, then each ``--gait-variant`` (the first gait at another subject mass or stride period)."""
+    from mjleg.search.gaits import GaitSet
+
+    files = _gait_paths(args)
+    first_name = Path(cfg.gait.file).stem if cfg.gait.file is not None else "winter2009"
+    gaits, names = [cfg.load_gait()], [first_name]
+    for f in files[1:]:
+        gaits.append(cfg.with_values("gait", file=str(f.resolve())).load_gait())
+        names.append(f.stem)
+    for item in getattr(args, "gait_variant", []):
+        key, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not sep or key not in ("mass", "period") or number is None:
+            raise MjlegError(f"--gait-variant {item!r}: expected mass=KG or period=S, e.g. mass=90")
+        field = "subject_mass_kg" if key == "mass" else "period_s"
+        gaits.append(cfg.with_values("gait", **{field: number}).load_gait())
+        tag, unit = ("m", "kg") if key == "mass" else ("T", "s")
+        names.append(f"{first_name}-{tag}{number:g}{unit}")
+    weights = list(getattr(args, "gait_weight", [])) or [1.0] * len(gaits)
+    if len(weights) != len(gaits):
+        raise MjlegError(f"--gait-weight: {len(weights)} weight(s) for {len(gaits)} gait(s) ({names})")
+    return GaitSet(gaits=tuple(gaits), names=tuple(names), weights=tuple(weights))
+
+
+def gait_set_provenance(gaits: Any) -> list[dict[str, Any]]:  # noqa: ANN401 - mjleg.search.gaits.GaitSet
+    """Each gait of a set with its name and weight, for the outputs."""
+    return [{"name": n, "weight": w, **gait_provenance(g)}
+            for n, w, g in zip(gaits.names, gaits.weights, gaits.gaits, strict=True)]
 
 
 def _positive_int(text: str) -> int:
@@ -114,7 +197,8 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
     cfg = load_config(args.config_file) if getattr(args, "config_file", None) is not None else RunConfig()
     # the file is validated; whatever is refused from here on came from a flag
     cfg = dataclasses.replace(cfg, source="command-line flags")
-    gait = {"file": None if args.gait is None else str(Path(args.gait).resolve()),
+    paths = _gait_paths(args)
+    gait = {"file": str(paths[0].resolve()) if paths else None,
             "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
             "cutoff_hz": args.cutoff, "kinematics": getattr(args, "kinematics", None),
             "torques": getattr(args, "torques", None)}

@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
+    ACTUATORS,
+    accept_old_config_flag,
     add_config_args,
     add_executor_args,
     add_gait_args,
@@ -17,7 +19,9 @@ from mjleg.cli.common import (
     cpus,
     executor_from_args,
     gait_provenance,
+    gait_set_provenance,
     interrupted,
+    load_gaits,
     output_file,
     parse_relax,
     parse_relax_factors,
@@ -26,9 +30,6 @@ from mjleg.cli.common import (
 )
 from mjleg.errors import MjlegError
 
-#: Values of the old ``--config`` flag (the actuation configuration), still accepted there.
-_ACTUATORS = ("sea", "fss", "lps")
-
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg optimize`` on the subparsers ``sub``."""
@@ -36,7 +37,7 @@ def add_parser(sub: Any) -> None:
                                         "rollout; exit 1 if no feasible design")
     p.add_argument("--joint", default=None, choices=["knee", "ankle"],
                    help="joint to optimise (default: [optimise] joint, ankle)")
-    p.add_argument("--actuator", default=None, choices=_ACTUATORS,
+    p.add_argument("--actuator", default=None, choices=ACTUATORS,
                    help="actuation configuration: ankle sea, fss, lps; knee sea (SEA+FSS stop), lps "
                         "(default: [optimise] actuator, sea)")
     add_config_args(p)
@@ -77,18 +78,16 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_executor_args(p)
-    add_gait_args(p)
+    p.add_argument("--robustness", action="store_true",
+                   help="with several gaits: also optimise on each gait alone and evaluate every design on "
+                        "every gait (writes OUT.robustness.csv)")
+    add_gait_args(p, several=True)
     p.set_defaults(func=run)
 
 
 def _optimise_config(args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
     """The resolved configuration with the optimisation flags applied."""
-    if args.config_file is not None and str(args.config_file) in _ACTUATORS:  # the old --config sea|fss|lps
-        if args.actuator is not None:
-            raise MjlegError(f"--config {args.config_file} and --actuator {args.actuator}: give the "
-                             "actuation "
-                             "configuration once (--actuator)")
-        args.actuator, args.config_file = str(args.config_file), None
+    accept_old_config_flag(args)
     cfg = resolve_config(args, "optimize")
     opt = {"joint": args.joint, "actuator": args.actuator, "motor": args.motor, "swarm_size": args.swarm,
            "iterations": args.iterations, "seed": args.seed, "energy_weight": args.energy_weight,
@@ -146,6 +145,28 @@ def format_optimisation(result: Any) -> str:
     return "\n".join(lines)
 
 
+def _several_gaits(args: argparse.Namespace, result: Any, gaits: Any, ev: Any, settings: Any,
+                   out: Path) -> str:
+    """Each gait's figures for the chosen design (and, with ``--robustness``, the design-A-on-gait-B table);
+    written next to the result as ``OUT.gaits.csv`` / ``OUT.robustness.csv``. Returns the text to print."""
+    from mjleg.files import atomic_write_text
+    from mjleg.search.gaits import format_robustness, robustness_csv, robustness_table
+    from mjleg.search.optimise import optimise
+
+    best = result.problem.space.vector(result.design.joint(result.problem.joint))
+    designs = {"weighted set": best}
+    if args.robustness:
+        for name, single in zip(gaits.names, ev.evaluators, strict=True):
+            alone = optimise(result.problem, single.gait, settings=settings, evaluator=single)
+            designs[name] = alone.problem.space.vector(alone.design.joint(alone.problem.joint))
+    rows = robustness_table(result.problem, designs, gaits, evaluator=ev)
+    name = ".robustness.csv" if args.robustness else ".gaits.csv"
+    atomic_write_text(out.with_name(out.name + name), robustness_csv(rows))
+    weights = ", ".join(f"{n} {w:.2f}" for n, w in zip(gaits.names, gaits.weights, strict=True))
+    return (f"design on each gait (weights {weights}; objective = weighted mean, constraints on the worst "
+            f"gait):\n{format_robustness(rows)}\n(table written to {out.with_name(out.name + name)})")
+
+
 def _stage_paths(args: argparse.Namespace, out: Path, stages: int) -> list[tuple[Path, Path]]:
     """(checkpoint, log) of each relaxation stage: stage 0 as given, stage i with a ``.relax<i>`` suffix."""
     log_path = Path(args.log) if args.log is not None else out.with_name(out.name + ".log.jsonl")
@@ -175,11 +196,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, float]],
          paths: list[tuple[Path, Path]]) -> int:
-    from mjleg.config import provenance
-    from mjleg.search.optimise import PSOSettings, make_problem, optimise
+    from mjleg.search.optimise import PSOSettings, make_problem
 
     o = cfg.optimise
-    gait = cfg.load_gait()
+    gaits = load_gaits(cfg, args)
+    gait = gaits.gaits[0]
     settings = PSOSettings(swarm_size=o.swarm_size, iterations=o.iterations, seed=o.seed)
     catalogue = cfg.catalogue()
     problems = [make_problem(o.joint, o.actuator, o.motor, bounds=o.bound_map(),
@@ -190,7 +211,23 @@ def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, f
                 for relax in stages]
     executor = executor_from_args(args)
     if args.seeds != 1 or executor.kind == "dask":
+        if len(gaits) > 1:
+            raise MjlegError("--seeds and --cluster/--scheduler optimise on one gait; several gaits "
+                             "(--gait A B, --gait-variant) run with the local pool (--workers)")
         return _run_seeds(args, cfg, gait, problems, settings, executor, out)
+    from mjleg.search.gaits import make_evaluator
+
+    with make_evaluator(problems[0], gaits, swarm_size=settings.swarm_size, workers=args.workers) as ev:
+        return _run_stages(args, cfg, problems, gaits, ev, settings, out, paths)
+
+
+def _run_stages(args: argparse.Namespace, cfg: Any, problems: list[Any], gaits: Any, ev: Any,  # noqa: ANN401
+                settings: Any, out: Path, paths: list[tuple[Path, Path]]) -> int:  # noqa: ANN401
+    """Optimise with each relaxation stage in turn until one is feasible; report and write the result."""
+    from mjleg.config import provenance
+    from mjleg.search.optimise import optimise
+
+    o = cfg.optimise
     result = None
     for i, problem in enumerate(problems):
         suffix = "" if i == 0 else f".relax{i}"
@@ -209,8 +246,8 @@ def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, f
                 bar.refresh()
 
         try:
-            result = optimise(problem, gait, settings=settings, workers=args.workers, checkpoint=ckpt,
-                              resume=args.resume, log_path=logp, on_iteration=progress)
+            result = optimise(problem, gaits.gaits[0], settings=settings, checkpoint=ckpt,
+                              resume=args.resume, log_path=logp, on_iteration=progress, evaluator=ev)
         except KeyboardInterrupt:
             if bar is not None:
                 bar.close()
@@ -225,7 +262,12 @@ def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, f
     if result is None:
         raise MjlegError("optimize: no optimisation ran")
     print(format_optimisation(result))
-    result.write_json(out, extra={**provenance(cfg), "gait": gait_provenance(gait)})
+    extra = {**provenance(cfg), "gait": gait_provenance(gaits.gaits[0])}
+    if len(gaits) > 1:
+        extra["gait_set"] = gait_set_provenance(gaits)
+    result.write_json(out, extra=extra)
+    if len(gaits) > 1:
+        print(_several_gaits(args, result, gaits, ev, settings, out))
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")
     return 0 if result.feasible else 1
 

@@ -23,6 +23,7 @@ from mjleg.cli.common import (
     recorder,
     resolve_config,
 )
+from mjleg.cli.power_args import add_power_args
 
 
 def add_parser(sub: Any) -> None:
@@ -46,6 +47,9 @@ def add_parser(sub: Any) -> None:
                         "(needs a display)")
     p.add_argument("--connect", default=None, metavar="URL",
                    help="with --rrd: also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--no-fallback", action="store_true",
+                   help="skip the passive-fallback rollouts (drivers off, open and shorted winding)")
+    add_power_args(p)
     p.set_defaults(func=run)
 
 
@@ -141,6 +145,23 @@ def _contact_line(gait: Any, c: dict[str, Any]) -> str:  # noqa: ANN401 - mjleg.
         f"above the floor, in contact {100 * c['stance_contact_fraction']:.0f} % of the time")
 
 
+def _passive_fallback(args: argparse.Namespace, design: Any, gait: Any,  # noqa: ANN401
+                      config: Any) -> tuple[dict[str, Any] | None, str]:  # noqa: ANN401
+    """The ``passive_fallback`` summary and its table, or ``None`` and a note saying why it was skipped
+    (``--no-fallback``; a one-joint gait: the fallback rollouts drive both joints)."""
+    if args.no_fallback:
+        return None, "Passive fallback: skipped (--no-fallback)."
+    if tuple(gait.joints) != ("knee", "ankle"):
+        return None, (f"Passive fallback: skipped, the gait has {list(gait.joints)} only (the drivers-off "
+                      "rollouts need both joints' kinematics and torques).")
+    from mjleg.electrical.pipeline import resolve_motors
+    from mjleg.sim.fallback import format_fallback_table, passive_fallback
+
+    fallback = passive_fallback(design, gait, timestep=config.rollout.timestep,
+                                motors=resolve_motors(design, config.catalogue())).to_dict()
+    return fallback, format_fallback_table(fallback)
+
+
 def run(args: argparse.Namespace) -> int:
     with claimed_outputs({"--out": args.out, "--csv": args.csv, "--json": args.json, "--rrd": args.rrd}):
         return _run(args)
@@ -168,22 +189,36 @@ def _run(args: argparse.Namespace) -> int:
         contacts = ContactSchedule(time=trace.time, heel=trace.heel_contact, toe=trace.toe_contact)
         summary["contact"] = contact_summary(contacts, gait)
         lines.append(_contact_line(gait, summary["contact"]))
-    from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
+    from mjleg.cli.power_args import power_options
+    from mjleg.electrical.autonomy import format_autonomy_table
+    from mjleg.electrical.energy import (
+        DEFAULT_STAGES,
+        format_energy_table,
+        run_electrical,
+        summary_dict,
+        trace_extra,
+    )
     from mjleg.electrical.feasibility import design_feasibility, format_verdicts
     from mjleg.electrical.pipeline import resolve_motors
     from mjleg.electrical.validity import engagement_flags, validity_dict, validity_flags
 
     limits = config.limit_set()
-    electrical = run_electrical(trace, design, options=config.electrical_options(), motors=catalogue)
+    options = {**config.electrical_options().for_stages(DEFAULT_STAGES), **power_options(args)}
+    electrical = run_electrical(trace, design, options=options, motors=catalogue)
     flags = engagement_flags(design, gait) + validity_flags(electrical)
     summary["electrical"] = summary_dict(electrical, flags=flags)
     summary["validity"] = validity_dict(flags)
     verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design, catalogue), limits)
     summary["limits"] = limits.to_dict()
     summary["feasibility"] = {j: v.to_dict() for j, v in verdicts.items()}
+    summary["autonomy"] = summary["electrical"]["autonomy"]
+    summary["lock_actuation"] = summary["electrical"]["lock_actuation"]
+    tables = ["\n".join(lines), format_energy_table(electrical, flags=flags), format_verdicts(verdicts),
+              format_autonomy_table(summary["autonomy"], summary["lock_actuation"])]
+    summary["passive_fallback"], note = _passive_fallback(args, design, gait, config)
+    tables.append(note)
     summary.update(provenance(config))
-    print("\n".join(lines) + "\n\n" + format_energy_table(electrical, flags=flags) + "\n\n"
-          + format_verdicts(verdicts) + "\n\n" + ABBREVIATIONS)
+    print("\n\n".join(tables) + "\n\n" + ABBREVIATIONS)
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")

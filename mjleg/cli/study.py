@@ -16,10 +16,12 @@ from mjleg.cli.common import (
     cpus,
     executor_from_args,
     interrupted,
+    load_gaits,
     parse_relax_factors,
     progress_bar,
     resolve_config,
 )
+from mjleg.errors import MjlegError
 
 
 def add_parser(sub: Any) -> None:
@@ -55,7 +57,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_executor_args(p)
     add_config_args(p)
-    add_gait_args(p)
+    add_gait_args(p, several=True)
     p.set_defaults(func=run)
 
 
@@ -76,7 +78,14 @@ def _run(args: argparse.Namespace) -> int:
     cfg = cfg.with_values("optimise", **{k: v for k, v in opt.items() if v is not None})
     cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
     o = cfg.optimise
-    gait = cfg.load_gait()
+    gaits = load_gaits(cfg, args)
+    gait = gaits if len(gaits) > 1 else gaits.gaits[0]
+    joints = tuple(gaits.gaits[0].joints)
+    for one in gaits.gaits[1:]:
+        if tuple(one.joints) != joints:
+            raise MjlegError(
+                f"{one.source}: every gait of a gait set needs the same joints as the first "
+                f"({list(joints)}); this one has {list(one.joints)}")
     catalogue = cfg.catalogue() or {}
     user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)
     settings = StudySettings(
@@ -98,18 +107,18 @@ def _run(args: argparse.Namespace) -> int:
     def progress(step: Any, case: Any, done: int, total: int) -> None:
         verdict = "ok" if case.result.feasible else "infeasible"
         step(1, f"{case.key} seed {case.seed} {case.limits}: {verdict}", total=total)
-        if done == total and len(gait.joints) == 2:
+        if done == total and len(joints) == 2:
             step(0, supply_note)
 
     try:
-        with progress_bar(total=len(cases_for(gait.joints)) * len(settings.motors) * settings.seeds,
+        with progress_bar(total=len(cases_for(joints)) * len(settings.motors) * settings.seeds,
                           desc="study", unit="opt", enabled=not args.no_progress) as step:
             result = run_study(gait, settings=settings, executor=executor, store=store, resume=args.resume,
                                on_case=lambda case, done, total: progress(step, case, done, total))
     except KeyboardInterrupt:
         return interrupted(store, "optimisations")
-    if len(gait.joints) == 1:
-        print(f"note: {gait.joints[0]} only: {result.supply_note}", file=sys.stderr)
+    if len(joints) == 1:
+        print(f"note: {joints[0]} only: {result.supply_note}", file=sys.stderr)
     if not args.no_progress:
         print(f"writing tables, figures (Fig. 8-11) and study.json to {args.out} ...", file=sys.stderr,
               flush=True)

@@ -45,6 +45,8 @@ __all__ = [
 DPI = 200
 #: File names of Fig. 8–11 (in this order).
 FIGURES = ("fig8_ankle.png", "fig9_knee.png", "fig10_battery_current.png", "fig11_total_energy.png")
+#: Autonomy per charge and the passive fallback (:mod:`mjleg.search.study_power`).
+POWER_FIGURES = ("fig12_autonomy.png", "fig13_fallback.png")
 #: One colour per configuration in every figure (config key of the optimisation; the supply combination
 #: ``SEA`` / ``FSS`` / ``LPS`` takes the colour of its ankle configuration).
 CONFIG_COLORS: dict[str, str] = {"sea": "#1f77b4", "fss": "#ff7f0e", "lps": "#2ca02c"}
@@ -303,8 +305,10 @@ def _plot_energy(path: Path, result: StudyResult) -> Path:
 
 
 def write_figures(result: StudyResult, out_dir: Path) -> dict[str, Path]:
-    """Write Fig. 8–11 into ``out_dir``; returns ``{file name: path}``. A one-joint study draws its joint's
-    figure only (Fig. 10–11 are the supply's, which needs both joints)."""
+    """Write Fig. 8–13 into ``out_dir``; returns ``{file name: path}``. A one-joint study draws its joint's
+    figure only (Fig. 10–13 need the supply, which needs both joints)."""
+    from mjleg.search import study_power
+
     written = {}
     if "ankle" in result.joints:
         written[FIGURES[0]] = _plot_joint(out_dir / FIGURES[0], result, "ankle", ANKLE_ROWS)
@@ -313,4 +317,7 @@ def write_figures(result: StudyResult, out_dir: Path) -> dict[str, Path]:
     if result.supply:
         written[FIGURES[2]] = _plot_currents(out_dir / FIGURES[2], result)
         written[FIGURES[3]] = _plot_energy(out_dir / FIGURES[3], result)
+        autonomy, fallback = POWER_FIGURES
+        written[autonomy] = _save(study_power.plot_autonomy(result, _pyplot()), out_dir / autonomy)
+        written[fallback] = _save(study_power.plot_fallback(result, _pyplot()), out_dir / fallback)
     return written

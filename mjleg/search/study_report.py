@@ -16,6 +16,7 @@ import numpy as np
 
 from mjleg.electrical.feasibility import Verdict
 from mjleg.files import atomic_write_text
+from mjleg.search import study_power
 from mjleg.search.objective import peak_filtered
 from mjleg.search.optimise import OptimisationResult
 from mjleg.search.study import (
@@ -29,7 +30,7 @@ from mjleg.search.study import (
     StudyResult,
     cases_for,
 )
-from mjleg.search.study_figures import FIGURES, write_figures
+from mjleg.search.study_figures import FIGURES, POWER_FIGURES, write_figures
 from mjleg.sim.trace import StrideTrace
 
 
@@ -184,6 +185,18 @@ def _supply_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
                     "yes" if m["converged"] else "NO",
                 ]
             )
+    return header, rows
+
+
+def _gait_rows(result: StudyResult) -> tuple[list[str], list[list[str]]]:
+    """With several gaits: every case's chosen design on each gait."""
+    header = ["joint", "config", "motor", "gait", "E_elec J", "peak P_e W", "objective", "feasible"]
+    rows = []
+    for c in result.cases:
+        for r in c.gait_rows:
+            rows.append([c.joint, c.label, c.motor, r.gait, _fmt(r.electrical_energy, ".2f"),
+                         _fmt(r.peak_electrical_power, ".0f"), _fmt(r.objective, ".4g"),
+                         "yes" if r.feasible else "NO (" + ", ".join(r.violated) + ")"])
     return header, rows
 
 
@@ -354,7 +367,7 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
 
 
 # ------------------------------------------------------------------------------------------------ report
-TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison")
+TABLES = ("feasibility", "table2_ankle", "table3_knee", "supply", "comparison", "autonomy", "fallback")
 
 
 def _gait_note(result: StudyResult) -> str:
@@ -480,9 +493,13 @@ def write_report(
         tables["table3_knee"] = _joint_rows(result, "knee")
     if result.supply:
         tables["supply"] = _supply_rows(result)
+        tables["autonomy"] = study_power.autonomy_rows(result)
+        tables["fallback"] = study_power.fallback_rows(result)
     comp_rows = comparison(result)
     omitted = omitted_comparisons(result)
     tables["comparison"] = _comparison_table(comp_rows)
+    if result.gait_names:
+        tables["gaits"] = _gait_rows(result)
     for name, (header, rows) in tables.items():
         put(f"{name}.md", _markdown(header, rows))
         put(f"{name}.csv", _csv(header, rows))
@@ -524,6 +541,9 @@ def write_report(
         + (f" ({result.resumed_cases} optimisations resumed from the task store)" if result.resumed_cases
            else "") + ".\n",
         *joint_lines,
+        *([f"Gait set (weights): {', '.join(result.gait_names)}; objective = weighted mean, constraints "
+           "on the worst gait; supply, autonomy and fallback on the first gait.\n"]
+          if result.gait_names else []),
         f"Feasible only after relaxing: {', '.join(relaxed) or 'none'}.\n",
         f"**No feasible design** (least-violating design reported): {', '.join(infeasible) or 'none'}.\n",
         f"Convergence (relative improvement of the best cost over the last 20 % of the iterations, best "
@@ -537,10 +557,17 @@ def write_report(
         "## Comparison with the paper's headline figures\n",
         _markdown(*tables["comparison"]),
         *(["Omitted (the study does not cover what they need):\n", omitted_text] if omitted else []),
+        *(["## Autonomy per charge and lock actuation (EC30-4p at both joints)\n",
+           _markdown(*tables["autonomy"]),
+           "## Passive fallback: drivers off (battery empty)\n",
+           _markdown(*tables["fallback"]),
+           study_power.power_notes()] if result.supply else []),
+        *(["## Each gait (designs optimised on the weighted gait set)\n", _markdown(*tables["gaits"])]
+          if "gaits" in tables else []),
         _notes(result),
         "## Figures\n",
-        *(f"![{f}]({f})\n" for f in FIGURES if f in written),
-        *([f"Fig. 10-11 not drawn: {result.supply_note}.\n"] if not result.supply else []),
+        *(f"![{f}]({f})\n" for f in FIGURES + POWER_FIGURES if f in written),
+        *([f"Fig. 10-13 not drawn: {result.supply_note}.\n"] if not result.supply else []),
     ]
     put("report.md", "\n".join(parts))
     payload = {
@@ -576,6 +603,9 @@ def write_report(
                 "design": sc.design.to_dict(),
                 "supply": _clean(sc.summary.get("supply", {})),
                 "energy": _clean(sc.summary.get("energy", {})),
+                "autonomy": _clean(sc.summary.get("autonomy", {})),
+                "lock_actuation": _clean(sc.summary.get("lock_actuation", {})),
+                "passive_fallback": _clean(sc.fallback.to_dict()) if sc.fallback is not None else None,
             }
             for sc in result.supply
         ],

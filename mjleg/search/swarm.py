@@ -25,6 +25,7 @@ from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes
 from mjleg.search.objective import (
     PENALTY_OFFSET,
+    check_count,
     check_weight,
 )
 
@@ -55,9 +56,7 @@ class PSOSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("swarm_size", 2), ("iterations", 1), ("seed", 0)):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < low:
-                raise OptimiseError(f"{name} must be an int ≥ {low}, got {v!r}")
+            check_count(name, getattr(self, name), low)
         for name in ("inertia", "cognitive", "social"):
             check_weight(name, getattr(self, name))
         if self.velocity_clamp is not None and not (0.0 < float(self.velocity_clamp) <= 1.0):
@@ -221,8 +220,8 @@ def _save_checkpoint(
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Arrays and JSON header of a checkpoint file."""
+def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and JSON header of a checkpoint file (PSO or NSGA-II: NPZ with a JSON ``header`` array)."""
     try:
         with np.load(path) as z:
             data = {k: z[k] for k in z.files}
@@ -233,7 +232,7 @@ def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]
 
 
 def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, Any]:
-    data, header = _read_checkpoint(path)
+    data, header = read_checkpoint(path)
     if header["fingerprint"] != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
@@ -250,7 +249,7 @@ def checkpoint_history(path: str | Path) -> list[IterationRecord]:
     p = Path(path)
     if not p.exists():
         return []
-    return _records(_read_checkpoint(p)[1]["history"])
+    return _records(read_checkpoint(p)[1]["history"])
 
 
 def _records(rows: Sequence[Mapping[str, Any]]) -> list[IterationRecord]:
