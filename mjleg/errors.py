@@ -10,6 +10,7 @@ __all__ = [
     "MjlegError", "GaitError", "DesignError", "MotorError", "ModelError", "PluginError", "OptimiseError",
     "LimitsError",
     "ConfigError",
+    "OutputError", "DivergenceError",
 ]
 
 
@@ -45,3 +46,11 @@ class LimitsError(OptimiseError):
     """An unknown limit set, or a relaxation naming a constraint the set does not hold or a factor < 1."""
 class ConfigError(MjlegError, ValueError):
     """A run configuration file has an unknown section or key, a wrong type or a value out of range."""
+class OutputError(MjlegError, OSError):
+    """An output path cannot be written (a folder, a read-only file, a parent that is a file) or another run
+    holds its lock."""
+
+
+class DivergenceError(MjlegError, ArithmeticError):
+    """A simulation (rollout, a plugin stage, the supply) produced a non-finite number; the message names the
+    design and the step/time where it started."""

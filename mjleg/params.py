@@ -76,9 +76,11 @@ def check_range(
     error: type[Exception] = DesignError,
 ) -> float:
     """Return ``float(value)`` or raise ``error`` naming ``name`` and the allowed range."""
+    if isinstance(value, bool):
+        raise error(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise error(f"{name} must be a number, got {value!r}") from None
     lo_txt = "-inf" if low is None else f"{low:g}"
     hi_txt = "inf" if high is None else f"{high:g}"
@@ -99,6 +101,11 @@ def read_text_file(path: str | Path, *, what: str, error: type[Exception] = Desi
         return p.read_text(encoding="utf-8")
     except OSError as exc:
         raise error(f"{p}: cannot read {what} ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        line = exc.object[: exc.start].count(b"\n") + 1
+        raise error(
+            f"{p}: line {line}: not UTF-8 text (byte {exc.object[exc.start]:#04x}); is this a {what}?"
+        ) from None
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -205,6 +212,16 @@ class LegDesign:
     def to_dict(self) -> dict[str, Any]:
         return {"knee": self.knee.to_dict(), "ankle": self.ankle.to_dict()}
 
+    def describe(self) -> str:
+        """One line naming every parameter (for error messages), e.g. ``knee: lps EC30_4p
+        series_stiffness=1500 ...; ankle: ...``."""
+        parts = []
+        for unit in (self.knee, self.ankle):
+            d = unit.to_dict()
+            values = " ".join(f"{k}={v:.6g}" for k, v in d.items() if isinstance(v, float))
+            parts.append(f"{unit.joint.value}: {unit.config.value} {unit.motor} {values}")
+        return "; ".join(parts)
+
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "design") -> LegDesign:
         """Build from ``{"knee": {...}, "ankle": {...}}``; unknown keys are refused, missing joints default.
@@ -281,6 +298,9 @@ def load_design(path: str | Path) -> LegDesign:
     except (ValueError, tomllib.TOMLDecodeError) as exc:
         kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
         raise DesignError(f"{p}: not valid {kind}: {exc}") from None
+    if not isinstance(data, Mapping):
+        raise DesignError(
+            f"{p}: expected an object with 'knee' and 'ankle' tables, got {type(data).__name__}")
     if "design" in data and isinstance(data["design"], Mapping):  # an optimiser result file
         data = data["design"]
     try:

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import csv
 import io
+import math
+import warnings
 from importlib import resources
 
 import numpy as np
 import pytest
 
 from mjleg.errors import GaitError
-from mjleg.sim.gait import WINTER_MASS_KG, default_gait, load_gait
+from mjleg.sim.gait import WINTER_MASS_KG, GaitUnitWarning, default_gait, load_gait
 
 
 def _winter_rows() -> tuple[list[str], list[list[str]]]:
@@ -100,7 +102,8 @@ def test_non_monotonic_time_names_the_row(tmp_path):
     rows = [list(r) for r in rows]
     k = header.index("percent_stride")
     rows[10][k] = rows[9][k]
-    with pytest.raises(GaitError, match=r"'percent_stride' is not strictly increasing at row 12"):
+    # rows[10] is line 13 of the file: the metadata line, the header, then rows[0] on line 3
+    with pytest.raises(GaitError, match=r"'percent_stride' is not strictly increasing at row 13"):
         load_gait(_write(tmp_path, header, rows))
 
 
@@ -108,7 +111,7 @@ def test_nan_names_column_and_row(tmp_path):
     header, rows = _winter_rows()
     rows = [list(r) for r in rows]
     rows[5][header.index("knee_flexion_deg")] = "nan"
-    message = r"column 'knee_flexion_deg' has a missing or non-finite value at row 7"
+    message = r"column 'knee_flexion_deg' has a missing or non-finite value at row 8"  # line 8 of the file
     with pytest.raises(GaitError, match=message):
         load_gait(_write(tmp_path, header, rows))
 
@@ -142,3 +145,47 @@ def test_unknown_mass_is_refused(tmp_path):
 def test_bad_parameters_are_named(kwargs, field):
     with pytest.raises(GaitError, match=field):
         load_gait(**kwargs)
+
+
+def test_reported_rows_are_the_files_line_numbers(tmp_path):
+    header, rows = _winter_rows()
+    rows = [list(r) for r in rows]
+    rows[4][header.index("ankle_dorsiflexion_deg")] = "abc"
+    path = _write(tmp_path, header, rows, meta="# subject_mass_kg = 56.7\n# a comment\n\n")
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), start=1) if ",abc," in text)
+    message = rf"row {line}, column 'ankle_dorsiflexion_deg': 'abc' is not a number"
+    with pytest.raises(GaitError, match=message):
+        load_gait(path)
+
+
+@pytest.mark.parametrize("sep, name", [(";", "semicolons"), ("\t", "tabs")])
+def test_wrong_delimiter_is_named(tmp_path, sep, name):
+    header, rows = _winter_rows()
+    path = tmp_path / "stride.csv"
+    path.write_text("# subject_mass_kg = 56.7\n" + "\n".join(sep.join(r) for r in [header, *rows]) + "\n")
+    with pytest.raises(GaitError, match=rf"line 2: the header is separated by {name}") as info:
+        load_gait(path)
+    assert len(str(info.value)) - len(str(path)) < 200  # the message no longer quotes the whole header
+
+
+def test_degrees_in_a_radian_column_are_refused(tmp_path):
+    header, rows = _winter_rows()
+    header = ["knee_flexion_rad" if h == "knee_flexion_deg" else h for h in header]
+    with pytest.raises(GaitError, match=r"'knee_flexion_rad' is declared in radians but row \d+ holds .*"
+                                        r"look like degrees; name the column knee_flexion_deg"):
+        load_gait(_write(tmp_path, header, rows))
+
+
+def test_radians_in_a_degree_column_warn(tmp_path):
+    header, rows = _winter_rows()
+    k = header.index("ankle_dorsiflexion_deg")
+    rows = [[*r[:k], repr(math.radians(float(r[k]))), *r[k + 1:]] for r in rows]
+    with pytest.warns(GaitUnitWarning, match=r"'ankle_dorsiflexion_deg' is declared in degrees but its whole "
+                                              r"range is 0\.\d+°.*looks like radians"):
+        load_gait(_write(tmp_path, header, rows))
+
+
+def test_the_embedded_stride_raises_no_unit_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GaitUnitWarning)
+        load_gait()

@@ -42,6 +42,7 @@ import rerun.blueprint as rrb
 
 from mjleg import __version__ as mjleg_version
 from mjleg.errors import MjlegError
+from mjleg.files import replace_atomically
 from mjleg.motors import get_motor
 from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
@@ -254,7 +255,7 @@ class StrideRecorder:
                 rec.send_columns(c.path, indexes=self._indexes(c.frames), columns=c.columns, strict=True)
             rec.flush()
             rec.disconnect()
-            os.replace(tmp, self.path)
+            replace_atomically(tmp, self.path)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
             raise RecordingError(f"cannot write the recording to {self.path}: {exc}") from None

@@ -1,9 +1,11 @@
 """Command line: ``mjleg replay`` and the other subcommands.
 
 Each subcommand is a module of this package with ``add_parser(sub)`` and ``run(args) -> int``, listed in
-:data:`COMMANDS`. Exit codes:
-0 success, 1 a check failed (e.g. ``check-lock`` criteria), 2 bad input (a
-:class:`~mjleg.errors.MjlegError`).
+:data:`COMMANDS`. Exit codes (:data:`EXIT_CODES`, also in ``--help`` and ``docs/reliability.md``):
+0 success; 1 the answer is no (a ``check-lock`` criterion failed, ``optimize`` found no feasible design);
+2 bad input or an unusable output path (a :class:`~mjleg.errors.MjlegError` or an operating-system error on
+a file, printed as one line); 3 internal error (a bug: one line, and ``--debug`` prints the traceback);
+130 interrupted.
 Only this module configures logging; the library logs through per-module loggers.
 """
 
@@ -12,13 +14,14 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import traceback
 import warnings
 from collections.abc import Sequence
 
 from mjleg.cli import check_lock, compare, config, gait, optimize, plot, replay, study, validate_dynamics
 from mjleg.errors import MjlegError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "EXIT_CODES"]
 
 log = logging.getLogger("mjleg")
 
@@ -41,15 +44,37 @@ def version_text() -> str:
             libs.append(f"{dist} not installed")
     return f"mjleg {__version__} (python {platform.python_version()}, {', '.join(libs)})"
 
+#: Exit status -> meaning (a contract for scripts).
+EXIT_CODES = {
+    0: "success",
+    1: "the answer is no: a check-lock criterion failed, or optimize found no feasible design",
+    2: "bad input (gait, design, motor, option) or an unusable output path; nothing was written",
+    3: "internal error (a bug); rerun with --debug for the traceback",
+    130: "interrupted (Ctrl-C); optimize keeps its checkpoint for --resume",
+}
+
+
+def exit_codes_epilog() -> str:
+    return "exit codes:\n" + "\n".join(f"  {code:<4d}{text}" for code, text in EXIT_CODES.items())
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0],
+                                     epilog=exit_codes_epilog(),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     parser.add_argument("--version", action="version", version=version_text(),
                         help="print mjleg's version and those of the libraries it runs on, and exit")
+    parser.add_argument("--debug", action="store_true",
+                        help="print the full traceback of an internal error (exit 3)")
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)
+    for p in sub.choices.values():
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="print the full traceback of an internal error (exit 3)")
+        p.epilog = exit_codes_epilog()
+        p.formatter_class = argparse.RawDescriptionHelpFormatter
     return parser
 
 
@@ -65,3 +90,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MjlegError as exc:
         print(f"mjleg: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("mjleg: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # the environment (a file, the disk), not a bug
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"mjleg: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the top-level handler: no traceback reaches a user
+        if args.debug:
+            traceback.print_exc()
+        where = "" if args.debug else "; rerun with --debug for the traceback"
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        print(f"mjleg: internal error: {type(exc).__name__}: {first}{where} (please report it)",
+              file=sys.stderr)
+        return 3

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
@@ -16,6 +15,8 @@ from mjleg.cli.common import (
     add_limits_args,
     add_strides_arg,
     apply_limit_flags,
+    claimed_outputs,
+    output_file,
     parse_value,
     recorder,
     resolve_config,
@@ -31,8 +32,8 @@ def add_parser(sub: Any) -> None:
     add_config_args(p)
     add_gait_args(p, kinematics="segments")
     add_limits_args(p, relax=True)
-    p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
-    p.add_argument("--rrd", type=Path, default=None,
+    p.add_argument("--json", type=output_file, default=None, help="write the report as JSON here")
+    p.add_argument("--rrd", type=output_file, default=None,
                    help="write a Rerun recording of the checked stride here, with the verdict, the "
                         "criteria and the gait data's own contact events as markers")
     add_strides_arg(p)
@@ -62,6 +63,11 @@ def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    with claimed_outputs({"--json": args.json, "--rrd": args.rrd}):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mjleg.checks.lock_timing import CheckLockSettings, check_lock, format_report, report_dict
     from mjleg.config import provenance
     from mjleg.files import atomic_write_text
@@ -73,6 +79,9 @@ def run(args: argparse.Namespace) -> int:
         settings = CheckLockSettings(**_parse_thresholds(args.thresholds))
     except TypeError as exc:
         raise MjlegError(f"--threshold: {exc}") from None
+    from mjleg.electrical.validity import engagement_flags
+
+    engagement_flags(design, gait)  # warns naming the gait's range of motion
     shifts = () if args.shift_ms == 0 else (-abs(args.shift_ms), abs(args.shift_ms))
     report = check_lock(design, gait, settings=settings, shifts_ms=shifts, timestep=config.rollout.timestep,
                         rollout_settings=config.rollout_settings(), motors=config.catalogue(),

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,13 @@ def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config"
                    help="user motor file ([motors.<key>] tables) extending the built-in catalogue")
     p.add_argument("--override-motors", action="store_true", default=None,
                    help="let --motors replace built-in motors of the same key (otherwise a clash is refused)")
+
+
+def output_file(text: str) -> Path:
+    """argparse type of an output file: a name ending in a separator names a folder, refused (exit 2)."""
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(f"{text!r} names a folder; give a file name")
+    return Path(text)
 
 
 def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") -> None:
@@ -210,3 +219,18 @@ def cpus() -> int:
         return max(len(os.sched_getaffinity(0)), 1)
     except AttributeError:  # not Linux
         return max(os.cpu_count() or 1, 1)
+
+
+@contextlib.contextmanager
+def claimed_outputs(
+    files: Mapping[str, Path | None], *, folders: Mapping[str, Path | None] | None = None
+) -> Iterator[None]:
+    """Check every output before any work (exit 2 naming the path and the reason) and hold an advisory lock
+    on each until the command ends; a stale lock of a run that is gone is taken over with a note."""
+    from mjleg.files import locked_outputs
+
+    notes: list[str] = []
+    with locked_outputs(files, folders=folders, notes=notes):
+        for note in notes:
+            print(f"mjleg: note: {note}", file=sys.stderr)
+        yield

@@ -12,8 +12,10 @@ from mjleg.cli.common import (
     add_config_args,
     add_gait_args,
     add_limits_args,
+    claimed_outputs,
     cpus,
     gait_provenance,
+    output_file,
     parse_relax,
     parse_relax_factors,
     resolve_config,
@@ -58,9 +60,12 @@ def add_parser(sub: Any) -> None:
                         "rms_torque=1.2,1.4, as the paper did for the ankle SEA)")
     p.add_argument("--workers", type=int, default=cpus(),
                    help=f"worker processes (default: the CPUs available, here {cpus()}; result independent)")
-    p.add_argument("--out", default=None, help="result JSON (default optimise-JOINT-ACTUATOR-MOTOR.json)")
-    p.add_argument("--checkpoint", default=None, help="checkpoint file (default OUT.ckpt.npz)")
-    p.add_argument("--log", default=None, help="per-iteration JSON-lines log (default OUT.log.jsonl)")
+    p.add_argument("--out", type=output_file, default=None,
+                   help="result JSON (default optimise-JOINT-ACTUATOR-MOTOR.json)")
+    p.add_argument("--checkpoint", type=output_file, default=None,
+                   help="checkpoint file (default OUT.ckpt.npz)")
+    p.add_argument("--log", type=output_file, default=None,
+                   help="per-iteration JSON-lines log (default OUT.log.jsonl)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint of an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_gait_args(p)
@@ -132,18 +137,41 @@ def format_optimisation(result: Any) -> str:
     return "\n".join(lines)
 
 
+def _stage_paths(args: argparse.Namespace, out: Path, stages: int) -> list[tuple[Path, Path]]:
+    """(checkpoint, log) of each relaxation stage: stage 0 as given, stage i with a ``.relax<i>`` suffix."""
+    log_path = Path(args.log) if args.log is not None else out.with_name(out.name + ".log.jsonl")
+    ckpt0 = Path(args.checkpoint) if args.checkpoint is not None else out.with_name(out.name + ".ckpt.npz")
+    paths = [(ckpt0, log_path)]
+    for i in range(1, stages):
+        suffix = f".relax{i}"
+        paths.append((ckpt0.with_name(ckpt0.name.replace(".npz", f"{suffix}.npz")),
+                      log_path.with_name(log_path.name + suffix)))
+    return paths
+
+
 def run(args: argparse.Namespace) -> int:
+    cfg = _optimise_config(args)
+    o = cfg.optimise
+    default_out = f"optimise-{o.joint}-{o.actuator}-{o.motor}.json"
+    out = Path(args.out) if args.out is not None else Path(default_out)
+    stages = _optimise_stages(cfg)
+    paths = _stage_paths(args, out, len(stages))
+    files: dict[str, Path | None] = {"--out": out}
+    for i, (ckpt, logp) in enumerate(paths):
+        files[f"checkpoint (stage {i})" if i else "--checkpoint"] = ckpt
+        files[f"log (stage {i})" if i else "--log"] = logp
+    with claimed_outputs(files):  # every output checked and locked before the gait or a rollout
+        return _run(args, cfg, out, stages, paths)
+
+
+def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, float]],
+         paths: list[tuple[Path, Path]]) -> int:
     from mjleg.config import provenance
     from mjleg.search.optimise import PSOSettings, make_problem, optimise
 
-    cfg = _optimise_config(args)
     o = cfg.optimise
     gait = cfg.load_gait()
     settings = PSOSettings(swarm_size=o.swarm_size, iterations=o.iterations, seed=o.seed)
-    default_out = f"optimise-{o.joint}-{o.actuator}-{o.motor}.json"
-    out = Path(args.out) if args.out is not None else Path(default_out)
-    log_path = Path(args.log) if args.log is not None else out.with_name(out.name + ".log.jsonl")
-    stages = _optimise_stages(cfg)
     catalogue = cfg.catalogue()
     problems = [make_problem(o.joint, o.actuator, o.motor, bounds=o.bound_map(),
                              energy_weight=o.energy_weight, power_weight=o.power_weight,
@@ -154,10 +182,7 @@ def run(args: argparse.Namespace) -> int:
     result = None
     for i, problem in enumerate(problems):
         suffix = "" if i == 0 else f".relax{i}"
-        ckpt = (Path(args.checkpoint) if args.checkpoint is not None
-                else out.with_name(out.name + ".ckpt.npz"))
-        ckpt = ckpt.with_name(ckpt.name.replace(".npz", f"{suffix}.npz")) if suffix else ckpt
-        logp = log_path.with_name(log_path.name + suffix) if suffix else log_path
+        ckpt, logp = paths[i]
         bar = None
         if not args.no_progress:
             from tqdm import tqdm
@@ -185,7 +210,8 @@ def run(args: argparse.Namespace) -> int:
         if result.feasible or i == len(problems) - 1:
             break
         print(f"{result.message}\n  retrying with relaxation {problems[i + 1].relax}")
-    assert result is not None
+    if result is None:
+        raise MjlegError("optimize: no optimisation ran")
     print(format_optimisation(result))
     result.write_json(out, extra={**provenance(cfg), "gait": gait_provenance(gait)})
     print(f"result written to {out} (log {logp}, checkpoint {ckpt})")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,7 +17,9 @@ from mjleg.cli.common import (
     add_limits_args,
     add_strides_arg,
     apply_limit_flags,
+    claimed_outputs,
     gait_provenance,
+    output_file,
     recorder,
     resolve_config,
 )
@@ -33,12 +34,12 @@ def add_parser(sub: Any) -> None:
     add_config_args(p)
     add_gait_args(p)
     add_limits_args(p, relax=True)
-    p.add_argument("--out", type=Path, default=None, help="write the trace (.npz) here")
-    p.add_argument("--csv", type=Path, default=None,
+    p.add_argument("--out", type=output_file, default=None, help="write the trace (.npz) here")
+    p.add_argument("--csv", type=output_file, default=None,
                    help="write the stride's trace as CSV here: one row per sample, the unit in every column "
                         "name (angles in deg)")
-    p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
-    p.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording (.rrd) here")
+    p.add_argument("--json", type=output_file, default=None, help="write the summary as JSON here")
+    p.add_argument("--rrd", type=output_file, default=None, help="write a Rerun recording (.rrd) here")
     add_strides_arg(p)
     p.add_argument("--spawn", action="store_true",
                    help="with --rrd: also spawn a Rerun viewer and stream the recording to it "
@@ -85,6 +86,7 @@ def replay_summary(trace: Any) -> dict[str, Any]:
             "tracking_error_rms_deg": math.degrees(jt.tracking_error_rms),
             "peak_parallel_torque_Nm": float(np.max(np.abs(jt.parallel_torque))),
             "peak_limit_torque_Nm": float(np.max(np.abs(jt.limit_torque))),
+            "config": trace.meta.get("design", {}).get(name, {}).get("config"),
             "lock_events": [
                 {"percent_stride": 100.0 * e.time / trace.period, "time_s": e.time, "from": e.source,
                  "to": e.target, "cause": e.cause, "load_Nm": e.load, "angle_deg": math.degrees(e.angle)}
@@ -116,7 +118,9 @@ def format_replay_table(summary: dict[str, Any]) -> str:
     for name in names:
         evs = j[name]["lock_events"]
         if not evs:
-            lines.append(f"  {name}: none (no lockable spring)")
+            lockable = j[name].get("config") == "lps"
+            lines.append(f"  {name}: " + ("none (the lock did not switch during the stride)" if lockable
+                                          else "none (no lockable spring)"))
         for e in evs:
             lines.append(f"  {name:5s} {e['percent_stride']:6.1f} %  {e['from']:>6s} -> {e['to']:<6s} "
                          f"at {e['angle_deg']:6.1f} deg, load {e['load_Nm']:.2f} N·m ({e['cause']})")
@@ -138,6 +142,11 @@ def _contact_line(gait: Any, c: dict[str, Any]) -> str:  # noqa: ANN401 - mjleg.
 
 
 def run(args: argparse.Namespace) -> int:
+    with claimed_outputs({"--out": args.out, "--csv": args.csv, "--json": args.json, "--rrd": args.rrd}):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
     from mjleg.files import atomic_write_text
     from mjleg.sim.rollout import simulate_design
@@ -162,16 +171,19 @@ def run(args: argparse.Namespace) -> int:
     from mjleg.electrical.energy import format_energy_table, run_electrical, summary_dict, trace_extra
     from mjleg.electrical.feasibility import design_feasibility, format_verdicts
     from mjleg.electrical.pipeline import resolve_motors
+    from mjleg.electrical.validity import engagement_flags, validity_dict, validity_flags
 
     limits = config.limit_set()
     electrical = run_electrical(trace, design, options=config.electrical_options(), motors=catalogue)
-    summary["electrical"] = summary_dict(electrical)
+    flags = engagement_flags(design, gait) + validity_flags(electrical)
+    summary["electrical"] = summary_dict(electrical, flags=flags)
+    summary["validity"] = validity_dict(flags)
     verdicts = design_feasibility(trace, summary["electrical"], resolve_motors(design, catalogue), limits)
     summary["limits"] = limits.to_dict()
     summary["feasibility"] = {j: v.to_dict() for j, v in verdicts.items()}
     summary.update(provenance(config))
-    print("\n".join(lines) + "\n\n" + format_energy_table(electrical) + "\n\n" + format_verdicts(verdicts)
-          + "\n\n" + ABBREVIATIONS)
+    print("\n".join(lines) + "\n\n" + format_energy_table(electrical, flags=flags) + "\n\n"
+          + format_verdicts(verdicts) + "\n\n" + ABBREVIATIONS)
     if args.out is not None:
         trace.save(args.out, extra=trace_extra(electrical))
         print(f"trace written to {args.out}")

@@ -11,6 +11,7 @@ from mjleg.cli.common import (
     add_config_args,
     add_gait_args,
     add_limits_args,
+    claimed_outputs,
     cpus,
     parse_relax_factors,
     resolve_config,
@@ -49,6 +50,11 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    with claimed_outputs({}, folders={"--out": Path(args.out)}):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
     from mjleg.motors import builtin_catalogue
     from mjleg.search.study import StudySettings, run_study

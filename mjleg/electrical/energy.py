@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.electrical.pipeline import JOINTS, PipelineResult, run_pipeline
+from mjleg.electrical.validity import ValidityFlag, validity_dict, validity_flags
 from mjleg.motors import Motor
 from mjleg.params import LegDesign
 from mjleg.sim.trace import StrideTrace
@@ -27,6 +28,7 @@ __all__ = [
     "summary_dict",
     "trace_extra",
     "format_energy_table",
+    "format_validity",
 ]
 
 #: Stages run by :func:`run_electrical` unless told otherwise.
@@ -69,10 +71,13 @@ def run_electrical(
     return run_pipeline(trace, design, stages, options=options, motors=motors)
 
 
-def summary_dict(result: ElectricalResult) -> dict[str, Any]:
-    """JSON-able summary: ``{"stages": [...], "<stage>": {...}, "gearhead_ratio_basis": ...}``."""
+def summary_dict(result: ElectricalResult, *, flags: Sequence[ValidityFlag] | None = None) -> dict[str, Any]:
+    """JSON-able summary: ``{"stages": [...], "<stage>": {...}, "gearhead_ratio_basis": ..., "validity":
+    {"valid": bool, "flags": [...]}}`` (``flags``: default
+    :func:`~mjleg.electrical.validity.validity_flags`)."""
     out: dict[str, Any] = {"stages": list(result.order)}
     out.update(result.summary())
+    out["validity"] = validity_dict(validity_flags(result) if flags is None else flags)
     basis = out.get("drivetrain", {}).get("options", {}).get("gearhead_ratio_basis")
     if basis is not None:
         out["gearhead_ratio_basis"] = basis
@@ -136,7 +141,16 @@ SUPPLY_COLUMNS = (
 )
 
 
-def _joint_row(joint: str, e: Mapping[str, Any], t: Mapping[str, Any], d: Mapping[str, Any]) -> list[str]:
+#: Marker appended to a table cell whose value is outside the model's validity.
+INVALID_MARK = " !"
+
+
+def _mark(text: str, flagged: bool) -> str:
+    return text + INVALID_MARK if flagged else text
+
+
+def _joint_row(joint: str, e: Mapping[str, Any], t: Mapping[str, Any], d: Mapping[str, Any],
+               marks: set[tuple[str, str]] = frozenset()) -> list[str]:  # type: ignore[assignment]
     temp = (
         f"{_fmt(t.get('peak_winding_temperature'), '.1f')} / {_fmt(t.get('max_winding_temperature'), '.0f')}"
     )
@@ -149,12 +163,14 @@ def _joint_row(joint: str, e: Mapping[str, Any], t: Mapping[str, Any], d: Mappin
         _fmt(_scaled(e.get("rms_lossy_motor_torque"), 1e3), ".1f"),
         _fmt(e.get("peak_motor_speed"), ".0f"),
         _fmt(e.get("peak_voltage"), ".2f"),
-        _fmt(d.get("gearhead_efficiency"), ".3f"),
-        temp + ("" if not t or t.get("within_limit") else " OVER"),
+        _mark(_fmt(d.get("gearhead_efficiency"), ".3f"), ("gearhead_efficiency", joint) in marks),
+        _mark(temp + ("" if not t or t.get("within_limit") else " OVER"),
+              ("winding_temperature", joint) in marks),
     ]
 
 
-def _supply_row(label: str, m: Mapping[str, Any], minimum: float | None) -> list[str]:
+def _supply_row(label: str, m: Mapping[str, Any], minimum: float | None,
+                marks: set[tuple[str, str]] = frozenset()) -> list[str]:  # type: ignore[assignment]
     e_batt = m["battery_energy"]
     eff = 100 * minimum / e_batt if minimum is not None and e_batt and e_batt > 0 else None
     u_rng = (
@@ -162,23 +178,39 @@ def _supply_row(label: str, m: Mapping[str, Any], minimum: float | None) -> list
         if m["capacitor_min_voltage"] is None
         else (f"{m['capacitor_min_voltage']:.4f}-{m['capacitor_max_voltage']:.4f}")
     )
+    over_supply = ("bus_power", f"supply {label}") in marks or ("bus_voltage", f"supply {label}") in marks
+    over_gain = any(("driver_gain", f"{j} (supply {label})") in marks for j in JOINTS)
     return [
         label,
-        _fmt(e_batt, ".2f"),
+        _mark(_fmt(e_batt, ".2f"), over_supply),
         _fmt(m["battery_rms_current"], ".3f"),
         _fmt(m["dumped_energy"], ".2f"),
         u_rng,
         str(m["strides"]),
         _fmt(m["drift"], ".1e"),
-        _fmt(eff, ".1f"),
+        _mark(_fmt(eff, ".1f"), ("global_efficiency", "total") in marks),
         "yes" if m["converged"] else "NO",
-        f"{_fmt(m['peak_driver_gain_knee'], '.2f')}/{_fmt(m['peak_driver_gain_ankle'], '.2f')}",
+        _mark(f"{_fmt(m['peak_driver_gain_knee'], '.2f')}/{_fmt(m['peak_driver_gain_ankle'], '.2f')}",
+              over_gain),
     ]
 
 
-def format_energy_table(result: ElectricalResult) -> str:
-    """Plain-text energy report: per joint, then the supply with and without energy transfer."""
-    s = summary_dict(result)
+def format_validity(flags: Sequence[ValidityFlag]) -> list[str]:
+    """Lines listing the results outside the model's validity (none: no lines)."""
+    if not flags:
+        return []
+    return ["", f"OUTSIDE THE MODEL'S VALIDITY (marked{INVALID_MARK}; these figures are not answers):",
+            *(f"  - {f.line()}" for f in flags)]
+
+
+def format_energy_table(result: ElectricalResult, *, flags: Sequence[ValidityFlag] | None = None) -> str:
+    """Plain-text energy report: per joint, then the supply with and without energy transfer, then the
+    results outside the model's validity (``flags``; default
+    :func:`~mjleg.electrical.validity.validity_flags`).
+    """
+    flags = validity_flags(result) if flags is None else tuple(flags)
+    marks = {(f.quantity, f.where) for f in flags}
+    s = summary_dict(result, flags=flags)
     energy, thermal, supply = s.get("energy", {}), s.get("thermal", {}), s.get("supply", {})
     drive = s.get("drivetrain", {})
     lines = ["Electrical energy per stride"]
@@ -191,12 +223,13 @@ def format_energy_table(result: ElectricalResult) -> str:
             f"efficiency by {o['efficiency_mode']}"
         )
     present = [j for j in JOINTS if j in energy or j in drive or j in thermal]
-    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {})) for j in present]
+    rows = [_joint_row(j, energy.get(j, {}), thermal.get(j, {}), drive.get(j, {}), marks) for j in present]
     lines += _table(JOINT_COLUMNS, rows)
     lines.append("  RMS tau_loss: RMS of the lossy motor torque (gearhead and screw losses included), the "
                  "torque the rms_torque limit bounds")
     if energy:
-        eff = _fmt(_scaled(energy.get("global_efficiency"), 100.0), ".1f")
+        eff = _mark(_fmt(_scaled(energy.get("global_efficiency"), 100.0), ".1f"),
+                    ("global_efficiency", "total") in marks)
         lines.append(
             f"  total E_elec (eq. 19) {_fmt(energy.get('total_electrical_energy'), '.2f')} J; theoretical "
             f"minimum (net joint work) {_fmt(energy.get('theoretical_minimum'), '.2f')} J; "
@@ -212,10 +245,12 @@ def format_energy_table(result: ElectricalResult) -> str:
         ]
         minimum = energy.get("theoretical_minimum")
         rows = [
-            _supply_row("with transfer", supply["with_transfer"], minimum),
-            _supply_row("without transfer", supply["without_transfer"], minimum),
+            _supply_row("with transfer", supply["with_transfer"], minimum, marks),
+            _supply_row("without transfer", supply["without_transfer"], minimum, marks),
         ]
         lines += _table(SUPPLY_COLUMNS, rows)
         if supply.get("transfer_note"):
             lines.append(f"  note: {supply['transfer_note']}")
+    lines += format_validity(flags)
     return "\n".join(lines)
+

@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from mjleg.errors import MotorError, PluginError
+from mjleg.errors import DivergenceError, MotorError, PluginError
 from mjleg.motors import Motor, builtin_catalogue, get_motor
 from mjleg.params import LegDesign
 from mjleg.sim.signals import periodic_grid
@@ -40,6 +40,7 @@ __all__ = [
     "StageBase",
     "StageResult",
     "available",
+    "check_finite_result",
     "discover",
     "get",
     "register",
@@ -468,8 +469,33 @@ def run_pipeline(
             raise PluginError(
                 f"stage {name!r} returned {type(result).__name__}, which has no arrays()/summary()"
             )
+        check_finite_result(name, result, trace, design)
         results[name] = result
     return PipelineResult(results=results, order=order)
+
+
+def check_finite_result(name: str, result: StageResult, trace: StrideTrace, design: LegDesign) -> None:
+    """Raise :class:`DivergenceError` if a stage array turned non-finite part-way (divergence).
+
+    An array that is entirely NaN means "not applicable" (the capacitor voltage without energy transfer) and
+    one entirely infinite a documented runaway (the thermal orbit); anything else non-finite is a divergence,
+    reported with the stage, the array, the first bad sample and its time, and the design.
+    """
+    for key, arr in result.arrays().items():
+        a = np.asarray(arr)
+        if a.dtype.kind not in "fc" or a.size == 0:
+            continue
+        bad = ~np.isfinite(a)
+        if not bad.any() or np.isnan(a).all() or np.isinf(a).all():
+            continue
+        k = int(np.flatnonzero(bad.reshape(a.shape[0], -1).any(axis=1) if a.ndim > 1 else bad)[0])
+        when = (f"sample {k} (t = {trace.time[k]:.4f} s of the stride)" if k < len(trace.time)
+                else f"sample {k}")
+        first = a.reshape(-1)[np.flatnonzero(bad)[0]]
+        raise DivergenceError(
+            f"stage {name!r}: {key} is not finite from {when} on ({first!r}); "
+            f"design: {design.describe()}"
+        )
 
 
 class StageBase:

@@ -191,8 +191,9 @@ def periodic_steady_state(
     for k in range(len(gamma)):
         mono = phi[k] @ mono
         offset = phi[k] @ offset + gamma[k]
-    rho = float(np.max(np.abs(np.linalg.eigvals(mono))))
-    if rho >= 1.0 - 1e-12:
+    # A monodromy that overflowed (an absurd current) has no periodic orbit either: report it as a runaway.
+    rho = float(np.max(np.abs(np.linalg.eigvals(mono)))) if np.all(np.isfinite(mono)) else math.inf
+    if rho >= 1.0 - 1e-12 or not np.all(np.isfinite(offset)):
         return PeriodicOrbit(
             states=np.full((len(gamma), m), np.inf),
             spectral_radius=rho,

@@ -4,6 +4,8 @@ together."""
 from __future__ import annotations
 
 import contextlib
+import logging
+import math
 import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
@@ -12,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.errors import OptimiseError
+from mjleg.errors import DivergenceError, OptimiseError
 from mjleg.params import (
     LegDesign,
     default_design,
@@ -24,6 +26,8 @@ from mjleg.search.objective import (
 from mjleg.search.space import DesignSpace
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
+
+log = logging.getLogger(__name__)
 
 # ----------------------------------------------------------------------------------------------- evaluator
 MetricFn = Callable[[StrideTrace, LegDesign, str], Mapping[str, float]]
@@ -73,7 +77,7 @@ class _Bank:
         self.contacts = _CONTACTS[key][1]
         self.settings = RolloutSettings(max_strides=max_strides)
 
-    def run(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:
+    def _simulate(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:
         from mjleg.sim.model import apply_design
         from mjleg.sim.rollout import simulate
 
@@ -83,11 +87,42 @@ class _Bank:
         for i, d in enumerate(padded):
             # also resets the lock anchors the previous rollout left
             apply_design(self.model, i, d, catalogue=self.space.catalogue)
-        traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)[
-            : len(designs)
-        ]
+        traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)
+        traces = traces[: len(designs)]
         joint = self.space.joint.value
         return [dict(self.metric(t, d, joint)) for t, d in zip(traces, designs, strict=True)], traces
+
+    def run(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:
+        """Metrics and traces of the designs ``x`` (rows).
+
+        A diverging design (:class:`DivergenceError`) gets NaN metrics, i.e. the optimiser's maximal penalty.
+        A MuJoCo reset spoils every leg of the bank, so the bank is simulated again with the diverging legs
+        replaced by a design that did not diverge, until none diverges; a one-leg bank raises the error.
+        """
+        x = np.asarray(x, dtype=float)
+        try:
+            return self._simulate(x)
+        except DivergenceError as exc:
+            if self.model.n_legs == 1:
+                raise
+            first = exc
+        diverged = {i for i in getattr(first, "legs", range(len(x))) if i < len(x)} or set(range(len(x)))
+        while True:
+            good = [i for i in range(len(x)) if i not in diverged]
+            if not good:
+                log.warning("%s; every design of the batch diverged and counts as infeasible", first)
+                return [{} for _ in x], []
+            patched = x.copy()
+            patched[sorted(diverged)] = x[good[0]]
+            try:
+                rows, traces = self._simulate(patched)
+            except DivergenceError as exc:
+                new = {i for i in getattr(exc, "legs", ()) if i < len(x)} - diverged
+                diverged |= new or {good[0]}  # no new leg named: the stand-in itself diverged
+                continue
+            log.warning("%s; %d design(s) of the batch count as infeasible", first, len(diverged))
+            nan = dict.fromkeys(rows[0], math.nan)
+            return [nan if i in diverged else r for i, r in enumerate(rows)], traces
 
 
 _WORKER_BANK: _Bank | None = None
@@ -202,8 +237,11 @@ class RolloutEvaluator:
         else:
             for part in self._pool.map(_worker_run, chunks):
                 rows += part
-        keys = rows[0].keys()
-        return {k: np.array([r[k] for r in rows], dtype=float) for k in keys}
+        keys = next((r.keys() for r in rows if r), None)
+        if keys is None:
+            raise OptimiseError("every design of the swarm diverged in the rollout; narrow the bounds or "
+                                "use a smaller timestep")
+        return {k: np.array([r.get(k, math.nan) for r in rows], dtype=float) for k in keys}
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return evaluate_cost(self.problem, self.metrics(x))[0]

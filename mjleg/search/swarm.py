@@ -152,9 +152,6 @@ class PSORun:
     wall_time_s: float
 
 
-_NO_LOGGING_CONFIG: str | None = None
-
-
 @contextlib.contextmanager
 def _pyswarms_logging_untouched() -> Iterator[None]:
     """Import and instantiate pyswarms objects without their logging side effects.
@@ -162,28 +159,26 @@ def _pyswarms_logging_untouched() -> Iterator[None]:
     Every pyswarms ``Reporter`` (created at import and by ``Star()`` and the handlers) calls
     ``logging.config.dictConfig`` on the *root* logger: INFO level, a stderr handler and a ``report.log`` file
     in the current directory. pyswarms reads the configuration from the file named by ``$LOG_CFG`` instead
-    when it exists, so we point it at an incremental, empty configuration for the duration.
+    when it exists, so we point it at an incremental, empty configuration for the duration. The file lives
+    only as long as the block (an ``atexit`` hook never runs in worker processes or after a kill, which left
+    one ``mjleg-pyswarms-logging-*.yaml`` in the temp folder per run).
     """
-    global _NO_LOGGING_CONFIG
     import tempfile
 
-    if _NO_LOGGING_CONFIG is None or not os.path.exists(_NO_LOGGING_CONFIG):
-        fd, path = tempfile.mkstemp(prefix="mjleg-pyswarms-logging-", suffix=".yaml")
+    fd, path = tempfile.mkstemp(prefix="mjleg-pyswarms-logging-", suffix=".yaml")
+    saved = os.environ.get("LOG_CFG")
+    try:
         with os.fdopen(fd, "w") as fh:
             fh.write("version: 1\nincremental: true\n")
-        _NO_LOGGING_CONFIG = path
-        import atexit
-
-        atexit.register(lambda: os.path.exists(path) and os.unlink(path))
-    saved = os.environ.get("LOG_CFG")
-    os.environ["LOG_CFG"] = _NO_LOGGING_CONFIG
-    try:
+        os.environ["LOG_CFG"] = path
         yield
     finally:
         if saved is None:
             os.environ.pop("LOG_CFG", None)
         else:
             os.environ["LOG_CFG"] = saved
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
 
 
 @contextlib.contextmanager

@@ -26,6 +26,7 @@ import csv
 import dataclasses
 import math
 import re
+import warnings
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
@@ -50,6 +51,7 @@ __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "GroundReaction",
     "read_table",
+    "GaitUnitWarning",
 ]
 
 #: Subject mass of the Winter (2009) Appendix A trial [kg].
@@ -281,24 +283,42 @@ def periodic_lowpass(y: np.ndarray, *, sample_rate_hz: float, cutoff_hz: float, 
     return np.fft.irfft(np.fft.rfft(y) * gain, n=n)
 
 
-def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, str]]:
+_DELIMITERS = {";": "semicolon", "\t": "tab", "|": "vertical bar"}
+
+
+def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, str], np.ndarray]:
+    """Header, data, ``#`` metadata and the file line number of each data row (1-based, as editors count)."""
     meta: dict[str, str] = {}
     rows: list[list[str]] = []
+    lines: list[int] = []
     header: list[str] | None = None
-    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
-        if not row or (len(row) == 1 and not row[0].strip()):
-            continue
-        if row[0].lstrip().startswith("#"):
-            m = re.match(r"#\s*([A-Za-z_][\w]*)\s*[=:]\s*(.+)", ",".join(row).strip())
-            if m:
-                meta[m.group(1)] = m.group(2).strip()
-            continue
-        if header is None:
-            header = [h.strip() for h in row]
-            continue
-        if len(row) != len(header):
-            raise GaitError(f"{path}: row {lineno} has {len(row)} fields, the header has {len(header)}")
-        rows.append(row)
+    reader = csv.reader(text.splitlines())
+    try:
+        for row in reader:
+            lineno = reader.line_num
+            if not row or (len(row) == 1 and not row[0].strip()):
+                continue
+            if row[0].lstrip().startswith("#"):
+                m = re.match(r"#\s*([A-Za-z_][\w]*)\s*[=:]\s*(.+)", ",".join(row).strip())
+                if m:
+                    meta[m.group(1)] = m.group(2).strip()
+                continue
+            if header is None:
+                header = [h.strip() for h in row]
+                if len(header) == 1:
+                    for sep, name in _DELIMITERS.items():
+                        if sep in header[0]:
+                            raise GaitError(
+                                f"{path}: line {lineno}: the header is separated by {name}s ({sep!r}); mjleg "
+                                "reads comma-separated files: save it as CSV with ',' between fields"
+                            )
+                continue
+            if len(row) != len(header):
+                raise GaitError(f"{path}: row {lineno} has {len(row)} fields, the header has {len(header)}")
+            rows.append(row)
+            lines.append(lineno)
+    except csv.Error as exc:
+        raise GaitError(f"{path}: line {reader.line_num}: not readable as CSV ({exc})") from None
     if header is None:
         raise GaitError(f"{path}: no header row found")
     dup = {h for h in header if header.count(h) > 1}
@@ -313,9 +333,40 @@ def _read_csv(path: Path, text: str) -> tuple[list[str], np.ndarray, dict[str, s
                     data[i, k] = float(cell)
                 except ValueError:
                     raise GaitError(
-                        f"{path}: row {i + 2}, column {header[k]!r}: {cell!r} is not a number"
+                        f"{path}: row {lines[i]}, column {header[k]!r}: {cell!r} is not a number"
                     ) from None
-    return header, data, meta
+    return header, data, meta, np.asarray(lines, dtype=int)
+
+
+class GaitUnitWarning(UserWarning):
+    """A gait column's values look like another unit than its name declares."""
+
+
+#: A "_deg" angle column whose whole range is under this [deg] probably holds radians.
+_MIN_DEG_RANGE = 3.0
+
+
+def _check_angle_unit(path: Path, col: str, y: np.ndarray, lines: np.ndarray, *, limit: float) -> None:
+    """Refuse degrees in a radian column (beyond ±``limit``); warn about radians in a degree column (values as
+    in the file)."""
+    stem = col.rsplit("_", 1)[0]
+    if col.endswith("_rad"):
+        bad = np.flatnonzero(np.abs(y) > limit)
+        if bad.size:
+            raise GaitError(
+                f"{path}: column {col!r} is declared in radians but row {lines[bad[0]]} holds {y[bad[0]]:g} "
+                f"(values span {np.min(y):g} to {np.max(y):g}, beyond ±{limit:.4g}): these look like "
+                f"degrees; name the column {stem}_deg"
+            )
+    elif col.endswith("_deg"):
+        span = float(np.max(y) - np.min(y))
+        if span < _MIN_DEG_RANGE:
+            warnings.warn(
+                f"{path}: column {col!r} is declared in degrees but its whole range is {span:.3g}° "
+                f"({np.min(y):.3g} to {np.max(y):.3g}): it looks like radians; if so, name it {stem}_rad",
+                GaitUnitWarning,
+                stacklevel=3,
+            )
 
 
 def _pick(
@@ -328,12 +379,37 @@ def _pick(
     return found
 
 
-def _check_column(path: Path, col: str, y: np.ndarray, row_offset: int = 2) -> None:
+def _check_column(path: Path, col: str, y: np.ndarray, lines: np.ndarray) -> None:
     bad = np.flatnonzero(~np.isfinite(y))
     if bad.size:
         raise GaitError(
-            f"{path}: column {col!r} has a missing or non-finite value at row {bad[0] + row_offset}"
+            f"{path}: column {col!r} has a missing or non-finite value at row {lines[bad[0]]}"
         )
+
+
+#: Largest plausible magnitude of each channel in SI units after scaling (a bound on absurd input, far above
+#: any gait: ±π rad, 5 kN·m, 100 m).
+_PLAUSIBLE = {"angle": (math.pi, "rad"), "thigh_angle": (2 * math.pi, "rad"), "torque": (5000.0, "N·m"),
+              "hip_x": (100.0, "m"), "hip_y": (100.0, "m")}
+
+
+def _check_plausible(
+    path: Path, channel: str, col: str, y: np.ndarray, raw: np.ndarray, lines: np.ndarray
+) -> None:
+    """Refuse a channel whose scaled value is beyond any gait (an overflow would crash the spline later)."""
+    limit, unit = _PLAUSIBLE.get(channel, _PLAUSIBLE.get(channel.rsplit("_", 1)[-1], (math.inf, "")))
+    bad = np.flatnonzero(~(np.abs(y) <= limit))
+    if bad.size:
+        k = bad[0]
+        raise GaitError(f"{path}: row {lines[k]}, column {col!r}: {raw[k]:g} is beyond any gait (|{channel}| "
+                        f"= {abs(y[k]):.3g} {unit} after scaling; at most {limit:g} {unit})")
+
+
+def _meta_number(path: Path, meta: dict[str, str], key: str) -> float:
+    try:
+        return float(meta[key])
+    except ValueError:
+        raise GaitError(f"{path}: metadata {key} = {meta[key]!r} is not a number") from None
 
 
 def load_gait(
@@ -386,7 +462,7 @@ def load_gait(
     else:
         src = Path(path)
         text = read_text_file(src, what="gait file", error=GaitError)
-    header, data, meta = _read_csv(src, text)
+    header, data, meta, lines = _read_csv(src, text)
     if data.shape[0] < MIN_SAMPLES:
         raise GaitError(f"{src}: {data.shape[0]} samples; a stride needs at least {MIN_SAMPLES}")
     known_columns = gait_format.known_columns()
@@ -407,22 +483,17 @@ def load_gait(
         t_raw = data[:, header.index(tcol)]
     else:
         raise GaitError(f"{src}: missing time column; expected one of {list(_TIME_COLUMNS)}")
-    _check_column(src, tcol, t_raw)
+    _check_column(src, tcol, t_raw, lines)
     steps = np.diff(t_raw)
     if np.any(steps <= 0):
-        row = int(np.flatnonzero(steps <= 0)[0]) + 3
+        row = int(lines[np.flatnonzero(steps <= 0)[0] + 1])
         raise GaitError(f"{src}: column {tcol!r} is not strictly increasing at row {row}")
     if abs(t_raw[0]) > 1e-9:
         raise GaitError(f"{src}: column {tcol!r} must start at 0 (heel contact), got {t_raw[0]:g}")
     t = (t_raw - t_raw[0]) / (t_raw[-1] - t_raw[0]) * period_s
 
     if data_mass_kg is None and "subject_mass_kg" in meta:
-        try:
-            data_mass_kg = float(meta["subject_mass_kg"])
-        except ValueError:
-            raise GaitError(
-                f"{src}: metadata subject_mass_kg = {meta['subject_mass_kg']!r} is not a number"
-            ) from None
+        data_mass_kg = _meta_number(src, meta, "subject_mass_kg")
 
     present = {c: gait_format.pick_column(str(src), header, meta, c) for c in COLUMN_SPECS}
     joints = tuple(j for j, chans in gait_format.JOINT_CHANNELS.items() if all(present[c] for c in chans))
@@ -442,7 +513,9 @@ def load_gait(
             continue
         k, factor, mass_scaled, per_kg, col = present[channel]
         y = data[:, k].copy()
-        _check_column(src, col, y)
+        _check_column(src, col, y, lines)
+        if channel.endswith("_angle"):
+            _check_angle_unit(src, col, y, lines, limit=2 * math.pi if channel == "thigh_angle" else math.pi)
         y *= factor
         if mass_scaled:
             if per_kg:
@@ -455,6 +528,7 @@ def load_gait(
                     )
                 check_range("data_mass_kg", data_mass_kg, low=20.0, high=250.0, error=GaitError)
                 y *= subject_mass_kg / data_mass_kg
+        _check_plausible(src, channel, col, y, data[:, k], lines)
         channels[channel] = y
     stride_length = float(channels["hip_x"][-1] - channels["hip_x"][0])
     channels["hip_x"] = channels["hip_x"] - stride_length * t / period_s
@@ -520,5 +594,5 @@ def read_table(path: str | Path | None) -> tuple[Path, list[str], np.ndarray, di
     else:
         src = Path(path)
         text = read_text_file(src, what="gait file", error=GaitError)
-    header, data, meta = _read_csv(src, text)
+    header, data, meta, _ = _read_csv(src, text)
     return src, header, data, meta

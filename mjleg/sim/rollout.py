@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from mjleg import __version__
+from mjleg.errors import DivergenceError
 from mjleg.motors import Motor
 from mjleg.params import Config, LegDesign, check_range
 from mjleg.sim.gait import Gait, GaitSample
@@ -386,6 +387,8 @@ def simulate(
             )))
 
     steps = 0
+    dof_leg = {int(v): i % legs for i, v in enumerate(hv)}  # hinges: JOINTS-major, legs-minor
+    dof_leg.update({int(v): int(unit_leg[u]) for arr in (rv, cv) for u, v in enumerate(arr)})
 
     def run(k0: int, k1: int, stride_time0: float, progression: float) -> None:
         nonlocal machine, watch, cue_hits, seen_contacts, steps
@@ -424,6 +427,7 @@ def simulate(
             cue_hits = watch.hits(cues).tolist()
             if tr is not None:
                 toggle(tr, k)
+        check_divergence(d, dt, t, dof_leg, leg_model.designs, (), segment=(k0, k1, stride_time0))
 
     def column(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
         return rows[:, index]
@@ -453,6 +457,7 @@ def simulate(
                 break
         previous_motor_torque = motor_torque
 
+    check_divergence(d, dt, t, dof_leg, leg_model.designs, [rec_qpos, rec_qvel, rec_qacc, rec_force])
     rec = {
         "rotor_q": column(rec_qpos, rq), "carriage": column(rec_qpos, cq), "rotor_v": column(rec_qvel, rv),
         "rotor_a": column(rec_qacc, rv), "force": column(rec_force, act), "tau_ss": -column(rec_spring, rv),
@@ -510,6 +515,59 @@ def simulate(
             },
         ))
     return traces
+
+
+#: MuJoCo's checks for a diverging state: it resets the simulation (finite, but meaningless) and counts these.
+_BAD_STATE = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS")
+
+
+def check_divergence(
+    d: mujoco.MjData,
+    dt: float,
+    t: np.ndarray,
+    dof_leg: dict[int, int],
+    designs: Sequence[LegDesign],
+    recorded: Sequence[np.ndarray],
+    *,
+    segment: tuple[int, int, float] | None = None,
+) -> None:
+    """Raise :class:`~mjleg.errors.DivergenceError` if the rollout diverged.
+
+    MuJoCo resets the data when an acceleration, velocity or position goes bad (NaN or beyond 1e10) and counts
+    a warning. Called at the end of each simulated segment (``segment = (k0, k1, stride_time0)``: grid steps
+    ``k0..k1`` starting at stride time ``stride_time0``): a reset sets the simulation time to 0, so ``d.time``
+    counts the steps since the last reset, which gives its step (the first one when the segment had one).
+    Called with ``recorded`` rows, any non-finite row is reported. The error's ``legs`` attribute lists the
+    bank legs at fault (all legs when unknown).
+    """
+    if segment is not None:
+        k0, k1, t0 = segment
+        for name in _BAD_STATE:
+            w = d.warning[int(getattr(mujoco.mjtWarning, name))]
+            if not w.number:
+                continue
+            k = min(max(k1 - int(round(d.time / dt)), k0), k1 - 1)
+            leg = dof_leg.get(int(w.lastinfo))
+            legs = [leg] if leg is not None else list(range(len(designs)))
+            more = "" if w.number == 1 else f" (the last of {w.number} resets in steps {k0}..{k1 - 1})"
+            err = DivergenceError(
+                f"rollout diverged: MuJoCo found a bad {name[10:].lower()} (DOF {w.lastinfo}) and reset the "
+                f"simulation at step {k} of the stride grid ({'warm-up, ' if t0 < 0 else ''}stride time "
+                f"t = {t0 + t[k]:.4f} s){more}; "
+                f"design: {designs[legs[0]].describe()}"
+            )
+            err.legs = legs  # type: ignore[attr-defined]
+            raise err
+    for arr in recorded:
+        rows = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+        if rows.size:
+            k = int(rows[0])
+            who = (designs[0].describe() if len(designs) == 1
+                   else f"one of the {len(designs)} legs of the bank")
+            err = DivergenceError(f"rollout diverged: non-finite state from step {k} of the stride "
+                                  f"(t = {t[k]:.4f} s); design: {who}")
+            err.legs = list(range(len(designs)))  # type: ignore[attr-defined]
+            raise err
 
 
 def simulate_design(
