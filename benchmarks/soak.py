@@ -116,7 +116,7 @@ def soak(n: int, *, seed: int, bank: int, partial: Any = None) -> dict[str, Any]
             "project_error_examples": project_example,
             "nan_outputs": nan_designs, "nan_keys": dict(nan_keys),
             "designs_flagged": flagged_designs, "validity_flags": dict(flag_counts),
-            "wall_time_s": wall, "wall_time_per_design_s": wall / max(n, 1),
+            "wall_time_s": wall, "wall_time_per_design_s": wall / max(done, 1),
         }
 
     queues = []
