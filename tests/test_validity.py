@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import re
 
 import numpy as np
 import pytest
@@ -41,12 +40,14 @@ def test_every_flag_crosses_its_limit_and_says_why(rollout):
     assert len(summary["validity"]["flags"]) == len(flags)
 
 
-def test_winding_above_insulation_class_and_engagement_outside_range_are_flagged(tmp_path, capsys, caplog):
+def test_winding_above_insulation_class_and_engagement_outside_range_are_flagged(tmp_path, capsys, gait):
     js = tmp_path / "s.json"
     # an ankle LPS engagement angle far above the ankle's range: the spring never loads and the EC30 overheats
+    d = default_design()
+    with pytest.warns(EngagementRangeWarning, match=r"ankle.engagement_angle = 68\.8° \(lps\) is outside the "
+                                                    r"gait's ankle range of motion \[-\d+\.\d°, \d+\.\d°\]"):
+        engagement_flags(d.replace_joint(d.ankle.replace(engagement_angle=1.2)), gait)
     assert main(["replay", "--set", "ankle.engagement_angle=1.2", "--json", str(js)]) == 0
-    assert re.search(r"EngagementRangeWarning: ankle.engagement_angle = 68\.8° \(lps\) is outside the gait's "
-                     r"ankle range of motion \[-\d+\.\d°, \d+\.\d°\]", caplog.text)  # the CLI logs warnings
     out = capsys.readouterr().out
     flags = {f["quantity"]: f for f in json.loads(js.read_text())["validity"]["flags"]}
     winding = flags["winding_temperature"]
