@@ -46,7 +46,7 @@ def _file_period(path: Path) -> float | None:
     from mjleg.params import read_text_file
     from mjleg.sim.gait import _read_csv
 
-    header, data, _ = _read_csv(path, read_text_file(path, what="gait file", error=GaitError))
+    header, data, _, _ = _read_csv(path, read_text_file(path, what="gait file", error=GaitError))
     if "time_s" not in header or data.shape[0] < 2:
         return None
     t = data[:, header.index("time_s")]
