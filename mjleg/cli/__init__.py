@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     for p in sub.choices.values():
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="print the full traceback of an internal error (exit 3)")
-        p.epilog = exit_codes_epilog()
+        p.epilog = (f"{p.epilog}\n\n" if p.epilog else "") + exit_codes_epilog()
         p.formatter_class = argparse.RawDescriptionHelpFormatter
     return parser
 

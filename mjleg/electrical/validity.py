@@ -105,7 +105,8 @@ def _supply_flags(result: PipelineResult, summary: dict[str, Any]) -> list[Valid
     rs = o["supply_resistance_ohm"]
     out = []
     if "motor" in result:
-        p_bus = sum(np.maximum(np.asarray(result["motor"].joint(j).electrical_power), 0.0) for j in JOINTS)
+        present = [j for j in JOINTS if j in summary.get("motor", {})]  # a one-joint gait has one motor
+        p_bus = sum(np.maximum(np.asarray(result["motor"].joint(j).electrical_power), 0.0) for j in present)
         peak, p_max = float(np.max(p_bus)), v * v / (4.0 * rs)
         if peak > p_max:
             out.append(ValidityFlag(
@@ -175,6 +176,8 @@ def engagement_flags(design: LegDesign, gait: Gait, *, warn: bool = True) -> tup
     for j in JOINTS:
         unit = design.joint(j)
         if unit.config not in (Config.LPS, Config.FSS):
+            continue
+        if f"{j}_angle" not in gait.channels:  # a one-joint gait: that joint is not simulated
             continue
         angle = np.asarray(gait.channels[f"{j}_angle"])
         lo, hi = float(np.min(angle)), float(np.max(angle))
