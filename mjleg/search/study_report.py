@@ -567,7 +567,7 @@ def write_report(
         _notes(result),
         "## Figures\n",
         *(f"![{f}]({f})\n" for f in FIGURES + POWER_FIGURES if f in written),
-        *([f"Fig. 10-13 not drawn: {result.supply_note}.\n"] if not result.supply else []),
+        *([f"Fig. 10-11 not drawn (nor Fig. 12-13): {result.supply_note}.\n"] if not result.supply else []),
     ]
     put("report.md", "\n".join(parts))
     payload = {
