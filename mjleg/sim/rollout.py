@@ -38,7 +38,6 @@ from collections.abc import Mapping
 
 import mujoco
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from mjleg import __version__
 from mjleg.motors import Motor
@@ -195,20 +194,25 @@ class _Reference:
 def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, parallel: np.ndarray,
                      torque: np.ndarray) -> _Reference:
     """Closed-form SEA reference (eqs. 5, 7, 8, 10 without efficiency) for ``joint`` of every leg; ``torque``
-    ``(n, legs)`` is the joint torque to deliver (:func:`joint_torques`)."""
-    n = s.time.size
-    period = n * dt
-    knots = np.append(s.time, period)
+    ``(n, legs)`` is the joint torque to deliver (:func:`joint_torques`).
+
+    The motor angle ``theta_mot* = N (theta_j + tau_ss*/K_s)`` is sampled on the stride grid and its
+    derivatives are the differences that MuJoCo's semi-implicit Euler step realises exactly: with
+    ``v_{k+1} = v_k + h a_k`` and ``q_{k+1} = q_k + h v_{k+1}``, a rotor on the sampled reference has the
+    step-start speed ``(q_k − q_{k−1})/h`` and the acceleration ``(q_{k+1} − 2 q_k + q_{k−1})/h²``. At a kink
+    of ``tau_ss*`` (a parallel spring engaging or releasing, the knee stop) these differences stay within the
+    range of the neighbouring slopes, where a cubic spline through the samples overshoots and puts one-sample
+    spikes into the feedforward torque.
+    """
     tau_ss = torque - parallel
     ks = np.array([d.joint(joint).series_stiffness for d in lm.designs])
     red = np.array([d.joint(joint).reduction for d in lm.designs])
     inertia = np.array([mot[joint].rotor_inertia_kg_m2 for mot in lm.motors])
-    spline = CubicSpline(knots, np.vstack([tau_ss, tau_ss[:1]]), axis=0, bc_type="periodic")
-    dtau, ddtau = spline(s.time, 1), spline(s.time, 2)
     theta = s.angle(joint)[:, None]
     motor_angle = red * (theta + tau_ss / ks)
-    motor_speed = red * (s.velocity(joint)[:, None] + dtau / ks)
-    motor_acc = red * (s.acceleration(joint)[:, None] + ddtau / ks)
+    backward = motor_angle - np.roll(motor_angle, 1, axis=0)
+    motor_speed = backward / dt
+    motor_acc = (np.roll(backward, -1, axis=0) - backward) / dt**2
     kp, kd = lm.controller.gains(inertia)
     ff = inertia * motor_acc + tau_ss / red
     ctrl = ff + kp * motor_angle + kd * motor_speed
@@ -478,7 +482,8 @@ def simulate(
                 limit_torque=rec["tau_lim"][:, u].copy(),
                 delivered_torque=delivered,
                 motor_angle=red * rec["rotor_q"][:, u],
-                motor_speed=red * rec["rotor_v"][:, u],
+                # Midpoint speed: the step-start velocity is half a step behind the torque of the step.
+                motor_speed=red * (rec["rotor_v"][:, u] + 0.5 * dt * rec["rotor_a"][:, u]),
                 motor_acceleration=red * rec["rotor_a"][:, u],
                 motor_torque=rec["force"][:, u].copy(),
                 lock_state=rec["mode"][:, u].copy(),

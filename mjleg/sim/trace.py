@@ -38,7 +38,9 @@ class JointTrace:
             ankle).
         delivered_torque: series + parallel + limit torque [N·m].
         motor_angle: theta_mot on the motor shaft [rad].
-        motor_speed: motor shaft speed [rad/s].
+        motor_speed: motor shaft speed at the sample time [rad/s]: the mean of MuJoCo's semi-implicit Euler
+            velocities before and after the step, ``v_k + h·a_k/2``, so that it is paired with the torque
+            applied during that step (the step-start velocity lags it by half a step).
         motor_acceleration: motor shaft acceleration [rad/s²].
         motor_torque: MuJoCo actuator force = motor shaft torque tau_mot [N·m].
         lock_state: overcenter lock state code per sample (see :class:`mjleg.sim.lock.LockState`).
