@@ -109,11 +109,14 @@ def gearhead_efficiency(
     """Gearhead efficiency eta_g [-] at ``ratio`` [-].
 
     Rule for every model, the constant one included: a lookup ratio ≤ 1 means *no gearhead stage*, so there is
-    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the default ``"total"`` basis
-    the lookup ratio is N_red > 1, so this only happens with ``gearhead_ratio_basis = "gearhead"`` and
-    N_red ≤ screw reduction. A constant efficiency of the whole drivetrain at every ratio is
+    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the ``"total"`` basis the lookup
+    ratio is N_red > 1, so this only happens with the (default) ``"gearhead"`` basis and N_red ≤ screw
+    reduction. A constant efficiency of the whole drivetrain at every ratio is
     ``gearhead_model = "constant"``, ``gearhead_efficiency = 1`` and ``screw_efficiency`` = that constant.
     The drivetrain summary reports the outcome per joint as ``gearhead_loss_applied``.
+
+    The stage model counts ``max(1, ln ratio / ln stage_ratio)`` stages, so any ratio above 1 costs at least
+    one stage (``stage_efficiency``, 90 %); the table model is constant beyond its end points (≤ 81 %).
     """
     model = GearheadModel(model)
     if ratio <= 1.0:
@@ -123,8 +126,10 @@ def gearhead_efficiency(
     data = gearhead_data()
     if model is GearheadModel.STAGE:
         sm = data["stage_model"]
-        eta = sm["stage_efficiency"] ** (math.log(ratio) / math.log(sm["stage_ratio"]))
-        return float(max(eta, sm["min_efficiency"]))
+        # A gearhead has at least one stage: below one stage's ratio the loss of a whole stage applies, so
+        # no ratio is credited with more than a real single stage reaches.
+        stages = max(1.0, math.log(ratio) / math.log(sm["stage_ratio"]))
+        return float(max(sm["stage_efficiency"] ** stages, sm["min_efficiency"]))
     points = sorted((p["ratio"], p["efficiency"]) for p in data["table"])
     ratios, effs = zip(*points, strict=True)
     return float(np.interp(math.log(ratio), np.log(ratios), effs))

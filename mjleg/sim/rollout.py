@@ -18,7 +18,10 @@ Motor controller (an SEA torque controller): the series spring must deliver
 ``theta_mot* = N (theta_j + tau_ss*/K_s)`` (eq. 5) and the feedforward ``tau_ff = I_mot dd(theta_mot*) +
 tau_ss*/N`` (eq. 10) are computed on the stride grid; PD feedback on the motor shaft corrects the discrete-
 time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the previous stride (they depend on
-the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper.
+the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper
+(applied twice by default, see :class:`RolloutSettings`). The reference's derivatives are the grid differences
+that MuJoCo's semi-implicit Euler step realises (see :func:`_motor_reference`), and the recorded motor speed is
+the step's midpoint speed, so torque and speed are paired at the same instant.
 
 Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the
 locks are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel
@@ -72,6 +75,12 @@ class RolloutSettings:
         smoothing_window: width of the periodic running mean applied to the measured parallel and limit
             torques before they enter the motor reference [s] (the paper's running-mean filter); 0 disables
             it.
+        smoothing_passes: how many times that running mean is applied (1–4). With 2 (default, a triangular
+            window over twice the width) a spring's kink becomes a continuous second derivative of the series-
+            torque target, so the feedforward torque has no step and the stride's energy and raw peak power
+            converge with the timestep (< 0.3 % and < 2 % from 1 to 0.5 ms, docs/model.md); with 1 the target's
+            second derivative is a box whose edges put torque steps into the motor, whose sampled peak power
+            then moves by up to ~6 % between 1 and 0.5 ms.
         periodic_tolerance: two consecutive strides whose motor torques differ by less than this count as
             periodic [N·m].
         max_strides: most measured strides to run (≥ 1). With 1 the periodicity is not checked (the
@@ -82,6 +91,7 @@ class RolloutSettings:
     """
 
     smoothing_window: float = 0.01
+    smoothing_passes: int = 2
     periodic_tolerance: float = 1e-6
     max_strides: int = 4
     settle_time: float = 0.1
@@ -89,6 +99,8 @@ class RolloutSettings:
 
     def __post_init__(self) -> None:
         check_range("smoothing_window", self.smoothing_window, low=0.0, high=0.2)
+        if not isinstance(self.smoothing_passes, int) or not 1 <= self.smoothing_passes <= 4:
+            raise ValueError(f"smoothing_passes must be an int in [1, 4], got {self.smoothing_passes!r}")
         check_range("periodic_tolerance", self.periodic_tolerance, low=0.0, low_inclusive=False)
         check_range("settle_time", self.settle_time, low=0.0, high=0.5, low_inclusive=False)
         if not isinstance(self.max_strides, int) or self.max_strides < 1:
@@ -440,7 +452,10 @@ def simulate(
     parallel = column(rec_constraint, jv) - column(rec_spring, cv)
     parallel[n - settle:] = tail
     width = int(round(settings.smoothing_window / dt))
-    refs = references(periodic_running_mean(parallel, width))
+    smoothed = parallel
+    for _ in range(settings.smoothing_passes):
+        smoothed = periodic_running_mean(smoothed, width)
+    refs = references(smoothed)
     ctrl = np.concatenate([r.ctrl for r in refs], axis=1)
     # ... and settle the rotors on the new reference before the measured strides start.
     set_rotors(refs, n - settle)

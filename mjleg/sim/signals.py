@@ -52,14 +52,21 @@ def periodic_derivative(values: np.ndarray, dt: float) -> np.ndarray:
 def periodic_running_mean(values: np.ndarray, width: int) -> np.ndarray:
     """Centred running mean over ``width`` samples of a periodic signal, along axis 0 (1-D or 2-D) [unit].
 
-    The window wraps around the stride; ``width ≤ 1`` returns the values unchanged.
+    The window spans exactly ``width`` sample intervals and is centred on each sample: an odd ``width`` averages
+    ``width`` samples, an even one ``width + 1`` samples with half weight on the two end samples (a plain even
+    window would be centred half a sample off, a time shift that changes with the step). The window wraps
+    around the stride; ``width ≤ 1`` returns the values unchanged.
     """
     y = np.asarray(values, dtype=float)
     if width <= 1:
         return y
-    kernel = np.ones(width) / width
-    pad = width // 2
-    wrapped = np.concatenate([y[-pad:], y, y[: width - pad - 1]], axis=0)
+    if width % 2:
+        kernel = np.ones(width) / width
+    else:
+        kernel = np.ones(width + 1) / width
+        kernel[[0, -1]] *= 0.5
+    pad = kernel.size // 2
+    wrapped = np.concatenate([y[-pad:], y, y[:pad]], axis=0)
     if y.ndim == 1:
         return np.convolve(wrapped, kernel, mode="valid")
     return np.apply_along_axis(lambda col: np.convolve(col, kernel, mode="valid"), 0, wrapped)
