@@ -245,8 +245,12 @@ def test_periodic_running_mean_is_a_circular_window_average(width):
     rng = np.random.default_rng(width)
     y = rng.normal(size=(50, 3))
     got = periodic_running_mean(y, width)
-    pad = width // 2
-    brute = np.array([[np.mean([y[(k - pad + i) % 50, c] for i in range(width)]) for c in range(3)]
+    # Centred on each sample: odd widths average `width` samples; even ones `width + 1` with half-weight ends.
+    half = width // 2
+    weights = {i: 1.0 for i in range(-half, half + 1)}
+    if width % 2 == 0:
+        weights[-half] = weights[half] = 0.5
+    brute = np.array([[sum(w * y[(k + i) % 50, c] for i, w in weights.items()) / width for c in range(3)]
                       for k in range(50)])
     np.testing.assert_allclose(got, brute, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got.mean(axis=0), y.mean(axis=0), atol=1e-12)  # the stride mean is kept
