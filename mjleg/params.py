@@ -20,10 +20,12 @@ hyperextension limit pushes towards flexion below ``limit_angle``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from collections.abc import Mapping
 from enum import StrEnum
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +37,7 @@ __all__ = [
     "JointDesign",
     "LegDesign",
     "default_design",
+    "default_design_record",
     "load_design",
     "check_range",
     "read_text_file",
@@ -241,33 +244,34 @@ class LegDesign:
         return cls(knee=units["knee"], ankle=units["ankle"])
 
 
-def default_design() -> LegDesign:
-    """The default replay design: LPS+SEA at both joints with the EC30-4p motor.
+#: Package-data file of the default design (an optimised design with its provenance, see ``docs/model.md``).
+DEFAULT_DESIGN_FILE = "data/default_design.toml"
 
-    The values are a hand-tuned starting point, not an optimum (``mjleg optimize`` finds better ones). On the
-    default gait the ankle's winding stays under its 155 °C limit (≈ 122 °C) but its RMS torque exceeds the
-    EC30-4p's nominal torque and its peak voltage the 24 V bus, as the paper found for the ankle SEA case.
+
+@functools.cache
+def default_design_record() -> dict[str, Any]:
+    """The parsed default-design file: ``design`` (knee/ankle tables), ``provenance`` (command, seed, mjleg
+    version, objective, limits, date) and ``replay`` (the energies per stride its replay gave)."""
+    text = resources.files("mjleg").joinpath(DEFAULT_DESIGN_FILE).read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+@functools.cache
+def default_design() -> LegDesign:
+    """The default replay design: an optimised LPS+SEA design at both joints with the EC30-4p motor.
+
+    Loaded from the package's ``mjleg/data/default_design.toml``, which records how it was found (the optimiser
+    command, seed, mjleg version, objective and date) and the electrical energy per stride its replay gives;
+    it is feasible under the paper's limits on the embedded gait (``tests/test_default_design.py``). The
+    earlier hand-tuned design is kept as an example in ``examples/hand-tuned-lps.toml``.
     """
-    return LegDesign(
-        knee=JointDesign(
-            joint=JointName.KNEE,
-            config=Config.LPS,
-            series_stiffness=1500.0,
-            reduction=300.0,
-            parallel_stiffness=250.0,
-            engagement_angle=math.radians(6.0),
-            limit_stiffness=300.0,
-            limit_angle=0.0,
-        ),
-        ankle=JointDesign(
-            joint=JointName.ANKLE,
-            config=Config.LPS,
-            series_stiffness=900.0,
-            reduction=400.0,
-            parallel_stiffness=400.0,
-            engagement_angle=math.radians(-10.0),
-        ),
-    )
+    tables = default_design_record()["design"]
+    units = {}
+    for name in ("knee", "ankle"):
+        section = dict(tables[name])
+        section.pop("joint", None)
+        units[name] = JointDesign(joint=JointName(name), **section)
+    return LegDesign(knee=units["knee"], ankle=units["ankle"])
 
 
 def load_design(path: str | Path) -> LegDesign:

@@ -124,7 +124,7 @@ def test_contact_events_against_the_data(report, walk):
         report.event(n) for n in ("heel contact", "foot flat", "heel-off", "toe-off")
     )
     assert hc.data == 0.0 and toe_off.data == pytest.approx(walk.events.toe_off)
-    assert hc.offset * 1e3 == pytest.approx(-24.0, abs=2.0)
+    assert hc.offset * 1e3 == pytest.approx(-25.0, abs=2.0)
     assert toe_off.offset * 1e3 == pytest.approx(-31.0, abs=2.0)
     assert hc.within_tolerance is False and toe_off.within_tolerance is False
     assert flat.simulated is None  # heel and toe are never in contact together with this kinematics

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from synthetic_trace import design, grid, joint_trace, stride, zero_joint
 
-from mjleg.electrical.drivetrain import DrivetrainOptions, gearhead_efficiency
+from mjleg.electrical.drivetrain import DrivetrainOptions, gearhead_data, gearhead_efficiency
 from mjleg.electrical.energy import run_electrical
 from mjleg.electrical.motor import COPPER_ALPHA_PER_K, MotorModelOptions, motor_electrical, resistance_at
 from mjleg.errors import DesignError
@@ -40,13 +40,22 @@ def test_gearhead_models():
 
 
 def test_gearhead_basis_is_an_option_and_is_reported():
-    paper = run()
-    physical = run(drivetrain=DrivetrainOptions(gearhead_ratio_basis="gearhead"))
-    assert paper["drivetrain"].ankle.lookup_ratio == 300.0
+    physical = run()
+    total = run(drivetrain=DrivetrainOptions(gearhead_ratio_basis="total"))
+    assert total["drivetrain"].ankle.lookup_ratio == 300.0
     assert physical["drivetrain"].ankle.lookup_ratio == pytest.approx(2.0)
-    assert physical["drivetrain"].ankle.gearhead_efficiency > paper["drivetrain"].ankle.gearhead_efficiency
-    assert physical["energy"].ankle.electrical_energy < 0.85 * paper["energy"].ankle.electrical_energy
-    assert paper.summary()["drivetrain"]["options"]["gearhead_ratio_basis"] == "total"
+    assert physical["drivetrain"].ankle.gearhead_efficiency > total["drivetrain"].ankle.gearhead_efficiency
+    assert physical["energy"].ankle.electrical_energy < 0.85 * total["energy"].ankle.electrical_energy
+    assert physical.summary()["drivetrain"]["options"]["gearhead_ratio_basis"] == "gearhead"
+    assert total.summary()["drivetrain"]["options"]["gearhead_ratio_basis"] == "total"
+
+
+@pytest.mark.parametrize("ratio", [1.01, 1.5, 2.0, 3.0, 3.5, 10.0, 150.0, 1500.0])
+def test_no_gearhead_ratio_gets_more_than_one_real_stage(ratio):
+    """A gearhead has at least one stage: the stage model never beats one stage's 90 %, the table its 81 %."""
+    one_stage = gearhead_data()["stage_model"]["stage_efficiency"]
+    assert gearhead_efficiency(ratio) <= one_stage
+    assert gearhead_efficiency(ratio, model="table") <= 0.81
 
 
 def test_efficiency_by_power_direction_eq11():

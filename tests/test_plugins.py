@@ -185,7 +185,7 @@ def test_trace_file_carries_the_new_quantities(tmp_path):
             z["supply/with_transfer/capacitor_voltage"], res["supply"].with_transfer.capacitor_voltage
         )
         summary = json.loads(bytes(z[SUMMARY_KEY]).decode())
-    assert summary["gearhead_ratio_basis"] == "total"
+    assert summary["gearhead_ratio_basis"] == "gearhead"
     assert summary["energy"]["knee"]["electrical_energy"] == pytest.approx(
         res["energy"].knee.electrical_energy
     )
@@ -211,7 +211,7 @@ def test_energy_table_reports_every_figure():
         "u_cap range",
         "strides",
         "drift",
-        "looked up at the total ratio",
+        "looked up at the gearhead ratio",
     ):
         assert word in text, word
     s = summary_dict(res)

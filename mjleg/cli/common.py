@@ -41,7 +41,9 @@ def add_gait_args(p: argparse.ArgumentParser, *, kinematics: str = "tabulated") 
     p.add_argument("--period", type=float, default=None, help="stride period [s] (default 1.06)")
     p.add_argument("--data-mass", type=float, default=None, help="mass of the gait file's subject [kg]")
     p.add_argument("--cutoff", type=float, default=None,
-                   help="low-pass cut-off [Hz] (default 8; 0 disables the filter)")
+                   help="low-pass cut-off [Hz] (default: no filter, the paper's treatment; e.g. 8; 0: none)")
+    p.add_argument("--derivative", choices=("central", "spline"), default=None,
+                   help="gait derivatives: centred differences (default, the paper's) or spline derivatives")
     p.add_argument("--timestep", type=float, default=None, help="MuJoCo timestep [s] (default 0.001)")
     p.add_argument("--kinematics", choices=("tabulated", "segments"), default=None,
                    help="pose the leg from the tabulated joint angles (paper parity) or from the segment "
@@ -107,7 +109,8 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
     cfg = dataclasses.replace(cfg, source="command-line flags")
     gait = {"file": None if args.gait is None else str(Path(args.gait).resolve()),
             "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
-            "cutoff_hz": args.cutoff, "kinematics": getattr(args, "kinematics", None),
+            "cutoff_hz": args.cutoff, "derivative": getattr(args, "derivative", None),
+            "kinematics": getattr(args, "kinematics", None),
             "torques": getattr(args, "torques", None)}
     cfg = cfg.with_values("gait", **{k: v for k, v in gait.items() if v is not None})
     if args.timestep is not None:

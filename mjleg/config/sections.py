@@ -86,9 +86,10 @@ class GaitSection:
         subject_mass_kg: mass the moments are scaled to [kg], in [20, 250].
         period_s: stride period [s], in [0.4, 3].
         data_mass_kg: the data subject's mass [kg] when the file's moments are in N·m and it does not say.
-        cutoff_hz: zero-phase low-pass cut-off [Hz], in [0.5, 100]; ``None`` (0 in a file): no filter.
+        cutoff_hz: zero-phase low-pass cut-off [Hz], in [0.5, 100]; ``None`` (0 in a file, default): no
+            filter, the paper's treatment (docs/model.md, "The gait").
         closure_fraction: fraction of the stride over which each end is blended to close the loop, (0, 0.25].
-        derivative: ``"spline"`` or ``"central"`` (2nd-order centred difference, the paper's).
+        derivative: ``"central"`` (2nd-order centred difference, the paper's, default) or ``"spline"``.
         kinematics: ``"tabulated"`` (the data's joint angles) or ``"segments"`` (joint angles from the segment
             angles, foot grounded); ``None``: the command's default (check-lock segments, else tabulated).
         torques: ``"gait"`` (the data's moments) or ``"dynamics"`` (inverse dynamics of the leg model).
@@ -100,9 +101,9 @@ class GaitSection:
     subject_mass_kg: float = 75.0
     period_s: float = 1.06
     data_mass_kg: float | None = None
-    cutoff_hz: float | None = 8.0
+    cutoff_hz: float | None = None  # mjleg.sim.gait.DEFAULT_CUTOFF_HZ: no filter, the paper's treatment
     closure_fraction: float = 0.05
-    derivative: str = "spline"
+    derivative: str = "central"  # mjleg.sim.gait.DEFAULT_DERIVATIVE, the paper's
     kinematics: str | None = None
     torques: str = "gait"
 

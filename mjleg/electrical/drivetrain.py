@@ -7,7 +7,8 @@ The trace's ``motor_torque`` is MuJoCo's lossless actuator force, ``tau_mot = I�
     eta_m = 1/(eta_g·eta_s)  if p_ss = tau_ss·omega_mot/N > 0 (motor drives the spring/joint)
             eta_g·eta_s      otherwise (the joint back-drives the motor)                     # eq. 11
 
-N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio. See ``docs/electrical.md``.
+N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio; eta_g is looked up at the gearhead's own ratio
+N_red/150 by default (``gearhead_ratio_basis``). See ``docs/electrical.md``.
 """
 
 from __future__ import annotations
@@ -44,8 +45,11 @@ __all__ = [
 class GearheadBasis(StrEnum):
     """Which ratio the gearhead efficiency is looked up at."""
 
-    TOTAL = "total"  #: N_red, the paper's wording ("as a function of the optimized reduction ratio N_red")
-    GEARHEAD = "gearhead"  #: the gearhead's own ratio N_red / 150 (physically consistent)
+    #: N_red, the paper's wording ("as a function of the optimized reduction ratio N_red"); an option
+    TOTAL = "total"
+    #: the gearhead's own ratio N_red / 150 (default: physically consistent, and it reproduces the paper's
+    #: figures, see docs/electrical.md "Which gearhead ratio")
+    GEARHEAD = "gearhead"
 
 
 class GearheadModel(StrEnum):
@@ -65,8 +69,9 @@ class DrivetrainOptions:
     """Loss model of the transmission. Defaults follow the paper.
 
     Attributes:
-        gearhead_ratio_basis: ratio the gearhead efficiency is looked up at: ``"total"`` (N_red, default, the
-            paper's wording) or ``"gearhead"`` (N_red / screw_reduction).
+        gearhead_ratio_basis: ratio the gearhead efficiency is looked up at: ``"gearhead"`` (N_red /
+            screw_reduction, default: it reproduces the paper's figures) or ``"total"`` (N_red, the paper's
+            wording).
         gearhead_model: ``"stage"`` (default), ``"table"`` or ``"constant"``.
         gearhead_efficiency: eta_g for ``gearhead_model="constant"`` [-], in (0, 1].
         screw_efficiency: eta_s of the ball screw [-], in (0, 1]; 0.86 (paper, after SKF).
@@ -76,7 +81,7 @@ class DrivetrainOptions:
         gearhead_inertia: add the reference gearhead's input inertia J_g·dd(theta_mot).
     """
 
-    gearhead_ratio_basis: GearheadBasis | str = GearheadBasis.TOTAL
+    gearhead_ratio_basis: GearheadBasis | str = GearheadBasis.GEARHEAD
     gearhead_model: GearheadModel | str = GearheadModel.STAGE
     gearhead_efficiency: float = 0.70
     screw_efficiency: float = 0.86

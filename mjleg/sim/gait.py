@@ -11,10 +11,13 @@ Processing, in order:
 2. close the small end mismatch of every channel smoothly: the channel is moved to the mean of its first and
    last value with smoothstep ramps over ``closure_fraction`` of the stride at each end (hip x first has the
    stride progression removed);
-3. optionally low-pass filter each channel with a zero-phase, periodic Butterworth response (applied in the
-   frequency domain on a uniform resampling, so it wraps around the stride);
-4. interpolate with a periodic cubic spline; velocity and acceleration come from the spline's derivatives or
-   from a 2nd-order centred difference on the query grid (the paper's choice).
+3. optionally (not by default) low-pass filter each channel with a zero-phase, periodic Butterworth response
+   (applied in the frequency domain on a uniform resampling, so it wraps around the stride);
+4. interpolate with a periodic cubic spline; velocity and acceleration come from a 2nd-order centred difference
+   on the query grid (default) or from the spline's derivatives.
+
+The default (periodic cubic spline, centred differences, no filter) is the paper's treatment (section IV); it
+reproduces the paper's feasibility findings where the 8 Hz filter does not (docs/model.md, "The gait").
 
 Signs: angles knee-flexion / ankle-dorsiflexion positive [rad]; the gait *torque* is the generalised force the
 prosthesis must apply along the positive angle, i.e. minus Winter's extensor/plantarflexor-positive moment.
@@ -50,6 +53,8 @@ __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "GroundReaction",
     "read_table",
+    "FILTER_CUTOFF_HZ",
+    "DEFAULT_DERIVATIVE",
 ]
 
 #: Subject mass of the Winter (2009) Appendix A trial [kg].
@@ -57,8 +62,10 @@ WINTER_MASS_KG = 56.7
 #: Subject mass and stride period the paper scales to.
 PAPER_MASS_KG = 75.0
 PAPER_PERIOD_S = 1.06
-#: Default low-pass cut-off [Hz] on the scaled time base (see docs/model.md, "Gait filtering").
-DEFAULT_CUTOFF_HZ = 8.0
+#: Default low-pass cut-off [Hz] on the scaled time base: none, the paper's treatment (docs/model.md, "The gait").
+DEFAULT_CUTOFF_HZ: float | None = None
+#: The documented filtering option [Hz] (``--cutoff 8``): smoother motor torques, not the paper's treatment.
+FILTER_CUTOFF_HZ = 8.0
 #: Constant value of a channel the file does not have (rad, N·m, m): the absent joint straight and unloaded,
 #: the thigh vertical (90° from +x), the hip fixed at the Winter stride's mean height.
 STANDINS: dict[str, float] = {"knee_angle": 0.0, "knee_torque": 0.0, "ankle_angle": 0.0, "ankle_torque": 0.0,
@@ -67,6 +74,8 @@ STANDINS: dict[str, float] = {"knee_angle": 0.0, "knee_torque": 0.0, "ankle_angl
 MIN_SAMPLES = 20
 
 Derivative = Literal["spline", "central"]
+#: Default derivative of the gait angles: the paper's 2nd-order centred difference on the query grid.
+DEFAULT_DERIVATIVE: Derivative = "central"
 
 #: Accepted columns per channel (names carry unit and sign convention; see :mod:`mjleg.sim.gait_format`).
 COLUMN_SPECS = gait_format.COLUMN_SPECS
@@ -343,7 +352,7 @@ def load_gait(
     period_s: float = PAPER_PERIOD_S,
     data_mass_kg: float | None = None,
     cutoff_hz: float | None = DEFAULT_CUTOFF_HZ,
-    derivative: Derivative = "spline",
+    derivative: Derivative = DEFAULT_DERIVATIVE,
     closure_fraction: float = 0.05,
 ) -> Gait:
     """Load a stride CSV (``None``: the embedded Winter 2009 stride) and return a periodic :class:`Gait`.
@@ -357,9 +366,9 @@ def load_gait(
         period_s: stride period to scale time to [s], in (0.4, 3).
         data_mass_kg: the data subject's mass [kg], if not in the file (needed for moments in N·m).
         cutoff_hz: zero-phase periodic low-pass cut-off on the scaled time base [Hz], or ``None`` for no
-            filter.
-        derivative: ``"spline"`` (analytic spline derivatives) or ``"central"`` (2nd-order centred
-            difference).
+            filter (default, the paper's treatment; :data:`FILTER_CUTOFF_HZ` = 8 Hz is the documented option).
+        derivative: ``"central"`` (2nd-order centred difference on the query grid, default, the paper's) or
+            ``"spline"`` (analytic spline derivatives).
         closure_fraction: fraction of the stride over which each end is blended to close the loop, in
             (0, 0.25].
 

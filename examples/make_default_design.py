@@ -1,0 +1,110 @@
+"""Write ``mjleg/data/default_design.toml`` from two ``mjleg optimize`` results (knee LPS and ankle LPS).
+
+How the shipped default design was made (the exact commands are recorded in the file's provenance)::
+
+    mjleg optimize --joint knee  --config lps --motor EC30-4p --swarm 40 --iterations 100 --seed 0 \\
+        --relax gearhead_speed=100 --out optimise-knee-lps.json
+    mjleg optimize --joint ankle --config lps --motor EC30-4p --swarm 40 --iterations 100 --seed 0 \\
+        --relax gearhead_speed=100 --out optimise-ankle-lps.json
+    python examples/make_default_design.py optimise-knee-lps.json optimise-ankle-lps.json
+
+``--relax gearhead_speed=100`` lifts the gearhead input-speed limit, which is not one of the paper's
+constraints (bus voltage, RMS torque ≤ nominal, peak speed ≤ the motor's maximum, peak winding temperature).
+The script replays the combined design as ``mjleg replay`` does (embedded gait, 1 ms, default settings) and
+records the energies per stride that the test ``tests/test_default_design.py`` checks replays against.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import sys
+import warnings
+from pathlib import Path
+
+from mjleg import __version__
+from mjleg.electrical.energy import run_electrical
+from mjleg.files import atomic_write_text
+from mjleg.params import DEFAULT_DESIGN_FILE, JointDesign, LegDesign
+from mjleg.sim.gait import default_gait
+from mjleg.sim.rollout import simulate_design
+
+FIELDS = ("config", "motor", "series_stiffness", "reduction", "parallel_stiffness", "engagement_angle",
+          "limit_stiffness", "limit_angle")
+
+
+def command_of(result: dict) -> str:
+    """The ``mjleg optimize`` command line that reproduces ``result``."""
+    pso = result["pso"]
+    relax = " ".join(f"--relax {k}={v:g}" for k, v in sorted(result["relax"].items()))
+    return (f"mjleg optimize --joint {result['joint']} --config {result['config']} --motor {result['motor']} "
+            f"--swarm {pso['swarm_size']} --iterations {pso['iterations']} --seed {result['seed']} {relax}")
+
+
+def toml_table(name: str, unit: JointDesign) -> str:
+    lines = [f"[design.{name}]"]
+    for f in FIELDS:
+        v = getattr(unit, f)
+        lines.append(f'{f} = "{v.value if hasattr(v, "value") else v}"' if isinstance(v, str) else f"{f} = {v!r}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("knee", type=Path, help="mjleg optimize result JSON of the knee LPS optimisation")
+    p.add_argument("ankle", type=Path, help="mjleg optimize result JSON of the ankle LPS optimisation")
+    p.add_argument("--out", type=Path, default=Path(__file__).parents[1] / "mjleg" / DEFAULT_DESIGN_FILE)
+    args = p.parse_args(argv)
+    results = {j: json.loads(getattr(args, j).read_text(encoding="utf-8")) for j in ("knee", "ankle")}
+    for j, r in results.items():
+        if r["joint"] != j or r["config"] != "lps" or not r["feasible"]:
+            raise SystemExit(f"{getattr(args, j)}: expected a feasible {j} LPS result")
+    units = {j: LegDesign.from_dict(r["design"]).joint(j) for j, r in results.items()}
+    design = LegDesign(knee=units["knee"], ankle=units["ankle"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        trace = simulate_design(design, default_gait())
+        electrical = run_electrical(trace, design)
+    energy, supply = electrical["energy"], electrical["supply"]
+    head = [
+        "# Default design of `mjleg replay` and `mjleg.params.default_design()`: an optimised LPS+SEA design at",
+        "# both joints (EC30-4p), feasible under the paper's limits on the embedded gait. Written by",
+        "# examples/make_default_design.py; SI units, angles in radians. Do not edit by hand.",
+        "",
+        "[provenance]",
+        f"knee_command = {command_of(results['knee'])!r}",
+        f"ankle_command = {command_of(results['ankle'])!r}",
+        f"seed = {results['ankle']['seed']}",
+        f'mjleg_version = "{results["ankle"]["versions"]["mjleg"]}"',
+        f'written_by_mjleg_version = "{__version__}"',
+        f'objective = "J = {results["ankle"]["objective"]["energy_weight_per_J"]:g}/J * E_elec + '
+        f'{results["ankle"]["objective"]["power_weight_per_W"]:g}/W * P_peak (10 ms running mean), per joint"',
+        'limits = "bus voltage 24 V, RMS torque <= nominal, peak speed <= max, peak winding temperature <= max '
+        '(gearhead input speed relaxed x100)"',
+        f'gait = "winter2009 (embedded), 75 kg, 1.06 s, cutoff {trace.meta["gait"]["cutoff_hz"]}, '
+        f'derivative {trace.meta["gait"]["derivative"]}"',
+        f'date = "{datetime.date.today().isoformat()}"',
+        "",
+        "# What `mjleg replay` gives on this design (1 ms, default settings) [J per stride].",
+        "[replay]",
+        f"knee_electrical_energy_J = {energy.knee.electrical_energy!r}",
+        f"ankle_electrical_energy_J = {energy.ankle.electrical_energy!r}",
+        f"battery_energy_with_transfer_J = {supply.with_transfer.battery_energy!r}",
+        f"battery_energy_without_transfer_J = {supply.without_transfer.battery_energy!r}",
+        f"warnings = {len(caught)}",
+        "",
+        toml_table("knee", design.knee),
+        "",
+        toml_table("ankle", design.ankle),
+        "",
+    ]
+    atomic_write_text(args.out, "\n".join(head))
+    for w in caught:
+        print(f"warning during replay: {w.category.__name__}: {w.message}", file=sys.stderr)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
