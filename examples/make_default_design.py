@@ -46,7 +46,8 @@ def toml_table(name: str, unit: JointDesign) -> str:
     lines = [f"[design.{name}]"]
     for f in FIELDS:
         v = getattr(unit, f)
-        lines.append(f'{f} = "{v.value if hasattr(v, "value") else v}"' if isinstance(v, str) else f"{f} = {v!r}")
+        text = f'"{getattr(v, "value", v)}"' if isinstance(v, str) else repr(v)
+        lines.append(f"{f} = {text}")
     return "\n".join(lines)
 
 
@@ -67,10 +68,11 @@ def main(argv: list[str] | None = None) -> int:
         trace = simulate_design(design, default_gait())
         electrical = run_electrical(trace, design)
     energy, supply = electrical["energy"], electrical["supply"]
+    objective = results["ankle"]["objective"]
     head = [
-        "# Default design of `mjleg replay` and `mjleg.params.default_design()`: an optimised LPS+SEA design at",
-        "# both joints (EC30-4p), feasible under the paper's limits on the embedded gait. Written by",
-        "# examples/make_default_design.py; SI units, angles in radians. Do not edit by hand.",
+        "# Default design of `mjleg replay` and `mjleg.params.default_design()`: an optimised LPS+SEA",
+        "# design at both joints (EC30-4p), feasible under the paper's limits on the embedded gait.",
+        "# Written by examples/make_default_design.py; SI units, angles in radians. Do not edit by hand.",
         "",
         "[provenance]",
         f"knee_command = {command_of(results['knee'])!r}",
@@ -78,10 +80,10 @@ def main(argv: list[str] | None = None) -> int:
         f"seed = {results['ankle']['seed']}",
         f'mjleg_version = "{results["ankle"]["versions"]["mjleg"]}"',
         f'written_by_mjleg_version = "{__version__}"',
-        f'objective = "J = {results["ankle"]["objective"]["energy_weight_per_J"]:g}/J * E_elec + '
-        f'{results["ankle"]["objective"]["power_weight_per_W"]:g}/W * P_peak (10 ms running mean), per joint"',
-        'limits = "bus voltage 24 V, RMS torque <= nominal, peak speed <= max, peak winding temperature <= max '
-        '(gearhead input speed relaxed x100)"',
+        f'objective = "J = {objective["energy_weight_per_J"]:g}/J * E_elec + '
+        f'{objective["power_weight_per_W"]:g}/W * P_peak (10 ms running mean), per joint"',
+        'limits = "bus voltage 24 V, RMS torque <= nominal, peak speed <= max, peak winding temperature '
+        '<= max (gearhead input speed relaxed x100)"',
         f'gait = "winter2009 (embedded), 75 kg, 1.06 s, cutoff {trace.meta["gait"]["cutoff_hz"]}, '
         f'derivative {trace.meta["gait"]["derivative"]}"',
         f'date = "{datetime.date.today().isoformat()}"',

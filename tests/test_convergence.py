@@ -3,9 +3,9 @@
 Two discretisation artefacts used to bias the figures: the motor speed paired with a step's torque was the
 semi-implicit Euler step-start velocity, half a step late (energy bias ≈ −I·∫θ̈²dt·h/2), and the reference's
 second derivative came from a cubic spline through a series-torque target with kinks (one-sample feedforward
-spikes where a parallel spring engages or releases, or the knee stop acts). Halving the step must now leave the
-energy per stride and the raw (unfiltered) peak electrical power nearly unchanged, with and without the gait
-filter, on the default design and on designs like the study's.
+spikes where a parallel spring engages or releases, or the knee stop acts). Halving the step must
+now leave the energy per stride and the raw (unfiltered) peak electrical power nearly unchanged, with and
+without the gait filter, on the default design and on designs like the study's.
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ The trace's ``motor_torque`` is MuJoCo's lossless actuator force, ``tau_mot = I�
     eta_m = 1/(eta_g·eta_s)  if p_ss = tau_ss·omega_mot/N > 0 (motor drives the spring/joint)
             eta_g·eta_s      otherwise (the joint back-drives the motor)                     # eq. 11
 
-N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio; eta_g is looked up at the gearhead's own ratio
-N_red/150 by default (``gearhead_ratio_basis``). See ``docs/electrical.md``.
+N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio; eta_g is looked up at the
+gearhead's own ratio N_red/150 by default (``gearhead_ratio_basis``). See ``docs/electrical.md``.
 """
 
 from __future__ import annotations

@@ -13,8 +13,8 @@ Processing, in order:
    stride progression removed);
 3. optionally (not by default) low-pass filter each channel with a zero-phase, periodic Butterworth response
    (applied in the frequency domain on a uniform resampling, so it wraps around the stride);
-4. interpolate with a periodic cubic spline; velocity and acceleration come from a 2nd-order centred difference
-   on the query grid (default) or from the spline's derivatives.
+4. interpolate with a periodic cubic spline; velocity and acceleration come from a 2nd-order
+   centred difference on the query grid (default) or from the spline's derivatives.
 
 The default (periodic cubic spline, centred differences, no filter) is the paper's treatment (section IV); it
 reproduces the paper's feasibility findings where the 8 Hz filter does not (docs/model.md, "The gait").
@@ -62,7 +62,8 @@ WINTER_MASS_KG = 56.7
 #: Subject mass and stride period the paper scales to.
 PAPER_MASS_KG = 75.0
 PAPER_PERIOD_S = 1.06
-#: Default low-pass cut-off [Hz] on the scaled time base: none, the paper's treatment (docs/model.md, "The gait").
+#: Default low-pass cut-off [Hz] on the scaled time base: none, the paper's treatment
+#: (docs/model.md, "The gait").
 DEFAULT_CUTOFF_HZ: float | None = None
 #: The documented filtering option [Hz] (``--cutoff 8``): smoother motor torques, not the paper's treatment.
 FILTER_CUTOFF_HZ = 8.0

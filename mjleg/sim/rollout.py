@@ -9,9 +9,8 @@ Per MuJoCo step (all legs of a bank at once):
    :mod:`mjleg.sim.model`);
 4. ``mj_step2`` solves the constraints (lock/follow equalities, knee stop), applies the motor actuator
    (feedforward + PD, see below) and integrates the rotors and carriages;
-5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the joint motion
-and
-   the spring load, and toggles the equalities (``data.eq_active``) for the next step.
+5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the
+   joint motion and the spring load, and toggles the equalities (``data.eq_active``) for the next step.
 
 Motor controller (an SEA torque controller): the series spring must deliver
 ``tau_ss* = tau_gait − tau_ps − tau_limit`` so that the joint receives the gait torque. The reference
@@ -20,8 +19,8 @@ tau_ss*/N`` (eq. 10) are computed on the stride grid; PD feedback on the motor s
 time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the previous stride (they depend on
 the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper
 (applied twice by default, see :class:`RolloutSettings`). The reference's derivatives are the grid differences
-that MuJoCo's semi-implicit Euler step realises (see :func:`_motor_reference`), and the recorded motor speed is
-the step's midpoint speed, so torque and speed are paired at the same instant.
+that MuJoCo's semi-implicit Euler step realises (see :func:`_motor_reference`), and the recorded
+motor speed is the step's midpoint speed, so torque and speed are paired at the same instant.
 
 Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the
 locks are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel
@@ -78,9 +77,9 @@ class RolloutSettings:
         smoothing_passes: how many times that running mean is applied (1–4). With 2 (default, a triangular
             window over twice the width) a spring's kink becomes a continuous second derivative of the series-
             torque target, so the feedforward torque has no step and the stride's energy and raw peak power
-            converge with the timestep (< 0.3 % and < 2 % from 1 to 0.5 ms, docs/model.md); with 1 the target's
-            second derivative is a box whose edges put torque steps into the motor, whose sampled peak power
-            then moves by up to ~6 % between 1 and 0.5 ms.
+            converge with the timestep (< 0.3 % and < 2 % from 1 to 0.5 ms, docs/model.md); with 1
+            the target's second derivative is a box whose edges put torque steps into the motor, whose
+            sampled peak power then moves by up to ~6 % between 1 and 0.5 ms.
         periodic_tolerance: two consecutive strides whose motor torques differ by less than this count as
             periodic [N·m].
         max_strides: most measured strides to run (≥ 1). With 1 the periodicity is not checked (the

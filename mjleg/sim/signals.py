@@ -52,10 +52,10 @@ def periodic_derivative(values: np.ndarray, dt: float) -> np.ndarray:
 def periodic_running_mean(values: np.ndarray, width: int) -> np.ndarray:
     """Centred running mean over ``width`` samples of a periodic signal, along axis 0 (1-D or 2-D) [unit].
 
-    The window spans exactly ``width`` sample intervals and is centred on each sample: an odd ``width`` averages
-    ``width`` samples, an even one ``width + 1`` samples with half weight on the two end samples (a plain even
-    window would be centred half a sample off, a time shift that changes with the step). The window wraps
-    around the stride; ``width ≤ 1`` returns the values unchanged.
+    The window spans exactly ``width`` sample intervals and is centred on each sample: an odd
+    ``width`` averages ``width`` samples, an even one ``width + 1`` samples with half weight on the two end
+    samples (a plain even window would be centred half a sample off, a time shift that changes with the
+    step). The window wraps around the stride; ``width ≤ 1`` returns the values unchanged.
     """
     y = np.asarray(values, dtype=float)
     if width <= 1:
