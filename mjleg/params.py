@@ -262,8 +262,9 @@ def default_design() -> LegDesign:
 
     Loaded from the package's ``mjleg/data/default_design.toml``, which records how it was found
     (the optimiser command, seed, mjleg version, objective and date) and the electrical energy per stride
-    its replay gives; it is feasible under the paper's limits on the embedded gait (``tests/test_default_design.py``). The
-    earlier hand-tuned design is kept as an example in ``examples/hand-tuned-lps.toml``.
+    its replay gives; it is feasible under the paper's limits on the embedded gait
+    (``tests/test_default_design.py``). The earlier hand-tuned design is kept as an example in
+    ``examples/hand-tuned-lps.toml``.
     """
     tables = default_design_record()["design"]
     units = {}
