@@ -83,9 +83,10 @@ def test_replaying_the_default_design_raises_no_overheating_or_saturation_with_t
     assert not [m for m in messages if "without transfer" not in m], messages
 
 
-@pytest.mark.xfail(strict=True, reason="known: the ankle needs 22.2 V, within the paper's 24 V bus limit, but "
-                   "without transfer the battery bus sags (0.5 V diode + R_s·i) and the driver saturates by 3 %; "
-                   "the paper's voltage constraint does not see the sag (issue 11b closing note)")
+@pytest.mark.xfail(strict=True, reason=(
+    "known: the ankle needs 22.2 V, within the paper's 24 V bus limit, but without transfer the battery bus "
+    "sags (0.5 V diode + R_s·i) and the driver saturates by 3 %; the paper's voltage constraint does not see "
+    "the sag (issue 11b closing note)"))
 def test_replaying_the_default_design_raises_no_warning(replay):
     *_, caught = replay
     assert not caught, [f"{w.category.__name__}: {w.message}" for w in caught]
