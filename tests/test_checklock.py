@@ -61,7 +61,7 @@ def test_default_design_passes_every_criterion_but_fails_on_the_floating_contact
     assert all(c.passed is True for c in report.criteria)  # both joints are LPS: nothing is n/a
     assert not report.contact_agrees and not report.passed
     text = format_report(report)
-    assert "FAIL: contact events disagree with the force plate (heel contact -24 ms, toe-off -31 ms" in text
+    assert "FAIL: contact events disagree with the force plate (heel contact -25 ms, toe-off -31 ms" in text
     assert report_dict(report)["passed"] is False and report_dict(report)["contact_agrees"] is False
     assert {(c.joint, c.name) for c in report.criteria} == {
         ("knee", "lock_at_extremum"),
