@@ -320,6 +320,7 @@ def test_constant_gearhead_efficiency_rule_at_ratio_one_is_explicit():
     assert gearhead_efficiency(1.01, model="constant", constant=0.5) == 0.5
     design = default_design()
     design = design.replace_joint(design.ankle.replace(reduction=150.0))  # screw only: no gearhead
+    design = design.replace_joint(design.knee.replace(reduction=300.0))
     trace = simulate_design(design, load_gait(), timestep=2e-3, settings=RolloutSettings(max_strides=1))
     opts = ElectricalOptions(
         drivetrain=DrivetrainOptions(
