@@ -45,7 +45,8 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "'# subject_mass_kg =' line; leave out otherwise",
         "cutoff_hz": "zero-phase low-pass cut-off [Hz], [0.5, 100]; 0 = no filter",
         "closure_fraction": "fraction of the stride blended at each end to close the loop [-], (0, 0.25]",
-        "derivative": "spline (analytic spline derivatives) | central (2nd-order centred difference)",
+        "derivative": "central (2nd-order centred difference, the paper's) | spline (analytic spline "
+        "derivatives)",
         "kinematics": "tabulated (the data's joint angles) | segments (from the segment angles, foot "
         "grounded); leave out for the command's default (check-lock segments, else tabulated)",
         "torques": "gait (the data's moments) | dynamics (inverse dynamics of the leg model itself)",
@@ -57,8 +58,8 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "limit_angle": "unused at the ankle [rad], [-pi/4, pi/4]",
     },
     "drivetrain": {
-        "gearhead_ratio_basis": "ratio eta_g is looked up at: total (N_red, the paper's wording) | gearhead "
-        "(N_red / screw_reduction)",
+        "gearhead_ratio_basis": "ratio eta_g is looked up at: gearhead (N_red / screw_reduction) | total "
+        "(N_red, the paper's wording)",
         "gearhead_model": "stage (maxon stage-loss fit) | table (catalogue points) | constant "
         "(gearhead_efficiency); every model: lookup ratio <= 1 = no gearhead, eta_g = 1",
         "gearhead_efficiency": "eta_g of the constant model [-], (0, 1]",
