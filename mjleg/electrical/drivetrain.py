@@ -114,9 +114,9 @@ def gearhead_efficiency(
     """Gearhead efficiency eta_g [-] at ``ratio`` [-].
 
     Rule for every model, the constant one included: a lookup ratio ≤ 1 means *no gearhead stage*, so there is
-    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the ``"total"`` basis the lookup
-    ratio is N_red > 1, so this only happens with the (default) ``"gearhead"`` basis and N_red ≤ screw
-    reduction. A constant efficiency of the whole drivetrain at every ratio is
+    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the ``"total"`` basis the
+    lookup ratio is N_red > 1, so this only happens with the (default) ``"gearhead"`` basis and N_red ≤
+    screw reduction. A constant efficiency of the whole drivetrain at every ratio is
     ``gearhead_model = "constant"``, ``gearhead_efficiency = 1`` and ``screw_efficiency`` = that constant.
     The drivetrain summary reports the outcome per joint as ``gearhead_loss_applied``.
 
