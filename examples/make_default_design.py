@@ -26,6 +26,7 @@ from pathlib import Path
 from mjleg import __version__
 from mjleg.electrical.energy import run_electrical
 from mjleg.files import atomic_write_text
+from mjleg.motors import get_motor
 from mjleg.params import DEFAULT_DESIGN_FILE, JointDesign, LegDesign
 from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
@@ -62,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         if r["joint"] != j or r["config"] != "lps" or not r["feasible"]:
             raise SystemExit(f"{getattr(args, j)}: expected a feasible {j} LPS result")
     units = {j: LegDesign.from_dict(r["design"]).joint(j) for j, r in results.items()}
+    units = {j: u.replace(motor=get_motor(u.motor).key) for j, u in units.items()}  # catalogue key, not alias
     design = LegDesign(knee=units["knee"], ankle=units["ankle"])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -84,12 +84,16 @@ def test_example_design_is_the_built_in_design():
 
 def test_compare_two_designs_lists_the_differences(tmp_path, capsys):
     other = tmp_path / "b.toml"
-    other.write_text("[ankle]\nreduction = 350.0\nengagement_angle = -0.2\n")
+    from mjleg.params import load_design
+
+    ankle = load_design(EXAMPLE).ankle
+    other.write_text(f"[ankle]\nreduction = {ankle.reduction - 50.0!r}\nengagement_angle = -0.2\n")
     assert main(["compare", str(EXAMPLE), str(other)]) == 0
     out = capsys.readouterr().out
     lines = {line.split()[0]: line for line in out.splitlines() if line.strip()}
-    assert "-50" in lines["ankle.reduction"] and "-12.5 %" in lines["ankle.reduction"]
-    assert f"{math.degrees(-0.2 + math.radians(10)):+.1f}°" in lines["ankle.engagement_angle"]
+    assert "-50" in lines["ankle.reduction"]
+    assert f"{-50.0 / ankle.reduction * 100:.1f} %" in lines["ankle.reduction"]
+    assert f"{math.degrees(-0.2 - ankle.engagement_angle):+.1f}°" in lines["ankle.engagement_angle"]
     assert "knee.reduction" not in lines  # unchanged parameters are left out without --all
     assert main(["compare", str(EXAMPLE), str(EXAMPLE)]) == 0
     assert "identical" in capsys.readouterr().out
