@@ -61,7 +61,7 @@ def test_default_design_passes_every_criterion_but_fails_on_the_floating_contact
     assert all(c.passed is True for c in report.criteria)  # both joints are LPS: nothing is n/a
     assert not report.contact_agrees and not report.passed
     text = format_report(report)
-    assert "FAIL: contact events disagree with the force plate (heel contact -24 ms, toe-off -31 ms" in text
+    assert "FAIL: contact events disagree with the force plate (heel contact -25 ms, toe-off -31 ms" in text
     assert report_dict(report)["passed"] is False and report_dict(report)["contact_agrees"] is False
     assert {(c.joint, c.name) for c in report.criteria} == {
         ("knee", "lock_at_extremum"),
@@ -124,7 +124,7 @@ def test_contact_events_against_the_data(report, walk):
         report.event(n) for n in ("heel contact", "foot flat", "heel-off", "toe-off")
     )
     assert hc.data == 0.0 and toe_off.data == pytest.approx(walk.events.toe_off)
-    assert hc.offset * 1e3 == pytest.approx(-24.0, abs=2.0)
+    assert hc.offset * 1e3 == pytest.approx(-25.0, abs=2.0)
     assert toe_off.offset * 1e3 == pytest.approx(-31.0, abs=2.0)
     assert hc.within_tolerance is False and toe_off.within_tolerance is False
     assert flat.simulated is None  # heel and toe are never in contact together with this kinematics

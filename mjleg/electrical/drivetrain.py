@@ -7,7 +7,8 @@ The trace's ``motor_torque`` is MuJoCo's lossless actuator force, ``tau_mot = I�
     eta_m = 1/(eta_g·eta_s)  if p_ss = tau_ss·omega_mot/N > 0 (motor drives the spring/joint)
             eta_g·eta_s      otherwise (the joint back-drives the motor)                     # eq. 11
 
-N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio. See ``docs/electrical.md``.
+N = N_red = ball-screw/lever reduction (150:1) × gearhead ratio; eta_g is looked up at the
+gearhead's own ratio N_red/150 by default (``gearhead_ratio_basis``). See ``docs/electrical.md``.
 """
 
 from __future__ import annotations
@@ -44,8 +45,11 @@ __all__ = [
 class GearheadBasis(StrEnum):
     """Which ratio the gearhead efficiency is looked up at."""
 
-    TOTAL = "total"  #: N_red, the paper's wording ("as a function of the optimized reduction ratio N_red")
-    GEARHEAD = "gearhead"  #: the gearhead's own ratio N_red / 150 (physically consistent)
+    #: N_red, the paper's wording ("as a function of the optimized reduction ratio N_red"); an option
+    TOTAL = "total"
+    #: the gearhead's own ratio N_red / 150 (default: physically consistent, and it reproduces the paper's
+    #: figures, see docs/electrical.md "Which gearhead ratio")
+    GEARHEAD = "gearhead"
 
 
 class GearheadModel(StrEnum):
@@ -65,8 +69,9 @@ class DrivetrainOptions:
     """Loss model of the transmission. Defaults follow the paper.
 
     Attributes:
-        gearhead_ratio_basis: ratio the gearhead efficiency is looked up at: ``"total"`` (N_red, default, the
-            paper's wording) or ``"gearhead"`` (N_red / screw_reduction).
+        gearhead_ratio_basis: ratio the gearhead efficiency is looked up at: ``"gearhead"`` (N_red /
+            screw_reduction, default: it reproduces the paper's figures) or ``"total"`` (N_red, the paper's
+            wording).
         gearhead_model: ``"stage"`` (default), ``"table"`` or ``"constant"``.
         gearhead_efficiency: eta_g for ``gearhead_model="constant"`` [-], in (0, 1].
         screw_efficiency: eta_s of the ball screw [-], in (0, 1]; 0.86 (paper, after SKF).
@@ -76,7 +81,7 @@ class DrivetrainOptions:
         gearhead_inertia: add the reference gearhead's input inertia J_g·dd(theta_mot).
     """
 
-    gearhead_ratio_basis: GearheadBasis | str = GearheadBasis.TOTAL
+    gearhead_ratio_basis: GearheadBasis | str = GearheadBasis.GEARHEAD
     gearhead_model: GearheadModel | str = GearheadModel.STAGE
     gearhead_efficiency: float = 0.70
     screw_efficiency: float = 0.86
@@ -109,11 +114,14 @@ def gearhead_efficiency(
     """Gearhead efficiency eta_g [-] at ``ratio`` [-].
 
     Rule for every model, the constant one included: a lookup ratio ≤ 1 means *no gearhead stage*, so there is
-    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the default ``"total"`` basis
-    the lookup ratio is N_red > 1, so this only happens with ``gearhead_ratio_basis = "gearhead"`` and
-    N_red ≤ screw reduction. A constant efficiency of the whole drivetrain at every ratio is
+    no gearhead loss and eta_g = 1 (the ball screw's eta_s still applies). With the ``"total"`` basis the
+    lookup ratio is N_red > 1, so this only happens with the (default) ``"gearhead"`` basis and N_red ≤
+    screw reduction. A constant efficiency of the whole drivetrain at every ratio is
     ``gearhead_model = "constant"``, ``gearhead_efficiency = 1`` and ``screw_efficiency`` = that constant.
     The drivetrain summary reports the outcome per joint as ``gearhead_loss_applied``.
+
+    The stage model counts ``max(1, ln ratio / ln stage_ratio)`` stages, so any ratio above 1 costs at least
+    one stage (``stage_efficiency``, 90 %); the table model is constant beyond its end points (≤ 81 %).
     """
     model = GearheadModel(model)
     if ratio <= 1.0:
@@ -123,8 +131,10 @@ def gearhead_efficiency(
     data = gearhead_data()
     if model is GearheadModel.STAGE:
         sm = data["stage_model"]
-        eta = sm["stage_efficiency"] ** (math.log(ratio) / math.log(sm["stage_ratio"]))
-        return float(max(eta, sm["min_efficiency"]))
+        # A gearhead has at least one stage: below one stage's ratio the loss of a whole stage applies, so
+        # no ratio is credited with more than a real single stage reaches.
+        stages = max(1.0, math.log(ratio) / math.log(sm["stage_ratio"]))
+        return float(max(sm["stage_efficiency"] ** stages, sm["min_efficiency"]))
     points = sorted((p["ratio"], p["efficiency"]) for p in data["table"])
     ratios, effs = zip(*points, strict=True)
     return float(np.interp(math.log(ratio), np.log(ratios), effs))

@@ -9,16 +9,18 @@ Per MuJoCo step (all legs of a bank at once):
    :mod:`mjleg.sim.model`);
 4. ``mj_step2`` solves the constraints (lock/follow equalities, knee stop), applies the motor actuator
    (feedforward + PD, see below) and integrates the rotors and carriages;
-5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the joint motion
-and
-   the spring load, and toggles the equalities (``data.eq_active``) for the next step.
+5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the
+   joint motion and the spring load, and toggles the equalities (``data.eq_active``) for the next step.
 
 Motor controller (an SEA torque controller): the series spring must deliver
 ``tau_ss* = tau_gait − tau_ps − tau_limit`` so that the joint receives the gait torque. The reference
 ``theta_mot* = N (theta_j + tau_ss*/K_s)`` (eq. 5) and the feedforward ``tau_ff = I_mot dd(theta_mot*) +
 tau_ss*/N`` (eq. 10) are computed on the stride grid; PD feedback on the motor shaft corrects the discrete-
 time drift. ``tau_ps`` and ``tau_limit`` are the MuJoCo forces measured in the previous stride (they depend on
-the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper.
+the prescribed kinematics only, so one stride is enough), smoothed by a periodic running mean as in the paper
+(applied twice by default, see :class:`RolloutSettings`). The reference's derivatives are the grid differences
+that MuJoCo's semi-implicit Euler step realises (see :func:`_motor_reference`), and the recorded
+motor speed is the step's midpoint speed, so torque and speed are paired at the same instant.
 
 Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the
 locks are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel
@@ -38,7 +40,6 @@ from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from mjleg import __version__
 from mjleg.errors import DivergenceError
@@ -74,6 +75,12 @@ class RolloutSettings:
         smoothing_window: width of the periodic running mean applied to the measured parallel and limit
             torques before they enter the motor reference [s] (the paper's running-mean filter); 0 disables
             it.
+        smoothing_passes: how many times that running mean is applied (1–4). With 2 (default, a triangular
+            window over twice the width) a spring's kink becomes a continuous second derivative of the series-
+            torque target, so the feedforward torque has no step and the stride's energy and raw peak power
+            converge with the timestep (< 0.3 % and < 2 % from 1 to 0.5 ms, docs/model.md); with 1
+            the target's second derivative is a box whose edges put torque steps into the motor, whose
+            sampled peak power then moves by up to ~6 % between 1 and 0.5 ms.
         periodic_tolerance: two consecutive strides whose motor torques differ by less than this count as
             periodic [N·m].
         max_strides: most measured strides to run (≥ 1). With 1 the periodicity is not checked (the
@@ -87,6 +94,7 @@ class RolloutSettings:
     """
 
     smoothing_window: float = 0.01
+    smoothing_passes: int = 2
     periodic_tolerance: float = 1e-6
     max_strides: int = 4
     settle_time: float = 0.1
@@ -95,6 +103,8 @@ class RolloutSettings:
 
     def __post_init__(self) -> None:
         check_range("smoothing_window", self.smoothing_window, low=0.0, high=0.2)
+        if not isinstance(self.smoothing_passes, int) or not 1 <= self.smoothing_passes <= 4:
+            raise ValueError(f"smoothing_passes must be an int in [1, 4], got {self.smoothing_passes!r}")
         check_range("periodic_tolerance", self.periodic_tolerance, low=0.0, low_inclusive=False)
         check_range("settle_time", self.settle_time, low=0.0, high=0.5, low_inclusive=False)
         if not isinstance(self.max_strides, int) or self.max_strides < 1:
@@ -200,20 +210,25 @@ class _Reference:
 def _motor_reference(lm: LegModel, joint: str, s: GaitSample, dt: float, parallel: np.ndarray,
                      torque: np.ndarray) -> _Reference:
     """Closed-form SEA reference (eqs. 5, 7, 8, 10 without efficiency) for ``joint`` of every leg; ``torque``
-    ``(n, legs)`` is the joint torque to deliver (:func:`joint_torques`)."""
-    n = s.time.size
-    period = n * dt
-    knots = np.append(s.time, period)
+    ``(n, legs)`` is the joint torque to deliver (:func:`joint_torques`).
+
+    The motor angle ``theta_mot* = N (theta_j + tau_ss*/K_s)`` is sampled on the stride grid and its
+    derivatives are the differences that MuJoCo's semi-implicit Euler step realises exactly: with
+    ``v_{k+1} = v_k + h a_k`` and ``q_{k+1} = q_k + h v_{k+1}``, a rotor on the sampled reference has the
+    step-start speed ``(q_k − q_{k−1})/h`` and the acceleration ``(q_{k+1} − 2 q_k + q_{k−1})/h²``. At a kink
+    of ``tau_ss*`` (a parallel spring engaging or releasing, the knee stop) these differences stay within the
+    range of the neighbouring slopes, where a cubic spline through the samples overshoots and puts one-sample
+    spikes into the feedforward torque.
+    """
     tau_ss = torque - parallel
     ks = np.array([d.joint(joint).series_stiffness for d in lm.designs])
     red = np.array([d.joint(joint).reduction for d in lm.designs])
     inertia = np.array([mot[joint].rotor_inertia_kg_m2 for mot in lm.motors])
-    spline = CubicSpline(knots, np.vstack([tau_ss, tau_ss[:1]]), axis=0, bc_type="periodic")
-    dtau, ddtau = spline(s.time, 1), spline(s.time, 2)
     theta = s.angle(joint)[:, None]
     motor_angle = red * (theta + tau_ss / ks)
-    motor_speed = red * (s.velocity(joint)[:, None] + dtau / ks)
-    motor_acc = red * (s.acceleration(joint)[:, None] + ddtau / ks)
+    backward = motor_angle - np.roll(motor_angle, 1, axis=0)
+    motor_speed = backward / dt
+    motor_acc = (np.roll(backward, -1, axis=0) - backward) / dt**2
     kp, kd = lm.controller.gains(inertia)
     ff = inertia * motor_acc + tau_ss / red
     ctrl = ff + kp * motor_angle + kd * motor_speed
@@ -452,7 +467,10 @@ def simulate(
     parallel = column(rec_constraint, jv) - column(rec_spring, cv)
     parallel[n - settle:] = tail
     width = int(round(settings.smoothing_window / dt))
-    refs = references(periodic_running_mean(parallel, width))
+    smoothed = parallel
+    for _ in range(settings.smoothing_passes):
+        smoothed = periodic_running_mean(smoothed, width)
+    refs = references(smoothed)
     ctrl = drive(refs)
     # ... and settle the rotors on the new reference before the measured strides start.
     set_rotors(refs, n - settle)
@@ -495,7 +513,8 @@ def simulate(
                 limit_torque=rec["tau_lim"][:, u].copy(),
                 delivered_torque=delivered,
                 motor_angle=red * rec["rotor_q"][:, u],
-                motor_speed=red * rec["rotor_v"][:, u],
+                # Midpoint speed: the step-start velocity is half a step behind the torque of the step.
+                motor_speed=red * (rec["rotor_v"][:, u] + 0.5 * dt * rec["rotor_a"][:, u]),
                 motor_acceleration=red * rec["rotor_a"][:, u],
                 motor_torque=rec["force"][:, u].copy(),
                 lock_state=rec["mode"][:, u].copy(),
