@@ -58,10 +58,15 @@ def test_braking_torque_is_k2_over_r_times_motor_speed_through_the_drivetrain(lp
         n = design.joint(j).reduction
         k2r = m.torque_constant_Nm_per_A**2 / m.resistance_ohm
         np.testing.assert_allclose(fj.braking_torque, -n * k2r * jt.motor_speed, rtol=1e-15)
-        # MuJoCo's rotor: I·N²·q''_m = -tau_ss - c·q'_m, i.e. tau_ss = braking - I·N·dd(theta_mot)
-        balance = fj.braking_torque - m.rotor_inertia_kg_m2 * n * jt.motor_acceleration
+        # MuJoCo's rotor: I·N²·q''_m = -tau_ss - c·q'_m, with the damping applied at the step's start speed
+        # v_k = v_mid - h·a/2 (the trace records the midpoint speed v_mid, paired with the step's torque)
+        h = lps.shorted.trace.timestep
+        v_start = jt.motor_speed - 0.5 * h * jt.motor_acceleration
+        balance = -n * k2r * v_start - m.rotor_inertia_kg_m2 * n * jt.motor_acceleration
         scale = np.max(np.abs(jt.series_torque))
         assert np.max(np.abs(jt.series_torque - balance)) < 1e-6 * scale
+        # the reported (midpoint) braking torque differs from the step's by c·h·a/2: first order in h
+        assert np.max(np.abs(fj.braking_torque - (-n * k2r * v_start))) < 0.02 * scale
         assert np.all(lps.open.joint(j).braking_torque == 0.0)
 
 
@@ -72,7 +77,8 @@ def test_open_winding_series_spring_carries_only_the_rotor_inertia(lps):
         m = get_motor(design.joint(j).motor)
         n = design.joint(j).reduction
         damping = lps.open.joint(j).rotor_damping / n  # at the motor speed
-        balance = -m.rotor_inertia_kg_m2 * n * jt.motor_acceleration - damping * jt.motor_speed
+        v_start = jt.motor_speed - 0.5 * lps.open.trace.timestep * jt.motor_acceleration  # MuJoCo's v_k
+        balance = -m.rotor_inertia_kg_m2 * n * jt.motor_acceleration - damping * v_start
         assert np.max(np.abs(jt.series_torque - balance)) < 1e-6 * np.max(np.abs(jt.series_torque))
         np.testing.assert_array_equal(jt.motor_torque, 0.0)  # no actuator force with the drivers off
 
