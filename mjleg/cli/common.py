@@ -218,12 +218,6 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
     return cfg.resolved(command)
 
 
-def load_gait_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns mjleg.sim.gait.Gait
-    """The gait of the gait flags (:func:`add_gait_args`) through the run configuration, for commands without
-    ``--config`` (compare, plot)."""
-    return resolve_config(args, "replay").load_gait()
-
-
 def add_design_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("design", nargs="?", type=Path, default=None,
                    help="design file (TOML or JSON with [knee] and [ankle] tables; "

@@ -15,6 +15,7 @@ from mjleg.cli.common import (
     add_executor_args,
     add_gait_args,
     add_limits_args,
+    apply_limit_flags,
     claimed_outputs,
     cpus,
     executor_from_args,
@@ -24,7 +25,6 @@ from mjleg.cli.common import (
     load_gaits,
     output_file,
     parse_relax,
-    parse_relax_factors,
     progress_bar,
     resolve_config,
 )
@@ -107,10 +107,7 @@ def _optimise_config(args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.c
         opt["relax_if_infeasible"] = tuple(tuple((k, v[min(i, len(v) - 1)]) for k, v in steps.items())
                                            for i in range(n))
     cfg = cfg.with_values("optimise", **opt)
-    cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
-    if args.supply_voltage is not None:
-        cfg = cfg.with_values("supply", battery_voltage_V=args.supply_voltage)
-    return cfg
+    return apply_limit_flags(cfg, args)
 
 
 def _optimise_stages(cfg: Any) -> list[dict[str, float]]:  # noqa: ANN401 - mjleg.config.RunConfig

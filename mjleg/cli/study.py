@@ -12,12 +12,12 @@ from mjleg.cli.common import (
     add_executor_args,
     add_gait_args,
     add_limits_args,
+    apply_limit_flags,
     claimed_outputs,
     cpus,
     executor_from_args,
     interrupted,
     load_gaits,
-    parse_relax_factors,
     progress_bar,
     resolve_config,
 )
@@ -76,7 +76,7 @@ def _run(args: argparse.Namespace) -> int:
     opt = {"swarm_size": args.swarm, "iterations": args.iterations, "seed": args.seed,
            "study_motors": tuple(args.study_motors) if args.study_motors else None}
     cfg = cfg.with_values("optimise", **{k: v for k, v in opt.items() if v is not None})
-    cfg = cfg.with_values("limits", **parse_relax_factors(args.relax))
+    cfg = apply_limit_flags(cfg, args)
     o = cfg.optimise
     gaits = load_gaits(cfg, args)
     gait = gaits if len(gaits) > 1 else gaits.gaits[0]
