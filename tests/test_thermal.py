@@ -14,6 +14,7 @@ from mjleg.electrical.thermal import (
     ThermalNetwork,
     ThermalOptions,
     ThermalRunawayWarning,
+    batched_expm,
     periodic_steady_state,
     thermal_joint,
 )
@@ -162,3 +163,30 @@ def test_one_node_model_matches_mujoco_dcmotor_thermal_state():
     ours = ThermalNetwork.from_motor(EC30, opts).simulate(current**2, h, np.array([opts.ambient_C]))[1:, 0]
     assert rise[-1] > 2.0
     np.testing.assert_allclose(ours - opts.ambient_C, rise, rtol=1e-4, atol=1e-4 * rise[-1])
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e-3, 0.05, 0.5, 5.0])
+def test_batched_expm_equals_scipy_expm_below_and_above_the_taylor_range(scale):
+    """The truncated Taylor series is exact to rounding at a thermal step's norms; scaled and squared above
+    them it agrees with scipy's Padé to the exponential's conditioning (entries up to e^40 at scale 5)."""
+    from scipy.linalg import expm
+
+    rng = np.random.default_rng(1)
+    mats = rng.normal(size=(64, 3, 3)) * scale
+    rtol = 1e-13 if scale < 0.1 else 1e-10
+    np.testing.assert_allclose(batched_expm(mats), expm(mats), rtol=rtol, atol=1e-15)
+
+
+def test_step_maps_of_the_real_motor_at_a_large_current_equal_scipy_expm():
+    from scipy.linalg import expm
+
+    net = ThermalNetwork.from_motor(EC30, ThermalOptions())
+    q = np.linspace(0.0, 400.0, 50)  # i² up to (20 A)²
+    phi, gamma = net.step_maps(q, 1e-3)
+    m = net.size
+    aug = np.zeros((q.size, m + 1, m + 1))
+    aug[:, :m, :m] = (net.a0[None] + q[:, None, None] * net.a1[None]) * 1e-3
+    aug[:, :m, m] = (net.b0[None] + q[:, None] * net.b1[None]) * 1e-3
+    ref = expm(aug)
+    np.testing.assert_allclose(phi, ref[:, :m, :m], rtol=1e-13)
+    np.testing.assert_allclose(gamma, ref[:, :m, m], rtol=1e-12, atol=1e-15)

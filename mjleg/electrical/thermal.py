@@ -38,6 +38,7 @@ __all__ = [
     "ThermalResult",
     "ThermalStage",
     "ThermalRunawayWarning",
+    "batched_expm",
     "MotorOverheatWarning",
     "periodic_steady_state",
 ]
@@ -142,7 +143,7 @@ class ThermalNetwork:
         aug = np.zeros((q.size, m + 1, m + 1))
         aug[:, :m, :m] = (self.a0[None] + q[:, None, None] * self.a1[None]) * dt
         aug[:, :m, m] = (self.b0[None] + q[:, None] * self.b1[None]) * dt
-        e = expm(aug)
+        e = batched_expm(aug)
         return e[:, :m, :m], e[:, :m, m]
 
     def simulate(self, current_sq: np.ndarray, dt: float, x0: np.ndarray) -> np.ndarray:
@@ -153,6 +154,37 @@ class ThermalNetwork:
         for k in range(len(gamma)):
             x[k + 1] = phi[k] @ x[k] + gamma[k]
         return x
+
+
+#: Largest 1-norm the truncated Taylor series of :func:`batched_expm` is evaluated at; the order is chosen so
+#: that the first dropped term, ``TAYLOR_MAX_NORM**(n+1)/(n+1)!``, is below double precision.
+TAYLOR_MAX_NORM = 1.0 / 16.0
+TAYLOR_ORDER = 9
+#: Most squarings before :func:`batched_expm` hands a stack to scipy (norm > 2**30 / 16: an absurd current).
+MAX_SQUARINGS = 30
+
+
+def batched_expm(mats: np.ndarray) -> np.ndarray:
+    """``expm`` of each matrix of a stack ``(n, k, k)``, to double precision (scaling and squaring).
+
+    A thermal step (dt = 1 ms against time constants of seconds) has a 1-norm of ~1e-3, where a degree-9
+    Taylor polynomial is exact to rounding (first dropped term < 1e-17 relative at norm 1/16); a stack whose
+    largest norm is above 1/16 (large currents) is scaled by 2**-s and the result squared s times. Far cheaper
+    than :func:`scipy.linalg.expm` on a stack, which runs one Padé evaluation per matrix; non-finite or absurd
+    stacks still go to scipy.
+    """
+    norm = float(np.max(np.sum(np.abs(mats), axis=-2))) if mats.size else 0.0
+    squarings = max(0, math.ceil(math.log2(norm / TAYLOR_MAX_NORM))) if norm > TAYLOR_MAX_NORM else 0
+    if not math.isfinite(norm) or squarings > MAX_SQUARINGS:
+        return expm(mats)
+    scaled = mats / 2.0**squarings
+    eye = np.broadcast_to(np.eye(mats.shape[-1]), mats.shape)
+    out = eye + scaled / TAYLOR_ORDER
+    for j in range(TAYLOR_ORDER - 1, 0, -1):  # Horner: I + M(I + M/2(I + M/3(...)))
+        out = eye + (scaled @ out) / j
+    for _ in range(squarings):
+        out = out @ out
+    return out
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
