@@ -3,13 +3,22 @@
 How the shipped default design was made (the exact commands are recorded in the file's provenance)::
 
     mjleg optimize --joint knee  --config lps --motor EC30-4p --swarm 40 --iterations 100 --seed 0 \\
-        --relax gearhead_speed=100 --out optimise-knee-lps.json
+        --bound knee.engagement_angle=0.13:0.6981317007977318 --out optimise-knee-lps.json
     mjleg optimize --joint ankle --config lps --motor EC30-4p --swarm 40 --iterations 100 --seed 0 \\
-        --relax gearhead_speed=100 --out optimise-ankle-lps.json
+        --supply-voltage 21.3 --out optimise-ankle-lps.json
     python examples/make_default_design.py optimise-knee-lps.json optimise-ankle-lps.json
 
-``--relax gearhead_speed=100`` lifts the gearhead input-speed limit, which is not one of the paper's
-constraints (bus voltage, RMS torque ≤ nominal, peak speed ≤ the motor's maximum, peak winding temperature).
+Both use the paper's limit set (bus voltage, RMS torque ≤ nominal, peak speed ≤ the motor's maximum, peak
+winding temperature). Two choices go beyond it, so that the default passes every check a user runs on it:
+
+* the ankle's voltage limit is 21.3 V, not 24 V: without energy transfer the battery feeds the bus through a
+  0.5 V diode and R_s = 0.1 Ω, and at the ankle's peak demand (~20 A) the bus sags to ~21.5 V; a design that
+  needs 22.2 V (the 24 V optimum) saturates its driver there (``DriverSaturationWarning``, gain 1.03). 21.3 V
+  leaves 1 % (at 21.5 V the gain was 0.9994);
+* the knee's engagement angle is at least 0.13 rad (7.4°): on check-lock's segment kinematics the knee's
+  mid-stance minimum is 7.3°, and a lock that engages below it never unloads before swing
+  (``no_swing_torque`` fails; the unconstrained optimum is 6.9°).
+
 The script replays the combined design as ``mjleg replay`` does (embedded gait, 1 ms, default settings) and
 records the energies per stride that the test ``tests/test_default_design.py`` checks replays against.
 """
@@ -28,6 +37,7 @@ from mjleg.electrical.energy import run_electrical
 from mjleg.files import atomic_write_text
 from mjleg.motors import get_motor
 from mjleg.params import DEFAULT_DESIGN_FILE, JointDesign, LegDesign
+from mjleg.search.space import DEFAULT_BOUNDS
 from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
 
@@ -36,11 +46,25 @@ FIELDS = ("config", "motor", "series_stiffness", "reduction", "parallel_stiffnes
 
 
 def command_of(result: dict) -> str:
-    """The ``mjleg optimize`` command line that reproduces ``result``."""
-    pso = result["pso"]
-    relax = " ".join(f"--relax {k}={v:g}" for k, v in sorted(result["relax"].items()))
-    return (f"mjleg optimize --joint {result['joint']} --config {result['config']} --motor {result['motor']} "
-            f"--swarm {pso['swarm_size']} --iterations {pso['iterations']} --seed {result['seed']} {relax}")
+    """The ``mjleg optimize`` command line that reproduces ``result`` (bounds that differ from the default
+    space, the supply voltage and relaxations included)."""
+    pso, joint = result["pso"], result["joint"]
+    default = DEFAULT_BOUNDS[(joint, result["config"])]
+    extra = [f"--bound {joint}.{name}={low!r}:{high!r}"
+             for name, (low, high, _unit) in result["bounds"].items() if tuple(default[name]) != (low, high)]
+    if result["supply_voltage_V"] != 24.0:
+        extra.append(f"--supply-voltage {result['supply_voltage_V']:g}")
+    extra += [f"--relax {k}={v:g}" for k, v in sorted(result["relax"].items())]
+    return " ".join([f"mjleg optimize --joint {joint} --config {result['config']} --motor {result['motor']} "
+                     f"--swarm {pso['swarm_size']} --iterations {pso['iterations']} --seed {result['seed']}",
+                     *extra])
+
+
+def limits_of(result: dict) -> str:
+    """The limit set of ``result`` in words, with its supply voltage and relaxations."""
+    relax = ", ".join(f"{k} x{v:g}" for k, v in sorted(result["relax"].items()))
+    return (f"{result['joint']}: limit set '{result.get('limits', 'paper')}', bus voltage "
+            f"{result['supply_voltage_V']:g} V" + (f", relaxed {relax}" if relax else ""))
 
 
 def toml_table(name: str, unit: JointDesign) -> str:
@@ -84,8 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         f'written_by_mjleg_version = "{__version__}"',
         f'objective = "J = {objective["energy_weight_per_J"]:g}/J * E_elec + '
         f'{objective["power_weight_per_W"]:g}/W * P_peak (10 ms running mean), per joint"',
-        'limits = "bus voltage 24 V, RMS torque <= nominal, peak speed <= max, peak winding temperature '
-        '<= max (gearhead input speed relaxed x100)"',
+        f'limits = "{limits_of(results["knee"])}; {limits_of(results["ankle"])} (paper set: bus voltage, RMS '
+        'torque <= nominal, peak speed <= max, peak winding temperature <= max)"',
         f'gait = "winter2009 (embedded), 75 kg, 1.06 s, cutoff {trace.meta["gait"]["cutoff_hz"]}, '
         f'derivative {trace.meta["gait"]["derivative"]}"',
         f'date = "{datetime.date.today().isoformat()}"',

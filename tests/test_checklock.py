@@ -323,19 +323,19 @@ def test_settings_are_validated(kwargs):
 # ------------------------------------------------------------------------------------------ CLI
 
 
-def test_grounded_contact_agrees_and_a_retuned_knee_passes():
-    """On the segment kinematics (the check-lock default) the contact events agree with the force plate. The
-    default knee's engagement angle (6°) is below the segment knee's mid-stance minimum (7.3°), so its lock
-    never unloads in stance; 8° passes."""
+def test_grounded_contact_agrees_and_the_default_design_passes():
+    """On the segment kinematics (the check-lock default) the contact events agree with the force plate and the
+    default design passes every criterion (its knee engages at 7.4°, above the segment knee's mid-stance
+    minimum of 7.3°); a knee engaging at 6.3°, below that minimum, never unloads in stance."""
     walk = load_stride(kinematics="segments")
     design = default_design()
-    rep = check_lock(design.replace_joint(design.knee.replace(engagement_angle=0.14)), walk, shifts_ms=(),
-                     electrical=False)
+    rep = check_lock(design, walk, shifts_ms=(), electrical=False)
     assert rep.contact_agrees and rep.passed, format_report(rep)
     for name in ("heel contact", "toe-off"):
         assert abs(rep.event(name).offset) <= 1e-3 * CheckLockSettings().contact_tolerance_ms
-    default = check_lock(design, walk, shifts_ms=(), electrical=False)
-    assert default.contact_agrees and _failed(default) == {("knee", "no_swing_torque")}
+    low = check_lock(design.replace_joint(design.knee.replace(engagement_angle=0.11)), walk, shifts_ms=(),
+                     electrical=False)
+    assert low.contact_agrees and _failed(low) == {("knee", "no_swing_torque")}
 
 
 def test_cli_writes_json_and_exits_0_when_the_design_passes(tmp_path, capsys):

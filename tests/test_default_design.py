@@ -83,11 +83,9 @@ def test_replaying_the_default_design_raises_no_overheating_or_saturation_with_t
     assert not [m for m in messages if "without transfer" not in m], messages
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known: the ankle needs 22.2 V, within the paper's 24 V bus limit, but without transfer the battery bus "
-    "sags (0.5 V diode + R_s·i) and the driver saturates by 3 %; the paper's voltage constraint does not see "
-    "the sag (issue 11b closing note)"))
 def test_replaying_the_default_design_raises_no_warning(replay):
+    """Neither supply saturates a driver or overheats a motor: the ankle was optimised against the 21.5 V the
+    battery bus sags to without transfer (diode + R_s at its peak current), not the 24 V battery."""
     *_, caught = replay
     assert not caught, [f"{w.category.__name__}: {w.message}" for w in caught]
 

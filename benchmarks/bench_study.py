@@ -1,0 +1,123 @@
+"""Benchmark of the default study's wall time, and of the thermal step maps that dominated it.
+
+Run:  python benchmarks/bench_study.py [--motor EC30-4p ...] [--compare-limits strict|none] [--json out.json]
+      python benchmarks/bench_study.py --thermal-only
+
+Figures (printed, and written as JSON with --json):
+
+* the wall time of ``mjleg study`` at its defaults (40 × 100, three motors, ``paper`` limits with ``strict``
+  compared, 2 processes) into a temporary folder, the CPU time of this process and its workers, the number of
+  optimisations and the machine's load average before and after (the target is ≤ 10 min on 2 idle cores);
+* the thermal step maps of one real stride (the ankle's i² profile, 1060 samples at 1 ms):
+  :func:`mjleg.electrical.thermal.batched_expm` against :func:`scipy.linalg.expm` on the same stack, the
+  ratio measured in one run, and their largest relative difference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import expm
+
+from mjleg.electrical.energy import run_electrical
+from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, batched_expm
+from mjleg.motors import get_motor
+from mjleg.params import default_design
+from mjleg.search.study import MOTORS, StudySettings, run_study
+from mjleg.sim.gait import default_gait
+from mjleg.sim.rollout import simulate_design
+
+
+def _cpu_s() -> float:
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def bench_thermal(repeats: int = 5) -> dict[str, float]:
+    """Step maps of the default design's ankle stride: Taylor (batched) vs scipy's Padé, same stack."""
+    design = default_design()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate_design(design, default_gait())
+        current = run_electrical(trace, design)["motor"].joint("ankle").current
+    net = ThermalNetwork.from_motor(get_motor(design.ankle.motor), ThermalOptions())
+    q, dt, m = np.asarray(current) ** 2, trace.time[1] - trace.time[0], net.size
+    aug = np.zeros((q.size, m + 1, m + 1))
+    aug[:, :m, :m] = (net.a0[None] + q[:, None, None] * net.a1[None]) * dt
+    aug[:, :m, m] = (net.b0[None] + q[:, None] * net.b1[None]) * dt
+
+    def best_of(f) -> tuple[float, np.ndarray]:
+        times, out = [], None
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = f(aug)
+            times.append(time.perf_counter() - t0)
+        return min(times), out
+
+    t_taylor, taylor = best_of(batched_expm)
+    t_scipy, padé = best_of(expm)
+    return {
+        "samples": int(q.size),
+        "taylor_ms": 1e3 * t_taylor,
+        "scipy_ms": 1e3 * t_scipy,
+        "speedup": t_scipy / t_taylor,
+        "max_rel_difference": float(np.max(np.abs(taylor - padé) / np.maximum(np.abs(padé), 1e-300))),
+    }
+
+
+def bench_study(motors: tuple[str, ...], compare: tuple[str, ...]) -> dict[str, object]:
+    """One default study (40 × 100) into a temporary folder; wall and CPU time."""
+    settings = StudySettings(motors=motors, compare_limits=compare)
+    load0, cpu0, t0 = os.getloadavg()[0], _cpu_s(), time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="mjleg-bench-study-"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_study(default_gait(), settings=settings)
+    wall, cpu = time.perf_counter() - t0, _cpu_s() - cpu0
+    return {
+        "motors": list(motors),
+        "compare_limits": list(compare),
+        "optimisations": result.tasks_run,
+        "workers": settings.workers,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "cpu_per_optimisation_s": cpu / result.tasks_run,
+        "load_average_before_after": [load0, os.getloadavg()[0]],
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--motor", action="append", dest="motors", help=f"motor (repeatable; default {MOTORS})")
+    p.add_argument("--compare-limits", choices=("strict", "none"), default="strict")
+    p.add_argument("--thermal-only", action="store_true", help="only the thermal step-map figure")
+    p.add_argument("--json", type=Path)
+    args = p.parse_args()
+    out: dict[str, object] = {"thermal_step_maps": bench_thermal()}
+    th = out["thermal_step_maps"]
+    print(f"thermal step maps ({th['samples']} samples): batched Taylor {th['taylor_ms']:.2f} ms, scipy "
+          f"expm {th['scipy_ms']:.1f} ms, {th['speedup']:.0f}x; max relative difference "
+          f"{th['max_rel_difference']:.1e}")
+    if not args.thermal_only:
+        motors = tuple(args.motors or MOTORS)
+        compare = () if args.compare_limits == "none" else (args.compare_limits,)
+        st = bench_study(motors, compare)
+        out["study"] = st
+        print(f"study {', '.join(motors)} (compare {compare or 'none'}): {st['optimisations']} "
+              f"optimisations, "
+              f"{st['wall_s'] / 60:.1f} min wall, {st['cpu_s'] / 60:.1f} min CPU on {st['workers']} workers "
+              f"({st['cpu_per_optimisation_s']:.0f} CPU-s per optimisation); load average "
+              f"{st['load_average_before_after'][0]:.1f} -> {st['load_average_before_after'][1]:.1f}")
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
