@@ -255,6 +255,9 @@ def test_commands_leave_nothing_in_the_temp_folder_and_exit_codes_hold(tmp_path)
     assert "NO FEASIBLE DESIGN" in done[1].stdout
     assert sorted(tmpdir.iterdir()) == before == []
     assert not list(work.glob("*.lock")) and not list(work.glob(".*.tmp"))
+    # only what was asked for (and optimize's documented log/checkpoint beside its output): no report.log from
+    # a pyswarms import in the working directory
+    assert {p.name for p in work.iterdir() if not p.name.startswith("r.json")} == {"s.json", "t.npz"}
     assert json.loads((work / "r.json").read_text())["design"]
 
 

@@ -9,6 +9,7 @@ a TOML file, a JSON configuration or any result JSON, so a run can be repeated f
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -17,6 +18,8 @@ import platform
 import textwrap
 import tomllib
 from collections.abc import Mapping
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as distribution_version
 from pathlib import Path
 from typing import Any
 
@@ -427,12 +430,10 @@ def versions() -> dict[str, str]:
         "numpy": numpy.__version__,
         "scipy": scipy.__version__,
     }
-    try:
-        import pyswarms
-
-        out["pyswarms"] = pyswarms.__version__
-    except ImportError:  # pragma: no cover - a core dependency
-        pass
+    # the distribution's metadata, not ``import pyswarms``: its import configures the root logger and
+    # creates ``report.log`` in the user's working directory
+    with contextlib.suppress(PackageNotFoundError):  # pragma: no cover - a core dependency
+        out["pyswarms"] = distribution_version("pyswarms")
     return out
 
 
