@@ -20,6 +20,7 @@ from mjleg.viz import (  # noqa: E402
     record_stride,
 )
 from mjleg.viz.poses import quat_wxyz_to_xyzw  # noqa: E402
+from mjleg.viz.recorder import first_stance, recorded_samples  # noqa: E402
 from rerun.chunk import RrdReader  # noqa: E402 - rerun-sdk 0.41: RrdReader(path).store() -> LazyStore
 
 from mjleg.errors import MjlegError  # noqa: E402
@@ -71,9 +72,24 @@ def _column(store, entity: str, component: str, timeline: str = TIMELINE_TIME):
     return t[order], [values[i] for i in order]
 
 
-def _scalars(store, entity: str) -> tuple[np.ndarray, np.ndarray]:
-    t, v = _column(store, entity, "Scalars:scalars")
-    return t, np.array([row[0] for row in v])
+def _series_keys(store, panel: str) -> list[str]:
+    """The series keys (``<joint or mode>/<name>``) of a panel entity, in instance order."""
+    _, keys = _column_static(store, panel, "series_keys", first=False)
+    return list(keys)
+
+
+def _series(store, group: str, owner: str, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sim_time, values) of series ``owner/name``: an instance of the panel entity ``plots/<group>``."""
+    panel = EntityPaths().group(group)
+    i = _series_keys(store, panel).index(f"{owner}/{name}")
+    t, v = _column(store, panel, "Scalars:scalars")
+    return t, np.array([row[i] for row in v])
+
+
+def _kept(trace) -> np.ndarray:
+    """The frame indices the per-frame data is recorded at (every stride)."""
+    n = trace.time.size
+    return (np.arange(STRIDES)[:, None] * n + recorded_samples(trace)[None, :]).ravel()
 
 
 def test_file_written_atomically_and_nothing_left_behind(recording):
@@ -109,17 +125,16 @@ def test_entities_present(recording):
         f"/{p.contact_state('heel')}",
         f"/{p.contact_state('toe')}",
     }
-    for j in ("knee", "ankle"):
-        expected |= {
-            f"/{p.series('angle', j, 'angle')}",
-            f"/{p.series('torque', j, 'gait')}",
-            f"/{p.series('torque', j, 'delivered')}",
-            f"/{p.series('spring', j, 'series')}",
-            f"/{p.series('spring', j, 'parallel')}",
-            f"/{p.series('motor_torque', j, 'torque')}",
-            f"/{p.series('motor_speed', j, 'speed')}",
-        }
+    expected |= {f"/{p.group(g)}" for g in ("angle", "torque", "spring", "motor_torque", "motor_speed")}
+    expected |= {f"/{p.geom(b, g)}" for b, g in [("thigh", "knee_adapter"), ("shank", "knee_hub"),
+                                                   ("shank", "ankle_adapter"), ("shank", "ankle_hub")]}
     assert expected <= entities, sorted(expected - entities)
+    for j in ("knee", "ankle"):
+        assert {f"{j}/angle", f"{j}/reference"} <= set(_series_keys(store, p.group("angle")))
+        assert {f"{j}/gait", f"{j}/delivered"} <= set(_series_keys(store, p.group("torque")))
+        assert {f"{j}/series", f"{j}/parallel"} <= set(_series_keys(store, p.group("spring")))
+        assert f"{j}/torque" in _series_keys(store, p.group("motor_torque"))
+        assert f"{j}/speed" in _series_keys(store, p.group("motor_speed"))
     timelines = {c.name for c in store.schema().index_columns()}
     assert {TIMELINE_TIME, TIMELINE_FRAME, TIMELINE_PERCENT} <= timelines
 
@@ -139,45 +154,67 @@ def test_electrical_series_present_when_pipeline_ran(recording, replay):
             ("power", "mechanical"),
             ("temperature", "winding"),
         ]:
-            assert f"/{p.series(group, j, name)}" in entities
-    assert f"/{p.series('capacitor_voltage', 'with_transfer', 'capacitor')}" in entities
-    assert f"/{p.series('battery_current', 'with_transfer', 'battery')}" in entities
+            assert f"/{p.group(group)}" in entities
+            assert f"{j}/{name}" in _series_keys(store, p.group(group))
+    assert "with_transfer/capacitor" in _series_keys(store, p.group("capacitor_voltage"))
+    assert "with_transfer/battery" in _series_keys(store, p.group("battery_current"))
     arrays = electrical.arrays()
-    t, current = _scalars(store, p.series("current", "ankle", "current"))
+    _, current = _series(store, "current", "ankle", "current")
     n = arrays["motor/ankle/current"].size
-    np.testing.assert_allclose(current[:n], arrays["motor/ankle/current"], rtol=0, atol=1e-12)
+    kept = recorded_samples(replay[2])
+    np.testing.assert_allclose(current[: kept.size], arrays["motor/ankle/current"][kept], rtol=0, atol=1e-12)
+    assert n == replay[2].time.size
 
 
 def test_frames_and_time_range(recording, replay):
     _, _, trace, _ = replay
     _, store = recording
     n = trace.time.size
+    kept = _kept(trace)
     for body in BODIES:
         t, translation = _column(store, f"/{EntityPaths().body(body)}", "Transform3D:translation")
-        assert len(translation) == n * STRIDES
+        assert len(translation) == kept.size
     t_ns = t.astype("timedelta64[ns]").astype(np.int64)
     assert t_ns[0] == 0
-    expected_last = (STRIDES - 1) * trace.period + trace.time[-1]
+    expected_last = (STRIDES - 1) * trace.period + trace.time[recorded_samples(trace)[-1]]
     assert abs(t_ns[-1] * 1e-9 - expected_last) < 1e-9
     frames, _ = _column(store, f"/{EntityPaths().body('foot')}", "Transform3D:translation", TIMELINE_FRAME)
-    np.testing.assert_array_equal(frames, np.arange(n * STRIDES))
+    np.testing.assert_array_equal(frames, kept)
+    assert kept[-1] < n * STRIDES
     pct, _ = _column(store, f"/{EntityPaths().body('foot')}", "Transform3D:translation", TIMELINE_PERCENT)
     assert pct[0] == 0 and abs(pct[-1] - 1e4 * expected_last / trace.period) <= 1
+
+
+def test_recorded_samples_are_every_4_ms_plus_every_state_change(replay):
+    """Per-frame data is recorded every 4 ms (every 4th 1 ms sample) and at every sample where a lock or
+    contact state changes (so the 3D colours change at the exact sample); 0 s records every sample."""
+    _, _, trace, _ = replay
+    samples = recorded_samples(trace)
+    step = int(round(4e-3 / trace.timestep))
+    assert step >= 2 and set(range(0, trace.time.size, step)) <= set(samples.tolist())
+    for flag in (trace.knee.lock_state, trace.ankle.lock_state, trace.heel_contact, trace.toe_contact):
+        changes = np.flatnonzero(np.asarray(flag) != np.roll(np.asarray(flag), 1))
+        assert set(changes.tolist()) <= set(samples.tolist())
+    assert samples.size < 0.4 * trace.time.size
+    np.testing.assert_array_equal(recorded_samples(trace, 0.0), np.arange(trace.time.size))
 
 
 def test_logged_torques_equal_the_trace(recording, replay):
     _, _, trace, _ = replay
     _, store = recording
     p = EntityPaths()
-    _, delivered = _scalars(store, p.series("torque", "ankle", "delivered"))
-    _, gait = _scalars(store, p.series("torque", "ankle", "gait"))
-    assert delivered.size == trace.time.size * STRIDES
-    assert delivered.max() == trace.ankle.delivered_torque.max()
-    assert delivered.min() == trace.ankle.delivered_torque.min()  # peak plantarflexor (negative) torque
-    assert gait.min() == trace.ankle.gait_torque.min()
-    np.testing.assert_array_equal(delivered, np.tile(trace.ankle.delivered_torque, STRIDES))
-    _, angle = _scalars(store, p.series("angle", "knee", "angle"))
-    np.testing.assert_allclose(angle.max(), np.degrees(trace.knee.angle).max())
+    kept = _kept(trace)
+    _, delivered = _series(store, "torque", "ankle", "delivered")
+    _, gait = _series(store, "torque", "ankle", "gait")
+    assert delivered.size == kept.size
+    np.testing.assert_array_equal(delivered, np.tile(trace.ankle.delivered_torque, STRIDES)[kept])
+    np.testing.assert_array_equal(gait, np.tile(trace.ankle.gait_torque, STRIDES)[kept])
+    # 4 ms sampling keeps the peaks to within the torque's change over 3 ms
+    slope = np.max(np.abs(np.diff(trace.ankle.delivered_torque)))
+    assert delivered.min() - trace.ankle.delivered_torque.min() <= 3 * slope
+    _, angle = _series(store, "angle", "knee", "angle")
+    np.testing.assert_allclose(angle, np.degrees(np.tile(trace.knee.angle, STRIDES))[kept])
+    assert p.plots == "plots"
 
 
 def test_body_poses_follow_the_gait(recording, replay):
@@ -186,8 +223,9 @@ def test_body_poses_follow_the_gait(recording, replay):
     _, translation = _column(store, f"/{EntityPaths().body('thigh')}", "Transform3D:translation")
     _, quat = _column(store, f"/{EntityPaths().body('thigh')}", "Transform3D:quaternion")
     pos = np.array(translation).reshape(-1, 3)  # one Translation3D per row
-    s = gait.sample(trace.time)
-    n = trace.time.size
+    k = recorded_samples(trace)
+    s = gait.sample(trace.time[k])
+    n = k.size
     np.testing.assert_allclose(pos[:n, 0], s.hip_x, atol=1e-6)
     np.testing.assert_allclose(pos[:n, 2], s.hip_y, atol=1e-6)
     np.testing.assert_allclose(pos[n:, 0] - pos[:n, 0], gait.stride_length, atol=1e-6)  # progression
@@ -208,7 +246,7 @@ def test_events_and_state_timeline(recording, replay):
     assert sum(line.startswith("force plate heel contact") for line in lines) == STRIDES
     assert sum(line.startswith("force plate toe-off") for line in lines) == STRIDES
     _, origins = _column(store, f"/{p.ground_reaction}", "Arrows3D:origins")
-    assert len(origins) == STRIDES * trace.time.size
+    assert len(origins) == _kept(trace).size
     assert sum(" lock " in line for line in lines) == STRIDES * len(trace.events)
     _, states = _column(store, f"/{p.lock_state('ankle')}", "StateChange:state")
     names = [row[0] for row in states]
@@ -223,13 +261,17 @@ def test_blueprint_and_metadata(recording):
     assert "EC30_4p" in doc and "winter2009" in doc and rr.__version__ in doc
 
 
-def _column_static(store, entity: str, component: str):
+def _column_static(store, entity: str, component: str, *, first: bool = True):
+    """The static value of ``component`` on ``entity`` (its first instance, or all of them)."""
     entity = "/" + entity.lstrip("/")
     for chunk in store.stream():
         if chunk.entity_path == entity and chunk.is_static:
             rb = chunk.to_record_batch()
-            if component in rb.schema.names:
-                v = rb.column(component).to_pylist()[0]
+            names = [n for n in rb.schema.names if n == component or n.endswith(f":{component}")]
+            if names:
+                v = rb.column(names[0]).to_pylist()[0]
+                if not first:
+                    return None, v
                 return None, v[0] if isinstance(v, list) else v
     raise AssertionError(f"no static {component} on {entity}")
 
@@ -350,14 +392,11 @@ def test_panel_range_leaves_the_legend_corner_free():
 def test_series_of_a_panel_have_distinct_colours_and_the_colour_key_is_recorded(recording):
     path, store = recording
     p = EntityPaths()
-    colours = {}
-    for j in ("knee", "ankle"):
-        for name in ("series", "parallel", "limit"):
-            entity = f"/{p.series('spring', j, name)}"
-            if entity in set(store.schema().entity_paths()):
-                _, c = _column(store, entity, "SeriesLines:colors")
-                colours[entity] = c[0] if not isinstance(c[0], list) else c[0][0]
-    assert len(colours) >= 4 and len(set(colours.values())) == len(colours)
+    _, colours = _column_static(store, p.group("spring"), "SeriesLines:colors", first=False)
+    _, names = _column_static(store, p.group("spring"), "SeriesLines:names", first=False)
+    assert len(colours) == len(names) == len(_series_keys(store, p.group("spring"))) >= 4
+    assert len(set(colours)) == len(colours)
+    assert all(n.split()[0] in ("knee", "ankle") for n in names)  # joint first in every legend entry
     _, key = _column_static(store, f"/{p.legend}", "TextDocument:text")
     assert "locked" in key and "armed" in key and "joint axes" in key
     _, meta = _column_static(store, f"/{p.meta}", "TextDocument:text")
@@ -402,3 +441,54 @@ def test_check_lock_recording_has_verdict_criteria_markers_and_each_event_once(r
     seconds = t.astype("timedelta64[ns]").astype(np.int64) * 1e-9
     np.testing.assert_allclose(sorted(seconds)[: len(data_events)], sorted(e.data for e in data_events),
                                atol=report.trace.timestep)
+
+
+def test_recording_opens_on_the_first_stance_with_a_tracking_camera_and_few_chunks(recording, replay):
+    """Read back from the .rrd: the time panel's selection is the first stance phase (heel contact to
+    MuJoCo toe-off), the 3D camera tracks the follow point (which advances one stride length per stride),
+    and the recording is a few small chunks (one entity per plot panel, 4 ms sampling): what the 0.41
+    viewer loads in its first frames."""
+    _, gait, trace, _ = replay
+    path, store = recording
+    bp = _blueprint_components(path)
+    selection = bp["/time_panel"]["TimePanelBlueprint:time_selection"]
+    start, end = first_stance(trace)
+    assert selection == {"min": 0, "max": int(round(end * 1e9))} and start == 0.0
+    toe = np.asarray(trace.toe_contact, bool)
+    assert toe[int(round(end / trace.timestep)) - 1] and not toe[int(round(end / trace.timestep))]
+    key = "EyeControls3D:tracking_entity"
+    tracked = [v[key] for v in bp.values() if key in v]
+    p = EntityPaths()
+    assert [t.strip("/") for t in tracked] == [p.follow]
+    t, follow = _column(store, p.follow, "Transform3D:translation")
+    x = np.array(follow).reshape(-1, 3)[:, 0]
+    seconds = t.astype("timedelta64[ns]").astype(np.int64) * 1e-9
+    speed = gait.stride_length / trace.period  # translations are float32
+    np.testing.assert_allclose(np.diff(x) / np.diff(seconds), speed, rtol=1e-3)
+    chunks = list(store.stream())
+    uncompressed = sum(c.to_record_batch().nbytes for c in chunks)
+    assert len(chunks) <= 90 and uncompressed < 3e6, (len(chunks), uncompressed)
+    # the blueprint is sent after the data, as the active blueprint
+    assert len(RrdReader(path).blueprints()) == 1
+
+
+def test_joint_connectors_close_the_gaps_between_the_segments():
+    """The socket's adapter reaches from the socket down into the knee hub, the knee hub reaches the knee
+    housing, and the ankle adapter reaches from the ankle housing into the ankle hub, which reaches the foot
+    shell (straight leg, heights along the segments' z axes)."""
+    from mjleg.viz.scene import joint_connectors
+
+    from mjleg.sim.model import LegGeometry, segment_meshes
+
+    g = LegGeometry()
+    seg, con = segment_meshes(g), joint_connectors(g)
+    zmin = lambda m: float(m.bounds[0, 2])  # noqa: E731
+    zmax = lambda m: float(m.bounds[1, 2])  # noqa: E731
+    knee = -g.thigh_length  # thigh frame; the shank frame starts at the knee
+    assert zmax(con["thigh", "knee_adapter"]) >= zmin(seg["socket"])
+    assert zmin(con["thigh", "knee_adapter"]) <= knee + zmax(con["shank", "knee_hub"])
+    assert zmin(con["shank", "knee_hub"]) <= zmax(seg["knee_housing"])
+    assert zmax(con["shank", "ankle_adapter"]) >= zmin(seg["ankle_housing"])
+    ankle_hub = con["shank", "ankle_hub"]
+    assert zmin(con["shank", "ankle_adapter"]) <= zmax(ankle_hub)
+    assert zmin(ankle_hub) + g.shank_length <= zmax(seg["foot_shell"])  # foot frame at the ankle

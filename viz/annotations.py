@@ -43,7 +43,7 @@ CONTACT_COLORS = {True: (30, 170, 60, 255), False: (170, 170, 170, 120)}
 _AXIS_COLOR = (20, 20, 20, 255)
 _MARKER_COLOR = (0, 0, 0, 255)
 #: Height of the point the 3D camera follows [m] (about knee height, the middle of the leg).
-FOLLOW_HEIGHT = 0.55
+FOLLOW_HEIGHT = 0.48
 
 _LOCK_MEANING = {
     "FREE": "free: the parallel spring is disengaged",
@@ -126,13 +126,13 @@ def send_follow_point(
     """The point the 3D camera tracks: the hip's mean forward progression (a steady ``stride_length`` per
     ``period``, so the camera glides instead of bobbing with the hip), at :data:`FOLLOW_HEIGHT`."""
     x0 = float(np.mean(hip[:, 0] - stride_length * recorder.time / period))
-    x = x0 + stride_length * recorder.time / period
+    x = x0 + stride_length * recorder.time[recorder.kept] / period
     translation = np.stack([x, np.zeros_like(x), np.full_like(x, FOLLOW_HEIGHT)], axis=1)
     path = recorder.paths.follow
     # An invisible box the size of the leg: the camera frames what it tracks by the tracked entity's bounds.
     recorder.log_static(
         path,
-        rr.Boxes3D(half_sizes=[[0.5, 0.2, 0.55]], colors=[(0, 0, 0, 0)], fill_mode="solid"),
+        rr.Boxes3D(half_sizes=[[0.32, 0.12, 0.48]], colors=[(0, 0, 0, 0)], fill_mode="solid"),
     )
     recorder.send(path, rr.Transform3D.columns(translation=translation))
 
@@ -154,12 +154,11 @@ def send_markers(recorder: StrideRecorder, trace: StrideTrace, markers: Sequence
         rr.StateConfiguration(values=sorted(set(labels)), labels=sorted(set(labels))),
     )
     recorder.send(p.markers, rr.StateChange.columns(state=labels), frames=frames)
-    for j in JOINTS:
-        angle = np.degrees(trace.joint(j).angle)
-        path = p.series("angle", j, "markers")
-        recorder.log_static(path, rr.SeriesPoints(names=["gait-data events"], colors=[_MARKER_COLOR],
-                                                  markers=["cross"], marker_sizes=[6.0]))
-        recorder.send(path, rr.Scalars.columns(scalars=angle[frames % n]), frames=frames)
+    angles = np.column_stack([np.degrees(trace.joint(j).angle)[frames % n] for j in JOINTS])
+    recorder.log_static(p.angle_markers, rr.SeriesPoints(
+        names=[f"{j}: gait-data event" for j in JOINTS], colors=[_MARKER_COLOR] * len(JOINTS),
+        markers=["cross"] * len(JOINTS), marker_sizes=[6.0] * len(JOINTS)))
+    recorder.send(p.angle_markers, rr.Scalars.columns(scalars=angles), frames=frames)
 
 
 def metadata_markdown(

@@ -29,9 +29,11 @@ def send_ground_reaction(
     the inverse dynamics applies it at), 1 mm per newton; nothing in swing."""
     if gait.ground is None:
         return
+    k = recorder.kept
     force, cop = gait.ground.sample(trace.time)
-    force, cop = np.tile(force, (strides, 1)), np.tile(cop, (strides, 1))
+    force, cop = np.tile(force, (strides, 1))[k], np.tile(cop, (strides, 1))[k]
     foot_pos, foot_quat = poses.body("foot")
+    foot_pos, foot_quat = foot_pos[k], foot_quat[k]
     x, y, z, w = (foot_quat[:, i] for i in range(4))
     # Foot-frame x and z axes in the world (rotation matrix columns of the unit quaternion).
     ex = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])

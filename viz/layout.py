@@ -4,7 +4,8 @@ the state timeline, the event log and the metadata document with the colour key 
 
 The recording opens **paused** at the start of its ``sim_time`` timeline, the first recorded heel contact
 (0 % of the stride): the 0.41 blueprint sets the play state (``TimePanel(play_state=...)``) but has no
-initial time cursor, and the viewer then places the cursor at the start of the timeline. Every time-series
+initial time cursor, and the paused viewer places the cursor at the first time logged on the timeline. The
+time panel's selection marks the first stance phase (heel contact to toe-off). Every time-series
 panel has its y-range set to its data (:func:`panel_range`) with room left for the legend below the curves.
 """
 
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import rerun.blueprint as rrb
+from rerun.blueprint.components import AbsoluteTimeRange
 
 from .paths import TIMELINE_TIME, EntityPaths
 
@@ -52,7 +54,7 @@ def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[
     The range is the data's with ``margin`` of its span on each side. The 0.41 viewer draws a panel's legend
     in its left-bottom corner (:data:`LEGEND_CORNER`; a ``PlotLegend`` per view would move it, but adds a
     blueprint chunk per panel, and a larger blueprint makes the viewer slower to open the file). The legend
-    takes about 0.08 of the height per series and 0.3 of the width; when a curve crosses that corner, the
+    takes about 0.08 of the height per series and half of the width; when a curve crosses that corner, the
     bottom of the range is lowered so the legend sits under the data.
 
     Returns:
@@ -70,7 +72,7 @@ def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[
     lo, hi = lo - margin * span, hi + margin * span
     legend_h = min(0.08 * len(values) + 0.04, 0.5)
     m = values[0].size
-    cols = slice(0, max(1, int(0.3 * m)))
+    cols = slice(0, max(1, int(0.5 * m)))
     band = (lo, lo + legend_h * (hi - lo))
     crossed = any(np.any((v[cols] >= band[0]) & (v[cols] <= band[1])) for v in values if v.size == m)
     if crossed:
@@ -85,6 +87,8 @@ def default_blueprint(
     hip_start: tuple[float, float, float],
     other_arrays: bool = False,
     check_document: bool = False,
+    track: bool = True,
+    stance: tuple[float, float] | None = None,
 ) -> rrb.Blueprint:
     """Blueprint sent with the recording as its default layout.
 
@@ -95,6 +99,8 @@ def default_blueprint(
         other_arrays: add a panel for the plugin-pipeline arrays outside every plot group.
         check_document: the recording carries a check result (:attr:`EntityPaths.check`); its tab is shown
             first.
+        track: the 3D camera tracks :attr:`EntityPaths.follow` (the recorder sends it).
+        stance: (start, end) of the first stance phase on ``sim_time`` [s]: the time panel's selection.
 
     Returns:
         The blueprint: left the 3D view above a tab of check result / state timeline /
@@ -107,13 +113,14 @@ def default_blueprint(
         name="Leg (3D), side view from the right; colour key: Recording metadata tab",
         background=[245, 245, 248, 255],
         line_grid=rrb.LineGrid3D(visible=False),
-        # Side view from the subject's right (−y), slightly from the front and above so the joint axes show,
-        # framing the first stride's stance. A blueprint camera that tracks an entity made the 0.41 viewer
-        # fail to load the file (see docs/viz.md), so the camera does not follow later strides.
+        # Side view from the subject's right (−y), slightly from the front and above so the joint axes show.
+        # The camera tracks ``paths.follow`` (the hip's steady forward progression at knee height), so it
+        # follows the leg over every stride.
         eye_controls=rrb.EyeControls3D(
-            position=[hx + 0.75, -1.25, 0.75],
-            look_target=[hx + 0.3, 0.0, 0.45],
+            position=[hx + 0.45, -0.9, 0.66],
+            look_target=[hx + 0.1, 0.0, 0.45],
             eye_up=[0.0, 0.0, 1.0],
+            tracking_entity=paths.follow if track else None,
         ),
     )
 
@@ -144,7 +151,14 @@ def default_blueprint(
     right = rrb.Tabs(*tabs, active_tab=0, name="Time series")
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
-        rrb.TimePanel(timeline=TIMELINE_TIME, state="collapsed", play_state=OPENING_PLAY_STATE),
+        rrb.TimePanel(
+            timeline=TIMELINE_TIME,
+            state="collapsed",
+            play_state=OPENING_PLAY_STATE,
+            time_selection=None if stance is None else AbsoluteTimeRange(
+                min=int(round(stance[0] * 1e9)), max=int(round(stance[1] * 1e9))
+            ),
+        ),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         auto_views=False,

@@ -27,16 +27,19 @@ PALETTE: tuple[tuple[int, int, int, int], ...] = (
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Series:
-    """One scalar series: entity path, legend label, colour and one stride of values."""
+    """One scalar series of a panel: its key (``<joint or mode>/<name>``, an instance of the panel entity),
+    the panel entity it belongs to, legend label, colour and one stride of values."""
 
-    path: str
+    key: str
+    origin: str
     label: str
     color: tuple[int, int, int, int]
     values: np.ndarray
 
 
 class SeriesBook:
-    """Collects series into panels (``plots/<group>/<joint>`` for per-joint groups, else ``plots/<group>``).
+    """Collects series into panels (``plots/<group>/<joint>`` for per-joint groups, else ``plots/<group>``);
+    each panel is one entity whose series are its instances, in the order added.
 
     Args:
         paths: the recording's entity paths.
@@ -52,28 +55,34 @@ class SeriesBook:
         """Add series ``name`` of ``owner`` (a joint or a supply mode) to plot group ``group``.
 
         Returns:
-            The series, or ``None`` when that entity path is already taken (the first one is kept).
+            The series, or ``None`` when that panel already has a series of that key (the first is kept).
         """
-        path = self.paths.series(group, owner, name)
-        if any(s.path == path for s in self.series):
-            return None
         g = plot_group(group)
         origin = f"{self.paths.group(group)}/{owner}" if g.per_joint else self.paths.group(group)
+        key = f"{owner}/{name}"
         members = self._panels.setdefault(origin, [])
+        if any(s.key == key for s in members):
+            return None
         color = PALETTE[len(members) % len(PALETTE)]
         title = f"{owner.capitalize()} {g.title}" if g.per_joint else g.title
         self._titles[origin] = (title, g.tab)
-        series = Series(path=path, label=label, color=color, values=np.asarray(values, dtype=float))
+        series = Series(key=key, origin=origin, label=label, color=color,
+                        values=np.asarray(values, dtype=float))
         members.append(series)
         self.series.append(series)
         return series
 
     def groups(self) -> set[str]:
         """Plot-group keys that hold at least one series."""
-        return {s.path.split("/")[1] for s in self.series}
+        return {s.origin.split("/")[1] for s in self.series}
 
-    def panels(self) -> list[Panel]:
-        """The panels in plot-group order (knee before ankle), each with its data's y-range."""
+    def by_panel(self) -> dict[str, list[Series]]:
+        """The series of each panel entity, in the order added."""
+        return {origin: list(members) for origin, members in self._panels.items()}
+
+    def panels(self, *, strides: int = 1) -> list[Panel]:
+        """The panels in plot-group order (knee before ankle), each with its data's y-range (the data laid
+        end to end ``strides`` times, as plotted, so the legend corner is judged on what is drawn)."""
         order = {g.key: i for i, g in enumerate(PLOT_GROUPS)}
 
         def key(origin: str) -> tuple[int, int]:
@@ -84,7 +93,7 @@ class SeriesBook:
         out = []
         for origin in sorted(self._panels, key=key):
             members = self._panels[origin]
-            y_range, corner = panel_range([s.values for s in members])
+            y_range, corner = panel_range([np.tile(s.values, strides) for s in members])
             title, tab = self._titles[origin]
             out.append(Panel(origin=origin, title=title, tab=tab, y_range=y_range, legend_corner=corner))
         return out

@@ -39,7 +39,8 @@ class EntityPaths:
         contacts: heel and toe contact points (colour = contact on/off).
         ground_reaction: the measured ground reaction force, an arrow from the centre of pressure on the foot.
         springs: parent of the schematic parallel springs (colour = lock state).
-        plots: parent of the time series, ``<plots>/<group>/<joint or mode>/<series>``.
+        plots: parent of the time series: one entity per panel, ``<plots>/<group>``, whose instances are
+            its series (keys ``<joint or mode>/<series>`` in the entity's static ``series_keys``).
         pipeline: parent of plugin-pipeline arrays not in a plot group, ``<pipeline>/<stage>/<...>``.
         state: parent of the state timelines (lock state per joint, heel/toe contact).
         events: text log of contact and lock events.
@@ -80,9 +81,10 @@ class EntityPaths:
     def group(self, group: str) -> str:
         return f"{self.plots}/{group}"
 
-    def series(self, group: str, owner: str, name: str) -> str:
-        """Time series ``name`` of ``owner`` (a joint, or a supply mode) in plot group ``group``."""
-        return f"{self.plots}/{group}/{owner}/{name}"
+    @property
+    def angle_markers(self) -> str:
+        """Points on the joint-angle panel at external time markers (one instance per joint)."""
+        return f"{self.group('angle')}/gait_data_events"
 
     def lock_state(self, joint: str) -> str:
         return f"{self.state}/{joint}_lock"

@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 import os
 import uuid
 from collections.abc import Mapping, Sequence
@@ -35,7 +34,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
@@ -47,18 +45,17 @@ from mjleg.motors import get_motor
 from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
 from mjleg.sim.kinematics import leg_geometry
-from mjleg.sim.lock import LockState
-from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model, segment_meshes
+from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model
 from mjleg.sim.trace import StrideTrace
 
 from .annotations import (
-    CONTACT_COLORS,
-    LOCK_COLORS,
     colour_key_markdown,
     metadata_markdown,
+    send_follow_point,
     send_joint_axes,
     send_markers,
 )
+from .events import change_frames, edges, send_events, send_notes
 from .forces import send_ground_reaction
 from .layout import default_blueprint
 from .panels import SeriesBook
@@ -69,23 +66,35 @@ from .paths import (
     TIMELINE_TIME,
     EntityPaths,
 )
-from .poses import LegPoses, leg_poses, quat_wxyz_to_xyzw
+from .poses import leg_poses
+from .scene import (
+    log_floor,
+    log_geometry,
+    log_joint_connectors,
+    send_bodies,
+    send_contacts,
+    send_springs,
+)
 
-__all__ = ["RERUN_VERSION", "RecordingError", "StrideRecorder", "record_stride", "pipeline_arrays"]
+__all__ = [
+    "RECORDED_SAMPLE_PERIOD",
+    "RERUN_VERSION",
+    "RecordingError",
+    "StrideRecorder",
+    "pipeline_arrays",
+    "first_stance",
+    "record_stride",
+    "recorded_samples",
+]
 
 log = logging.getLogger(__name__)
 
+#: Default period of the recorded per-frame data [s] (:func:`recorded_samples`): 4 ms keeps a 2-stride
+#: recording small enough for the viewer to load in its first frames; events keep their exact samples.
+RECORDED_SAMPLE_PERIOD = 4e-3
+
 #: Version of the Rerun SDK the recording is written with.
 RERUN_VERSION: str = rr.__version__
-
-_MJ_MESH, _MJ_BOX, _MJ_CAPSULE = (
-    int(mujoco.mjtGeom.mjGEOM_MESH),
-    int(mujoco.mjtGeom.mjGEOM_BOX),
-    int(mujoco.mjtGeom.mjGEOM_CAPSULE),
-)
-
-_CONTACT_COLORS = CONTACT_COLORS
-
 
 class RecordingError(MjlegError, OSError):
     """The recording could not be written (the message names the path)."""
@@ -103,9 +112,9 @@ class _Columns:
 class StrideRecorder:
     """Buffers a recording and writes it on :meth:`close` (context manager).
 
-    Static data (:meth:`log_static`) and per-frame columns (:meth:`send`, :meth:`send_scalars`) are kept in
+    Static data (:meth:`log_static`) and per-frame columns (:meth:`send`, :meth:`send_series`) are kept in
     memory; :meth:`close` opens the sinks (a temporary ``.rrd`` next to ``path``, plus an optional live
-    viewer), sends the blueprint, the static data, one ``send_columns`` per entity, and renames the file
+    viewer), sends the static data, one ``send_columns`` per entity, then the blueprint, and renames the file
     into place.
     Leaving the ``with`` block through an exception discards the temporary file.
 
@@ -118,6 +127,7 @@ class StrideRecorder:
         recording_name: name shown in the viewer.
         spawn: also spawn a local Rerun viewer and stream to it (needs a display).
         connect: also stream to a running viewer at this gRPC URL (``rerun+http://host:port/proxy``).
+        kept: the frames per-frame data is recorded at by default (:attr:`kept`, sorted); default every frame.
 
     Raises:
         RecordingError: ``path`` is a folder, or both ``spawn`` and ``connect`` are given.
@@ -134,6 +144,7 @@ class StrideRecorder:
         recording_name: str | None = None,
         spawn: bool = False,
         connect: str | None = None,
+        kept: np.ndarray | None = None,
     ) -> None:
         self.path = Path(path)
         if self.path.is_dir():
@@ -143,6 +154,10 @@ class StrideRecorder:
         self.paths = paths or EntityPaths()
         self.time = np.asarray(time, dtype=float)
         self.period = float(period)
+        self.kept = (np.arange(self.time.size) if kept is None
+                     else np.unique(np.asarray(kept, dtype=np.int64)))
+        if self.kept.size and (self.kept[0] < 0 or self.kept[-1] >= self.time.size):
+            raise ValueError(f"{self.path}: recorded frames must be in [0, {self.time.size})")
         self.application_id = application_id
         self.recording_name = recording_name
         self.spawn = spawn
@@ -169,31 +184,47 @@ class StrideRecorder:
 
         Args:
             path: entity path.
-            columns: a ``ComponentColumnList`` (e.g. ``rr.Transform3D.columns(...)``) with one row per frame.
-            frames: frame index of each row; ``None`` means every frame in order.
+            columns: a ``ComponentColumnList`` (e.g. ``rr.Transform3D.columns(...)``) with one row per frame
+                of ``frames``.
+            frames: frame index of each row; ``None`` means the recorded frames (:attr:`kept`) in order.
         """
-        idx = np.arange(self.frames) if frames is None else np.asarray(frames, dtype=np.int64)
+        idx = self.kept if frames is None else np.asarray(frames, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= self.frames):
             raise ValueError(
                 f"{path}: frame indices must be in [0, {self.frames}), got [{idx.min()}, {idx.max()}]"
             )
         self._columns.append(_Columns(path, idx, columns))
 
-    def send_scalars(
-        self, path: str, values: np.ndarray, *, name: str, color: tuple[int, int, int, int] | None = None
+    def send_series(
+        self,
+        path: str,
+        values: np.ndarray,
+        *,
+        names: Sequence[str],
+        colors: Sequence[tuple[int, int, int, int]] | None = None,
+        keys: Sequence[str] | None = None,
     ) -> None:
-        """Buffer a scalar series with one value per frame and its line style.
+        """Buffer the scalar series of one plot panel as one entity: ``values`` ``(frames, k)`` (or
+        ``(frames,)`` for one series), one value per frame and series, of which the recorded frames
+        (:attr:`kept`) are sent, one instance per series.
 
-        The style is sent in the same columns as the values (one chunk per series instead of a static chunk
-        plus a temporal one: fewer chunks load faster in the viewer).
+        The line style (``names``, ``colors``) and the series ``keys`` (``AnyValues`` ``series_keys``, to find
+        a series by name when reading the file back) are one static chunk: one entity per panel instead of
+        one per series keeps the recording to a few chunks, which the viewer loads in its first frames.
         """
         values = np.asarray(values, dtype=float)
-        if values.shape != (self.frames,):
-            raise ValueError(f"{path}: expected {self.frames} values, got shape {values.shape}")
-        style: dict[str, Any] = {"names": [name] * self.frames}
-        if color is not None:
-            style["colors"] = np.tile(np.asarray(color, np.uint8), (self.frames, 1))
-        self.send(path, [*rr.Scalars.columns(scalars=values), *rr.SeriesLines.columns(**style)])
+        if values.ndim == 1:
+            values = values[:, None]
+        if values.shape != (self.frames, len(names)):
+            raise ValueError(f"{path}: expected {(self.frames, len(names))} values, got {values.shape}")
+        style: dict[str, Any] = {"names": list(names)}
+        if colors is not None:
+            style["colors"] = np.asarray(colors, np.uint8)
+        static: list[Any] = [rr.SeriesLines(**style)]
+        if keys is not None:
+            static.append(rr.AnyValues(series_keys=list(keys)))
+        self.log_static(path, *static)
+        self.send(path, rr.Scalars.columns(scalars=values[self.kept]))
 
     def property(self, name: str, **values: Any) -> None:
         """Add a recording property (shown in the viewer's recording info; JSON-able scalars or strings)."""
@@ -244,7 +275,7 @@ class StrideRecorder:
                 sinks.append(rr.GrpcSink())
             elif self.connect:
                 sinks.append(rr.GrpcSink(self.connect))
-            rec.set_sinks(*sinks, default_blueprint=self.blueprint)
+            rec.set_sinks(*sinks)
             if self.recording_name:
                 rec.send_recording_name(self.recording_name)
             for name, values in self.properties.items():
@@ -253,6 +284,11 @@ class StrideRecorder:
                 rec.log(path, *archetypes, static=True, strict=True)
             for c in self._columns:
                 rec.send_columns(c.path, indexes=self._indexes(c.frames), columns=c.columns, strict=True)
+            if self.blueprint is not None:
+                # After the data, as the active (and default) blueprint: the 0.41 viewer opening the file
+                # showed the data in its first frames more often so than with a default blueprint sent
+                # first (docs/viz.md, "Headless screenshots").
+                rec.send_blueprint(self.blueprint, make_active=True, make_default=True)
             rec.flush()
             rec.disconnect()
             replace_atomically(tmp, self.path)
@@ -319,127 +355,25 @@ def pipeline_arrays(electrical: Any) -> dict[str, np.ndarray]:
     return out
 
 
-def _geom_user_transform(model: Any, g: int) -> tuple[np.ndarray, np.ndarray]:
-    """Position and (w,x,y,z) quaternion of mesh geom ``g`` as written in the MJCF (compiled pose without
-    MuJoCo's re-centring of the mesh on its inertial frame), so the original trimesh vertices can be used."""
-    gq = np.asarray(model.geom_quat[g], float)
-    gp = np.asarray(model.geom_pos[g], float)
-    mid = int(model.geom_dataid[g])
-    mq = np.asarray(model.mesh_quat[mid], float)
-    mp = np.asarray(model.mesh_pos[mid], float)
-    q_inv = np.zeros(4)
-    mujoco.mju_negQuat(q_inv, mq)
-    q = np.zeros(4)
-    mujoco.mju_mulQuat(q, gq, q_inv)
-    r = np.zeros(9)
-    mujoco.mju_quat2Mat(r, q)
-    return gp - r.reshape(3, 3) @ mp, q
+def recorded_samples(trace: StrideTrace, sample_period: float = RECORDED_SAMPLE_PERIOD) -> np.ndarray:
+    """Sample indices of one stride that per-frame data is recorded at: every k-th sample,
+    k = max(1, round(sample_period / trace.timestep)) (every sample for ``sample_period`` = 0), and every
+    sample where a joint's lock state or the heel or toe contact changes, so the 3D scene changes colour at
+    the exact sample. Sorted, unique, starting at 0."""
+    n = trace.time.size
+    step = max(1, int(round(sample_period / trace.timestep))) if sample_period > 0 else 1
+    changes = [change_frames(np.r_[np.asarray(c)[-1:], np.asarray(c)])[1:] - 1 for c in (
+        *(trace.joint(j).lock_state for j in JOINTS), trace.heel_contact, trace.toe_contact)]
+    return np.unique(np.concatenate([np.arange(0, n, step), *changes]).astype(np.int64))
 
 
-def _rgba(model: Any, g: int) -> tuple[int, int, int, int]:
-    return tuple(int(round(255 * c)) for c in model.geom_rgba[g])  # type: ignore[return-value]
-
-
-def _log_geometry(recorder: StrideRecorder, leg_model: LegModel, geometry: LegGeometry) -> None:
-    """Static geometry of every visual geom (group 1) in its body frame."""
-    m = leg_model.model
-    p = recorder.paths
-    prefix = leg_model.prefix[0]
-    meshes = segment_meshes(geometry)
-    for g in range(m.ngeom):
-        body = int(m.geom_bodyid[g])
-        if body == 0 or int(m.geom_group[g]) != 1:
-            continue
-        bname = m.body(body).name.removeprefix(prefix)
-        gname = m.geom(g).name.removeprefix(prefix)
-        path = p.geom(bname, gname)
-        gtype = int(m.geom_type[g])
-        rgba = _rgba(m, g)
-        if gtype == _MJ_MESH:
-            mesh_name = m.mesh(int(m.geom_dataid[g])).name.removeprefix(prefix)
-            tm = meshes[mesh_name]
-            pos, quat = _geom_user_transform(m, g)
-            recorder.log_static(
-                path,
-                rr.Transform3D(translation=pos, quaternion=quat_wxyz_to_xyzw(quat)),
-                rr.Mesh3D(
-                    vertex_positions=np.asarray(tm.vertices, np.float32),
-                    triangle_indices=np.asarray(tm.faces, np.uint32),
-                    vertex_normals=np.asarray(tm.vertex_normals, np.float32),
-                    albedo_factor=rgba,
-                ),
-            )
-        elif gtype == _MJ_BOX:
-            recorder.log_static(
-                path,
-                rr.Transform3D(translation=m.geom_pos[g], quaternion=quat_wxyz_to_xyzw(m.geom_quat[g])),
-                rr.Boxes3D(half_sizes=[m.geom_size[g]], colors=[rgba], fill_mode="solid"),
-            )
-        elif gtype == _MJ_CAPSULE:
-            radius, half = float(m.geom_size[g][0]), float(m.geom_size[g][1])
-            # MuJoCo capsules are centred on the geom frame along its z axis; Rerun's start at the origin.
-            recorder.log_static(
-                path,
-                rr.Transform3D(translation=m.geom_pos[g], quaternion=quat_wxyz_to_xyzw(m.geom_quat[g])),
-                rr.Capsules3D(lengths=[2 * half], radii=[radius], translations=[[0, 0, -half]]),
-            )
-        else:
-            log.debug("geom %s of type %s not drawn", gname, mujoco.mjtGeom(gtype).name)
-
-
-def _change_frames(codes: np.ndarray) -> np.ndarray:
-    """Frames where ``codes`` differs from the previous frame (frame 0 always included)."""
-    codes = np.asarray(codes)
-    if codes.size == 0:
-        return np.zeros(0, np.int64)
-    return np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
-
-
-def _edges(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rising and falling edges of a periodic boolean series (indices where the new value starts)."""
-    f = np.asarray(flag, bool)
-    prev = np.roll(f, 1)
-    return np.flatnonzero(f & ~prev), np.flatnonzero(~f & prev)
-
-
-def _zigzag(ends: np.ndarray, *, coils: int = 6, width: float = 0.012) -> np.ndarray:
-    """Zig-zag spring polylines between ``ends[:, 0]`` and ``ends[:, 1]`` (``(m, 2, 3)``), shape
-    ``(m, 2 coils + 3, 3)``, wiggling in the sagittal (x–z) plane."""
-    a, b = ends[:, 0], ends[:, 1]
-    axis = b - a
-    length = np.linalg.norm(axis, axis=1, keepdims=True)
-    e = axis / np.maximum(length, 1e-9)
-    normal = np.cross(e, np.array([0.0, 1.0, 0.0]))
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
-    k = 2 * coils + 3
-    s = np.linspace(0.0, 1.0, k)
-    wiggle = np.zeros(k)
-    wiggle[2:-2] = np.where(np.arange(k - 4) % 2 == 0, 1.0, -1.0)
-    return a[:, None] + s[None, :, None] * axis[:, None] + width * wiggle[None, :, None] * normal[:, None]
-
-
-def _floor(
-    recorder: StrideRecorder, x_range: tuple[float, float], *, half_width: float = 0.4, spacing: float = 0.25
-) -> None:
-    x0, x1 = x_range
-    y0, y1 = -half_width, half_width
-    verts = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]], np.float32)
-    recorder.log_static(
-        recorder.paths.floor,
-        rr.Mesh3D(
-            vertex_positions=verts,
-            triangle_indices=[[0, 1, 2], [0, 2, 3]],
-            vertex_normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
-            albedo_factor=(205, 205, 210, 255),
-        ),
-    )
-    xs = np.arange(math.floor(x0 / spacing) * spacing, x1 + 1e-9, spacing)
-    ys = np.arange(math.ceil(y0 / spacing) * spacing, y1 + 1e-9, spacing)
-    lines = [[[x, y0, 1e-4], [x, y1, 1e-4]] for x in xs if x0 <= x <= x1]
-    lines += [[[x0, y, 1e-4], [x1, y, 1e-4]] for y in ys]
-    recorder.log_static(
-        f"{recorder.paths.floor}/grid", rr.LineStrips3D(lines, colors=[(165, 165, 172, 255)], radii=[0.0015])
-    )
+def first_stance(trace: StrideTrace) -> tuple[float, float]:
+    """(start, end) of the first recorded stance phase on ``sim_time`` [s]: from the first sample (the heel
+    contact the stride starts at) to the first toe-off (falling edge of the toe contact); the whole stride
+    when the toe never leaves the floor."""
+    _, toe_off = edges(trace.toe_contact)
+    end = float(trace.time[int(toe_off[0])]) if toe_off.size else float(trace.time[-1])
+    return float(trace.time[0]), end
 
 
 def record_stride(
@@ -459,6 +393,7 @@ def record_stride(
     markers: Sequence[Any] = (),
     title: str = "mjleg stride replay",
     check_markdown: str | None = None,
+    sample_period: float = RECORDED_SAMPLE_PERIOD,
 ) -> Path:
     """Write a Rerun recording of ``trace`` repeated ``strides`` times to ``path`` (no viewer needed).
 
@@ -489,6 +424,10 @@ def record_stride(
             each joint-angle panel per stride.
         title: title of the metadata document and of the recording.
         check_markdown: a check's verdict and criteria (markdown), shown in its own tab, opened first.
+        sample_period: period of the recorded per-frame data [s] (3D poses, time series): every k-th sample
+            of the trace, k = round(sample_period / timestep) >= 1, plus every sample where a lock or contact
+            state changes (:func:`recorded_samples`); 0 records every sample. Events, notes and state
+            timelines are always at their exact samples.
 
     Returns:
         The path written.
@@ -496,10 +435,12 @@ def record_stride(
     Raises:
         RecordingError: the file cannot be written (the message names the path), or spawn and connect are
             both set.
-        ValueError: ``strides`` < 1 or the electrical arrays do not match the trace.
+        ValueError: ``strides`` < 1, ``sample_period`` < 0, or the electrical arrays do not match the trace.
     """
     if not isinstance(strides, int) or strides < 1:
         raise ValueError(f"strides must be an integer >= 1, got {strides!r}")
+    if not sample_period >= 0.0:
+        raise ValueError(f"sample_period must be >= 0 s, got {sample_period!r}")
     geometry = geometry or leg_geometry(gait)
     if leg_model is None:
         leg_model = build_model(design, timestep=min(max(trace.timestep, 1e-4), 5e-3), geometry=geometry)
@@ -520,34 +461,33 @@ def record_stride(
         f"{title}: knee {design.knee.config.value}/{design.knee.motor}, "
         f"ankle {design.ankle.config.value}/{design.ankle.motor}, {strides} stride(s)"
     )
+    samples = recorded_samples(trace, sample_period)
     recorder = StrideRecorder(
-        path, time=time, period=trace.period, paths=p, recording_name=name, spawn=spawn, connect=connect
+        path, time=time, period=trace.period, paths=p, recording_name=name, spawn=spawn, connect=connect,
+        kept=(np.arange(strides)[:, None] * n + samples[None, :]).ravel(),
     )
     with recorder:
         # ---- 3D scene
         poses = leg_poses(leg_model, trace, gait, strides=strides)
         recorder.log_static(p.world, rr.ViewCoordinates.RIGHT_HAND_Z_UP)
         xs = poses.position[..., 0]
-        _floor(recorder, (float(xs.min()) - 0.5, float(xs.max()) + 0.6))
-        _log_geometry(recorder, leg_model, geometry)
-        _send_bodies(recorder, poses)
-        _send_contacts(recorder, trace, poses, leg_model, strides)
+        log_floor(recorder, (float(xs.min()) - 0.5, float(xs.max()) + 0.6))
+        log_geometry(recorder, leg_model, geometry)
+        log_joint_connectors(recorder, geometry)
+        send_follow_point(recorder, poses.hip, period=trace.period, stride_length=gait.stride_length)
+        send_bodies(recorder, poses)
+        send_contacts(recorder, trace, poses, leg_model, strides)
         send_ground_reaction(recorder, trace, gait, poses, strides)
-        _send_springs(recorder, trace, poses, strides)
-        _send_notes(recorder, trace, notes, strides)
+        send_springs(recorder, trace, poses, strides)
+        send_notes(recorder, trace, notes, strides)
         send_joint_axes(recorder, leg_model)
 
-        # ---- time series
+        # ---- time series: one entity per panel, its series the instances
         book = SeriesBook(p)
-        series: list[str] = []
 
         def scalars(group: str, owner: str, sname: str, values: np.ndarray, label: str) -> None:
-            added = book.add(group, owner, sname, values, label)
-            if added is None:  # the same quantity from a second stage (e.g. copper loss in motor and thermal)
-                log.debug("%s/%s/%s already recorded; %s not recorded twice", group, owner, sname, label)
-                return
-            recorder.send_scalars(added.path, rep(values), name=label, color=added.color)
-            series.append(added.path)
+            if book.add(group, owner, sname, values, label) is None:  # e.g. copper loss in motor and thermal
+                log.debug("%s %s/%s already recorded; %s not recorded twice", group, owner, sname, label)
 
         for j in JOINTS:
             jt = trace.joint(j)
@@ -567,7 +507,7 @@ def record_stride(
         scalars("state_code", "foot", "toe", trace.toe_contact.astype(float), "toe contact (0 off, 1 on)")
 
         extra = pipeline_arrays(electrical)
-        other_arrays = False
+        other: dict[str, np.ndarray] = {}
         for key, arr in sorted(extra.items()):
             if arr.shape != (n,):
                 raise ValueError(f"electrical array {key!r} has shape {arr.shape}, the trace {n} samples")
@@ -582,15 +522,26 @@ def record_stride(
                 scalars(group, owner, sname, arr,
                         f"{owner.replace('_', ' ')} {quantity.replace('_', ' ')} ({parts[0]})")
             else:
-                ep = f"{p.pipeline}/{key}"
-                recorder.send_scalars(ep, rep(arr), name=key)
-                series.append(ep)
-                other_arrays = True
+                other[f"{p.pipeline}/{key}"] = arr
+
+        series: list[str] = []
+        for origin, members in book.by_panel().items():
+            recorder.send_series(
+                origin,
+                np.column_stack([rep(s.values) for s in members]),
+                names=[s.label for s in members],
+                colors=[s.color for s in members],
+                keys=[s.key for s in members],
+            )
+            series += [f"{origin}: {s.key}" for s in members]
+        for ep, arr in other.items():
+            recorder.send_series(ep, rep(arr), names=[ep.removeprefix(f"{p.pipeline}/")])
+            series.append(ep)
 
         # ---- events, state timelines, markers and the colour key
         own_contacts = not any(str(note.path).startswith(f"{p.events}/foot") for note in notes)
         own_locks = not any(str(note.path).startswith(f"{p.events}/lock") for note in notes)
-        _send_events(recorder, trace, strides, gait, contacts=own_contacts, locks=own_locks)
+        send_events(recorder, trace, strides, gait, contacts=own_contacts, locks=own_locks)
         send_markers(recorder, trace, markers, strides)
         recorder.log_static(p.legend, rr.TextDocument(colour_key_markdown(), media_type="text/markdown"))
         if check_markdown is not None:
@@ -617,174 +568,12 @@ def record_stride(
         )
         recorder.blueprint = default_blueprint(
             p,
-            book.panels(),
+            book.panels(strides=strides),
             hip_start=tuple(poses.hip[0]),
-            other_arrays=other_arrays,
+            other_arrays=bool(other),
             check_document=check_markdown is not None,
+            stance=first_stance(trace),
         )
     return recorder.path
 
 
-def _send_bodies(recorder: StrideRecorder, poses: LegPoses) -> None:
-    for i, body in enumerate(poses.bodies):
-        recorder.send(
-            recorder.paths.body(body),
-            rr.Transform3D.columns(translation=poses.position[:, i], quaternion=poses.quaternion_xyzw[:, i]),
-        )
-
-
-def _send_contacts(
-    recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, leg_model: LegModel, strides: int
-) -> None:
-    m = leg_model.model
-    prefix = leg_model.prefix[0]
-    radii = [float(m.geom_size[m.geom(prefix + g).id][0]) for g in ("heel", "toe")]
-    heel = np.tile(trace.heel_contact, strides).astype(bool)
-    toe = np.tile(trace.toe_contact, strides).astype(bool)
-    frames = recorder.frames
-    positions = np.stack([poses.heel, poses.toe], axis=1).reshape(-1, 3)
-    on = np.stack([heel, toe], axis=1).reshape(-1)
-    colors = np.array([_CONTACT_COLORS[bool(c)] for c in (True, False)], np.uint8)[np.where(on, 0, 1)]
-    path = recorder.paths.contacts
-    recorder.log_static(path, rr.Points3D.from_fields(radii=radii, labels=["heel", "toe"], show_labels=False))
-    recorder.send(path, rr.Points3D.columns(positions=positions, colors=colors).partition(np.full(frames, 2)))
-
-
-def _send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, strides: int) -> None:
-    for j in JOINTS:
-        jt = trace.joint(j)
-        code = np.tile(jt.lock_state, strides).astype(int)
-        colors = np.array([LOCK_COLORS.get(int(c), (0, 0, 0, 255)) for c in range(4)], np.uint8)[
-            np.clip(code, 0, 3)
-        ]
-        load = np.abs(np.tile(jt.parallel_torque, strides))
-        peak = float(load.max()) or 1.0
-        radii = (0.002 + 0.004 * load / peak).astype(np.float32)
-        path = recorder.paths.spring(j)
-        names = [s.name.lower() for s in LockState]
-        labels = [f"{j} spring: {names[int(c)]}" for c in np.clip(code, 0, 3)]
-        recorder.log_static(path, rr.LineStrips3D.from_fields(show_labels=True))
-        recorder.send(
-            path,
-            rr.LineStrips3D.columns(
-                strips=_zigzag(poses.spring[j]), colors=colors, radii=radii, labels=labels
-            ),
-        )
-        # The carriage arm takes the lock colour too (only where the state changes: latest-at holds it).
-        changes = _change_frames(code)
-        recorder.send(
-            recorder.paths.geom(f"{j}_carriage", f"{j}_carriage_arm"),
-            rr.Capsules3D.columns(colors=colors[changes]),
-            frames=changes,
-        )
-
-
-def _send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[Any], strides: int) -> None:
-    """Log each note at its sample in every stride, one ``TextLog`` column per entity path."""
-    n = trace.time.size
-    by_path: dict[str, list[tuple[int, str, str]]] = {}
-    for note in notes:
-        k = min(max(int(round(float(note.time) / trace.period * n)), 0), n - 1)
-        rows = by_path.setdefault(str(note.path), [])
-        rows += [(s * n + k, str(note.text), str(note.level)) for s in range(strides)]
-    for path, rows in by_path.items():
-        rows.sort(key=lambda r: r[0])
-        recorder.send(
-            path,
-            rr.TextLog.columns(text=[r[1] for r in rows], level=[r[2] for r in rows]),
-            frames=np.array([r[0] for r in rows]),
-        )
-
-
-def _send_events(
-    recorder: StrideRecorder,
-    trace: StrideTrace,
-    strides: int,
-    gait: Gait | None = None,
-    *,
-    contacts: bool = True,
-    locks: bool = True,
-) -> None:
-    """Event log rows (heel contact, toe-off when ``contacts``; the gait data's force-plate events when
-    ``gait`` is given; lock transitions when ``locks``) and the state timelines of the lock states and the
-    foot contacts."""
-    p = recorder.paths
-    n = trace.time.size
-    dt = trace.period / n
-    rows: list[tuple[int, str, str, tuple[int, int, int, int]]] = []
-    heel_on, _ = _edges(trace.heel_contact)
-    _, toe_off = _edges(trace.toe_contact)
-    plate = [] if gait is None else [
-        ("heel contact", gait.events.heel_contact), ("toe-off", gait.events.toe_off)
-    ]
-    for s in range(strides):
-        base = s * n
-        if contacts:
-            rows += [
-                (base + int(k), f"heel contact (stride {s + 1}, {100 * k / n:.1f} %)", "INFO",
-                 (30, 170, 60, 255))
-                for k in heel_on
-            ]
-            rows += [
-                (base + int(k), f"toe-off (stride {s + 1}, {100 * k / n:.1f} %)", "INFO", (30, 120, 200, 255))
-                for k in toe_off
-            ]
-        rows += [
-            (base + min(int(round(te / dt)), n - 1), f"force plate {name} (stride {s + 1}, "
-             f"{100 * te / trace.period:.1f} %)", "INFO", (120, 120, 120, 255))
-            for name, te in plate if te is not None
-        ]
-        for e in trace.events if locks else ():
-            k = min(int(round(e.time / dt)), n - 1)
-            verb = {"armed": "armed", "locked": "locked", "free": "unlocked", "fixed": "fixed"}.get(
-                e.target, e.target
-            )
-            text = (
-                f"{e.joint} lock {verb} ({e.source} → {e.target}: {e.cause}) "
-                f"at {math.degrees(e.angle):.1f}°, "
-                f"load {e.load:.2f} N·m (stride {s + 1}, {100 * e.time / trace.period:.1f} %)"
-            )
-            color = LOCK_COLORS.get(int(LockState[e.target.upper()]), (0, 0, 0, 255))
-            rows.append((base + k, text, "INFO", color))
-    rows.sort(key=lambda r: r[0])
-    if rows:
-        recorder.send(
-            p.events,
-            rr.TextLog.columns(
-                text=[r[1] for r in rows],
-                level=[r[2] for r in rows],
-                color=np.array([r[3] for r in rows], np.uint8),
-            ),
-            frames=np.array([r[0] for r in rows]),
-        )
-
-    names = [s.name.lower() for s in LockState]
-    lock_cfg = rr.StateConfiguration(
-        values=names, labels=[s.capitalize() for s in names], colors=[LOCK_COLORS[int(s)] for s in LockState]
-    )
-    for j in JOINTS:
-        code = np.tile(trace.joint(j).lock_state, strides).astype(int)
-        changes = _change_frames(code)
-        recorder.log_static(p.lock_state(j), lock_cfg)
-        recorder.send(
-            p.lock_state(j),
-            rr.StateChange.columns(state=[names[int(c)] for c in code[changes]]),
-            frames=changes,
-        )
-    contact_cfg = rr.StateConfiguration(
-        values=["on", "off"],
-        labels=["contact", "no contact"],
-        colors=[_CONTACT_COLORS[True], (200, 200, 200, 255)],
-    )
-    flags = [("heel", trace.heel_contact), ("toe", trace.toe_contact)]
-    if gait is not None and gait.events.toe_off is not None:  # the force plate's stance, for comparison
-        flags.append(("force_plate", trace.time < gait.events.toe_off))
-    for point, flag in flags:
-        f = np.tile(np.asarray(flag, bool), strides)
-        changes = _change_frames(f)
-        recorder.log_static(p.contact_state(point), contact_cfg)
-        recorder.send(
-            p.contact_state(point),
-            rr.StateChange.columns(state=["on" if v else "off" for v in f[changes]]),
-            frames=changes,
-        )
