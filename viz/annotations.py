@@ -78,7 +78,8 @@ def colour_key_markdown(*, level: int = 1) -> str:
         "",
         f"Heel and toe points: {_hex(CONTACT_COLORS[True])} (green) in contact with the floor, grey off.",
         "Black arrows: the knee and ankle joint axes (positive rotation by the right-hand rule: knee flexion "
-        "and ankle dorsiflexion).",
+        "and ankle dorsiflexion). The dark hubs and adapters at the joints are drawn in the recording only "
+        "(massless); the model's masses come from the segment meshes.",
         "",
         f"{sub} State codes",
         "",
@@ -171,19 +172,23 @@ def metadata_markdown(
     series: Sequence[str],
     *,
     title: str,
+    sample_step: int = 1,
 ) -> str:
     """The recording's metadata document: opening time, the colour key, strides, gait, versions, timelines,
     units, design, motors and the list of series."""
     lines = [
         f"# {title}",
         "",
-        f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride).",
+        f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride); the "
+        "time panel's selection marks the first stance phase (heel contact to toe-off). The 3D camera "
+        "follows the leg over the strides.",
         "",
         colour_key_markdown(level=2),
         "",
         f"* strides recorded: **{strides}** × {trace.time.size} samples (Δt = {trace.timestep * 1e3:.3f} ms, "
-        f"period {trace.period:.3f} s); rollout reached the periodic state after {trace.strides_run} strides "
-        f"(residual {trace.periodicity_residual:.2e} N·m)",
+        f"period {trace.period:.3f} s; 3D poses and time series every {sample_step} sample(s) and at every "
+        f"state change, events at their exact samples); rollout reached the periodic state after "
+        f"{trace.strides_run} strides (residual {trace.periodicity_residual:.2e} N·m)",
         f"* gait source: `{gait.source}` (stride length {gait.stride_length:.3f} m)",
         "* versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
         f"* timelines: `{TIMELINE_TIME}` (s, continuous over the strides), "

@@ -48,14 +48,18 @@ class Panel:
     legend_corner: str
 
 
-def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[tuple[float, float], str]:
+def panel_range(
+    series: Sequence[np.ndarray], *, margin: float = 0.06, legend_entries: int | None = None
+) -> tuple[tuple[float, float], str]:
     """Y-range of a panel showing ``series`` (each ``(m,)``, the same time grid), with room for the legend.
 
     The range is the data's with ``margin`` of its span on each side. The 0.41 viewer draws a panel's legend
-    in its left-bottom corner (:data:`LEGEND_CORNER`; a ``PlotLegend`` per view would move it, but adds a
-    blueprint chunk per panel, and a larger blueprint makes the viewer slower to open the file). The legend
+    in its left-bottom corner (:data:`LEGEND_CORNER`; a ``PlotLegend`` per view could move it, at one more
+    blueprint chunk per view; not used). The legend
     takes about 0.08 of the height per series and half of the width; when a curve crosses that corner, the
     bottom of the range is lowered so the legend sits under the data.
+
+    ``legend_entries`` counts the legend's entries when child entities add some (default: one per series).
 
     Returns:
         ``((low, high), corner)``; the corner is always :data:`LEGEND_CORNER`.
@@ -70,7 +74,8 @@ def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[
         pad = max(abs(hi) * 0.1, 0.5)
         return (lo - pad, hi + pad), LEGEND_CORNER
     lo, hi = lo - margin * span, hi + margin * span
-    legend_h = min(0.08 * len(values) + 0.04, 0.5)
+    entries = len(values) if legend_entries is None else max(int(legend_entries), len(values))
+    legend_h = min(0.08 * entries + 0.04, 0.5)
     m = values[0].size
     cols = slice(0, max(1, int(0.5 * m)))
     band = (lo, lo + legend_h * (hi - lo))

@@ -50,6 +50,12 @@ class SeriesBook:
         self.series: list[Series] = []
         self._panels: dict[str, list[Series]] = {}
         self._titles: dict[str, tuple[str, str]] = {}
+        self._extra_entries: dict[str, int] = {}
+
+    def reserve_legend(self, origin: str, entries: int) -> None:
+        """Legend entries a child entity adds to the panel ``origin`` (e.g. the gait-data markers on the
+        joint-angle panel), so its y-range leaves room for them too."""
+        self._extra_entries[origin] = self._extra_entries.get(origin, 0) + int(entries)
 
     def add(self, group: str, owner: str, name: str, values: np.ndarray, label: str) -> Series | None:
         """Add series ``name`` of ``owner`` (a joint or a supply mode) to plot group ``group``.
@@ -93,7 +99,8 @@ class SeriesBook:
         out = []
         for origin in sorted(self._panels, key=key):
             members = self._panels[origin]
-            y_range, corner = panel_range([np.tile(s.values, strides) for s in members])
+            y_range, corner = panel_range([np.tile(s.values, strides) for s in members],
+                                           legend_entries=len(members) + self._extra_entries.get(origin, 0))
             title, tab = self._titles[origin]
             out.append(Panel(origin=origin, title=title, tab=tab, y_range=y_range, legend_corner=corner))
         return out

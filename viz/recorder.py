@@ -355,13 +355,17 @@ def pipeline_arrays(electrical: Any) -> dict[str, np.ndarray]:
     return out
 
 
+def _step(trace: StrideTrace, sample_period: float) -> int:
+    return max(1, int(round(sample_period / trace.timestep))) if sample_period > 0 else 1
+
+
 def recorded_samples(trace: StrideTrace, sample_period: float = RECORDED_SAMPLE_PERIOD) -> np.ndarray:
     """Sample indices of one stride that per-frame data is recorded at: every k-th sample,
     k = max(1, round(sample_period / trace.timestep)) (every sample for ``sample_period`` = 0), and every
     sample where a joint's lock state or the heel or toe contact changes, so the 3D scene changes colour at
     the exact sample. Sorted, unique, starting at 0."""
     n = trace.time.size
-    step = max(1, int(round(sample_period / trace.timestep))) if sample_period > 0 else 1
+    step = _step(trace, sample_period)
     changes = [change_frames(np.r_[np.asarray(c)[-1:], np.asarray(c)])[1:] - 1 for c in (
         *(trace.joint(j).lock_state for j in JOINTS), trace.heel_contact, trace.toe_contact)]
     return np.unique(np.concatenate([np.arange(0, n, step), *changes]).astype(np.int64))
@@ -484,6 +488,8 @@ def record_stride(
 
         # ---- time series: one entity per panel, its series the instances
         book = SeriesBook(p)
+        if markers:
+            book.reserve_legend(p.group("angle"), len(JOINTS))  # send_markers: a cross per joint
 
         def scalars(group: str, owner: str, sname: str, values: np.ndarray, label: str) -> None:
             if book.add(group, owner, sname, values, label) is None:  # e.g. copper loss in motor and thermal
@@ -551,7 +557,8 @@ def record_stride(
         recorder.log_static(
             p.meta,
             rr.TextDocument(
-                metadata_markdown(trace, design, gait, motors, strides, versions, series, title=title),
+                metadata_markdown(trace, design, gait, motors, strides, versions, series, title=title,
+                                  sample_step=_step(trace, sample_period)),
                 media_type="text/markdown",
             ),
         )
