@@ -108,8 +108,8 @@ def default_blueprint(
         stance: (start, end) of the first stance phase on ``sim_time`` [s]: the time panel's selection.
 
     Returns:
-        The blueprint: left the 3D view above a tab of check result / state timeline /
-        events / colour key / state codes / metadata; right one tab per family of time series (mechanics,
+        The blueprint: left the 3D view above tabs of check result (or colour key) / state timeline /
+        events / metadata; right one tab per family of time series (mechanics,
         motor, energy, supply) with a panel per quantity and joint (knee left, ankle right).
     """
     hx = hip_start[0]
@@ -136,9 +136,14 @@ def default_blueprint(
             axis_y=rrb.ScalarAxis(range=(float(panel.y_range[0]), float(panel.y_range[1]))),
         )
 
+    # The first lower tab is a short document (the check result, or the colour key): in our headless tries
+    # the 0.41 viewer showed the data in its first frames more often than with the state timeline in front
+    # (docs/viz.md, "Headless screenshots").
     lower_tabs = []
     if check_document:
         lower_tabs.append(rrb.TextDocumentView(origin=paths.check, name="Check result"))
+    else:
+        lower_tabs.append(rrb.TextDocumentView(origin=paths.legend, name="Colour key"))
     lower_tabs += [
         rrb.StateTimelineView(origin=paths.state, name="State timeline"),
         rrb.TextLogView(origin=paths.events, name="Events"),
