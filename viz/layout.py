@@ -136,9 +136,7 @@ def default_blueprint(
             axis_y=rrb.ScalarAxis(range=(float(panel.y_range[0]), float(panel.y_range[1]))),
         )
 
-    # The first lower tab is a short document (the check result, or the colour key): in our headless tries
-    # the 0.41 viewer showed the data in its first frames more often than with the state timeline in front
-    # (docs/viz.md, "Headless screenshots").
+    # The front lower tab explains what is on screen: the check's verdict, or the colour key of the 3D scene.
     lower_tabs = []
     if check_document:
         lower_tabs.append(rrb.TextDocumentView(origin=paths.check, name="Check result"))
