@@ -4,7 +4,8 @@ the state timeline, the event log and the metadata document with the colour key 
 
 The recording opens **paused** at the start of its ``sim_time`` timeline, the first recorded heel contact
 (0 % of the stride): the 0.41 blueprint sets the play state (``TimePanel(play_state=...)``) but has no
-initial time cursor, and the viewer then places the cursor at the start of the timeline. Every time-series
+initial time cursor, and the paused viewer places the cursor at the first time logged on the timeline. The
+time panel's selection marks the first stance phase (heel contact to toe-off). Every time-series
 panel has its y-range set to its data (:func:`panel_range`) with room left for the legend below the curves.
 """
 
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import rerun.blueprint as rrb
+from rerun.blueprint.components import AbsoluteTimeRange
 
 from .paths import TIMELINE_TIME, EntityPaths
 
@@ -46,14 +48,18 @@ class Panel:
     legend_corner: str
 
 
-def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[tuple[float, float], str]:
+def panel_range(
+    series: Sequence[np.ndarray], *, margin: float = 0.06, legend_entries: int | None = None
+) -> tuple[tuple[float, float], str]:
     """Y-range of a panel showing ``series`` (each ``(m,)``, the same time grid), with room for the legend.
 
     The range is the data's with ``margin`` of its span on each side. The 0.41 viewer draws a panel's legend
-    in its left-bottom corner (:data:`LEGEND_CORNER`; a ``PlotLegend`` per view would move it, but adds a
-    blueprint chunk per panel, and a larger blueprint makes the viewer slower to open the file). The legend
-    takes about 0.08 of the height per series and 0.3 of the width; when a curve crosses that corner, the
+    in its left-bottom corner (:data:`LEGEND_CORNER`; a ``PlotLegend`` per view could move it, at one more
+    blueprint chunk per view; not used). The legend
+    takes about 0.08 of the height per series and half of the width; when a curve crosses that corner, the
     bottom of the range is lowered so the legend sits under the data.
+
+    ``legend_entries`` counts the legend's entries when child entities add some (default: one per series).
 
     Returns:
         ``((low, high), corner)``; the corner is always :data:`LEGEND_CORNER`.
@@ -68,9 +74,10 @@ def panel_range(series: Sequence[np.ndarray], *, margin: float = 0.06) -> tuple[
         pad = max(abs(hi) * 0.1, 0.5)
         return (lo - pad, hi + pad), LEGEND_CORNER
     lo, hi = lo - margin * span, hi + margin * span
-    legend_h = min(0.08 * len(values) + 0.04, 0.5)
+    entries = len(values) if legend_entries is None else max(int(legend_entries), len(values))
+    legend_h = min(0.08 * entries + 0.04, 0.5)
     m = values[0].size
-    cols = slice(0, max(1, int(0.3 * m)))
+    cols = slice(0, max(1, int(0.5 * m)))
     band = (lo, lo + legend_h * (hi - lo))
     crossed = any(np.any((v[cols] >= band[0]) & (v[cols] <= band[1])) for v in values if v.size == m)
     if crossed:
@@ -85,6 +92,8 @@ def default_blueprint(
     hip_start: tuple[float, float, float],
     other_arrays: bool = False,
     check_document: bool = False,
+    track: bool = True,
+    stance: tuple[float, float] | None = None,
 ) -> rrb.Blueprint:
     """Blueprint sent with the recording as its default layout.
 
@@ -95,10 +104,12 @@ def default_blueprint(
         other_arrays: add a panel for the plugin-pipeline arrays outside every plot group.
         check_document: the recording carries a check result (:attr:`EntityPaths.check`); its tab is shown
             first.
+        track: the 3D camera tracks :attr:`EntityPaths.follow` (the recorder sends it).
+        stance: (start, end) of the first stance phase on ``sim_time`` [s]: the time panel's selection.
 
     Returns:
-        The blueprint: left the 3D view above a tab of check result / state timeline /
-        events / colour key / state codes / metadata; right one tab per family of time series (mechanics,
+        The blueprint: left the 3D view above tabs of check result (or colour key) / state timeline /
+        events / metadata; right one tab per family of time series (mechanics,
         motor, energy, supply) with a panel per quantity and joint (knee left, ankle right).
     """
     hx = hip_start[0]
@@ -107,13 +118,14 @@ def default_blueprint(
         name="Leg (3D), side view from the right; colour key: Recording metadata tab",
         background=[245, 245, 248, 255],
         line_grid=rrb.LineGrid3D(visible=False),
-        # Side view from the subject's right (−y), slightly from the front and above so the joint axes show,
-        # framing the first stride's stance. A blueprint camera that tracks an entity made the 0.41 viewer
-        # fail to load the file (see docs/viz.md), so the camera does not follow later strides.
+        # Side view from the subject's right (−y), slightly from the front and above so the joint axes show.
+        # The camera tracks ``paths.follow`` (the hip's steady forward progression at knee height), so it
+        # follows the leg over every stride.
         eye_controls=rrb.EyeControls3D(
-            position=[hx + 0.75, -1.25, 0.75],
-            look_target=[hx + 0.3, 0.0, 0.45],
+            position=[hx + 0.45, -0.9, 0.66],
+            look_target=[hx + 0.1, 0.0, 0.45],
             eye_up=[0.0, 0.0, 1.0],
+            tracking_entity=paths.follow if track else None,
         ),
     )
 
@@ -124,9 +136,12 @@ def default_blueprint(
             axis_y=rrb.ScalarAxis(range=(float(panel.y_range[0]), float(panel.y_range[1]))),
         )
 
+    # The front lower tab explains what is on screen: the check's verdict, or the colour key of the 3D scene.
     lower_tabs = []
     if check_document:
         lower_tabs.append(rrb.TextDocumentView(origin=paths.check, name="Check result"))
+    else:
+        lower_tabs.append(rrb.TextDocumentView(origin=paths.legend, name="Colour key"))
     lower_tabs += [
         rrb.StateTimelineView(origin=paths.state, name="State timeline"),
         rrb.TextLogView(origin=paths.events, name="Events"),
@@ -144,7 +159,14 @@ def default_blueprint(
     right = rrb.Tabs(*tabs, active_tab=0, name="Time series")
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
-        rrb.TimePanel(timeline=TIMELINE_TIME, state="collapsed", play_state=OPENING_PLAY_STATE),
+        rrb.TimePanel(
+            timeline=TIMELINE_TIME,
+            state="collapsed",
+            play_state=OPENING_PLAY_STATE,
+            time_selection=None if stance is None else AbsoluteTimeRange(
+                min=int(round(stance[0] * 1e9)), max=int(round(stance[1] * 1e9))
+            ),
+        ),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         auto_views=False,
