@@ -10,7 +10,8 @@ Figures (printed, and written as JSON with --json):
   optimisations and the machine's load average before and after (the target is ≤ 10 min on 2 idle cores);
 * the thermal step maps of one real stride (the ankle's i² profile, 1060 samples at 1 ms):
   :func:`mjleg.electrical.thermal.batched_expm` against :func:`scipy.linalg.expm` on the same stack, the
-  ratio measured in one run, and their largest relative difference.
+  ratio measured in one run (with the default BLAS threads and with one, as in the optimiser's workers), and
+  their largest relative difference.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.linalg import expm
+from threadpoolctl import threadpool_limits
 
 from mjleg.electrical.energy import run_electrical
 from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, batched_expm
@@ -64,11 +66,17 @@ def bench_thermal(repeats: int = 5) -> dict[str, float]:
 
     t_taylor, taylor = best_of(batched_expm)
     t_scipy, padé = best_of(expm)
+    with threadpool_limits(limits=1):  # as in the optimiser's worker processes
+        t_taylor_1, _ = best_of(batched_expm)
+        t_scipy_1, _ = best_of(expm)
     return {
         "samples": int(q.size),
         "taylor_ms": 1e3 * t_taylor,
         "scipy_ms": 1e3 * t_scipy,
         "speedup": t_scipy / t_taylor,
+        "taylor_one_blas_thread_ms": 1e3 * t_taylor_1,
+        "scipy_one_blas_thread_ms": 1e3 * t_scipy_1,
+        "speedup_one_blas_thread": t_scipy_1 / t_taylor_1,
         "max_rel_difference": float(np.max(np.abs(taylor - padé) / np.maximum(np.abs(padé), 1e-300))),
     }
 
@@ -103,8 +111,9 @@ def main() -> None:
     out: dict[str, object] = {"thermal_step_maps": bench_thermal()}
     th = out["thermal_step_maps"]
     print(f"thermal step maps ({th['samples']} samples): batched Taylor {th['taylor_ms']:.2f} ms, scipy "
-          f"expm {th['scipy_ms']:.1f} ms, {th['speedup']:.0f}x; max relative difference "
-          f"{th['max_rel_difference']:.1e}")
+          f"expm {th['scipy_ms']:.1f} ms, {th['speedup']:.0f}x (one BLAS thread: "
+          f"{th['taylor_one_blas_thread_ms']:.2f} vs {th['scipy_one_blas_thread_ms']:.1f} ms, "
+          f"{th['speedup_one_blas_thread']:.0f}x); max relative difference {th['max_rel_difference']:.1e}")
     if not args.thermal_only:
         motors = tuple(args.motors or MOTORS)
         compare = () if args.compare_limits == "none" else (args.compare_limits,)
