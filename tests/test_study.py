@@ -206,6 +206,9 @@ def test_strict_is_reported_side_by_side_and_reoptimised_only_where_needed(repor
         else:
             assert paper.verdict.feasible and not paper.best.result.problem.limits == "strict"
             assert all(r.limits == "strict" for r in strict.runs)
+            # strict starts at the relaxation step paper was first met at (earlier steps cannot be met)
+            first = min(len(r.attempts) for r in paper.runs) - 1
+            assert all(r.attempts[0][0] == result.settings.relax_steps[first] for r in strict.runs)
     n = len(CASES) * len(STUDY_MOTORS) * 2
     assert result.tasks_run == n + 2 * sum(not s.reused for s in result.summaries["strict"])
     table = (out / "feasibility.md").read_text()

@@ -268,7 +268,11 @@ class StudyCase:
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class StudyTask:
     """One optimisation to run: a case of Tables II–III, a motor, a seed and a limit set (the study's unit of
-    work; :func:`study_tasks` lists them, :func:`run_task` runs one, in any process)."""
+    work; :func:`study_tasks` lists them, :func:`run_task` runs one, in any process).
+
+    ``first_step`` is the index of the first relaxation step of :attr:`StudySettings.relax_steps` to run
+    (a stricter set's re-optimisation starts where the main set first found a feasible design: its earlier
+    steps cannot be met when the looser set's could not)."""
 
     joint: str
     config: str
@@ -276,6 +280,7 @@ class StudyTask:
     motor: str
     seed: int
     limits: str
+    first_step: int = 0
 
     @property
     def case_key(self) -> tuple[str, str, str, str]:
@@ -444,12 +449,12 @@ def run_task(task: StudyTask, gait: Gait | GaitSet, settings: StudySettings) -> 
             motors=settings.catalogue,
             electrical=settings.electrical,
         )
-        for step in settings.relax_steps
+        for step in settings.relax_steps[task.first_step:]
     ]
     reference = gait.gaits[0] if isinstance(gait, GaitSet) else gait
     rows: tuple[RobustnessRow, ...] = ()
     with make_evaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
-        for step, problem in zip(settings.relax_steps, problems, strict=True):
+        for step, problem in zip(settings.relax_steps[task.first_step:], problems, strict=True):
             result = optimise(problem, reference, settings=pso, keep_trace=True, evaluator=evaluator)
             attempts.append((dict(step), result.feasible))
             lines.append(result.verdict.line)
@@ -470,7 +475,8 @@ def run_task(task: StudyTask, gait: Gait | GaitSet, settings: StudySettings) -> 
 
 def task_key(task: StudyTask, inputs: str) -> str:
     """Task-store key of ``task``: the case, seed and limit set, and ``inputs`` (:func:`study_inputs`)."""
-    return f"{task.joint}-{task.config}-{task.motor}-seed{task.seed}-{task.limits}-{inputs}"
+    start = f"-from{task.first_step}" if task.first_step else ""
+    return f"{task.joint}-{task.config}-{task.motor}-seed{task.seed}-{task.limits}{start}-{inputs}"
 
 
 def study_inputs(gait: Gait | GaitSet, settings: StudySettings) -> str:
@@ -610,9 +616,11 @@ def run_study(
             if stricter and (as_other.verdict.feasible or not cs.verdict.feasible):
                 reuse.append(as_other)
             else:
+                # a stricter set cannot be met at a relaxation step where the main set was not
+                first = min(len(r.attempts) for r in cs.runs) - 1 if stricter else 0
                 redo += [
                     StudyTask(joint=cs.joint, config=cs.config, label=cs.label, motor=cs.motor, seed=seed,
-                              limits=name)
+                              limits=name, first_step=first)
                     for seed in settings.seed_values
                 ]
         tasks = tuple(redo)  # only the (case, motor) pairs whose best design violates the compared set

@@ -57,7 +57,9 @@ def _binding_text(verdict: Verdict, case: StudyCase | None = None) -> str:
     accepted only after relaxing, first what the nominal limits' best design violated."""
     nominal = ""
     if case is not None and len(case.attempt_verdicts) > 1 and case.limits == verdict.limits:
-        nominal = f"at nominal limits {case.attempt_verdicts[0].removeprefix('INFEASIBLE: ')}; "
+        first = case.attempts[0][0]  # a stricter set's re-optimisation starts at the main set's accepted step
+        where = "at " + (", ".join(f"{k} x{v:g}" for k, v in first.items()) or "nominal limits")
+        nominal = f"{where} {case.attempt_verdicts[0].removeprefix('INFEASIBLE: ')}; "
     if not verdict.feasible:
         return nominal + verdict.line.removeprefix("INFEASIBLE: ")
     applicable = [c for c in verdict.checks if c.applies and math.isfinite(c.relative_margin)]
@@ -424,7 +426,9 @@ def _notes(result: StudyResult) -> str:
         "designs are not all feasible gets no ratio (its note names the infeasible design).\n"
         "* Strict limits: a case whose best design under the main set already satisfies the compared set is "
         "not re-optimised (removing designs cannot make a better one feasible); a case infeasible under the "
-        "main set is not re-optimised either (a stricter set cannot be met where a looser one was not).\n"
+        "main set is not re-optimised either (a stricter set cannot be met where a looser one was not), "
+        "and a re-optimisation starts at the relaxation step the main set was first met at (its earlier "
+        "steps cannot be met by the stricter set either).\n"
     )
 
 
