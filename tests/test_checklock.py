@@ -324,8 +324,8 @@ def test_settings_are_validated(kwargs):
 
 
 def test_grounded_contact_agrees_and_the_default_design_passes():
-    """On the segment kinematics (the check-lock default) the contact events agree with the force plate and the
-    default design passes every criterion (its knee engages at 7.4°, above the segment knee's mid-stance
+    """On the segment kinematics (the check-lock default) the contact events agree with the force plate and
+    the default design passes every criterion (its knee engages at 7.4°, above the segment knee's mid-stance
     minimum of 7.3°); a knee engaging at 6.3°, below that minimum, never unloads in stance."""
     walk = load_stride(kinematics="segments")
     design = default_design()
