@@ -122,6 +122,8 @@ class AutonomyResult(ResultBase):
 
 
 def _per(total: float, each: float) -> float:
+    if math.isnan(each):  # not computed (e.g. a depleted capacitor): unknown, not unlimited
+        return math.nan
     return total / each if each > 0.0 else math.inf
 
 

@@ -182,6 +182,10 @@ def _supply_row(label: str, m: Mapping[str, Any], minimum: float | None,
     )
     over_supply = ("bus_power", f"supply {label}") in marks or ("bus_voltage", f"supply {label}") in marks
     over_gain = any(("driver_gain", f"{j} (supply {label})") in marks for j in JOINTS)
+    if m.get("depleted"):  # no steady state: nothing to print as a figure (the flag says where and when)
+        empty = _mark(f"empty in stride {m['depleted_stride']}", True)
+        return [label, _mark("depleted", True), "-", "-", empty,
+                str(m["strides"]), "-", "-", "NO", "-"]
     return [
         label,
         _mark(_fmt(e_batt, ".2f"), over_supply),

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
-from mjleg.errors import DesignError, PluginError
+from mjleg.errors import DesignError
 from mjleg.options import set_range
 from mjleg.sim.signals import rms, stride_integral
 
@@ -51,6 +51,7 @@ __all__ = [
     "SupplyNotSteadyWarning",
     "SupplyOverloadWarning",
     "DriverSaturationWarning",
+    "CapacitorDepletedWarning",
     "simulate_with_transfer",
     "simulate_without_transfer",
 ]
@@ -72,6 +73,10 @@ class DriverSaturationWarning(RuntimeWarning):
 
 class SupplyOverloadWarning(RuntimeWarning):
     """The bus demands more power than the battery can deliver through the diode and wiring."""
+
+
+class CapacitorDepletedWarning(RuntimeWarning):
+    """The ultracapacitor ran empty: the bus demands more than battery and capacitor can give."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -159,6 +164,13 @@ class SupplyMode(ResultBase):
         strides: strides integrated to reach the steady state (1 without transfer).
         drift: |u_cap(end) − u_cap(start)| of the last stride [V].
         converged: the drift is below the tolerance.
+        depleted: the capacitor ran empty (with transfer only): the bus demands more than the battery and the
+            capacitor can give, so there is no steady state; every array and energy of this mode is then NaN
+            (``None`` in JSON): not computed, not zero.
+        depleted_stride: the stride (1-based) in which it ran empty (``None``: not depleted).
+        depleted_time: time into that stride at which it ran empty [s] (``None``: not depleted).
+        depleted_fraction: the same as a fraction of the stride period [-] (``None``: not depleted).
+        depleted_bus_power: bus power demanded at that instant [W] (``None``: not depleted).
     """
 
     transfer: bool
@@ -185,6 +197,11 @@ class SupplyMode(ResultBase):
     strides: int
     drift: float
     converged: bool
+    depleted: bool = False
+    depleted_stride: int | None = None
+    depleted_time: float | None = None
+    depleted_fraction: float | None = None
+    depleted_bus_power: float | None = None
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -237,8 +254,12 @@ class _Bus:
         return [-i_cap / self.c, self.ub * i_d, self.uft * i_d, self.rs * i_d * i_d, conv, i_d * i_d, p_bus]
 
 
+#: Capacitor voltage taken as empty [V] (the bus current p_bus/(G·u_cap) diverges as u_cap -> 0).
+DEPLETED_V = 1e-3
+
+
 def _depleted(t: float, y: np.ndarray) -> float:
-    return float(y[0]) - 1e-3
+    return float(y[0]) - DEPLETED_V
 
 
 _depleted.terminal = True  # type: ignore[attr-defined]
@@ -274,8 +295,10 @@ def simulate_with_transfer(
         dt: sample spacing [s].
         options: supply parameters.
 
-    Raises:
-        PluginError: the capacitor is depleted (the bus demands more than battery and capacitor can give).
+    A capacitor that runs empty (the bus demands more than battery and capacitor can give) is not an error:
+    the mode comes back with ``depleted=True``, where and when it happened, and NaN figures (see
+    :func:`_depleted_mode`), and a :class:`CapacitorDepletedWarning` is emitted; the validity flag
+    ``capacitor_depleted`` (:mod:`mjleg.electrical.validity`) carries it to the table and JSON.
     """
     bus = _Bus(power, dt, options)
     period = bus.period
@@ -299,10 +322,8 @@ def simulate_with_transfer(
             events=_depleted,
         )
         if sol.status == 1:
-            raise PluginError(
-                f"supply: the capacitor was depleted during stride {strides} (bus demand exceeds battery and "
-                "capacitor); check battery_voltage_V, supply_resistance_ohm and boost_gain"
-            )
+            return _depleted_mode(bus, voltages, stride=strides, time=float(sol.t_events[0][0]),
+                                  peak_seen=peak_seen)
         u_end = float(sol.y[0, -1])
         peak_seen = max(peak_seen, float(np.max(sol.y[0])))
         drift = abs(u_end - u0)
@@ -361,6 +382,35 @@ def simulate_with_transfer(
         strides=strides,
         drift=drift,
         converged=converged,
+    )
+
+
+def _depleted_mode(bus: _Bus, voltages: dict[str, np.ndarray], *, stride: int, time: float,
+                   peak_seen: float) -> SupplyMode:
+    """The with-transfer mode of a capacitor that ran empty at ``time`` [s] into stride ``stride``: no
+    steady state exists, so every array and energy is NaN (not computed), never a number to read."""
+    p_dep = bus.power(time)
+    warnings.warn(
+        f"supply with transfer: the ultracapacitor ran empty in stride {stride} at t = {time:.4f} s of the "
+        f"stride (bus power {p_dep:.0f} W): the bus demands more than the battery and the capacitor can "
+        "give; the with-transfer figures are not computed (check battery_voltage_V, supply_resistance_ohm, "
+        "boost_gain or the design's power demand)",
+        CapacitorDepletedWarning,
+        stacklevel=4,
+    )
+    nan = np.full(bus.n, np.nan)
+    return SupplyMode(
+        transfer=True, capacitor_voltage=nan, bus_voltage=nan.copy(), battery_current=nan.copy(),
+        bus_current=nan.copy(), capacitor_current=nan.copy(), battery_energy=math.nan, bus_energy=math.nan,
+        dumped_energy=0.0, diode_loss=math.nan, wiring_loss=math.nan, converter_loss=math.nan,
+        capacitor_energy_change=math.nan, bookkeeping_error=math.nan, battery_rms_current=math.nan,
+        battery_peak_current=math.nan, capacitor_min_voltage=math.nan, capacitor_max_voltage=math.nan,
+        capacitor_peak_voltage_seen=peak_seen,
+        peak_driver_gain_knee=math.nan if "knee" in voltages else None,
+        peak_driver_gain_ankle=math.nan if "ankle" in voltages else None,
+        strides=stride, drift=math.nan, converged=False,
+        depleted=True, depleted_stride=stride, depleted_time=time,
+        depleted_fraction=time / bus.period, depleted_bus_power=p_dep,
     )
 
 

@@ -11,6 +11,9 @@ the model, so it must not be read as an answer:
   R_s and the diode, (u_batt − u_ft)²/(4 R_s); the supply model clipped the current.
 * ``bus_voltage`` (with transfer): the bus sagged below half the battery's source voltage, i.e. past the
   battery's maximum-power point: the battery current exceeds (u_batt − u_ft)/(2 R_s).
+* ``capacitor_depleted`` (with transfer): the ultracapacitor ran empty (the bus demands more than the battery
+  and the capacitor can give): there is no steady state, so the with-transfer energies, currents and autonomy
+  are not computed (``None`` in JSON, ``-`` in the table); the flag says in which stride and when.
 * ``driver_gain``: a motor needs more voltage than the bus gives (gamma_j > 1, eq. 21): the driver
   saturates, so the modelled current, torque and energy cannot be delivered.
 * ``global_efficiency`` / ``gearhead_efficiency``: an efficiency below 0 or above 1 (e.g. a gait whose net
@@ -48,7 +51,8 @@ class ValidityFlag:
     """One result outside the model's validity.
 
     Attributes:
-        quantity: what is flagged (``winding_temperature``, ``bus_power``, ``bus_voltage``, ``driver_gain``,
+        quantity: what is flagged (``winding_temperature``, ``bus_power``, ``bus_voltage``,
+            ``capacitor_depleted``, ``driver_gain``,
             ``global_efficiency``, ``gearhead_efficiency``, ``engagement_angle``).
         where: ``knee``, ``ankle``, ``supply with transfer``, ``supply without transfer`` or ``total``.
         value: the flagged value (SI units, angles in degrees for ``engagement_angle``).
@@ -115,6 +119,8 @@ def _supply_flags(result: PipelineResult, summary: dict[str, Any]) -> list[Valid
                       "(4 R_s); the model clipped the current, so the supply figures are not what the "
                       "motors asked for"))
     mode = supply.get("with_transfer", {})
+    if mode.get("depleted"):
+        out.append(_depletion_flag(mode, p_max=v * v / (4.0 * rs)))
     u_bus = mode.get("capacitor_min_voltage")
     if u_bus is not None:
         u_bus_min = u_bus * supply["boost_gain"]
@@ -135,6 +141,18 @@ def _supply_flags(result: PipelineResult, summary: dict[str, Any]) -> list[Valid
                     cause="the motor needs more voltage than the bus gives: the driver saturates, so the "
                           "modelled current, torque and energy cannot be delivered"))
     return out
+
+
+def _depletion_flag(mode: dict[str, Any], *, p_max: float) -> ValidityFlag:
+    """The with-transfer capacitor ran empty: value = bus power at that instant [W], limit = the most the
+    battery can give through R_s and the diode [W] (the capacitor covered the rest until it was empty)."""
+    t, stride, p = mode["depleted_time"], mode["depleted_stride"], mode["depleted_bus_power"]
+    share = f" ({100 * mode['depleted_fraction']:.0f} % of the stride)"
+    return ValidityFlag(
+        quantity="capacitor_depleted", where="supply with transfer", value=float(p), limit=p_max, unit="W",
+        cause=f"the ultracapacitor ran empty in stride {stride} at t = {t:.3f} s{share}: the bus demands "
+              "more than the battery and the capacitor can give, so there is no steady state and the "
+              "with-transfer energies, currents and autonomy are not computed")
 
 
 def _efficiency_flags(summary: dict[str, Any]) -> list[ValidityFlag]:
