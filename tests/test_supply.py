@@ -136,3 +136,27 @@ def test_driver_saturation_warns():
             DT,
             SupplyOptions(),
         )
+
+
+def test_a_depleted_capacitor_is_a_result_with_where_and_when_not_an_error():
+    """Constant 2 kW on the bus, above the (u_b - u_ft)^2/(4 R_s) = 1381 W the battery can give: the capacitor
+    runs empty. The capacitor's output power u_bus·i_bc/eta_b lies
+    between (P - p_max)/eta_b and P/eta_b, so its stored ½C(u0² - u_empty²) lasts between those closed-form
+    times; the mode comes back depleted with every figure NaN (not computed), never a number."""
+    from mjleg.electrical.supply import DEPLETED_V, CapacitorDepletedWarning
+
+    o = SupplyOptions()
+    p, p_max = 2000.0, (o.battery_voltage_V - o.diode_threshold_V) ** 2 / (4 * o.supply_resistance_ohm)
+    with pytest.warns(CapacitorDepletedWarning, match=r"ran empty in stride \d at t = [\d.]+ s .*2000 W"):
+        m = simulate_with_transfer(np.full(N, p), V0, DT, o)
+    assert m.depleted and not m.converged
+    assert 0.0 <= m.depleted_time < PERIOD and m.depleted_fraction == pytest.approx(m.depleted_time / PERIOD)
+    assert m.depleted_bus_power == pytest.approx(p)
+    elapsed = (m.depleted_stride - 1) * PERIOD + m.depleted_time
+    stored = 0.5 * o.capacitance_F * (o.capacitor_initial_V ** 2 - DEPLETED_V ** 2)
+    assert stored * o.boost_efficiency / p <= elapsed <= stored * o.boost_efficiency / (p - p_max)
+    assert math.isnan(m.battery_energy) and np.isnan(m.capacitor_voltage).all()
+    assert m.summary()["battery_energy"] is None and m.summary()["depleted_stride"] == m.depleted_stride
+    # a profile the battery covers is not depleted and carries no where/when
+    ok = simulate_with_transfer(np.full(N, 0.5 * p_max), V0, DT, o)
+    assert not ok.depleted and ok.depleted_stride is None and ok.depleted_time is None

@@ -180,3 +180,30 @@ def test_lps_joint_without_lock_event_is_not_called_unlockable(rollout):
     assert "no lockable spring" not in text
     summary["joints"]["knee"]["config"] = "sea"
     assert "knee: none (no lockable spring)" in format_replay_table(summary)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # runaway, saturation, overload: flagged below
+def test_a_depleted_capacitor_is_flagged_in_table_and_json_not_refused(tmp_path, capsys):
+    """A knee SEA drawn from the optimiser's bounds (EC30-4p at N_red = 1248) asks the bus for tens of kW:
+    the ultracapacitor runs empty. replay still answers (exit 0) with the mechanical results, and the
+    with-transfer supply is a flag with the stride and time, its energies and autonomy null, not numbers."""
+    design = tmp_path / "depletes.toml"
+    design.write_text('[knee]\nconfig = "sea"\nmotor = "EC30-4p"\nseries_stiffness = 147.93\n'
+                      'reduction = 1247.9\n[ankle]\nconfig = "lps"\nmotor = "EC30-4p"\n'
+                      'series_stiffness = 1728.7\nreduction = 429.7\nparallel_stiffness = 451.39\n'
+                      'engagement_angle = -0.07405\n')
+    js = tmp_path / "s.json"
+    assert main(["replay", str(design), "--no-fallback", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    summary = json.loads(js.read_text())
+    (flag,) = [f for f in summary["validity"]["flags"] if f["quantity"] == "capacitor_depleted"]
+    mode = summary["electrical"]["supply"]["with_transfer"]
+    assert mode["depleted"] is True and f"stride {mode['depleted_stride']}" in flag["cause"]
+    assert flag["where"] == "supply with transfer" and flag["value"] > flag["limit"]
+    assert mode["battery_energy"] is None and mode["battery_rms_current"] is None
+    assert summary["electrical"]["autonomy"]["with_transfer"]["strides"] is None
+    assert summary["electrical"]["supply"]["without_transfer"]["depleted"] is False
+    (row,) = [line for line in out.splitlines() if line.startswith("with transfer ")]
+    assert "depleted !" in row and "empty in stride" in row
+    assert not any(ch.isdigit() for ch in row.split("empty in stride")[0])  # no energy printed as a number
+    assert "capacitor_depleted" in out.split("OUTSIDE THE MODEL'S VALIDITY")[1]
