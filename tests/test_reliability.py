@@ -275,3 +275,57 @@ def test_an_output_name_ending_in_a_separator_is_refused(capsys, no_simulation):
     with pytest.raises(SystemExit) as info:
         main(["replay", "--json", "out/"])
     assert info.value.code == 2 and "'out/' names a folder; give a file name" in capsys.readouterr().err
+
+
+def _every_command_writing_a_file(tmp_path: Path, target: Path) -> dict[str, list[str]]:
+    """argv of each command that writes a file, with ``target`` as (the stem of) its output."""
+    gait = str(Path(mjleg.__file__).parent / "data" / "winter2009_stride.csv")
+    return {
+        "plot": ["plot", "--out", str(target)],
+        "gait check": ["gait", "check", gait, "--json", str(target)],
+        "validate-dynamics": ["validate-dynamics", "--json", str(target)],
+        "config init": ["config", "init", "--out", str(target), "--force"],
+        "pareto": ["pareto", "--joint", "ankle", "--actuator", "sea", "--out", str(target), "--no-progress"],
+    }
+
+
+@pytest.mark.parametrize("command", ["plot", "gait check", "validate-dynamics", "config init", "pareto"])
+def test_every_command_checks_its_output_first(tmp_path, capsys, no_simulation, monkeypatch, command):
+    import mjleg.sim.dynamics
+    import mjleg.sim.gait
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("work started before the outputs were checked")
+
+    monkeypatch.setattr(mjleg.sim.gait, "load_gait", refuse)
+    monkeypatch.setattr(mjleg.sim.dynamics, "validate", refuse)
+    (tmp_path / "afile").write_text("x")
+    target = tmp_path / "afile" / "out"
+    assert main(_every_command_writing_a_file(tmp_path, target)[command]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{tmp_path / 'afile'} is a file, not a folder" in err
+    # and a second run on a locked output is refused with the holder's pid
+    out = tmp_path / "locked.csv"
+    argv = _every_command_writing_a_file(tmp_path, out)[command]
+    holder = _hold_lock(out)
+    try:
+        assert main(argv) == 2
+        assert f"another mjleg run (pid {holder.pid}) is writing this output" in capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not out.exists()
+
+
+def test_sweep_checks_its_folder_first(tmp_path, capsys, monkeypatch):
+    import mjleg.search.sweep
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the sweep started before its folder was checked")
+
+    monkeypatch.setattr(mjleg.search.sweep, "run_sweep", refuse)
+    (tmp_path / "report").write_text("x")
+    argv = ["sweep", "--joint", "ankle", "--config", "sea", "--bound", "reduction=300:900", "--grid", "2",
+            "--no-progress", "--out", str(tmp_path / "report")]
+    assert main(argv) == 2
+    assert f"--out {tmp_path / 'report'}: is a file, not a folder" in capsys.readouterr().err

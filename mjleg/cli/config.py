@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from mjleg.cli.common import claimed_outputs, output_file
+
 
 def add_parser(sub: Any) -> None:
     """Register ``mjleg config init`` and ``mjleg config show`` on the subparsers ``sub``."""
@@ -16,7 +18,8 @@ def add_parser(sub: Any) -> None:
         "init",
         help="write the complete default configuration, with every key's unit and allowed range as a comment",
     )
-    init.add_argument("--out", type=Path, default=None, help="file to write (default: standard output)")
+    init.add_argument("--out", type=output_file, default=None,
+                      help="file to write (default: standard output)")
     init.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     init.set_defaults(func=run_init)
     show = actions.add_parser(
@@ -49,9 +52,10 @@ def run_init(args: argparse.Namespace) -> int:
     if args.out is None:
         sys.stdout.write(text)
         return 0
-    if args.out.exists() and not args.force:
-        raise ConfigError(f"{args.out} exists; pass --force to overwrite it")
-    atomic_write_text(args.out, text)
+    with claimed_outputs({"--out": args.out}):  # a folder, an unwritable place or a locked file: exit 2
+        if args.out.exists() and not args.force:
+            raise ConfigError(f"{args.out} exists; pass --force to overwrite it")
+        atomic_write_text(args.out, text)
     print(f"configuration template written to {args.out}")
     return 0
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import GAIT_FORMAT_HELP
+from mjleg.cli.common import GAIT_FORMAT_HELP, claimed_outputs, output_file
 
 
 def add_parser(sub: Any) -> None:
@@ -36,7 +36,7 @@ def add_parser(sub: Any) -> None:
     check.add_argument(
         "--cutoff", type=float, default=0.0, help="low-pass cut-off [Hz] (default 0: the data as given)"
     )
-    check.add_argument("--json", type=Path, default=None, help="also write the findings as JSON here")
+    check.add_argument("--json", type=output_file, default=None, help="also write the findings as JSON here")
     check.set_defaults(func=run_check)
 
 
@@ -139,6 +139,11 @@ def format_findings(f: dict[str, Any]) -> str:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    with claimed_outputs({"--json": args.json}):
+        return _run_check(args)
+
+
+def _run_check(args: argparse.Namespace) -> int:
     from mjleg.files import atomic_write_text
     from mjleg.sim.gait import PAPER_PERIOD_S, load_gait
     from mjleg.sim.rollout import contact_schedule

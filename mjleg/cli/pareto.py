@@ -15,6 +15,7 @@ from mjleg.cli.common import (
     add_gait_args,
     add_limits_args,
     apply_limit_flags,
+    claimed_outputs,
     cpus,
     gait_provenance,
     gait_set_provenance,
@@ -94,11 +95,6 @@ def format_front(result: Any, optimum: dict[str, float] | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mjleg.search.gaits import make_evaluator
-    from mjleg.search.objective import make_problem
-    from mjleg.search.pareto import ParetoSettings, run_pareto, write_outputs
-    from mjleg.search.space import parse_bound
-
     accept_old_config_flag(args)
     cfg = apply_limit_flags(resolve_config(args, "optimize"), args)
     given = {k: v for k, v in {"joint": args.joint, "actuator": args.actuator, "motor": args.motor}.items()
@@ -107,6 +103,20 @@ def run(args: argparse.Namespace) -> int:
         given["actuator"] = "sea"  # the knee's SEA has the FSS stop: no separate "fss"
     o = cfg.with_values("optimise", **given).optimise
     args.joint, args.actuator, args.motor = o.joint, o.actuator, o.motor
+    default_stem = f"pareto-{args.joint}-{args.actuator}-{args.motor}"
+    stem = Path(args.out) if args.out is not None else Path(default_stem)
+    ckpt = Path(args.checkpoint) if args.checkpoint is not None else stem.with_name(stem.name + ".ckpt.npz")
+    outputs = {f"--out ({ext})": stem.with_suffix(f".{ext}") for ext in ("csv", "png", "json")}
+    with claimed_outputs({**outputs, "--checkpoint": ckpt}):  # checked and locked before any rollout
+        return _run(args, cfg, stem, ckpt)
+
+
+def _run(args: argparse.Namespace, cfg: Any, stem: Path, ckpt: Path) -> int:
+    from mjleg.search.gaits import make_evaluator
+    from mjleg.search.objective import make_problem
+    from mjleg.search.pareto import ParetoSettings, run_pareto, write_outputs
+    from mjleg.search.space import parse_bound
+
     gaits = load_gaits(cfg, args)
     bounds = {k: (lo, hi) for k, lo, hi in cfg.optimise.bounds}
     bounds.update(dict(parse_bound(b) for b in args.bounds))
@@ -116,9 +126,6 @@ def run(args: argparse.Namespace) -> int:
                            motors=cfg.catalogue(), electrical=cfg.electrical_options(), limits=cfg.limits.set)
     settings = ParetoSettings(population=args.population, generations=args.generations, seed=args.seed)
     optimum = read_optimum(args.optimum) if args.optimum is not None else None
-    default_stem = f"pareto-{args.joint}-{args.actuator}-{args.motor}"
-    stem = Path(args.out) if args.out is not None else Path(default_stem)
-    ckpt = Path(args.checkpoint) if args.checkpoint is not None else stem.with_name(stem.name + ".ckpt.npz")
     bar = None
     if not args.no_progress:
         from tqdm import tqdm

@@ -6,12 +6,18 @@ from __future__ import annotations
 import argparse
 import io
 import warnings
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import add_config_args, add_design_args, add_gait_args, resolve_config
+from mjleg.cli.common import (
+    add_config_args,
+    add_design_args,
+    add_gait_args,
+    claimed_outputs,
+    output_file,
+    resolve_config,
+)
 
 #: Lock-state shading (state code → colour, label), the recording's colours.
 _LOCK_SHADES = {1: ("#f0aa1e", "armed"), 2: ("#d72828", "locked")}
@@ -25,7 +31,7 @@ def add_parser(sub: Any) -> None:
     add_design_args(p)
     add_config_args(p)
     add_gait_args(p)
-    p.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    p.add_argument("--out", type=output_file, required=True, help="PNG file to write")
     p.add_argument("--dpi", type=int, default=150, help="resolution [dots per inch] (default 150)")
     p.set_defaults(func=run)
 
@@ -86,6 +92,11 @@ def stride_figure(trace: Any, design: Any, electrical: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    with claimed_outputs({"--out": args.out}):  # checked and locked before the gait or a rollout
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mjleg.electrical.energy import run_electrical
     from mjleg.files import atomic_write_bytes
     from mjleg.sim.rollout import simulate_design

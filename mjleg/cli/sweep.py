@@ -12,10 +12,11 @@ from mjleg.cli.common import (
     add_limits_args,
     add_unit_args,
     add_weight_args,
+    apply_limit_flags,
+    claimed_outputs,
     cpus,
     executor_from_args,
     interrupted,
-    parse_relax,
     progress_bar,
     resolve_config,
 )
@@ -67,6 +68,11 @@ def _fixed(items: list[str]) -> dict[str, float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    with claimed_outputs({}, folders={"--out": Path(args.out)}):  # checked and locked before any design
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mjleg.search.executors import TaskStore
     from mjleg.search.space import parse_bound
     from mjleg.search.sweep import SweepSpec, run_sweep, sweep_problem
@@ -74,11 +80,10 @@ def run(args: argparse.Namespace) -> int:
 
     import_pyarrow()  # a clear error before any work when the extra is missing
     executor = executor_from_args(args)
-    cfg = resolve_config(args, "optimize")
+    cfg = apply_limit_flags(resolve_config(args, "optimize"), args)  # [limits] + --relax, --supply-voltage
     gait = cfg.load_gait()
     bounds = dict(parse_bound(b) for b in args.bounds)
-    relax = {k: v[-1] for k, v in parse_relax(args.relax, "--relax").items()}
-    supply_voltage = args.supply_voltage if args.supply_voltage is not None else cfg.supply.battery_voltage_V
+    relax, supply_voltage = cfg.limits.relax(), cfg.supply.battery_voltage_V
     problem = sweep_problem(args.joint, args.config, args.motor, bounds=bounds, fixed=_fixed(args.fix),
                             energy_weight=args.energy_weight, power_weight=args.power_weight,
                             supply_voltage=supply_voltage, relax=relax, timestep=cfg.rollout.timestep,

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import add_design_args, load_design_from_args
+from mjleg.cli.common import add_design_args, claimed_outputs, load_design_from_args, output_file
 
 #: RMS error a joint may have, in % of its tabulated peak moment.
 TOLERANCE_PERCENT = 3.0
@@ -24,7 +23,7 @@ def add_parser(sub: Any) -> None:
         "compare the prosthesis's own segments",
     )
     add_design_args(p)
-    p.add_argument("--json", type=Path, default=None, help="write the figures as JSON here")
+    p.add_argument("--json", type=output_file, default=None, help="write the figures as JSON here")
     p.set_defaults(func=run)
 
 
@@ -82,6 +81,11 @@ def prosthesis_comparison(design: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    with claimed_outputs({"--json": args.json}):  # checked and locked before the inverse dynamics
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mjleg.files import atomic_write_text
     from mjleg.motors import get_motor
     from mjleg.sim.dynamics import validate
