@@ -4,6 +4,7 @@ where the force plate says (heel strike to toe-off)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -175,5 +176,31 @@ def test_a_missing_centre_of_pressure_in_stance_is_named(tmp_path):
     rows = [",".join(header)] + [",".join("" if np.isnan(v) else repr(float(v)) for v in r) for r in data]
     src = tmp_path / "cop.csv"
     src.write_text("# subject_mass_kg = 56.7\n" + "\n".join(rows) + "\n", encoding="utf-8")
-    with pytest.raises(GaitError, match=r"'cop_x_m' is missing at row 12, in stance"):
+    # line 1 the '#' line, line 2 the header: data row 10 is the file's line 13
+    with pytest.raises(GaitError, match=r"'cop_x_m' is missing at row 13, in stance"):
         load_stride(src)
+
+
+def test_kinematics_messages_give_the_files_line_numbers_with_comment_lines(tmp_path):
+    """Comment and blank lines before and inside the data: every row number is the line an editor shows."""
+    _, header, data, _ = read_table(None)
+    cells = [",".join("" if np.isnan(v) else repr(float(v)) for v in r) for r in data]
+
+    def write(name: str, column: str, row: int) -> tuple[Path, int]:
+        bad = [c.split(",") for c in cells]
+        bad[row][header.index(column)] = ""
+        body = [",".join(c) for c in bad]
+        lines = ["# a stride with notes", "# subject_mass_kg = 56.7", "", "# columns below", ",".join(header),
+                 *body[:5], "# a note between data rows", *body[5:]]
+        path = tmp_path / name
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        marked = [i for i, line in enumerate(lines, start=1) if line == ",".join(bad[row])]
+        return path, marked[0]
+
+    path, line = write("leg.csv", "leg_angle_deg", 8)
+    with pytest.raises(GaitError, match=rf"leg angle has a missing value at row {line}$"):
+        load_stride(path, kinematics="segments")
+    assert line == 15  # 4 header lines + the header + 5 rows + the note, then row 8 (0-based) is line 15
+    path, line = write("cop.csv", "cop_x_m", 12)
+    with pytest.raises(GaitError, match=rf"'cop_x_m' is missing at row {line}, in stance"):
+        load_stride(path)

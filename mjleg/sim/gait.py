@@ -54,6 +54,7 @@ __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "GroundReaction",
     "read_table",
+    "read_table_lines",
     "DEFAULT_DERIVATIVE",
     "FILTER_CUTOFF_HZ",
     "GaitUnitWarning",
@@ -598,11 +599,20 @@ def read_table(path: str | Path | None) -> tuple[Path, list[str], np.ndarray, di
     Returns:
         ``(source, header, data, metadata)``: data ``(rows, columns)`` with NaN for empty cells.
     """
+    src, header, data, meta, _ = read_table_lines(path)
+    return src, header, data, meta
+
+
+def read_table_lines(
+    path: str | Path | None,
+) -> tuple[Path, list[str], np.ndarray, dict[str, str], np.ndarray]:
+    """As :func:`read_table`, plus the file line number of each data row (1-based, as an editor counts,
+    ``#`` and blank lines included): what a message about data row ``i`` must call it (``lines[i]``)."""
     if path is None:
         text = resources.files("mjleg").joinpath("data/winter2009_stride.csv").read_text(encoding="utf-8")
         src = Path("winter2009 (embedded)")
     else:
         src = Path(path)
         text = read_text_file(src, what="gait file", error=GaitError)
-    header, data, meta, _ = _read_csv(src, text)
-    return src, header, data, meta
+    header, data, meta, lines = _read_csv(src, text)
+    return src, header, data, meta, lines

@@ -45,7 +45,7 @@ from mjleg.sim.gait import (
     close_periodic,
     load_gait,
     periodic_lowpass,
-    read_table,
+    read_table_lines,
 )
 from mjleg.sim.model import LegGeometry
 
@@ -178,7 +178,8 @@ def _optional(header: list[str], data: np.ndarray, specs: Sequence[tuple[str, fl
     return None
 
 
-def _required(src: Path, header: list[str], data: np.ndarray, channel: str) -> np.ndarray:
+def _required(src: Path, header: list[str], data: np.ndarray, channel: str, lines: np.ndarray) -> np.ndarray:
+    """The segment angle ``channel`` [rad]; a missing value is named by its file line (``lines``)."""
     y = _optional(header, data, _SEGMENT_COLUMNS[channel])
     if y is None:
         names = [n for n, _ in _SEGMENT_COLUMNS[channel]]
@@ -187,7 +188,7 @@ def _required(src: Path, header: list[str], data: np.ndarray, channel: str) -> n
         )
     bad = np.flatnonzero(~np.isfinite(y))
     if bad.size:
-        raise GaitError(f"{src}: the {channel.replace('_', ' ')} has a missing value at row {bad[0] + 2}")
+        raise GaitError(f"{src}: the {channel.replace('_', ' ')} has a missing value at row {lines[bad[0]]}")
     return y
 
 
@@ -217,6 +218,7 @@ def _ground_reaction(
     header: list[str],
     data: np.ndarray,
     *,
+    lines: np.ndarray,
     t: np.ndarray,
     mass_ratio: float,
     offset: float,
@@ -238,7 +240,8 @@ def _ground_reaction(
         raw = data[:, header.index(name)]
         bad = np.flatnonzero(stance & ~np.isfinite(raw))
         if bad.size:
-            raise GaitError(f"{src}: column {name!r} is missing at row {bad[0] + 2}, in stance (grf_y_N > 0)")
+            raise GaitError(
+                f"{src}: column {name!r} is missing at row {lines[bad[0]]}, in stance (grf_y_N > 0)")
     phi = foot - offset
     ankle = np.column_stack([ax, ay])
     cop = to_foot(ankle, phi, np.column_stack([cop_x, np.zeros_like(cop_x)]))
@@ -331,7 +334,7 @@ def load_stride(
         "correction_cutoff_hz", correction_cutoff_hz, low=1.0, high=20.0, error=GaitError
     )
     gait = load_gait(path, closure_fraction=closure_fraction, **load_kwargs)  # type: ignore[arg-type]
-    src, header, data, meta = read_table(path)
+    src, header, data, meta, lines = read_table_lines(path)
     pct = data[:, header.index("percent_stride")] / 100.0 if "percent_stride" in header else None
     t_raw = pct if pct is not None else data[:, header.index("time_s")]
     t = (t_raw - t_raw[0]) / (t_raw[-1] - t_raw[0]) * gait.period
@@ -364,6 +367,7 @@ def load_stride(
             src,
             header,
             data,
+            lines=lines,
             t=t,
             mass_ratio=gait.subject_mass_kg / float(data_mass),
             offset=offset,
@@ -378,8 +382,8 @@ def load_stride(
     if kinematics == "tabulated":
         return gait
 
-    leg = _required(src, header, data, "leg_angle")
-    foot = _required(src, header, data, "foot_angle")
+    leg = _required(src, header, data, "leg_angle", lines)
+    foot = _required(src, header, data, "foot_angle", lines)
     channels = dict(gait.channels)
     leg_c = condition_channel(t, leg, gait=gait, closure_fraction=closure_fraction)
     foot_c = condition_channel(t, foot, gait=gait, closure_fraction=closure_fraction)
@@ -403,14 +407,15 @@ def marker_foot_geometry(path: str | Path | None = None) -> dict[str, FootShape]
     Each marker is expressed in the segment foot frame (ankle marker, foot angle − c); the sphere's centre is
     its mean position over stance (GRF > 0) and its radius its lowest height above the floor in stance.
     """
-    src, header, data, _ = read_table(path)
+    src, header, data, _, lines = read_table_lines(path)
 
     def col(name: str) -> np.ndarray:
         if name not in header:
             raise GaitError(f"{src}: missing column {name!r}")
         return data[:, header.index(name)]
 
-    leg, foot = _required(src, header, data, "leg_angle"), _required(src, header, data, "foot_angle")
+    leg = _required(src, header, data, "leg_angle", lines)
+    foot = _required(src, header, data, "foot_angle", lines)
     offset = ankle_offset(leg_angle=leg, foot_angle=foot, ankle_angle=col("ankle_dorsiflexion_deg") * _DEG)
     phi = foot - offset
     ankle = np.column_stack([col("ankle_x_m"), col("ankle_y_m")])
