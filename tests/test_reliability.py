@@ -329,3 +329,32 @@ def test_sweep_checks_its_folder_first(tmp_path, capsys, monkeypatch):
             "--no-progress", "--out", str(tmp_path / "report")]
     assert main(argv) == 2
     assert f"--out {tmp_path / 'report'}: is a file, not a folder" in capsys.readouterr().err
+
+
+def test_sweep_takes_the_configurations_limits_and_the_flags_on_top(tmp_path, capsys, monkeypatch):
+    """``[limits]`` relaxations and the ``[supply]`` voltage of --config reach the sweep's problem, --relax
+    and --supply-voltage override them (as in optimize and study): the sweep used to read --relax only."""
+    import mjleg.search.sweep
+    from mjleg.errors import MjlegError
+
+    seen = {}
+
+    def capture(spec, *args, **kwargs):
+        seen["problem"] = spec.problem
+        raise MjlegError("stopped by the test")
+
+    monkeypatch.setattr(mjleg.search.sweep, "run_sweep", capture)
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[limits]\nrms_torque = 1.5\nmotor_speed = 1.1\n[supply]\nbattery_voltage_V = 36.0\n")
+    argv = ["sweep", "--joint", "ankle", "--actuator", "sea", "--bound", "reduction=300:900", "--grid", "2",
+            "--no-progress", "--out", str(tmp_path / "s"), "--config", str(cfg)]
+    assert main(argv) == 2 and "stopped by the test" in capsys.readouterr().err
+    p = seen["problem"]
+    assert dict(p.relax) == {"rms_torque": 1.5, "motor_speed": 1.1} and p.supply_voltage == 36.0
+    assert main([*argv, "--relax", "rms_torque=1.2", "--supply-voltage", "30"]) == 2
+    p = seen["problem"]
+    assert dict(p.relax) == {"rms_torque": 1.2, "motor_speed": 1.1} and p.supply_voltage == 30.0
+    old_spelling = [a if a != "--actuator" else "--config" for a in argv[:-2]]  # --config sea, no file
+    assert main(old_spelling) == 2 and seen["problem"].space.config.value == "sea"
+    assert main([a for a in argv if a not in ("--actuator", "sea")]) == 2
+    assert "--actuator sea|fss|lps is required" in capsys.readouterr().err

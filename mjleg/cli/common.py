@@ -365,12 +365,23 @@ def interrupted(store: Any, what: str) -> int:
 
 
 def add_unit_args(p: argparse.ArgumentParser) -> None:
-    """``--joint``, ``--config``, ``--motor``: the actuation unit a command designs (optimize, sweep)."""
+    """``--joint``, ``--actuator``, ``--motor`` and the run configuration (``--config FILE``; ``--config
+    sea|fss|lps`` is still read as ``--actuator``, see :func:`accept_old_config_flag`): the actuation unit a
+    command designs (sweep); :func:`actuator_from_args` gives the actuator."""
     p.add_argument("--joint", required=True, choices=["knee", "ankle"])
-    p.add_argument("--actuator", "--config", dest="config", required=True, choices=("sea", "fss", "lps"),
-                   help="actuation configuration: ankle sea, fss, lps; knee sea (SEA+FSS stop), lps "
-                        "(--config is the older name)")
+    p.add_argument("--actuator", default=None, choices=ACTUATORS,
+                   help="actuation configuration (required): ankle sea, fss, lps; knee sea (SEA+FSS stop), "
+                        "lps (--config sea|fss|lps is the older spelling)")
     p.add_argument("--motor", default="EC30-4p", help="motor key or paper name (EC30-4p, EC22-4p, BP3274-4p)")
+    add_config_args(p)
+
+
+def actuator_from_args(args: argparse.Namespace) -> str:
+    """The ``--actuator`` of a command with :func:`add_unit_args` (``--config sea`` accepted)."""
+    accept_old_config_flag(args)
+    if args.actuator is None:
+        raise MjlegError(f"mjleg {getattr(args, 'command', '')}: --actuator sea|fss|lps is required")
+    return str(args.actuator)
 
 
 def add_weight_args(p: argparse.ArgumentParser) -> None:

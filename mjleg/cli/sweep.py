@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.common import (
+    actuator_from_args,
     add_executor_args,
     add_gait_args,
     add_limits_args,
@@ -68,6 +69,7 @@ def _fixed(items: list[str]) -> dict[str, float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    args.config = actuator_from_args(args)  # --config FILE: the run configuration; --config sea: actuator
     with claimed_outputs({}, folders={"--out": Path(args.out)}):  # checked and locked before any design
         return _run(args)
 
