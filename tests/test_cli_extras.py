@@ -113,6 +113,21 @@ def test_compare_two_result_files_compares_their_metrics(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "a.json"), str(tmp_path / "missing.json")]) == 2
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_compare_simulate_marks_figures_outside_the_models_validity(capsys):
+    """B's knee runs away thermally and empties the capacitor: its figures are marked, never differenced,
+    the uncomputed battery energy says so, and the flags are listed with their cause."""
+    depleting = Path(__file__).parent / "depleting_design.toml"
+    assert main(["compare", str(EXAMPLE), str(depleting), "--simulate", "--timestep", "0.002"]) == 0
+    out = capsys.readouterr().out.split("replayed on the gait:")[1]
+    rows = {line.split("  ")[0].strip(): line for line in out.splitlines() if line.strip()}
+    assert "not computed !" in rows["battery energy (transfer)"]
+    knee = rows["knee E_elec"].split()
+    assert knee[-2:] == ["!", "-"]  # B's figure marked, no difference taken from it
+    listed = out.split("OUTSIDE THE MODEL'S VALIDITY")[1]
+    assert "B: supply with transfer capacitor_depleted" in listed and "B: knee winding_temperature" in listed
+
+
 def test_plot_writes_a_png_of_the_stride(tmp_path, capsys):
     from PIL import Image
 

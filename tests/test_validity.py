@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -184,14 +185,11 @@ def test_lps_joint_without_lock_event_is_not_called_unlockable(rollout):
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # runaway, saturation, overload: flagged below
 def test_a_depleted_capacitor_is_flagged_in_table_and_json_not_refused(tmp_path, capsys):
-    """A knee SEA drawn from the optimiser's bounds (EC30-4p at N_red = 1248) asks the bus for tens of kW:
-    the ultracapacitor runs empty. replay still answers (exit 0) with the mechanical results, and the
-    with-transfer supply is a flag with the stride and time, its energies and autonomy null, not numbers."""
-    design = tmp_path / "depletes.toml"
-    design.write_text('[knee]\nconfig = "sea"\nmotor = "EC30-4p"\nseries_stiffness = 147.93\n'
-                      'reduction = 1247.9\n[ankle]\nconfig = "lps"\nmotor = "EC30-4p"\n'
-                      'series_stiffness = 1728.7\nreduction = 429.7\nparallel_stiffness = 451.39\n'
-                      'engagement_angle = -0.07405\n')
+    """A knee SEA drawn from the optimiser's bounds (EC30-4p at N_red = 1248, tests/depleting_design.toml)
+    asks the bus for tens of kW: the ultracapacitor runs empty. replay still answers (exit 0) with the
+    mechanical results, and the with-transfer supply is a flag with the stride and time, its energies and
+    autonomy null, not numbers."""
+    design = Path(__file__).parent / "depleting_design.toml"
     js = tmp_path / "s.json"
     assert main(["replay", str(design), "--no-fallback", "--json", str(js)]) == 0
     out = capsys.readouterr().out

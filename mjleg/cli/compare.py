@@ -142,22 +142,43 @@ def comparison_rows(a: CompareInput, b: CompareInput, *, show_all: bool = False)
     return rows
 
 
-def simulated_rows(a: CompareInput, b: CompareInput, args: argparse.Namespace) -> list[list[str]]:
-    """Rows of the replayed figures of both designs (energy per joint, peaks, supply with transfer)."""
+#: Marker of a replayed figure outside the model's validity (as in the replay table).
+INVALID = " !"
+
+
+def _flagged(flags: list[Any], key: str) -> bool:
+    """Whether the replayed figure ``key`` rests on a result outside the model's validity."""
+    wheres = {f.where for f in flags}
+    if key.startswith(("knee ", "ankle ")):
+        joint = key.split()[0]
+        return any(w == joint or w.startswith(f"{joint} (") for w in wheres)
+    if key.startswith("total"):
+        return any(w in ("knee", "ankle", "total") or w.endswith(")") for w in wheres)
+    return any(w == "supply with transfer" or w.endswith("(supply with transfer)") for w in wheres)
+
+
+def simulated_rows(
+    a: CompareInput, b: CompareInput, args: argparse.Namespace
+) -> tuple[list[list[str]], list[str]]:
+    """Rows of the replayed figures of both designs (energy per joint, peaks, supply with transfer), a figure
+    outside the model's validity marked `` !`` and never differenced, and the lines listing those flags."""
     import warnings
 
     from mjleg.electrical.energy import run_electrical, summary_dict
+    from mjleg.electrical.validity import engagement_flags, validity_flags
     from mjleg.sim.rollout import simulate_design
 
     config = resolve_config(args, "replay")
     gait = config.load_gait()
-    figures = []
+    figures, flags = [], []
     for side in (a, b):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             trace = simulate_design(side.design, gait, timestep=config.rollout.timestep,
                                     catalogue=config.catalogue())
-            summary = summary_dict(run_electrical(trace, side.design))
+            result = run_electrical(trace, side.design)
+            flags.append(list(engagement_flags(side.design, gait, warn=False) + validity_flags(result)))
+            summary = summary_dict(result, flags=flags[-1])
         energy, supply = summary["energy"], summary["supply"]["with_transfer"]
         f = {}
         for joint in ("knee", "ankle"):
@@ -171,8 +192,17 @@ def simulated_rows(a: CompareInput, b: CompareInput, args: argparse.Namespace) -
     rows = []
     for key, (va, unit) in figures[0].items():
         vb = figures[1][key][0]
-        rows.append([key, unit, _cell(va, unit), _cell(vb, unit), _difference(va, vb, unit)])
-    return rows
+        bad = [_flagged(flags[0], key), _flagged(flags[1], key)]
+        cells = [("not computed" if v is None else _cell(v, unit)) + (INVALID if x else "")
+                 for v, x in zip((va, vb), bad, strict=True)]
+        diff = "-" if any(bad) or va is None or vb is None else _difference(va, vb, unit)
+        rows.append([key, unit, *cells, diff])
+    notes = []
+    for name, side_flags in zip("AB", flags, strict=True):
+        notes += [f"  {name}: {flag.line()}" for flag in side_flags]
+    if notes:
+        notes.insert(0, f"OUTSIDE THE MODEL'S VALIDITY (marked{INVALID}; these figures are not answers):")
+    return rows, notes
 
 
 def format_table(header: list[str], rows: list[list[str]]) -> str:
@@ -193,5 +223,8 @@ def run(args: argparse.Namespace) -> int:
         print("(metrics compared only between two result files; use --simulate for designs)")
     if args.simulate:
         print("\nreplayed on the gait:")
-        print(format_table(header, simulated_rows(a, b, args)))
+        rows, notes = simulated_rows(a, b, args)
+        print(format_table(header, rows))
+        if notes:
+            print("\n" + "\n".join(notes))
     return 0
