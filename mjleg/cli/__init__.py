@@ -71,7 +71,8 @@ def version_text() -> str:
 #: Exit status -> meaning (a contract for scripts).
 EXIT_CODES = {
     0: "success",
-    1: "the answer is no: a check-lock criterion failed, or optimize found no feasible design",
+    1: "the answer is no: a check-lock criterion failed, optimize found no feasible design, or pareto's "
+       "front is empty",
     2: "bad input (gait, design, motor, option) or an unusable output path; nothing was written",
     3: "internal error (a bug); rerun with --debug for the traceback",
     130: "interrupted (Ctrl-C); optimize keeps its checkpoint for --resume",
