@@ -298,3 +298,33 @@ def test_quick_report_explains_identical_designs_across_motors(report):
         assert joint in note and "seeded swarm" in note
     if note:
         assert note in (out / "report.md").read_text()
+
+
+def test_a_depleted_capacitor_is_not_compared_nor_drawn_as_a_number(report, tmp_path):
+    """If a combination's capacitor ran empty, its with-transfer figures are null: the comparison says it
+    did not compare them and the report and figures are still written (no TypeError, no invented bar)."""
+    import copy
+    import dataclasses
+
+    result, _, _ = report
+    lps = next(s for s in result.supply if s.name == "LPS")
+    summary = copy.deepcopy(lps.summary)
+    mode = summary["supply"]["with_transfer"]
+    for key in ("battery_energy", "battery_rms_current", "battery_peak_current", "capacitor_min_voltage",
+                "capacitor_max_voltage", "bus_energy"):
+        mode[key] = None
+    mode.update(depleted=True, depleted_stride=2, depleted_time=0.5, converged=False)
+    for key in summary["autonomy"]["with_transfer"]:
+        if key != "transfer":
+            summary["autonomy"]["with_transfer"][key] = None
+    nan = np.full_like(lps.battery_current["with_transfer"], np.nan)
+    depleted = dataclasses.replace(lps, summary=summary,
+                                   battery_current={**lps.battery_current, "with_transfer": nan},
+                                   bus_current={**lps.bus_current, "with_transfer": nan})
+    broken = dataclasses.replace(result, supply=tuple(depleted if s is lps else s for s in result.supply))
+    rows = {r["figure"]: r for r in comparison(broken)}
+    row = rows["battery_rms_current_lps_vs_sea"]
+    assert math.isnan(row["our_change"]) and "not computed" in row["note"]
+    write_report(broken, tmp_path)
+    supply_md = (tmp_path / "report.md").read_text()
+    assert "LPS" in supply_md

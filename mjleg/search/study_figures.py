@@ -91,6 +91,15 @@ class JointFigureSeries:
     window_s: float
 
 
+def _number(value: float | None) -> float:
+    """A summary figure for plotting: ``None`` (not computed, e.g. a depleted capacitor) is NaN (no bar)."""
+    return np.nan if value is None else float(value)
+
+
+def _text(value: float | None, spec: str = ".2f") -> str:
+    return "not computed" if value is None else format(value, spec)
+
+
 def joint_figure_series(result: StudyResult, joint: str, config: str, motor: str) -> JointFigureSeries | None:
     """Curves of ``joint``/``config``/``motor`` as Fig. 8/9 draw them (``None`` when no trace was kept)."""
     from mjleg.electrical.energy import run_electrical
@@ -244,9 +253,9 @@ def _plot_currents(path: Path, result: StudyResult) -> Path:
         ax.plot(pct, s.battery_current["without_transfer"], color=color, lw=1.0, ls=":", alpha=0.8)
         ax.axhline(0.0, color="0.6", lw=0.6)
         ax.set_title(
-            f"{name}: battery RMS {sup['with_transfer']['battery_rms_current']:.2f} A with transfer, "
-            f"{sup['without_transfer']['battery_rms_current']:.2f} A without; peak "
-            f"{sup['with_transfer']['battery_peak_current']:.2f} A",
+            f"{name}: battery RMS {_text(sup['with_transfer']['battery_rms_current'])} A with transfer, "
+            f"{_text(sup['without_transfer']['battery_rms_current'])} A without; peak "
+            f"{_text(sup['with_transfer']['battery_peak_current'])} A",
             fontsize=9, color=color, loc="left",
         )
         ax.set_ylabel("current [A]")
@@ -278,12 +287,13 @@ def _plot_energy(path: Path, result: StudyResult) -> Path:
         (ax_e, "battery_energy", "battery energy per stride [J]", "{:.1f}"),
         (ax_i, "battery_rms_current", "battery RMS current [A]", "{:.2f}"),
     ):
-        without = [s.summary["supply"]["without_transfer"][key] for s in result.supply]
-        with_t = [s.summary["supply"]["with_transfer"][key] for s in result.supply]
+        without = [_number(s.summary["supply"]["without_transfer"][key]) for s in result.supply]
+        with_t = [_number(s.summary["supply"]["with_transfer"][key]) for s in result.supply]
         b0 = ax.bar(x - 0.2, without, 0.4, color=colors, alpha=0.45, hatch="//", edgecolor="0.25")
         b1 = ax.bar(x + 0.2, with_t, 0.4, color=colors, edgecolor="0.25")
         for bars, values in ((b0, without), (b1, with_t)):
-            ax.bar_label(bars, labels=[fmt.format(v) for v in values], fontsize=8, padding=2)
+            labels = [fmt.format(v) if np.isfinite(v) else "not computed" for v in values]
+            ax.bar_label(bars, labels=labels, fontsize=8, padding=2)
         ax.set_xticks(x, [_COMBINATION_TEXT.get(n, n) for n in names], fontsize=8)
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3, axis="y")

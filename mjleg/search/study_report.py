@@ -273,7 +273,9 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
         return result.case(j, c, motor).result
 
     e = {(j, c): res(j, c).metrics["electrical_energy"] for j, c, _ in cases_for(result.joints)}
-    sup = {s.name: s.summary["supply"]["with_transfer"] for s in result.supply}
+    # a figure the supply could not compute (a depleted capacitor: null) compares as NaN, i.e. not at all
+    sup = {s.name: {k: math.nan if v is None else v for k, v in s.summary["supply"]["with_transfer"].items()}
+           for s in result.supply}
 
     def peak_torque(j: str, c: str) -> float:
         return _peak_reflected_torque(res(j, c).trace, j)
@@ -309,7 +311,11 @@ def comparison(result: StudyResult) -> list[dict[str, Any]]:
                          f"{_energy_flow(e[('knee', 'lps')])}")
             if not ref > 0.0:
                 notes.append("not compared: the SEA+FSS knee returns no energy, so the ratio is undefined")
-        comparable = not bad and math.isfinite(ref) and math.isfinite(new) and ref > 0.0
+        computed = math.isfinite(ref) and math.isfinite(new)
+        if not computed:
+            notes.append("not compared: a figure is not computed (e.g. the capacitor ran empty; see the "
+                         "supply's validity flags)")
+        comparable = not bad and computed and ref > 0.0
         ratio = new / ref - 1.0 if comparable else math.nan
         pa = PAPER_ABSOLUTE.get(key)
         rows.append(
