@@ -8,6 +8,8 @@ their own TOML file with the same keys.
 from __future__ import annotations
 
 import dataclasses
+import json
+import re
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -105,15 +107,22 @@ _FIELDS = {f.name for f in dataclasses.fields(Motor)} - {"key"}
 _REQUIRED = {f.name for f in dataclasses.fields(Motor) if f.default is dataclasses.MISSING} - {"key"}
 
 
+def _table_name(key: str) -> str:
+    """``[motors.<key>]`` as the file spells it: a bare key as is, any other quoted with its escapes (a key
+    holding a newline or a quote must not break the one-line message)."""
+    return f"[motors.{key}]" if re.fullmatch(r"[A-Za-z0-9_-]+", key) else f"[motors.{json.dumps(key)}]"
+
+
 def _motor_from_table(key: str, table: Mapping[str, Any], source: str) -> Motor:
+    name = _table_name(key)
     if not isinstance(table, Mapping):
-        raise MotorError(f"{source}: [motors.{key}] must be a table")
+        raise MotorError(f"{source}: {name} must be a table")
     unknown = set(table) - _FIELDS
     if unknown:
-        raise MotorError(f"{source}: [motors.{key}] has unknown key(s) {sorted(unknown)}")
+        raise MotorError(f"{source}: {name} has unknown key(s) {sorted(unknown)}")
     missing = _REQUIRED - set(table)
     if missing:
-        raise MotorError(f"{source}: [motors.{key}] is missing field(s) {sorted(missing)}")
+        raise MotorError(f"{source}: {name} is missing field(s) {sorted(missing)}")
     try:
         return Motor(key=key, **dict(table))
     except MotorError as exc:

@@ -16,7 +16,7 @@ import warnings
 from importlib import resources
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mjleg.errors import DesignError, GaitError, MjlegError, MotorError
@@ -161,6 +161,7 @@ def test_design_from_arbitrary_json(tmp_path, values):
 @given(key=st.text(min_size=1, max_size=8),
        values=st.dictionaries(st.sampled_from(MOTOR_FIELDS + ["bogus"]), toml_values, max_size=5),
        complete=st.booleans())
+@example(key="\n", values={}, complete=False)  # found by the fuzzer: a key with a newline split the message
 def test_motor_loader_on_arbitrary_toml_values(tmp_path, key, values, complete):
     table = dict(load_catalogue()["EC30_4p"].__dict__) if complete else {}
     table.pop("key", None)
