@@ -275,3 +275,86 @@ def test_an_output_name_ending_in_a_separator_is_refused(capsys, no_simulation):
     with pytest.raises(SystemExit) as info:
         main(["replay", "--json", "out/"])
     assert info.value.code == 2 and "'out/' names a folder; give a file name" in capsys.readouterr().err
+
+
+def _every_command_writing_a_file(tmp_path: Path, target: Path) -> dict[str, list[str]]:
+    """argv of each command that writes a file, with ``target`` as (the stem of) its output."""
+    gait = str(Path(mjleg.__file__).parent / "data" / "winter2009_stride.csv")
+    return {
+        "plot": ["plot", "--out", str(target)],
+        "gait check": ["gait", "check", gait, "--json", str(target)],
+        "validate-dynamics": ["validate-dynamics", "--json", str(target)],
+        "config init": ["config", "init", "--out", str(target), "--force"],
+        "pareto": ["pareto", "--joint", "ankle", "--actuator", "sea", "--out", str(target), "--no-progress"],
+    }
+
+
+@pytest.mark.parametrize("command", ["plot", "gait check", "validate-dynamics", "config init", "pareto"])
+def test_every_command_checks_its_output_first(tmp_path, capsys, no_simulation, monkeypatch, command):
+    import mjleg.sim.dynamics
+    import mjleg.sim.gait
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("work started before the outputs were checked")
+
+    monkeypatch.setattr(mjleg.sim.gait, "load_gait", refuse)
+    monkeypatch.setattr(mjleg.sim.dynamics, "validate", refuse)
+    (tmp_path / "afile").write_text("x")
+    target = tmp_path / "afile" / "out"
+    assert main(_every_command_writing_a_file(tmp_path, target)[command]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{tmp_path / 'afile'} is a file, not a folder" in err
+    # and a second run on a locked output is refused with the holder's pid
+    out = tmp_path / "locked.csv"
+    argv = _every_command_writing_a_file(tmp_path, out)[command]
+    holder = _hold_lock(out)
+    try:
+        assert main(argv) == 2
+        assert f"another mjleg run (pid {holder.pid}) is writing this output" in capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not out.exists()
+
+
+def test_sweep_checks_its_folder_first(tmp_path, capsys, monkeypatch):
+    import mjleg.search.sweep
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the sweep started before its folder was checked")
+
+    monkeypatch.setattr(mjleg.search.sweep, "run_sweep", refuse)
+    (tmp_path / "report").write_text("x")
+    argv = ["sweep", "--joint", "ankle", "--config", "sea", "--bound", "reduction=300:900", "--grid", "2",
+            "--no-progress", "--out", str(tmp_path / "report")]
+    assert main(argv) == 2
+    assert f"--out {tmp_path / 'report'}: is a file, not a folder" in capsys.readouterr().err
+
+
+def test_sweep_takes_the_configurations_limits_and_the_flags_on_top(tmp_path, capsys, monkeypatch):
+    """``[limits]`` relaxations and the ``[supply]`` voltage of --config reach the sweep's problem, --relax
+    and --supply-voltage override them (as in optimize and study): the sweep used to read --relax only."""
+    import mjleg.search.sweep
+    from mjleg.errors import MjlegError
+
+    seen = {}
+
+    def capture(spec, *args, **kwargs):
+        seen["problem"] = spec.problem
+        raise MjlegError("stopped by the test")
+
+    monkeypatch.setattr(mjleg.search.sweep, "run_sweep", capture)
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[limits]\nrms_torque = 1.5\nmotor_speed = 1.1\n[supply]\nbattery_voltage_V = 36.0\n")
+    argv = ["sweep", "--joint", "ankle", "--actuator", "sea", "--bound", "reduction=300:900", "--grid", "2",
+            "--no-progress", "--out", str(tmp_path / "s"), "--config", str(cfg)]
+    assert main(argv) == 2 and "stopped by the test" in capsys.readouterr().err
+    p = seen["problem"]
+    assert dict(p.relax) == {"rms_torque": 1.5, "motor_speed": 1.1} and p.supply_voltage == 36.0
+    assert main([*argv, "--relax", "rms_torque=1.2", "--supply-voltage", "30"]) == 2
+    p = seen["problem"]
+    assert dict(p.relax) == {"rms_torque": 1.2, "motor_speed": 1.1} and p.supply_voltage == 30.0
+    old_spelling = [a if a != "--actuator" else "--config" for a in argv[:-2]]  # --config sea, no file
+    assert main(old_spelling) == 2 and seen["problem"].space.config.value == "sea"
+    assert main([a for a in argv if a not in ("--actuator", "sea")]) == 2
+    assert "--actuator sea|fss|lps is required" in capsys.readouterr().err
