@@ -264,3 +264,13 @@ def test_periodic_running_mean_is_a_circular_window_average(width):
     np.testing.assert_allclose(got, brute, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got.mean(axis=0), y.mean(axis=0), atol=1e-12)  # the stride mean is kept
     np.testing.assert_allclose(periodic_running_mean(y[:, 0], width), got[:, 0], atol=0)
+
+
+def test_periodic_edges_wrap_around_the_stride():
+    """A signal on at the last and first samples starts at its rising edge inside the stride, not at 0."""
+    from mjleg.sim.signals import periodic_edges
+
+    on = np.array([1, 1, 0, 0, 1, 1, 1, 0, 1], bool)
+    rising, falling = periodic_edges(on)
+    assert rising.tolist() == [4, 8] and falling.tolist() == [2, 7]
+    assert [e.size for e in periodic_edges(np.ones(5, bool))] == [0, 0]

@@ -13,6 +13,7 @@ import rerun as rr
 from mjleg.sim.gait import Gait
 from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS
+from mjleg.sim.signals import periodic_edges
 from mjleg.sim.trace import StrideTrace
 
 from .annotations import CONTACT_COLORS, LOCK_COLORS
@@ -20,7 +21,7 @@ from .annotations import CONTACT_COLORS, LOCK_COLORS
 if TYPE_CHECKING:
     from .recorder import StrideRecorder
 
-__all__ = ["change_frames", "edges", "send_events", "send_notes"]
+__all__ = ["change_frames", "send_events", "send_notes"]
 
 def change_frames(codes: np.ndarray) -> np.ndarray:
     """Frames where ``codes`` differs from the previous frame (frame 0 always included)."""
@@ -28,13 +29,6 @@ def change_frames(codes: np.ndarray) -> np.ndarray:
     if codes.size == 0:
         return np.zeros(0, np.int64)
     return np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
-
-
-def edges(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rising and falling edges of a periodic boolean series (indices where the new value starts)."""
-    f = np.asarray(flag, bool)
-    prev = np.roll(f, 1)
-    return np.flatnonzero(f & ~prev), np.flatnonzero(~f & prev)
 
 
 
@@ -71,8 +65,8 @@ def send_events(
     n = trace.time.size
     dt = trace.period / n
     rows: list[tuple[int, str, str, tuple[int, int, int, int]]] = []
-    heel_on, _ = edges(trace.heel_contact)
-    _, toe_off = edges(trace.toe_contact)
+    heel_on, _ = periodic_edges(trace.heel_contact)
+    _, toe_off = periodic_edges(trace.toe_contact)
     plate = [] if gait is None else [
         ("heel contact", gait.events.heel_contact), ("toe-off", gait.events.toe_off)
     ]

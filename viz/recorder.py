@@ -46,6 +46,7 @@ from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
 from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model
+from mjleg.sim.signals import periodic_edges
 from mjleg.sim.trace import StrideTrace
 
 from .annotations import (
@@ -55,7 +56,7 @@ from .annotations import (
     send_joint_axes,
     send_markers,
 )
-from .events import change_frames, edges, send_events, send_notes
+from .events import send_events, send_notes
 from .forces import send_ground_reaction
 from .layout import default_blueprint
 from .panels import SeriesBook
@@ -366,8 +367,8 @@ def recorded_samples(trace: StrideTrace, sample_period: float = RECORDED_SAMPLE_
     the exact sample. Sorted, unique, starting at 0."""
     n = trace.time.size
     step = _step(trace, sample_period)
-    changes = [change_frames(np.r_[np.asarray(c)[-1:], np.asarray(c)])[1:] - 1 for c in (
-        *(trace.joint(j).lock_state for j in JOINTS), trace.heel_contact, trace.toe_contact)]
+    changes = [np.flatnonzero(c != np.roll(c, 1)) for c in map(np.asarray, (  # periodic: sample 0 vs n-1
+        *(trace.joint(j).lock_state for j in JOINTS), trace.heel_contact, trace.toe_contact))]
     return np.unique(np.concatenate([np.arange(0, n, step), *changes]).astype(np.int64))
 
 
@@ -375,7 +376,7 @@ def first_stance(trace: StrideTrace) -> tuple[float, float]:
     """(start, end) of the first recorded stance phase on ``sim_time`` [s]: from the first sample (the heel
     contact the stride starts at) to the first toe-off (falling edge of the toe contact); the whole stride
     when the toe never leaves the floor."""
-    _, toe_off = edges(trace.toe_contact)
+    _, toe_off = periodic_edges(trace.toe_contact)
     end = float(trace.time[int(toe_off[0])]) if toe_off.size else float(trace.time[-1])
     return float(trace.time[0]), end
 

@@ -8,6 +8,7 @@ from mjleg.checks.lock_types import FOOT_EVENTS, CheckLockSettings, FootEvent
 from mjleg.sim.gait import Gait
 from mjleg.sim.kinematics import foot_heights
 from mjleg.sim.rollout import ContactSchedule
+from mjleg.sim.signals import periodic_edges
 
 # --------------------------------------------------------------------------------------------- time helpers
 
@@ -15,16 +16,6 @@ from mjleg.sim.rollout import ContactSchedule
 def wrap_to_period(dt: float, period: float) -> float:
     """``dt`` wrapped into [−period/2, period/2) [s]."""
     return (dt + 0.5 * period) % period - 0.5 * period
-
-
-def _rising(flags: np.ndarray) -> np.ndarray:
-    """Sample indices where a periodic boolean signal turns on."""
-    return np.flatnonzero(flags & ~np.roll(flags, 1))
-
-
-def _falling(flags: np.ndarray) -> np.ndarray:
-    """Sample indices of the first sample off after a periodic boolean signal was on."""
-    return np.flatnonzero(~flags & np.roll(flags, 1))
 
 
 def _nearest(times: np.ndarray, target: float, period: float) -> float | None:
@@ -50,8 +41,8 @@ def _simulated_events(contacts: ContactSchedule, gait: Gait) -> dict[str, float 
     sample with heel and toe both in contact after heel contact, heel-off the heel's next falling edge.
     """
     t, period = contacts.time, gait.period
-    hc = _nearest(t[_rising(contacts.heel)], gait.events.heel_contact, period)
-    falls = t[_falling(contacts.toe)]
+    hc = _nearest(t[periodic_edges(contacts.heel)[0]], gait.events.heel_contact, period)
+    falls = t[periodic_edges(contacts.toe)[1]]
     if gait.events.toe_off is not None:
         to = _nearest(falls, gait.events.toe_off, period)
     else:

@@ -40,6 +40,7 @@ from mjleg.params import LegDesign, check_range
 from mjleg.sim.gait import Gait
 from mjleg.sim.model import JOINTS, LegModel, build_model
 from mjleg.sim.rollout import RolloutSettings, simulate
+from mjleg.sim.signals import periodic_edges
 from mjleg.sim.trace import StrideTrace
 
 __all__ = [
@@ -194,8 +195,8 @@ def stance_mask(trace: StrideTrace) -> np.ndarray:
     if toe_off is not None:
         return np.asarray(trace.time) < float(toe_off)
     heel, toe = np.asarray(trace.heel_contact, bool), np.asarray(trace.toe_contact, bool)
-    down = np.flatnonzero(heel & ~np.roll(heel, 1))
-    up = np.flatnonzero(~toe & np.roll(toe, 1))
+    down, _ = periodic_edges(heel)
+    _, up = periodic_edges(toe)
     if down.size == 0 or up.size == 0:
         return heel | toe
     n = heel.size

@@ -1,4 +1,4 @@
-"""Numerics on one periodic stride sampled on a uniform grid: time step, integral, derivative, RMS.
+"""Numerics on one periodic stride sampled on a uniform grid: time step, integral, derivative, RMS, edges.
 
 A stride trace holds ``n`` samples at ``t_k = k·dt`` with ``n·dt = period`` (the sample at ``t = period``
 is the first one again). On such a grid the trapezoidal rule over the closed period equals the plain sum
@@ -14,6 +14,7 @@ from mjleg.errors import PluginError
 
 __all__ = [
     "periodic_grid", "stride_integral", "periodic_derivative", "periodic_running_mean", "rms", "peak_abs",
+    "periodic_edges",
 ]
 
 
@@ -80,3 +81,11 @@ def rms(values: np.ndarray) -> float:
 def peak_abs(values: np.ndarray) -> float:
     """Largest absolute value."""
     return float(np.max(np.abs(values)))
+
+
+def periodic_edges(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(rising, falling)``: sample indices where a periodic boolean signal turns on, and the first sample
+    off after it was on (the last sample precedes the first)."""
+    f = np.asarray(flags, bool)
+    prev = np.roll(f, 1)
+    return np.flatnonzero(f & ~prev), np.flatnonzero(~f & prev)
