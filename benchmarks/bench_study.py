@@ -6,8 +6,8 @@ Run:  python benchmarks/bench_study.py [--motor EC30-4p ...] [--compare-limits s
 Figures (printed, and written as JSON with --json):
 
 * the wall time of ``mjleg study`` at its defaults (40 × 100, three motors, ``paper`` limits with ``strict``
-  compared, 2 processes) into a temporary folder, the CPU time of this process and its workers, the number of
-  optimisations and the machine's load average before and after (the target is ≤ 10 min on 2 idle cores);
+  compared, 2 processes; ``run_study``, no report written), the CPU time of this process and its workers,
+  the number of optimisations and the load average before and after (target: ≤ 10 min on 2 idle cores);
 * the thermal step maps of one real stride (the ankle's i² profile, 1060 samples at 1 ms):
   :func:`mjleg.electrical.thermal.batched_expm` against :func:`scipy.linalg.expm` on the same stack, the
   ratio measured in one run (with the default BLAS threads and with one, as in the optimiser's workers), and
@@ -20,7 +20,6 @@ import argparse
 import json
 import os
 import resource
-import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -82,10 +81,11 @@ def bench_thermal(repeats: int = 5) -> dict[str, float]:
 
 
 def bench_study(motors: tuple[str, ...], compare: tuple[str, ...]) -> dict[str, object]:
-    """One default study (40 × 100) into a temporary folder; wall and CPU time."""
+    """One default study (40 × 100; the optimisations and supply combinations, no report written): wall and
+    CPU time."""
     settings = StudySettings(motors=motors, compare_limits=compare)
     load0, cpu0, t0 = os.getloadavg()[0], _cpu_s(), time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="mjleg-bench-study-"), warnings.catch_warnings():
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = run_study(default_gait(), settings=settings)
     wall, cpu = time.perf_counter() - t0, _cpu_s() - cpu0
