@@ -23,9 +23,7 @@ from mjleg.errors import MjlegError, OptimiseError
 from mjleg.search.executors import (
     ExecutorSpec,
     Task,
-    TaskStore,
     dask_client,
-    digest,
     parse_cluster,
     run_tasks,
 )
@@ -35,6 +33,7 @@ from mjleg.search.study import quick_settings, run_study, study_inputs, study_ta
 from mjleg.search.study_report import TABLES, write_report
 from mjleg.search.swarm import PSOSettings
 from mjleg.search.sweep import SweepSpec, run_sweep, sweep_designs, sweep_problem, sweep_tasks
+from mjleg.search.task_store import TaskStore, digest
 from mjleg.sim.gait import default_gait
 
 distributed = pytest.importorskip("distributed")
@@ -168,6 +167,39 @@ def test_run_tasks_resumes_only_unfinished_tasks(tmp_path):
     assert fresh.loaded == () and len(fresh.ran) == 4 and store.keys() == {f"t{i}" for i in range(4)}
     with pytest.raises(MjlegError, match="unique"):
         run_tasks(tasks + tasks[:1])
+
+
+def _second_step(key: str, value: tuple[int, int]) -> list[Task]:
+    """Follow-ups of the tests below: each ``t<i>`` leads to one ``f<i>`` fed with its quotient."""
+    if key.startswith("t"):
+        return [Task(key=f"f{key[1:]}", fn=divmod, args=(value[0] + 100, 7), priority=1)]
+    return []
+
+
+@pytest.mark.parametrize(
+    "spec", [ExecutorSpec(), ExecutorSpec(workers=2), ExecutorSpec(cluster_workers=2)],
+    ids=["serial", "pool", "dask"],
+)
+def test_follow_up_tasks_run_on_every_executor_and_resume_from_the_store(spec, tmp_path):
+    store = TaskStore(tmp_path)
+    tasks = [Task(key=f"t{i}", fn=divmod, args=(17, i + 1)) for i in range(3)]
+    expected = {f"t{i}": divmod(17, i + 1) for i in range(3)}
+    expected |= {f"f{i}": divmod(17 // (i + 1) + 100, 7) for i in range(3)}
+    progress = []
+    run = run_tasks(tasks, executor=spec, store=store, follow=_second_step,
+                    on_done=lambda key, _, done, total: progress.append((done, total)))
+    assert run.results == expected and list(run.results)[:3] == ["t0", "t1", "t2"]
+    assert store.keys() == set(expected)
+    # the total grows with the follow-ups, so done == total only once, at the end
+    assert [d for d, _ in progress] == list(range(1, 7)) and progress[-1] == (6, 6)
+    assert all(d < t for d, t in progress[:-1])
+    if spec.kind == "local" and spec.workers == 1:  # a follow-up overtakes the tasks still waiting
+        assert run.ran == ("t0", "f0", "t1", "f1", "t2", "f2")
+    store.path("f1").unlink()
+    again = run_tasks(tasks, executor=spec, store=store, follow=_second_step, resume=True)
+    assert again.results == expected and again.ran == ("f1",) and len(again.loaded) == 5
+    with pytest.raises(MjlegError, match="unique"):
+        run_tasks(tasks, executor=spec, follow=lambda key, _: [Task(key="t0", fn=divmod, args=(1, 1))])
 
 
 # ------------------------------------------------------------------------------------------------ study

@@ -273,8 +273,8 @@ def _run_seeds(args: argparse.Namespace, cfg: Any, gait: Any, problems: list[Any
                executor: Any, out: Path) -> int:
     """``--seeds K`` (or a cluster): one task per seed, finished seeds kept in OUT.tasks for --resume."""
     from mjleg.config import provenance
-    from mjleg.search.executors import TaskStore
     from mjleg.search.seeds import optimise_seeds
+    from mjleg.search.task_store import TaskStore
 
     if args.seeds < 1:
         raise MjlegError(f"--seeds must be ≥ 1, got {args.seeds}")

@@ -97,7 +97,7 @@ def _run(args: argparse.Namespace) -> int:
     relax = cfg.limits.relax()
     if relax:
         settings = settings.relaxed(relax)
-    from mjleg.search.executors import TaskStore
+    from mjleg.search.task_store import TaskStore
 
     executor = executor_from_args(args)
     store = TaskStore(Path(args.out) / "tasks")

@@ -75,10 +75,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mjleg.search.executors import TaskStore
     from mjleg.search.space import parse_bound
     from mjleg.search.sweep import SweepSpec, run_sweep, sweep_problem
     from mjleg.search.sweep_report import import_pyarrow, write_sweep
+    from mjleg.search.task_store import TaskStore
 
     import_pyarrow()  # a clear error before any work when the extra is missing
     executor = executor_from_args(args)

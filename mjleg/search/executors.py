@@ -1,4 +1,4 @@
-"""Where coarse tasks run (this process, a local process pool or a Dask cluster), and the task result store.
+"""Where coarse tasks run (this process, a local process pool or a Dask cluster).
 
 A *task* is a whole optimisation or a chunk of a design sweep (seconds to minutes), never a single rollout.
 The study, ``optimize --seeds`` and ``sweep`` hand their tasks to :func:`run_tasks` with an
@@ -10,15 +10,16 @@ The study, ``optimize --seeds`` and ``sweep`` hand their tasks to :func:`run_tas
   with ``dask scheduler`` / ``dask worker`` or dask-jobqueue on SLURM) or a ``LocalCluster`` of
   ``cluster_workers`` worker processes (one thread each) started and stopped here. Needs ``mjleg[cluster]``.
 
+A finished task may add follow-up tasks (``run_tasks(follow=...)``: the study's re-optimisation of a case
+under a stricter limit set starts as soon as that case is done, not after every case). Waiting tasks start
+by :attr:`Task.priority`, then in submission order; the local pool hands a worker its next task only when
+the worker is free, so a follow-up overtakes the tasks still waiting.
+
 Every task runs with one BLAS thread and the rollout's RuntimeWarnings silenced whichever executor runs it,
 and a task's answer depends only on its arguments, so the executors give bit-identical answers. A worker that
 dies mid-task (killed, out of memory, node lost) is Dask's business: the scheduler reruns the task on another
-worker (``distributed.scheduler.allowed-failures``, default 3 deaths per task).
-
-:class:`TaskStore` keeps each finished task's result in a folder, one file per task written atomically by the
-process that collects the results (so the cluster needs no shared file system). A task's key names its inputs
-through :func:`digest`, so a stored result is exactly what rerunning the task would give, and an interrupted
-run resumes by loading the stored tasks and running only the rest.
+worker (``distributed.scheduler.allowed-failures``, default 3 deaths per task). Finished results go to a
+:class:`~mjleg.search.task_store.TaskStore` as they arrive, so an interrupted run resumes.
 """
 
 from __future__ import annotations
@@ -26,34 +27,26 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
-import hashlib
-import json
-import logging
-import pickle  # noqa: S403 - the task store holds this program's own results, see TaskStore
+import heapq
+import itertools
 import re
 import uuid
 import warnings
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from pathlib import Path
-from typing import Any
-
-import numpy as np
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Protocol
 
 from mjleg.errors import MjlegError, OptimiseError
-from mjleg.files import atomic_write_bytes
+from mjleg.search.task_store import TaskStore
 
 __all__ = [
     "ExecutorSpec",
     "Task",
     "TaskRun",
-    "TaskStore",
-    "digest",
     "parse_cluster",
     "run_tasks",
 ]
-
-log = logging.getLogger(__name__)
 
 _KEY = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
@@ -67,11 +60,13 @@ class Task:
             inputs so a stored result is never reused for other inputs.
         fn: a module-level function (it is pickled to the worker by reference).
         args: its positional arguments (pickled to the worker).
+        priority: waiting tasks with a higher priority start first (ties: in submission order).
     """
 
     key: str
     fn: Callable[..., Any]
     args: tuple[Any, ...] = ()
+    priority: int = 0
 
     def __post_init__(self) -> None:
         if not _KEY.match(self.key):
@@ -126,91 +121,6 @@ def parse_cluster(text: str) -> int:
     return int(n)
 
 
-def digest(*parts: Any) -> str:
-    """Short stable hash of JSON-able parts, NumPy arrays and dataclasses (a task's inputs)."""
-    h = hashlib.sha256()
-
-    def feed(obj: Any) -> None:
-        if isinstance(obj, np.ndarray):
-            h.update(f"nd{obj.dtype.str}{obj.shape}".encode())
-            h.update(np.ascontiguousarray(obj).tobytes())
-        elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-            h.update(type(obj).__qualname__.encode())
-            for f in dataclasses.fields(obj):
-                if not f.name.startswith("_"):
-                    h.update(f.name.encode())
-                    feed(getattr(obj, f.name))
-        elif isinstance(obj, dict):
-            for k in sorted(obj, key=str):
-                h.update(repr(k).encode())
-                feed(obj[k])
-        elif isinstance(obj, list | tuple):
-            h.update(b"[")
-            for v in obj:
-                feed(v)
-            h.update(b"]")
-        else:
-            h.update(json.dumps(obj, default=str).encode())
-
-    for p in parts:
-        feed(p)
-    return h.hexdigest()[:16]
-
-
-# -------------------------------------------------------------------------------------------------- store
-class TaskStore:
-    """Finished tasks' results, one file per task key (``<folder>/<key>.pkl``), each written atomically.
-
-    The files are Python pickles of mjleg's own result objects (with the mjleg version that wrote them): load
-    a store only from a folder you or your runs wrote. A file that cannot be read, or written by another mjleg
-    version, counts as missing and the task runs again.
-    """
-
-    FORMAT = 1
-
-    def __init__(self, folder: str | Path) -> None:
-        self.folder = Path(folder)
-
-    def path(self, key: str) -> Path:
-        return self.folder / f"{key}.pkl"
-
-    def keys(self) -> set[str]:
-        """Keys of the stored results."""
-        if not self.folder.is_dir():
-            return set()
-        return {p.stem for p in self.folder.glob("*.pkl")}
-
-    def load(self, key: str) -> tuple[bool, Any]:
-        """``(True, result)`` if ``key`` is stored and readable, else ``(False, None)``."""
-        from mjleg import __version__
-
-        p = self.path(key)
-        if not p.is_file():
-            return False, None
-        try:
-            payload = pickle.loads(p.read_bytes())  # noqa: S301 - written by save() below
-        except Exception as exc:  # noqa: BLE001 - an unreadable file is a task to redo
-            log.warning("task result %s is unreadable (%s); the task runs again", p, exc)
-            return False, None
-        if not isinstance(payload, dict) or payload.get("format") != self.FORMAT or payload.get(
-            "mjleg"
-        ) != __version__ or payload.get("key") != key:
-            log.warning("task result %s was written by another mjleg version; the task runs again", p)
-            return False, None
-        return True, payload["result"]
-
-    def save(self, key: str, result: Any) -> Path:
-        from mjleg import __version__
-
-        data = {"format": self.FORMAT, "mjleg": __version__, "key": key, "result": result}
-        return atomic_write_bytes(self.path(key), pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL))
-
-    def clear(self) -> None:
-        """Delete every stored result (the start of a fresh, non-resumed run)."""
-        for p in self.folder.glob("*.pkl") if self.folder.is_dir() else ():
-            p.unlink()
-
-
 # ---------------------------------------------------------------------------------------------- executors
 def call_task(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
     """Run one task as every executor runs it: one BLAS thread, rollout RuntimeWarnings silenced."""
@@ -221,25 +131,90 @@ def call_task(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
         return fn(*args)
 
 
-def _run_serial(tasks: Sequence[Task]) -> Iterator[tuple[Task, Any]]:
-    for t in tasks:
-        yield t, call_task(t.fn, t.args)
+class _Runner(Protocol):
+    """An executor as :func:`run_tasks` sees it: tasks go in, finished ones come out, more may go in."""
+
+    def submit(self, task: Task) -> None: ...
+
+    def finished(self) -> Iterator[tuple[Task, Any]]:
+        """Each submitted task with its result as it finishes, until none is waiting or running."""
+        ...
+
+    def close(self) -> None:
+        """Cancel what has not started (after an error or an interrupt) and free the workers."""
+        ...
 
 
-def _run_pool(tasks: Sequence[Task], workers: int) -> Iterator[tuple[Task, Any]]:
-    from mjleg.search.evaluator import mp_context, prepare_worker_process
+class _Waiting:
+    """Tasks not started yet, highest priority first, then first submitted first."""
 
-    with ProcessPoolExecutor(
-        max_workers=min(workers, len(tasks)), mp_context=mp_context(),
-        initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
-    ) as pool:
-        futures = {pool.submit(call_task, t.fn, t.args): t for t in tasks}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        finally:
-            for fut in futures:
-                fut.cancel()
+    def __init__(self) -> None:
+        self._heap: list[tuple[int, int, Task]] = []
+        self._count = itertools.count()
+
+    def push(self, task: Task) -> None:
+        heapq.heappush(self._heap, (-task.priority, next(self._count), task))
+
+    def pop(self) -> Task:
+        return heapq.heappop(self._heap)[2]
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+
+class _Serial:
+    """This process, one task after the other."""
+
+    def __init__(self) -> None:
+        self._waiting = _Waiting()
+
+    def submit(self, task: Task) -> None:
+        self._waiting.push(task)
+
+    def finished(self) -> Iterator[tuple[Task, Any]]:
+        while self._waiting:
+            task = self._waiting.pop()
+            yield task, call_task(task.fn, task.args)
+
+    def close(self) -> None:
+        self._waiting = _Waiting()
+
+
+class _Pool:
+    """A local process pool that is handed a task only when a worker is free (so priorities hold)."""
+
+    def __init__(self, workers: int) -> None:
+        from mjleg.search.evaluator import mp_context, prepare_worker_process
+
+        self._workers = workers
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=mp_context(),
+            initializer=functools.partial(prepare_worker_process, ignore_interrupt=False),
+        )
+        self._waiting = _Waiting()
+        self._running: dict[Future[Any], Task] = {}
+
+    def submit(self, task: Task) -> None:
+        self._waiting.push(task)
+        self._start()
+
+    def _start(self) -> None:
+        while self._waiting and len(self._running) < self._workers:
+            task = self._waiting.pop()
+            self._running[self._pool.submit(call_task, task.fn, task.args)] = task
+
+    def finished(self) -> Iterator[tuple[Task, Any]]:
+        while self._running:
+            done, _ = wait(self._running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield self._running.pop(fut), fut.result()
+            self._start()  # after the consumer has submitted the finished tasks' follow-ups
+
+    def close(self) -> None:
+        self._waiting = _Waiting()
+        for fut in self._running:
+            fut.cancel()
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def import_distributed() -> Any:
@@ -271,21 +246,43 @@ def dask_client(spec: ExecutorSpec) -> Iterator[Any]:
         yield client
 
 
-def _run_dask(tasks: Sequence[Task], spec: ExecutorSpec, client: Any | None) -> Iterator[tuple[Task, Any]]:
-    distributed = import_distributed()
-    with contextlib.ExitStack() as stack:
-        if client is None:
-            client = stack.enter_context(dask_client(spec))
-        run = uuid.uuid4().hex[:8]  # keys of this run only: another client's run of the same tasks is its own
-        futures = [client.submit(call_task, t.fn, t.args, key=f"mjleg-{t.key}-{run}", pure=False)
-                   for t in tasks]
-        by_key = {f.key: t for f, t in zip(futures, tasks, strict=True)}
-        try:
-            for fut in distributed.as_completed(futures):
-                yield by_key[fut.key], fut.result()
-                fut.release()
-        finally:
-            client.cancel([f for f in futures if not f.done()])
+class _Dask:
+    """A Dask cluster: every task is submitted at once, with its priority, and the scheduler places it."""
+
+    def __init__(self, spec: ExecutorSpec, client: Any | None) -> None:
+        self._distributed = import_distributed()
+        self._stack = contextlib.ExitStack()
+        self._client = client if client is not None else self._stack.enter_context(dask_client(spec))
+        self._run = uuid.uuid4().hex[:8]  # keys of this run only: another client's run of the same tasks
+        self._by_key: dict[str, Task] = {}
+        self._futures: list[Any] = []
+        self._completed = self._distributed.as_completed()
+
+    def submit(self, task: Task) -> None:
+        fut = self._client.submit(call_task, task.fn, task.args, key=f"mjleg-{task.key}-{self._run}",
+                                  pure=False, priority=task.priority)
+        self._by_key[fut.key] = task
+        self._futures.append(fut)
+        self._completed.add(fut)
+
+    def finished(self) -> Iterator[tuple[Task, Any]]:
+        for fut in self._completed:  # futures added while iterating are waited for too
+            yield self._by_key[fut.key], fut.result()
+            fut.release()
+
+    def close(self) -> None:
+        with self._stack:
+            pending = [f for f in self._futures if not f.done()]
+            if pending:
+                self._client.cancel(pending)
+
+
+def _runner(executor: ExecutorSpec, client: Any | None, *, most: int | None) -> _Runner:
+    """The runner of ``executor``; ``most``: how many tasks it will get at most (``None``: not known)."""
+    workers = executor.workers if most is None else min(executor.workers, most)
+    if executor.kind == "dask":
+        return _Dask(executor, client)
+    return _Serial() if workers == 1 else _Pool(workers)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -293,7 +290,8 @@ class TaskRun:
     """Outcome of :func:`run_tasks`.
 
     Attributes:
-        results: result of every task by key, in the tasks' order.
+        results: result of every task by key: the given tasks in their order, then the follow-ups in the
+            order they were added.
         loaded: keys whose result came from the store (a resumed run).
         ran: keys that ran in this call, in completion order.
     """
@@ -301,6 +299,9 @@ class TaskRun:
     results: dict[str, Any]
     loaded: tuple[str, ...]
     ran: tuple[str, ...]
+
+
+FollowUps = Callable[[str, Any], Sequence[Task]]
 
 
 def run_tasks(
@@ -311,6 +312,7 @@ def run_tasks(
     resume: bool = False,
     on_done: Callable[[str, Any, int, int], None] | None = None,
     client: Any | None = None,
+    follow: FollowUps | None = None,
 ) -> TaskRun:
     """Run ``tasks`` on ``executor``, storing each result in ``store`` as it finishes.
 
@@ -321,38 +323,60 @@ def run_tasks(
         resume: load the stored results of these keys and run only the others (without it every task runs
             and overwrites its stored result; a front door starting a fresh run clears the store first,
             :meth:`TaskStore.clear`, so one run may call this for several batches).
-        on_done: called as ``on_done(key, result, done, total)`` after each task (stored ones included).
+        on_done: called as ``on_done(key, result, done, total)`` after each task (stored ones included);
+            ``total`` counts the follow-ups added so far, so ``done == total`` only after the last task.
         client: an open ``distributed.Client`` to use instead of connecting (Dask executors only).
+        follow: called as ``follow(key, result)`` when a task finishes (or is loaded); the tasks it returns
+            join this run (keys unique among all tasks), each loaded from the store on ``resume`` if there.
     """
-    keys = [t.key for t in tasks]
-    if len(set(keys)) != len(keys):
-        raise MjlegError("task keys must be unique")
+    order: list[str] = []
+    keys: set[str] = set()
     results: dict[str, Any] = {}
-    if store is not None and resume:
-        for k in keys:
-            ok, value = store.load(k)
-            if ok:
-                results[k] = value
-    loaded = tuple(k for k in keys if k in results)
-    total = len(tasks)
-    for i, k in enumerate(loaded, 1):
-        if on_done is not None:
-            on_done(k, results[k], i, total)
-    todo = [t for t in tasks if t.key not in results]
+    loaded: list[str] = []
     ran: list[str] = []
+    todo: deque[Task] = deque()
+    stored: deque[tuple[str, Any]] = deque()
+
+    def add(new: Sequence[Task]) -> None:
+        for t in new:
+            if t.key in keys:
+                raise MjlegError(f"task keys must be unique ({t.key!r} twice)")
+            keys.add(t.key)
+            order.append(t.key)
+            ok, value = store.load(t.key) if store is not None and resume else (False, None)
+            if ok:
+                stored.append((t.key, value))
+            else:
+                todo.append(t)
+
+    def finish(key: str, value: Any) -> None:
+        results[key] = value
+        if follow is not None:
+            add(follow(key, value))
+        if on_done is not None:
+            on_done(key, value, len(results), len(order))
+
+    add(tasks)
+    while stored:  # a resumed run: the stored tasks, and the stored follow-ups they lead to
+        key, value = stored.popleft()
+        loaded.append(key)
+        finish(key, value)
     if todo:
-        if executor.kind == "dask":
-            stream = _run_dask(todo, executor, client)
-        elif executor.workers == 1 or len(todo) == 1:
-            stream = _run_serial(todo)
-        else:
-            stream = _run_pool(todo, executor.workers)
-        with contextlib.closing(stream):
-            for task, value in stream:
+        runner = _runner(executor, client, most=None if follow is not None else len(todo))
+        try:
+            while todo:
+                runner.submit(todo.popleft())
+            for task, value in runner.finished():
                 if store is not None:
                     store.save(task.key, value)
-                results[task.key] = value
                 ran.append(task.key)
-                if on_done is not None:
-                    on_done(task.key, value, len(results), total)
-    return TaskRun(results={k: results[k] for k in keys}, loaded=loaded, ran=tuple(ran))
+                finish(task.key, value)
+                while stored:  # follow-ups of a fresh task found in the store
+                    key, value = stored.popleft()
+                    loaded.append(key)
+                    finish(key, value)
+                while todo:
+                    runner.submit(todo.popleft())
+        finally:
+            runner.close()
+    return TaskRun(results={k: results[k] for k in order}, loaded=tuple(loaded), ran=tuple(ran))

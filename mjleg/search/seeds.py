@@ -15,10 +15,11 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import OptimiseError
-from mjleg.search.executors import ExecutorSpec, Task, TaskStore, digest, run_tasks
+from mjleg.search.executors import ExecutorSpec, Task, run_tasks
 from mjleg.search.objective import Problem
 from mjleg.search.optimise import OptimisationResult, optimise_relaxed
 from mjleg.search.swarm import PSOSettings
+from mjleg.search.task_store import TaskStore, digest
 from mjleg.sim.gait import Gait
 
 __all__ = ["SeedRun", "MultiSeedResult", "seed_tasks", "optimise_seeds"]

@@ -45,12 +45,13 @@ from mjleg.electrical.pipeline import resolve_motors
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor
 from mjleg.params import LegDesign
-from mjleg.search.executors import ExecutorSpec, Task, TaskStore, digest
+from mjleg.search.executors import ExecutorSpec, Task
 from mjleg.search.executors import run_tasks as run_executor_tasks
 from mjleg.search.gaits import GaitSet, MultiGaitEvaluator, RobustnessRow, make_evaluator, robustness_table
 from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
 from mjleg.search.optimise import OptimisationResult, optimise
 from mjleg.search.swarm import PSOSettings
+from mjleg.search.task_store import TaskStore, digest
 from mjleg.sim.fallback import FallbackResult, passive_fallback
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
@@ -62,7 +63,9 @@ __all__ = [
     "CaseSummary",
     "study_tasks",
     "run_task",
-    "run_tasks",
+    "compared_case",
+    "run_optimisations",
+    "StudyRuns",
     "study_inputs",
     "task_key",
     "StudyResult",
@@ -485,35 +488,106 @@ def study_inputs(gait: Gait | GaitSet, settings: StudySettings) -> str:
     return digest(dataclasses.replace(settings, workers=1), gait)
 
 
-def run_tasks(
-    tasks: Sequence[StudyTask],
+def _job(
+    task: StudyTask, gait: Gait | GaitSet, settings: StudySettings, inputs: str, priority: int = 0
+) -> Task:
+    return Task(key=task_key(task, inputs), fn=run_task, args=(task, gait, settings), priority=priority)
+
+
+def compared_case(cs: CaseSummary, name: str, settings: StudySettings) -> CaseSummary | tuple[StudyTask, ...]:
+    """A case under the compared limit set ``name``: the main set's answer when it stands, else the tasks that
+    re-optimise the case under ``name`` (one per seed).
+
+    Only a stricter set (a superset of the main set's constraints) can reuse the main set's answer: when its
+    best design satisfies the stricter set too (a stricter set only removes designs), or even the main set
+    could not be met. A stricter set's re-optimisation starts at the relaxation step the main set was first
+    met at: it cannot be met at an earlier one.
+    """
+    accepted_step = cs.best.attempts[-1][0]
+    relax = settings.relax_for(accepted_step, name)
+    as_other = dataclasses.replace(cs, limits=name, reused=True, relax=relax)
+    stricter = set(LIMIT_SETS[name]) >= set(LIMIT_SETS[settings.limits])
+    if stricter and (as_other.verdict.feasible or not cs.verdict.feasible):
+        return as_other
+    first = min(len(r.attempts) for r in cs.runs) - 1 if stricter else 0
+    return tuple(
+        StudyTask(joint=cs.joint, config=cs.config, label=cs.label, motor=cs.motor, seed=seed, limits=name,
+                  first_step=first)
+        for seed in settings.seed_values
+    )
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyRuns:
+    """Every optimisation of a study: ``summaries`` as :attr:`StudyResult.summaries`, ``tasks_run`` (seeds ×
+    cases, plus the re-optimisations under compared sets) and ``resumed`` (loaded from the task store)."""
+
+    summaries: dict[str, tuple[CaseSummary, ...]]
+    tasks_run: int
+    resumed: int
+
+
+def run_optimisations(
+    cases: Sequence[tuple[str, str, str]],
     gait: Gait | GaitSet,
     settings: StudySettings,
-    on_case: Callable[[StudyCase, int, int], None] | None = None,
     *,
-    done_before: int = 0,
-    total: int | None = None,
-    executor: ExecutorSpec | None = None,
+    on_case: Callable[[StudyCase, int, int], None] | None = None,
+    executor: ExecutorSpec,
     store: TaskStore | None = None,
     resume: bool = False,
-) -> tuple[list[StudyCase], int]:
-    """Run independent tasks on ``executor`` (default: ``settings.workers`` local processes, one task each),
-    each finished one kept in ``store``; with ``resume`` the stored ones are loaded instead of run.
+) -> StudyRuns:
+    """Every case × motor × seed under the main limit set, and each compared set's re-optimisations.
 
-    Returns:
-        ``(cases, loaded)``: the results in task order and how many came from the store.
+    A case's re-optimisations under a compared set are follow-up tasks of its last seed
+    (:func:`compared_case`), started as soon as that seed finishes and ahead of the main set's waiting tasks,
+    so no worker idles while the others finish the main set.
     """
-    total = len(tasks) if total is None else total
-    spec = executor if executor is not None else ExecutorSpec(workers=settings.workers)
     inputs = study_inputs(gait, settings)
-    jobs = [Task(key=task_key(t, inputs), fn=run_task, args=(t, gait, settings)) for t in tasks]
+    main = study_tasks(settings, cases=cases)
+    seeds: dict[tuple[str, str, str], list[StudyCase]] = {}
+    reused: dict[str, list[CaseSummary]] = {name: [] for name in settings.compare_limits}
 
-    def done(key: str, case: StudyCase, n: int, _: int) -> None:
+    def follow(_: str, run: StudyCase) -> list[Task]:
+        if run.limits != settings.limits:
+            return []
+        done = seeds.setdefault((run.joint, run.config, run.motor), [])
+        done.append(run)
+        if len(done) < settings.seeds:
+            return []
+        (cs,) = _summaries(sorted(done, key=lambda r: r.seed), settings.limits)
+        jobs = []
+        for name in settings.compare_limits:
+            if name == settings.limits:
+                continue
+            answer = compared_case(cs, name, settings)
+            if isinstance(answer, CaseSummary):
+                reused[name].append(answer)
+            else:
+                jobs += [_job(t, gait, settings, inputs, priority=1) for t in answer]
+        return jobs
+
+    def done(_: str, run: StudyCase, n: int, total: int) -> None:
         if on_case is not None:
-            on_case(case, done_before + n, total)
+            on_case(run, n, total)
 
-    run = run_executor_tasks(jobs, executor=spec, store=store, resume=resume, on_done=done)
-    return [run.results[j.key] for j in jobs], len(run.loaded)
+    out = run_executor_tasks([_job(t, gait, settings, inputs) for t in main], executor=executor, store=store,
+                             resume=resume, on_done=done, follow=follow)
+    runs = list(out.results.values())
+    order = {(j, c, m): i for i, (j, c, m) in enumerate((t.joint, t.config, t.motor) for t in main)}
+
+    def case_order(cs: CaseSummary) -> int:
+        return order[(cs.joint, cs.config, cs.motor)]
+
+    summaries = {settings.limits: tuple(_summaries(
+        sorted((r for r in runs if r.limits == settings.limits), key=lambda r: r.seed), settings.limits))}
+    for name in settings.compare_limits:
+        if name == settings.limits:
+            continue
+        redone = sorted((r for r in runs if r.limits == name), key=lambda r: r.seed)
+        summaries[name] = tuple(sorted(reused[name] + _summaries(redone, name), key=case_order))
+    summaries[settings.limits] = tuple(sorted(summaries[settings.limits], key=case_order))
+    return StudyRuns(summaries=summaries, tasks_run=len(runs), resumed=len(out.loaded))
 
 
 def _summaries(runs: Sequence[StudyCase], limits: str, *, reused: bool = False) -> list[CaseSummary]:
@@ -596,41 +670,8 @@ def run_study(
     seam = {"executor": spec, "store": store, "resume": resume}
     if store is not None and not resume:
         store.clear()
-    main = study_tasks(settings, cases=cases_run)
-    n_main = len(main)
-    main_runs, resumed = run_tasks(main, gait, settings, on_case, total=n_main, **seam)
-    summaries = {settings.limits: tuple(_summaries(main_runs, settings.limits))}
-    tasks_run = n_main
-    for name in settings.compare_limits:
-        if name == settings.limits:
-            continue
-        reuse: list[CaseSummary] = []
-        redo: list[StudyTask] = []
-        # only a stricter set (a superset of the main set's constraints) can reuse the main set's answers
-        stricter = set(LIMIT_SETS[name]) >= set(LIMIT_SETS[settings.limits])
-        for cs in summaries[settings.limits]:
-            accepted_step = cs.best.attempts[-1][0]
-            as_other = dataclasses.replace(cs, limits=name, reused=True,
-                                           relax=settings.relax_for(accepted_step, name))
-            # the best design satisfies the stricter set too, or even the main set could not be met: no rerun
-            if stricter and (as_other.verdict.feasible or not cs.verdict.feasible):
-                reuse.append(as_other)
-            else:
-                # a stricter set cannot be met at a relaxation step where the main set was not
-                first = min(len(r.attempts) for r in cs.runs) - 1 if stricter else 0
-                redo += [
-                    StudyTask(joint=cs.joint, config=cs.config, label=cs.label, motor=cs.motor, seed=seed,
-                              limits=name, first_step=first)
-                    for seed in settings.seed_values
-                ]
-        tasks = tuple(redo)  # only the (case, motor) pairs whose best design violates the compared set
-        extra, loaded = run_tasks(tasks, gait, settings, on_case, done_before=tasks_run,
-                                  total=tasks_run + len(tasks), **seam)
-        resumed += loaded
-        tasks_run += len(tasks)
-        order = {(cs.joint, cs.config, cs.motor): i for i, cs in enumerate(summaries[settings.limits])}
-        merged = reuse + _summaries(extra, name)
-        summaries[name] = tuple(sorted(merged, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
+    runs = run_optimisations(cases_run, gait, settings, on_case=on_case, **seam)
+    summaries = runs.summaries
     cases = tuple(cs.best for cs in summaries[settings.limits])
     names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
         if isinstance(gait, GaitSet) else ()
@@ -665,9 +706,9 @@ def run_study(
         gait_source=f"{gait.source} ({gait.kinematics} kinematics, torques from {gait.torques})",
         net_work=net,
         summaries=summaries,
-        tasks_run=tasks_run,
+        tasks_run=runs.tasks_run,
         executor=spec.describe(),
-        resumed_cases=resumed,
+        resumed_cases=runs.resumed,
         joints=tuple(j for j in ("knee", "ankle") if j in joints),
         supply_note="" if both else SUPPLY_NEEDS_BOTH_JOINTS,
         gait_names=names,

@@ -22,7 +22,7 @@ import numpy as np
 
 from mjleg.errors import DesignError, OptimiseError
 from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.executors import ExecutorSpec, Task, TaskStore, digest, run_tasks
+from mjleg.search.executors import ExecutorSpec, Task, run_tasks
 from mjleg.search.objective import (
     METRICS,
     Problem,
@@ -30,6 +30,7 @@ from mjleg.search.objective import (
     evaluate_cost,
     make_problem,
 )
+from mjleg.search.task_store import TaskStore, digest
 from mjleg.sim.gait import Gait
 
 __all__ = ["METHODS", "SweepSpec", "SweepResult", "sweep_problem", "sweep_designs", "run_sweep"]
