@@ -396,17 +396,19 @@ def simulate(
     cue_hits = watch.hits(cues).tolist()
     seen_contacts = (bool(machine.heel_before[0]), bool(machine.toe_before[0])) if lockable.any() else None
 
-    def toggle(tr: Transition, k: int) -> None:
-        """Turn the machine's transitions into MuJoCo equality toggles (and events of the recorded stride)."""
+    def toggle(tr: Transition, k: int, *, record: bool) -> None:
+        """Turn the machine's transitions into MuJoCo equality toggles (and, with ``record``, lock events)."""
+        to_lock = tr.target == LockState.LOCKED
+        locks, frees = tr.units[to_lock], tr.units[~to_lock]
+        anchor = qpos[cq[locks]]
+        eq_data[lock_ids[locks], 0] = anchor
+        spring_length[lps_tendon[locks], 1] = np.maximum(engagement[locks] - anchor, 0.0)
+        spring_length[lps_tendon[frees], 1] = FREE_SLACK
+        eq_active[lock_ids[locks]], eq_active[follow_ids[locks]] = True, False
+        eq_active[lock_ids[frees]], eq_active[follow_ids[frees]] = False, True
+        if not record:
+            return
         for u, src, dst, cause in zip(tr.units, tr.source, tr.target, tr.cause, strict=True):
-            if dst == LockState.LOCKED:
-                anchor = float(qpos[cq[u]])
-                eq_data[lock_ids[u], 0] = anchor
-                spring_length[lps_tendon[u], 1] = max(engagement[u] - anchor, 0.0)
-                eq_active[lock_ids[u]], eq_active[follow_ids[u]] = True, False
-            else:
-                spring_length[lps_tendon[u], 1] = FREE_SLACK
-                eq_active[lock_ids[u]], eq_active[follow_ids[u]] = False, True
             events.append((int(unit_leg[u]), LockEvent(
                 time=float(t[k]), joint=unit_joint[u], source=LockState(src).name.lower(),
                 target=LockState(dst).name.lower(), cause=cause,
@@ -417,21 +419,32 @@ def simulate(
     dof_leg = {int(v): i % legs for i, v in enumerate(hv)}  # hinges: JOINTS-major, legs-minor
     dof_leg.update({int(v): int(unit_leg[u]) for arr in (rv, cv) for u, v in enumerate(arr)})
 
-    def run(k0: int, k1: int, stride_time0: float, progression: float) -> None:
+    # Cheaper forms of the same writes: a basic slice for the mocap bodies (all of them), flat indices into
+    # the equality data, one whole-vector subtraction for the hinges' gravity compensation.
+    mocap_rows = slice(None) if np.array_equal(mocap, np.arange(m.nmocap)) else mocap
+    eq_flat = eq_data.reshape(-1)
+    if not np.shares_memory(eq_flat, eq_data):  # MuJoCo's arrays are C-contiguous; a copy would lose writes
+        raise RuntimeError("the model's eq_data is not contiguous")
+    follow_flat = follow_eq * eq_data.shape[1]
+    bias_minus_passive = np.zeros(m.nv)
+
+    def run(k0: int, k1: int, stride_time0: float, progression: float, *, record: bool = False) -> None:
+        """Steps ``k0``…``k1 - 1`` of the stride grid; ``record``: keep the lock events (the measured stride)."""
         nonlocal machine, watch, cue_hits, seen_contacts, steps
         steps += k1 - k0
         positions = thigh_pos + np.array([progression, 0.0, 0.0])
         for k in range(k0, k1):
-            mocap_pos[mocap] = positions[k]
-            mocap_quat[mocap] = thigh_quat[k]
+            mocap_pos[mocap_rows] = positions[k]
+            mocap_quat[mocap_rows] = thigh_quat[k]
             qpos[hq] = hinge_angle[k]
             qvel[hv] = hinge_vel[k]
-            eq_data[follow_eq, 0] = ref_angle[k]
+            eq_flat[follow_flat] = ref_angle[k]
             ctrl_in[act] = ctrl[k]
             rec_qpos[k] = qpos
             rec_qvel[k] = qvel
             mujoco.mj_step1(m, d)
-            qfrc_applied[hv] = qfrc_bias[hv] - qfrc_passive[hv]
+            np.subtract(qfrc_bias, qfrc_passive, out=bias_minus_passive)
+            qfrc_applied[hv] = bias_minus_passive[hv]
             mujoco.mj_step2(m, d)
             rec_qnext[k] = qpos
             rec_qacc[k] = qacc
@@ -442,8 +455,10 @@ def simulate(
             if seen_contacts is None:
                 continue
             contact = (heel_flags[k], toe_flags[k])
-            load = np.abs(qfrc_spring[cv])  # the parallel spring's force on its carriage
             changed = contact != seen_contacts
+            if not (changed or cue_hits[k] or watch.watch_load):
+                continue  # needs_step is False whatever the load
+            load = np.abs(qfrc_spring[cv])  # the parallel spring's force on its carriage
             if not needs_step(watch, contact_changed=changed, cue_hit=cue_hits[k], load=load):
                 continue
             seen_contacts = contact
@@ -453,7 +468,7 @@ def simulate(
             watch = wake(machine, settings.lock)
             cue_hits = watch.hits(cues).tolist()
             if tr is not None:
-                toggle(tr, k)
+                toggle(tr, k, record=record)
         check_divergence(d, dt, t, dof_leg, leg_model.designs, (), segment=(k0, k1, stride_time0))
 
     def column(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -479,7 +494,7 @@ def simulate(
     for measured in range(1, settings.max_strides + 1):
         events.clear()
         strides += 1
-        run(0, n, 0.0, measured * gait.stride_length)
+        run(0, n, 0.0, measured * gait.stride_length, record=True)
         motor_torque = -column(rec_spring, rv) if settings.drivers_off else column(rec_force, act)
         if previous_motor_torque is not None:
             residual = float(np.max(np.abs(motor_torque - previous_motor_torque)))
