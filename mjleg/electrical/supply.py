@@ -388,7 +388,9 @@ def simulate_with_transfer(
 def _depleted_mode(bus: _Bus, voltages: dict[str, np.ndarray], *, stride: int, time: float,
                    peak_seen: float) -> SupplyMode:
     """The with-transfer mode of a capacitor that ran empty at ``time`` [s] into stride ``stride``: no
-    steady state exists, so every array and energy is NaN (not computed), never a number to read."""
+    steady state exists, so every array and energy is NaN (not computed), never a number to read; only
+    ``dumped_energy`` stays 0, as in every with-transfer mode (the regenerated energy goes to the capacitor,
+    there is no brake resistor to burn it in)."""
     p_dep = bus.power(time)
     warnings.warn(
         f"supply with transfer: the ultracapacitor ran empty in stride {stride} at t = {time:.4f} s of the "

@@ -429,7 +429,7 @@ def simulate(
     bias_minus_passive = np.zeros(m.nv)
 
     def run(k0: int, k1: int, stride_time0: float, progression: float, *, record: bool = False) -> None:
-        """Steps ``k0``…``k1 - 1`` of the stride grid; ``record``: keep the lock events (the measured stride)."""
+        """Steps ``k0``…``k1 - 1`` of the stride grid; ``record``: keep the lock events (measured stride)."""
         nonlocal machine, watch, cue_hits, seen_contacts, steps
         steps += k1 - k0
         positions = thigh_pos + np.array([progression, 0.0, 0.0])

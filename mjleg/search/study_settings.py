@@ -1,0 +1,134 @@
+"""What the paper's study optimises (:data:`CASES` × :data:`MOTORS`) and with which settings
+(:class:`StudySettings`: PSO budget, seeds, limit sets, relaxation steps, objective weights, motors)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, limit_set
+from mjleg.electrical.options import ElectricalOptions
+from mjleg.errors import OptimiseError
+from mjleg.motors import Motor
+from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
+from mjleg.search.swarm import PSOSettings
+
+__all__ = ["MOTORS", "CASES", "cases_for", "StudySettings", "quick_settings"]
+
+#: The paper's motors (Table I), by the names the paper uses.
+MOTORS: tuple[str, ...] = ("EC30-4p", "EC22-4p", "BP3274-4p")
+#: (joint, config, paper's label) of every optimisation.
+CASES: tuple[tuple[str, str, str], ...] = (
+    ("ankle", "sea", "SEA"),
+    ("ankle", "fss", "FSS+SEA"),
+    ("ankle", "lps", "LPS+SEA"),
+    ("knee", "sea", "SEA+FSS"),
+    ("knee", "lps", "LPS+SEA"),
+)
+def cases_for(joints: Sequence[str]) -> tuple[tuple[str, str, str], ...]:
+    """The cases of :data:`CASES` on the joints ``joints`` (the gait's), in the paper's order."""
+    return tuple(case for case in CASES if case[0] in joints)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudySettings:
+    """Settings of the whole study.
+
+    Attributes:
+        swarm_size, iterations: PSO settings of every optimisation (default 40 × 100, the paper's budget).
+        seed: first seed; seeds: optimisations per case, from seeds ``seed, seed + 1, …`` (the tables report
+            the best, the spread and the winning seed).
+        limits: limit set of the optimisations (``paper``, default, or ``strict``).
+        compare_limits: further limit sets reported side by side (default ``("strict",)``); a case whose best
+            design already satisfies such a set is not re-optimised under it (see :func:`run_study`).
+        timestep: MuJoCo timestep of the optimisation rollouts [s].
+        workers: optimisations run at once (one process each).
+        relax_steps: relaxations tried in turn while an optimisation has no feasible design.
+        energy_weight [1/J], power_weight [1/W]: objective weights.
+        motors: motors to run (default all three of the paper).
+        user_motors: motors added to (or overriding) the built-in catalogue (e.g. from
+            :func:`mjleg.motors.user_catalogue`); ``motors`` may name them.
+        electrical: drivetrain, motor, thermal and supply options of the optimisations and the supply runs.
+    """
+
+    swarm_size: int = 40
+    iterations: int = 100
+    seed: int = 0
+    seeds: int = 1
+    limits: str = DEFAULT_LIMITS
+    compare_limits: tuple[str, ...] = ("strict",)
+    timestep: float = DEFAULT_TIMESTEP
+    workers: int = 2
+    relax_steps: tuple[Mapping[str, float], ...] = ({}, {"rms_torque": 1.2}, {"rms_torque": 1.4})
+    energy_weight: float = 1.0
+    power_weight: float = 0.01
+    motors: tuple[str, ...] = MOTORS
+    user_motors: tuple[Motor, ...] = ()
+    electrical: ElectricalOptions = dataclasses.field(default_factory=ElectricalOptions)
+
+    @property
+    def catalogue(self) -> dict[str, Motor] | None:
+        """The user motors by key, or ``None``."""
+        return {m.key: m for m in self.user_motors} or None
+
+    def __post_init__(self) -> None:
+        PSOSettings(swarm_size=self.swarm_size, iterations=self.iterations, seed=self.seed)  # validates
+        if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
+            raise OptimiseError(f"seeds must be an int ≥ 1, got {self.seeds!r}")
+        for name in (self.limits, *self.compare_limits):
+            limit_set(name)  # refuses unknown sets by name
+        if not isinstance(self.workers, int) or self.workers < 1:
+            raise OptimiseError(f"workers must be an int ≥ 1, got {self.workers!r}")
+        if not self.relax_steps:
+            raise OptimiseError("relax_steps must hold at least one step (use ({},) for no relaxation)")
+        for m in self.motors:
+            make_problem("ankle", "sea", m, motors=self.catalogue)  # refuses unknown motors by name
+        sets = (self.limits, *self.compare_limits)
+        known = {c for name in sets for c in LIMIT_SETS[name]}
+        for step in self.relax_steps:
+            unknown = sorted(set(step) - known)
+            if unknown:  # a name no set of the study holds (limit_set's message lists the constraints)
+                limit_set(next(n for n in sets), relax={unknown[0]: 1.0})
+            for name in sets:
+                make_problem(
+                    "ankle",
+                    "sea",
+                    relax=self.relax_for(step, name),
+                    energy_weight=self.energy_weight,
+                    power_weight=self.power_weight,
+                    timestep=self.timestep,
+                    limits=name,
+                )
+
+    @staticmethod
+    def relax_for(step: Mapping[str, float], limits: str) -> dict[str, float]:
+        """The part of a relaxation step that applies to limit set ``limits`` (e.g. a gearhead-speed
+        relaxation acts on ``strict`` only)."""
+        return {k: v for k, v in step.items() if k in LIMIT_SETS[limits]}
+
+    @property
+    def seed_values(self) -> tuple[int, ...]:
+        """The seeds every case is optimised from."""
+        return tuple(range(self.seed, self.seed + self.seeds))
+
+    def relaxed(self, relax: Mapping[str, float]) -> StudySettings:
+        """These settings with ``relax`` ({constraint: factor ≥ 1}) applied on top of every relaxation step; a
+        factor a step also sets multiplies it (e.g. ``rms_torque`` 1.1 on the ×1.4 step gives ×1.54)."""
+        steps = tuple({k: relax.get(k, 1.0) * step.get(k, 1.0) for k in {**relax, **step}}
+                      for step in self.relax_steps)
+        return dataclasses.replace(self, relax_steps=steps)
+
+
+def quick_settings(**overrides: Any) -> StudySettings:
+    """The ``--quick`` study: 6 particles × 4 iterations at a 2 ms timestep, one relaxation step (RMS torque
+    +40 %) (for tests and smoke runs; far from converged)."""
+    return StudySettings(
+        **{
+            "swarm_size": 6,
+            "iterations": 4,
+            "timestep": 2e-3,
+            "relax_steps": ({}, {"rms_torque": 1.4}),
+            **overrides,
+        }
+    )

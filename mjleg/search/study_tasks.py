@@ -1,0 +1,311 @@
+"""The study's optimisations as tasks: one per case, motor, seed and limit set (:class:`StudyTask`), run in
+any process by :func:`run_task`, scheduled by :func:`run_optimisations` on an executor of
+:mod:`mjleg.search.executors`.
+
+A case whose best design under the main limit set does not settle a compared set (:func:`compared_case`) is
+re-optimised under it by follow-up tasks, started as soon as the case's last seed finishes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, Verdict, limit_set
+from mjleg.errors import OptimiseError
+from mjleg.search.executors import ExecutorSpec, Task
+from mjleg.search.executors import run_tasks as run_executor_tasks
+from mjleg.search.gaits import GaitSet, MultiGaitEvaluator, RobustnessRow, make_evaluator, robustness_table
+from mjleg.search.objective import make_problem
+from mjleg.search.optimise import OptimisationResult, optimise
+from mjleg.search.study_settings import CASES, StudySettings
+from mjleg.search.swarm import PSOSettings
+from mjleg.search.task_store import TaskStore, digest
+from mjleg.sim.gait import Gait
+
+__all__ = [
+    "StudyTask", "StudyCase", "CaseSummary", "StudyRuns", "study_tasks", "run_task", "task_key",
+    "study_inputs", "compared_case", "run_optimisations",
+]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyCase:
+    """One optimisation of the study and its outcome.
+
+    Attributes:
+        joint, config, label, motor: what was optimised (label: the paper's name).
+        result: the accepted optimisation (first feasible relaxation step, else the last step).
+        attempts: ``(relaxation, feasible)`` of each step run.
+        seed: the PSO seed; limits: the limit set it was optimised under.
+        attempt_verdicts: the verdict line of each step's best design (e.g. the nominal step's
+            ``INFEASIBLE: rms_torque +27 %``, which says which limit binds before any relaxation).
+        gait_rows: with several gaits, the chosen design on each gait (:func:`mjleg.search.gaits.
+            robustness_table`); empty for one gait.
+    """
+
+    joint: str
+    config: str
+    label: str
+    motor: str
+    result: OptimisationResult
+    attempts: tuple[tuple[dict[str, float], bool], ...]
+    seed: int = 0
+    limits: str = DEFAULT_LIMITS
+    attempt_verdicts: tuple[str, ...] = ()
+    gait_rows: tuple[RobustnessRow, ...] = ()
+
+    @property
+    def key(self) -> str:
+        return f"{self.joint}/{self.config}/{self.motor}"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyTask:
+    """One optimisation to run: a case of Tables II–III, a motor, a seed and a limit set (the study's unit of
+    work; :func:`study_tasks` lists them, :func:`run_task` runs one, in any process).
+
+    ``first_step`` is the index of the first relaxation step of :attr:`StudySettings.relax_steps` to run
+    (a stricter set's re-optimisation starts where the main set first found a feasible design: its earlier
+    steps cannot be met when the looser set's could not)."""
+
+    joint: str
+    config: str
+    label: str
+    motor: str
+    seed: int
+    limits: str
+    first_step: int = 0
+
+    @property
+    def case_key(self) -> tuple[str, str, str, str]:
+        return (self.joint, self.config, self.motor, self.limits)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CaseSummary:
+    """Every seed of one case under one limit set, and the verdict of its best design.
+
+    Attributes:
+        joint, config, label, motor, limits: the case and the limit set it is judged under.
+        runs: one optimisation per seed (under ``limits``, or under the study's main set when ``reused``).
+        reused: the runs are the main limit set's: its best design already satisfies ``limits``, so it is
+            also the best design under them (a stricter set only removes designs) and was not re-optimised.
+        relax: relaxation of ``limits`` the verdict uses (``None``: the best run's own).
+    """
+
+    joint: str
+    config: str
+    label: str
+    motor: str
+    limits: str
+    runs: tuple[StudyCase, ...]
+    reused: bool = False
+    relax: Mapping[str, float] | None = None
+
+    @property
+    def best(self) -> StudyCase:
+        """The run with the lowest cost (ties: the lowest seed)."""
+        return min(self.runs, key=lambda r: (r.result.cost, r.seed))
+
+    @property
+    def verdict(self) -> Verdict:
+        """The best design's verdict under ``limits`` (with the relaxation it was accepted at)."""
+        r = self.best.result
+        if r.problem.limits == self.limits and self.relax is None:
+            return r.verdict
+        relax = r.problem.relax if self.relax is None else self.relax
+        ls = limit_set(self.limits, relax=relax, supply_voltage=r.problem.supply_voltage)
+        return ls.check(r.problem.motor, r.metrics, joint=self.joint)
+
+    def spread(self, metric: str) -> tuple[float, float, float]:
+        """(min, median, max) over the seeds of ``objective`` or ``electrical_energy``."""
+        values = [
+            r.result.objective if metric == "objective" else r.result.metrics[metric] for r in self.runs
+        ]
+        return float(np.min(values)), float(np.median(values)), float(np.max(values))
+
+
+def study_tasks(
+    settings: StudySettings, *, limits: str | None = None, cases: Sequence[tuple[str, str, str]] | None = None
+) -> tuple[StudyTask, ...]:
+    """The optimisations of the study under one limit set: every case × motor × seed, in that order."""
+    name = settings.limits if limits is None else limits
+    chosen = CASES if cases is None else cases
+    return tuple(
+        StudyTask(joint=j, config=c, label=label, motor=m, seed=seed, limits=name)
+        for j, c, label in chosen
+        for m in settings.motors
+        for seed in settings.seed_values
+    )
+
+
+def run_task(task: StudyTask, gait: Gait | GaitSet, settings: StudySettings) -> StudyCase:
+    """One optimisation with the relaxation steps (in whichever process runs it)."""
+    warnings.simplefilter("ignore", RuntimeWarning)
+    attempts = []
+    lines = []
+    result = None
+    pso = PSOSettings(swarm_size=settings.swarm_size, iterations=settings.iterations, seed=task.seed)
+    problems = [
+        make_problem(
+            task.joint,
+            task.config,
+            task.motor,
+            relax=settings.relax_for(step, task.limits),
+            energy_weight=settings.energy_weight,
+            power_weight=settings.power_weight,
+            timestep=settings.timestep,
+            limits=task.limits,
+            motors=settings.catalogue,
+            electrical=settings.electrical,
+        )
+        for step in settings.relax_steps[task.first_step:]
+    ]
+    reference = gait.gaits[0] if isinstance(gait, GaitSet) else gait
+    rows: tuple[RobustnessRow, ...] = ()
+    with make_evaluator(problems[0], gait, swarm_size=pso.swarm_size, workers=1) as evaluator:
+        for step, problem in zip(settings.relax_steps[task.first_step:], problems, strict=True):
+            result = optimise(problem, reference, settings=pso, keep_trace=True, evaluator=evaluator)
+            attempts.append((dict(step), result.feasible))
+            lines.append(result.verdict.line)
+            if result.feasible:
+                break
+        if result is None:  # relax_steps is never empty (StudySettings refuses it)
+            raise OptimiseError("no relaxation step was run")
+        if isinstance(evaluator, MultiGaitEvaluator):
+            best = result.problem.space.vector(result.design.joint(task.joint))
+            rows = tuple(robustness_table(result.problem, {"weighted set": best}, evaluator.gaits,
+                                          evaluator=evaluator))
+    return StudyCase(
+        joint=task.joint, config=task.config, label=task.label, motor=task.motor, result=result,
+        attempts=tuple(attempts), seed=task.seed, limits=task.limits, attempt_verdicts=tuple(lines),
+        gait_rows=rows,
+    )
+
+
+def task_key(task: StudyTask, inputs: str) -> str:
+    """Task-store key of ``task``: the case, seed and limit set, and ``inputs`` (:func:`study_inputs`)."""
+    start = f"-from{task.first_step}" if task.first_step else ""
+    return f"{task.joint}-{task.config}-{task.motor}-seed{task.seed}-{task.limits}{start}-{inputs}"
+
+
+def study_inputs(gait: Gait | GaitSet, settings: StudySettings) -> str:
+    """Digest of everything a study task's answer depends on: the settings except the worker count, and the
+    gait's data (a stored optimisation is only reused for the same inputs)."""
+    return digest(dataclasses.replace(settings, workers=1), gait)
+
+
+def _job(
+    task: StudyTask, gait: Gait | GaitSet, settings: StudySettings, inputs: str, priority: int = 0
+) -> Task:
+    return Task(key=task_key(task, inputs), fn=run_task, args=(task, gait, settings), priority=priority)
+
+
+def compared_case(cs: CaseSummary, name: str, settings: StudySettings) -> CaseSummary | tuple[StudyTask, ...]:
+    """A case under the compared limit set ``name``: the main set's answer when it stands, else the tasks that
+    re-optimise the case under ``name`` (one per seed).
+
+    Only a stricter set (a superset of the main set's constraints) can reuse the main set's answer: when its
+    best design satisfies the stricter set too (a stricter set only removes designs), or even the main set
+    could not be met. A stricter set's re-optimisation starts at the relaxation step the main set was first
+    met at: it cannot be met at an earlier one.
+    """
+    accepted_step = cs.best.attempts[-1][0]
+    relax = settings.relax_for(accepted_step, name)
+    as_other = dataclasses.replace(cs, limits=name, reused=True, relax=relax)
+    stricter = set(LIMIT_SETS[name]) >= set(LIMIT_SETS[settings.limits])
+    if stricter and (as_other.verdict.feasible or not cs.verdict.feasible):
+        return as_other
+    first = min(len(r.attempts) for r in cs.runs) - 1 if stricter else 0
+    return tuple(
+        StudyTask(joint=cs.joint, config=cs.config, label=cs.label, motor=cs.motor, seed=seed, limits=name,
+                  first_step=first)
+        for seed in settings.seed_values
+    )
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyRuns:
+    """Every optimisation of a study: ``summaries`` as :attr:`StudyResult.summaries`, ``tasks_run`` (seeds ×
+    cases, plus the re-optimisations under compared sets) and ``resumed`` (loaded from the task store)."""
+
+    summaries: dict[str, tuple[CaseSummary, ...]]
+    tasks_run: int
+    resumed: int
+
+
+def run_optimisations(
+    cases: Sequence[tuple[str, str, str]],
+    gait: Gait | GaitSet,
+    settings: StudySettings,
+    *,
+    on_case: Callable[[StudyCase, int, int], None] | None = None,
+    executor: ExecutorSpec,
+    store: TaskStore | None = None,
+    resume: bool = False,
+) -> StudyRuns:
+    """Every case × motor × seed under the main limit set, and each compared set's re-optimisations.
+
+    A case's re-optimisations under a compared set are follow-up tasks of its last seed
+    (:func:`compared_case`), started as soon as that seed finishes and ahead of the main set's waiting tasks,
+    so no worker idles while the others finish the main set.
+    """
+    inputs = study_inputs(gait, settings)
+    main = study_tasks(settings, cases=cases)
+    seeds: dict[tuple[str, str, str], list[StudyCase]] = {}
+    reused: dict[str, list[CaseSummary]] = {name: [] for name in settings.compare_limits}
+
+    def follow(_: str, run: StudyCase) -> list[Task]:
+        if run.limits != settings.limits:
+            return []
+        done = seeds.setdefault((run.joint, run.config, run.motor), [])
+        done.append(run)
+        if len(done) < settings.seeds:
+            return []
+        (cs,) = _summaries(sorted(done, key=lambda r: r.seed), settings.limits)
+        jobs = []
+        for name in settings.compare_limits:
+            if name == settings.limits:
+                continue
+            answer = compared_case(cs, name, settings)
+            if isinstance(answer, CaseSummary):
+                reused[name].append(answer)
+            else:
+                jobs += [_job(t, gait, settings, inputs, priority=1) for t in answer]
+        return jobs
+
+    def done(_: str, run: StudyCase, n: int, total: int) -> None:
+        if on_case is not None:
+            on_case(run, n, total)
+
+    out = run_executor_tasks([_job(t, gait, settings, inputs) for t in main], executor=executor, store=store,
+                             resume=resume, on_done=done, follow=follow)
+    runs = list(out.results.values())
+    order = {(j, c, m): i for i, (j, c, m) in enumerate((t.joint, t.config, t.motor) for t in main)}
+
+    def case_order(cs: CaseSummary) -> int:
+        return order[(cs.joint, cs.config, cs.motor)]
+
+    summaries = {settings.limits: tuple(_summaries(
+        sorted((r for r in runs if r.limits == settings.limits), key=lambda r: r.seed), settings.limits))}
+    for name in settings.compare_limits:
+        if name == settings.limits:
+            continue
+        redone = sorted((r for r in runs if r.limits == name), key=lambda r: r.seed)
+        summaries[name] = tuple(sorted(reused[name] + _summaries(redone, name), key=case_order))
+    summaries[settings.limits] = tuple(sorted(summaries[settings.limits], key=case_order))
+    return StudyRuns(summaries=summaries, tasks_run=len(runs), resumed=len(out.loaded))
+
+
+def _summaries(runs: Sequence[StudyCase], limits: str, *, reused: bool = False) -> list[CaseSummary]:
+    groups: dict[tuple[str, str, str], list[StudyCase]] = {}
+    for r in runs:
+        groups.setdefault((r.joint, r.config, r.motor), []).append(r)
+    return [
+        CaseSummary(joint=j, config=c, label=g[0].label, motor=m, limits=limits, runs=tuple(g), reused=reused)
+        for (j, c, m), g in groups.items()
+    ]
