@@ -1,4 +1,4 @@
-"""Benchmark of the default study's wall time, and of the thermal step maps that dominated it.
+"""Benchmark of the default study's wall time and of the thermal step maps (once its main in-process cost).
 
 Run:  python benchmarks/bench_study.py [--motor EC30-4p ...] [--compare-limits strict|none] [--json out.json]
       python benchmarks/bench_study.py --thermal-only

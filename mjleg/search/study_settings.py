@@ -41,7 +41,8 @@ class StudySettings:
             the best, the spread and the winning seed).
         limits: limit set of the optimisations (``paper``, default, or ``strict``).
         compare_limits: further limit sets reported side by side (default ``("strict",)``); a case whose best
-            design already satisfies such a set is not re-optimised under it (see :func:`run_study`).
+            design already satisfies such a set is not re-optimised under it
+            (:func:`mjleg.search.study_tasks.compared_case`).
         timestep: MuJoCo timestep of the optimisation rollouts [s].
         workers: optimisations run at once (one process each).
         relax_steps: relaxations tried in turn while an optimisation has no feasible design.
