@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 from synthetic_trace import design, grid, joint_trace, stride, zero_joint
 
-from mjleg.electrical.drivetrain import DrivetrainOptions, gearhead_data, gearhead_efficiency
+from mjleg.electrical.drivetrain import (
+    DrivetrainOptions,
+    gearhead_data,
+    gearhead_efficiency,
+    transmission_factor,
+)
 from mjleg.electrical.energy import run_electrical
 from mjleg.electrical.motor import COPPER_ALPHA_PER_K, MotorModelOptions, motor_electrical, resistance_at
 from mjleg.errors import DesignError
@@ -63,13 +68,32 @@ def test_efficiency_by_power_direction_eq11():
     jt, dr = stride().ankle, res["drivetrain"].ankle
     load = jt.series_torque / jt.reduction
     eta = dr.chain_efficiency
-    driving = dr.series_power > 0
-    assert driving.any() and (~driving).any()
+    p = dr.series_power
+    # samples whose cell (half a step either side) holds no sign change of p_ss: eq. 11 exactly
+    ends = (0.5 * (np.roll(p, 1) + p), 0.5 * (p + np.roll(p, -1)))
+    calm = ((ends[0] > 0) == (p > 0)) & ((ends[1] > 0) == (p > 0))
+    driving, braking = calm & (p > 0), calm & (p <= 0)
+    assert driving.any() and braking.any() and (~calm).any()
     np.testing.assert_allclose(dr.motor_torque[driving], (jt.motor_torque - load + load / eta)[driving])
-    np.testing.assert_allclose(dr.motor_torque[~driving], (jt.motor_torque - load + load * eta)[~driving])
+    np.testing.assert_allclose(dr.motor_torque[braking], (jt.motor_torque - load + load * eta)[braking])
+    # the others: the cell's time average of the two branches, between them
+    assert np.all((dr.efficiency_factor >= eta - 1e-12) & (dr.efficiency_factor <= 1 / eta + 1e-12))
     assert np.all(dr.transmission_loss_power >= -1e-12)
     div = run(drivetrain=DrivetrainOptions(efficiency_mode="divisor"))["drivetrain"].ankle
     np.testing.assert_allclose(div.motor_torque, jt.motor_torque - load + load / eta)
+
+
+def test_a_sign_change_inside_a_cell_weights_the_branches_by_the_time_on_each_side():
+    """p_ss linear between samples: 0.2 at sample 1, -1 at sample 2 crosses zero h/6 after sample 1, so
+    sample 1's cell [-h/2, +h/2] is driving for 2/3 of it; sample 2's cell is all braking."""
+    eta = 0.6
+    factor = transmission_factor(np.array([1.0, 0.2, -1.0, -1.0, 1.0, 1.0]), eta)
+    assert factor[1] == pytest.approx(2 / 3 / eta + 1 / 3 * eta, rel=1e-12)
+    assert factor[2] == pytest.approx(eta, rel=1e-12) and factor[0] == pytest.approx(1 / eta, rel=1e-12)
+    # a crossing exactly on the cell boundary (the midpoint of two samples) leaves both samples pure
+    both = transmission_factor(np.array([1.0, 1.0, -1.0, -1.0]), eta)
+    np.testing.assert_allclose(both, [1 / eta, 1 / eta, eta, eta], rtol=1e-12)
+    assert np.all(transmission_factor(np.array([0.5, -0.2]), eta, "divisor") == 1 / eta)
 
 
 def test_motor_energy_closes():

@@ -59,7 +59,7 @@ Abbreviations:
   E_elec   electrical energy drawn by the motor per stride (negative: regenerated) [J]
   E_mech   mechanical energy at the motor shaft per stride [J];  W_joint  net joint work of the gait [J]
   p_e      motor electrical power [W];  tau  motor torque (RMS in mN·m);  w  motor speed [rad/s]
-  u        motor terminal voltage [V];  eta_g  gearhead efficiency at the total ratio N_red [-]
+  u        motor terminal voltage [V];  eta_g  gearhead efficiency, at the ratio the drivetrain line names [-]
   eta_s    ball-screw efficiency [-];  T_w  winding temperature, peak over the stride / allowed maximum [°C]
   G_cap    boost-converter gain u_bus/u_cap [-];  u_batt  battery voltage [V];  u_ft  diode forward drop [V]
   R_s      supply wiring resistance [ohm];  C  ultracapacitor capacitance [F];  u_cap  capacitor voltage [V]

@@ -140,14 +140,34 @@ def gearhead_efficiency(
     return float(np.interp(math.log(ratio), np.log(ratios), effs))
 
 
+def positive_fraction(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Fraction of an interval on which a quantity varying linearly from ``start`` to ``end`` is > 0 [-]."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    crossing = (start > 0.0) != (end > 0.0)
+    # where it crosses zero at s = start / (start - end) of the interval
+    at = np.divide(start, start - end, out=np.zeros_like(start), where=crossing)
+    return np.where(crossing, np.where(start > 0.0, at, 1.0 - at), (start > 0.0).astype(float))
+
+
 def transmission_factor(
     series_power: np.ndarray, chain_efficiency: float, mode: EfficiencyMode | str = EfficiencyMode.DIRECTION
 ) -> np.ndarray:
     """eta_m per sample (eq. 11): ``1/eta`` where ``series_power > 0``, else ``eta``; ``1/eta`` everywhere for
-    the ``"divisor"`` mode."""
+    the ``"divisor"`` mode.
+
+    ``series_power`` is one periodic stride sampled at equal steps. Each sample stands for its cell (half a
+    step either side); where ``series_power`` changes sign inside a cell (linear between samples), eta_m is
+    the cell's time average of the two branches, so the stride sums of the lossy torque's quantities (energy,
+    copper loss, RMS torque) do not jump with where the switch falls between samples (a first-order error
+    in the step otherwise: 0.53–0.66 % of a knee SEA design's energy between 1 and 0.5 ms, docs/model.md).
+    Away from sign changes the factor is eq. 11's exactly.
+    """
     if EfficiencyMode(mode) is EfficiencyMode.DIVISOR:
         return np.full_like(series_power, 1.0 / chain_efficiency, dtype=float)
-    return np.where(series_power > 0.0, 1.0 / chain_efficiency, chain_efficiency)
+    p = np.asarray(series_power, dtype=float)
+    before, after = 0.5 * (np.roll(p, 1) + p), 0.5 * (p + np.roll(p, -1))  # the cell's ends
+    driving = 0.5 * (positive_fraction(before, p) + positive_fraction(p, after))
+    return driving / chain_efficiency + (1.0 - driving) * chain_efficiency
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
