@@ -97,6 +97,17 @@ def check_range(
     return v
 
 
+def check_count(
+    name: str, value: object, *, low: int, high: int | None = None, error: type[Exception] = DesignError
+) -> int:
+    """``value`` if an int (not a bool) in ``[low, high]``, else raise ``error`` naming ``name`` and range."""
+    is_int = isinstance(value, int) and not isinstance(value, bool)
+    if is_int and value >= low and (high is None or value <= high):
+        return value
+    allowed = f"≥ {low}" if high is None else f"in [{low}, {high}]"
+    raise error(f"{name} must be an int {allowed}, got {value!r}")
+
+
 def read_text_file(path: str | Path, *, what: str, error: type[Exception] = DesignError) -> str:
     """Read a UTF-8 file, or raise ``error`` naming the path and ``what`` it should have been."""
     p = Path(path)

@@ -35,9 +35,10 @@ def study_like_designs() -> dict[str, LegDesign]:
                                  limit_stiffness=500.0)
     ankle = base.ankle
     # the study's knee SEA+FSS optima (EC30-4p, EC22-4p): the eq. 11 switch at speed reversals under load
+    optima = (("EC30-4p", 668.1, 219.6, 636.8), ("EC22-4p", 393.4, 347.8, 480.4))
     study_knee = {motor: base.knee.replace(config=Config.SEA, motor=motor, series_stiffness=ks, reduction=n,
                                            parallel_stiffness=0.0, limit_stiffness=k2)
-                  for motor, ks, n, k2 in (("EC30-4p", 668.1, 219.6, 636.8), ("EC22-4p", 393.4, 347.8, 480.4))}
+                  for motor, ks, n, k2 in optima}
     return {
         "default": base,
         **{f"study knee SEA+FSS {m}": LegDesign(knee=k, ankle=ankle) for m, k in study_knee.items()},

@@ -6,8 +6,7 @@ import dataclasses
 from collections.abc import Mapping
 
 from mjleg.electrical.feasibility import Verdict
-from mjleg.errors import DesignError
-from mjleg.params import check_range
+from mjleg.params import check_count, check_range
 from mjleg.sim.trace import StrideTrace
 
 #: Foot events in stride order. Heel contact and toe-off exist in the gait data, the others only in MuJoCo.
@@ -59,9 +58,7 @@ class CheckLockSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("extremum_tolerance_steps", 0), ("max_transitions", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise DesignError(f"{name} must be an integer ≥ {low}, got {value!r}")
+            check_count(name, getattr(self, name), low=low)
         check_range(
             "extremum_window",
             self.extremum_window,

@@ -16,7 +16,7 @@ from enum import StrEnum
 
 from mjleg.electrical import feasibility
 from mjleg.errors import ConfigError
-from mjleg.params import check_range
+from mjleg.params import check_count, check_range
 
 __all__ = [
     "GaitSection",
@@ -51,9 +51,8 @@ def _int(obj: object, field: str, low: int) -> None:
     v = getattr(obj, field)
     if isinstance(v, float) and v.is_integer():
         v = int(v)
-    if not isinstance(v, int) or isinstance(v, bool) or v < low:
-        raise ConfigError(f"[{obj.SECTION}] {field} must be an integer ≥ {low}, got {v!r}")  # type: ignore[attr-defined]
-    object.__setattr__(obj, field, v)
+    name = f"[{obj.SECTION}] {field}"  # type: ignore[attr-defined]
+    object.__setattr__(obj, field, check_count(name, v, low=low, error=ConfigError))
 
 
 def _flag(obj: object, field: str) -> None:

@@ -17,6 +17,7 @@ import numpy as np
 from mjleg.errors import DivergenceError, OptimiseError
 from mjleg.params import (
     LegDesign,
+    check_count,
     default_design,
 )
 from mjleg.search.objective import (
@@ -198,8 +199,7 @@ class RolloutEvaluator:
         workers: int = 1,
         metric: MetricFn | None = None,
     ) -> None:
-        if not isinstance(workers, int) or workers < 1:
-            raise OptimiseError(f"workers must be an int ≥ 1, got {workers!r}")
+        check_count("workers", workers, low=1, error=OptimiseError)
         if metric is None:  # the problem's electrical options and user motors
             metric = problem.metric()
         self.problem, self.gait, self.metric = problem, gait, metric

@@ -38,6 +38,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from typing import Any, Protocol
 
 from mjleg.errors import MjlegError, OptimiseError
+from mjleg.params import check_count
 from mjleg.search.task_store import TaskStore
 
 __all__ = [
@@ -88,14 +89,11 @@ class ExecutorSpec:
     cluster_workers: int | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.workers, int) or isinstance(self.workers, bool) or self.workers < 1:
-            raise OptimiseError(f"workers must be an int ≥ 1, got {self.workers!r}")
+        check_count("workers", self.workers, low=1, error=OptimiseError)
         if self.scheduler is not None and self.cluster_workers is not None:
             raise OptimiseError("give either --scheduler ADDRESS or --cluster local:N, not both")
-        if self.cluster_workers is not None and (
-            not isinstance(self.cluster_workers, int) or self.cluster_workers < 1
-        ):
-            raise OptimiseError(f"cluster workers must be an int ≥ 1, got {self.cluster_workers!r}")
+        if self.cluster_workers is not None:
+            check_count("cluster workers", self.cluster_workers, low=1, error=OptimiseError)
 
     @property
     def kind(self) -> str:

@@ -36,7 +36,7 @@ from mjleg.electrical.feasibility import (
 from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
-from mjleg.params import LegDesign
+from mjleg.params import LegDesign, check_count
 from mjleg.search.space import DesignSpace, default_space
 from mjleg.sim.trace import StrideTrace
 
@@ -125,13 +125,6 @@ class Problem:
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def check_count(name: str, value: Any, low: int) -> int:
-    """``value`` as an int ≥ ``low`` (bools refused), or :class:`OptimiseError` naming ``name``."""
-    if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise OptimiseError(f"{name} must be an int ≥ {low}, got {value!r}")
-    return value
-
-
 def check_weight(name: str, value: Any) -> float:
     try:
         v = float(value)
@@ -179,8 +172,7 @@ def make_problem(
     pen = check_weight("penalty", penalty)
     if not 1e-4 <= float(timestep) <= 5e-3:
         raise OptimiseError(f"timestep = {timestep!r} s is out of range [0.0001, 0.005]")
-    if not isinstance(max_strides, int) or max_strides < 1:
-        raise OptimiseError(f"max_strides must be an int ≥ 1, got {max_strides!r}")
+    check_count("max_strides", max_strides, low=1, error=OptimiseError)
     return Problem(
         space=space,
         energy_weight=ew,

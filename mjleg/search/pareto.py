@@ -37,8 +37,9 @@ import numpy as np
 from mjleg.electrical.pipeline import to_jsonable
 from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.params import check_count
 from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.objective import Problem, check_count, check_weight, constraint_violations
+from mjleg.search.objective import Problem, check_weight, constraint_violations
 from mjleg.search.swarm import read_checkpoint
 from mjleg.sim.gait import Gait
 
@@ -89,7 +90,7 @@ class ParetoSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("population", 4), ("generations", 1), ("seed", 0)):
-            check_count(f"ParetoSettings.{name}", getattr(self, name), low)
+            check_count(f"ParetoSettings.{name}", getattr(self, name), low=low, error=OptimiseError)
         for name in ("crossover_eta", "mutation_eta"):
             if check_weight(f"ParetoSettings.{name}", getattr(self, name)) == 0.0:
                 raise OptimiseError(f"ParetoSettings.{name} must be > 0")

@@ -11,6 +11,7 @@ from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, limit_set
 from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor
+from mjleg.params import check_count
 from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
 from mjleg.search.swarm import PSOSettings
 
@@ -75,12 +76,10 @@ class StudySettings:
 
     def __post_init__(self) -> None:
         PSOSettings(swarm_size=self.swarm_size, iterations=self.iterations, seed=self.seed)  # validates
-        if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
-            raise OptimiseError(f"seeds must be an int ≥ 1, got {self.seeds!r}")
+        check_count("seeds", self.seeds, low=1, error=OptimiseError)
         for name in (self.limits, *self.compare_limits):
             limit_set(name)  # refuses unknown sets by name
-        if not isinstance(self.workers, int) or self.workers < 1:
-            raise OptimiseError(f"workers must be an int ≥ 1, got {self.workers!r}")
+        check_count("workers", self.workers, low=1, error=OptimiseError)
         if not self.relax_steps:
             raise OptimiseError("relax_steps must hold at least one step (use ({},) for no relaxation)")
         for m in self.motors:

@@ -23,9 +23,9 @@ import numpy as np
 
 from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes
+from mjleg.params import check_count
 from mjleg.search.objective import (
     PENALTY_OFFSET,
-    check_count,
     check_weight,
 )
 
@@ -56,7 +56,7 @@ class PSOSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("swarm_size", 2), ("iterations", 1), ("seed", 0)):
-            check_count(name, getattr(self, name), low)
+            check_count(name, getattr(self, name), low=low, error=OptimiseError)
         for name in ("inertia", "cognitive", "social"):
             check_weight(name, getattr(self, name))
         if self.velocity_clamp is not None and not (0.0 < float(self.velocity_clamp) <= 1.0):

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import DesignError, OptimiseError
+from mjleg.params import check_count
 from mjleg.search.evaluator import RolloutEvaluator
 from mjleg.search.executors import ExecutorSpec, Task, run_tasks
 from mjleg.search.objective import (
@@ -111,8 +112,7 @@ class SweepSpec:
             raise OptimiseError(f"sweep method must be one of {list(METHODS)}, got {self.method!r}")
         low = 2 if self.method == "grid" else 1
         for name, v, lo in (("points", self.points, low), ("seed", self.seed, 0), ("chunk", self.chunk, 1)):
-            if not isinstance(v, int) or isinstance(v, bool) or v < lo:
-                raise OptimiseError(f"sweep {name} must be an int ≥ {lo}, got {v!r}")
+            check_count(f"sweep {name}", v, low=lo, error=OptimiseError)
         if self.size > MAX_DESIGNS:
             raise OptimiseError(f"sweep of {self.size} designs is above the {MAX_DESIGNS} limit")
 

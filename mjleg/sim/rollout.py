@@ -44,7 +44,7 @@ import numpy as np
 from mjleg import __version__
 from mjleg.errors import DivergenceError
 from mjleg.motors import Motor
-from mjleg.params import Config, LegDesign, check_range
+from mjleg.params import Config, LegDesign, check_count, check_range
 from mjleg.sim.gait import Gait, GaitSample
 from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.lock import (
@@ -103,12 +103,10 @@ class RolloutSettings:
 
     def __post_init__(self) -> None:
         check_range("smoothing_window", self.smoothing_window, low=0.0, high=0.2)
-        if not isinstance(self.smoothing_passes, int) or not 1 <= self.smoothing_passes <= 4:
-            raise ValueError(f"smoothing_passes must be an int in [1, 4], got {self.smoothing_passes!r}")
+        check_count("smoothing_passes", self.smoothing_passes, low=1, high=4, error=ValueError)
         check_range("periodic_tolerance", self.periodic_tolerance, low=0.0, low_inclusive=False)
         check_range("settle_time", self.settle_time, low=0.0, high=0.5, low_inclusive=False)
-        if not isinstance(self.max_strides, int) or self.max_strides < 1:
-            raise ValueError(f"max_strides must be an int ≥ 1, got {self.max_strides!r}")
+        check_count("max_strides", self.max_strides, low=1, error=ValueError)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
