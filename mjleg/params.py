@@ -198,7 +198,8 @@ class JointDesign:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
+        """Every field by name, the enums as their values (the fields are scalars: no deep copy needed)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["joint"] = self.joint.value
         d["config"] = self.config.value
         return d
