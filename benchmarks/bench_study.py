@@ -50,10 +50,8 @@ def bench_thermal(repeats: int = 5) -> dict[str, float]:
         trace = simulate_design(design, default_gait())
         current = run_electrical(trace, design)["motor"].joint("ankle").current
     net = ThermalNetwork.from_motor(get_motor(design.ankle.motor), ThermalOptions())
-    q, dt, m = np.asarray(current) ** 2, trace.time[1] - trace.time[0], net.size
-    aug = np.zeros((q.size, m + 1, m + 1))
-    aug[:, :m, :m] = (net.a0[None] + q[:, None, None] * net.a1[None]) * dt
-    aug[:, :m, m] = (net.b0[None] + q[:, None] * net.b1[None]) * dt
+    q = np.asarray(current) ** 2
+    aug = net.step_generators(q, trace.time[1] - trace.time[0])
 
     def best_of(f) -> tuple[float, np.ndarray]:
         times, out = [], None

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 
 __all__ = ["change_frames", "send_events", "send_notes"]
 
+
 def change_frames(codes: np.ndarray) -> np.ndarray:
     """Frames where ``codes`` differs from the previous frame (frame 0 always included)."""
     codes = np.asarray(codes)
@@ -30,6 +31,12 @@ def change_frames(codes: np.ndarray) -> np.ndarray:
         return np.zeros(0, np.int64)
     return np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
 
+
+def _send_states(recorder: StrideRecorder, path: str, config: Any, states: np.ndarray) -> None:
+    """A state timeline: its configuration, and the state (a string per frame) where it changes."""
+    changes = change_frames(states)
+    recorder.log_static(path, config)
+    recorder.send(path, rr.StateChange.columns(state=states[changes].tolist()), frames=changes)
 
 
 def send_notes(recorder: StrideRecorder, trace: StrideTrace, notes: Sequence[Any], strides: int) -> None:
@@ -117,13 +124,7 @@ def send_events(
     )
     for j in JOINTS:
         code = np.tile(trace.joint(j).lock_state, strides).astype(int)
-        changes = change_frames(code)
-        recorder.log_static(p.lock_state(j), lock_cfg)
-        recorder.send(
-            p.lock_state(j),
-            rr.StateChange.columns(state=[names[int(c)] for c in code[changes]]),
-            frames=changes,
-        )
+        _send_states(recorder, p.lock_state(j), lock_cfg, np.array(names)[code])
     contact_cfg = rr.StateConfiguration(
         values=["on", "off"],
         labels=["contact", "no contact"],
@@ -133,12 +134,6 @@ def send_events(
     if gait is not None and gait.events.toe_off is not None:  # the force plate's stance, for comparison
         flags.append(("force_plate", trace.time < gait.events.toe_off))
     for point, flag in flags:
-        f = np.tile(np.asarray(flag, bool), strides)
-        changes = change_frames(f)
-        recorder.log_static(p.contact_state(point), contact_cfg)
-        recorder.send(
-            p.contact_state(point),
-            rr.StateChange.columns(state=["on" if v else "off" for v in f[changes]]),
-            frames=changes,
-        )
+        on = np.tile(np.asarray(flag, bool), strides)
+        _send_states(recorder, p.contact_state(point), contact_cfg, np.where(on, "on", "off"))
 

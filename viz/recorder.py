@@ -42,7 +42,7 @@ from mjleg import __version__ as mjleg_version
 from mjleg.errors import MjlegError
 from mjleg.files import replace_atomically
 from mjleg.motors import get_motor
-from mjleg.params import LegDesign
+from mjleg.params import LegDesign, check_count
 from mjleg.sim.gait import Gait
 from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, build_model
@@ -56,7 +56,7 @@ from .annotations import (
     send_joint_axes,
     send_markers,
 )
-from .events import send_events, send_notes
+from .events import change_frames, send_events, send_notes
 from .forces import send_ground_reaction
 from .layout import default_blueprint
 from .panels import SeriesBook
@@ -96,6 +96,7 @@ RECORDED_SAMPLE_PERIOD = 4e-3
 
 #: Version of the Rerun SDK the recording is written with.
 RERUN_VERSION: str = rr.__version__
+
 
 class RecordingError(MjlegError, OSError):
     """The recording could not be written (the message names the path)."""
@@ -367,8 +368,8 @@ def recorded_samples(trace: StrideTrace, sample_period: float = RECORDED_SAMPLE_
     the exact sample. Sorted, unique, starting at 0."""
     n = trace.time.size
     step = _step(trace, sample_period)
-    changes = [np.flatnonzero(c != np.roll(c, 1)) for c in map(np.asarray, (  # periodic: sample 0 vs n-1
-        *(trace.joint(j).lock_state for j in JOINTS), trace.heel_contact, trace.toe_contact))]
+    changes = [change_frames(c) for c in (
+        *(trace.joint(j).lock_state for j in JOINTS), trace.heel_contact, trace.toe_contact)]
     return np.unique(np.concatenate([np.arange(0, n, step), *changes]).astype(np.int64))
 
 
@@ -442,8 +443,7 @@ def record_stride(
             both set.
         ValueError: ``strides`` < 1, ``sample_period`` < 0, or the electrical arrays do not match the trace.
     """
-    if not isinstance(strides, int) or strides < 1:
-        raise ValueError(f"strides must be an integer >= 1, got {strides!r}")
+    check_count("strides", strides, low=1, error=ValueError)
     if not sample_period >= 0.0:
         raise ValueError(f"sample_period must be >= 0 s, got {sample_period!r}")
     geometry = geometry or leg_geometry(gait)

@@ -41,6 +41,7 @@ _MJ_MESH, _MJ_BOX, _MJ_CAPSULE = (
     int(mujoco.mjtGeom.mjGEOM_CAPSULE),
 )
 
+
 def _geom_user_transform(model: Any, g: int) -> tuple[np.ndarray, np.ndarray]:
     """Position and (w,x,y,z) quaternion of mesh geom ``g`` as written in the MJCF (compiled pose without
     MuJoCo's re-centring of the mesh on its inertial frame), so the original trimesh vertices can be used."""
@@ -107,7 +108,6 @@ def log_geometry(recorder: StrideRecorder, leg_model: LegModel, geometry: LegGeo
             )
         else:
             log.debug("geom %s of type %s not drawn", gname, mujoco.mjtGeom(gtype).name)
-
 
 
 def _zigzag(ends: np.ndarray, *, coils: int = 6, width: float = 0.012) -> np.ndarray:
@@ -183,17 +183,16 @@ def send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, 
     label ("knee spring: locked") only where the lock state changes (latest-at holds them), and the carriage
     arm in the same colour."""
     k = recorder.kept
+    palette = np.array([LOCK_COLORS.get(int(c), (0, 0, 0, 255)) for c in range(4)], np.uint8)
+    names = [s.name.lower() for s in LockState]
     for j in JOINTS:
         jt = trace.joint(j)
         code = np.tile(jt.lock_state, strides).astype(int)
-        colors = np.array([LOCK_COLORS.get(int(c), (0, 0, 0, 255)) for c in range(4)], np.uint8)[
-            np.clip(code, 0, 3)
-        ]
+        colors = palette[np.clip(code, 0, 3)]
         load = np.abs(np.tile(jt.parallel_torque, strides))
         peak = float(load.max()) or 1.0
         radii = (0.002 + 0.004 * load[k] / peak).astype(np.float32)
         path = recorder.paths.spring(j)
-        names = [s.name.lower() for s in LockState]
         changes = change_frames(code)
         labels = [f"{j} spring: {names[int(c)]}" for c in np.clip(code[changes], 0, 3)]
         recorder.log_static(path, rr.LineStrips3D.from_fields(show_labels=True))
@@ -204,8 +203,6 @@ def send_springs(recorder: StrideRecorder, trace: StrideTrace, poses: LegPoses, 
             rr.Capsules3D.columns(colors=colors[changes]),
             frames=changes,
         )
-
-
 
 
 #: Colour of the joint hubs and adapters drawn in the recording only (the housings' grey).

@@ -166,7 +166,7 @@ class SupplyMode(ResultBase):
         converged: the drift is below the tolerance.
         depleted: the capacitor ran empty (with transfer only): the bus demands more than the battery and the
             capacitor can give, so there is no steady state; every array and energy of this mode is then NaN
-            (``None`` in JSON): not computed, not zero.
+            (``None`` in JSON): not computed, not zero (``dumped_energy`` stays 0: no brake resistor).
         depleted_stride: the stride (1-based) in which it ran empty (``None``: not depleted).
         depleted_time: time into that stride at which it ran empty [s] (``None``: not depleted).
         depleted_fraction: the same as a fraction of the stride period [-] (``None``: not depleted).

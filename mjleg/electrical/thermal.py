@@ -138,13 +138,19 @@ class ThermalNetwork:
         Returns:
             ``Phi`` of shape ``(n, m, m)`` and ``Gamma`` of shape ``(n, m)``.
         """
+        m = self.size
+        e = batched_expm(self.step_generators(current_sq, dt))
+        return e[:, :m, :m], e[:, :m, m]
+
+    def step_generators(self, current_sq: np.ndarray, dt: float) -> np.ndarray:
+        """``dt·[[A(q), b(q)], [0, 0]]`` per sample, shape ``(n, m + 1, m + 1)``: the matrices whose
+        exponentials are the one-step maps of :meth:`step_maps`."""
         q = np.asarray(current_sq, dtype=float)
         m = self.size
         aug = np.zeros((q.size, m + 1, m + 1))
         aug[:, :m, :m] = (self.a0[None] + q[:, None, None] * self.a1[None]) * dt
         aug[:, :m, m] = (self.b0[None] + q[:, None] * self.b1[None]) * dt
-        e = batched_expm(aug)
-        return e[:, :m, :m], e[:, :m, m]
+        return aug
 
     def simulate(self, current_sq: np.ndarray, dt: float, x0: np.ndarray) -> np.ndarray:
         """Node temperatures at ``t_k = k·dt``, k = 0..n, from ``x0`` (shape ``(n + 1, m)``) [°C]."""

@@ -205,8 +205,8 @@ class _Pool:
         while self._running:
             done, _ = wait(self._running, return_when=FIRST_COMPLETED)
             for fut in done:
-                yield self._running.pop(fut), fut.result()
-            self._start()  # after the consumer has submitted the finished tasks' follow-ups
+                yield self._running.pop(fut), fut.result()  # its follow-ups start in the freed slot
+            self._start()  # the slots no follow-up took
 
     def close(self) -> None:
         self._waiting = _Waiting()
@@ -327,8 +327,7 @@ def run_tasks(
         follow: called as ``follow(key, result)`` when a task finishes (or is loaded); the tasks it returns
             join this run (keys unique among all tasks), each loaded from the store on ``resume`` if there.
     """
-    order: list[str] = []
-    keys: set[str] = set()
+    order: dict[str, None] = {}  # every key of the run, in the order its task was added
     results: dict[str, Any] = {}
     loaded: list[str] = []
     ran: list[str] = []
@@ -337,10 +336,9 @@ def run_tasks(
 
     def add(new: Sequence[Task]) -> None:
         for t in new:
-            if t.key in keys:
+            if t.key in order:
                 raise MjlegError(f"task keys must be unique ({t.key!r} twice)")
-            keys.add(t.key)
-            order.append(t.key)
+            order[t.key] = None
             ok, value = store.load(t.key) if store is not None and resume else (False, None)
             if ok:
                 stored.append((t.key, value))
@@ -354,11 +352,15 @@ def run_tasks(
         if on_done is not None:
             on_done(key, value, len(results), len(order))
 
+    def finish_stored() -> None:
+        """The tasks found in the store, and the stored follow-ups they lead to (a resumed run)."""
+        while stored:
+            key, value = stored.popleft()
+            loaded.append(key)
+            finish(key, value)
+
     add(tasks)
-    while stored:  # a resumed run: the stored tasks, and the stored follow-ups they lead to
-        key, value = stored.popleft()
-        loaded.append(key)
-        finish(key, value)
+    finish_stored()
     if todo:
         runner = _runner(executor, client, most=None if follow is not None else len(todo))
         try:
@@ -369,11 +371,8 @@ def run_tasks(
                     store.save(task.key, value)
                 ran.append(task.key)
                 finish(task.key, value)
-                while stored:  # follow-ups of a fresh task found in the store
-                    key, value = stored.popleft()
-                    loaded.append(key)
-                    finish(key, value)
-                while todo:
+                finish_stored()
+                while todo:  # its follow-ups
                     runner.submit(todo.popleft())
         finally:
             runner.close()

@@ -178,13 +178,13 @@ class StudyResult:
     resumed_cases: int = 0
     joints: tuple[str, ...] = ("knee", "ankle")
     supply_note: str = ""
+    #: with a gait set: each gait's name and weight, ``"name (weight)"``; empty for one gait
+    gait_names: tuple[str, ...] = ()
 
     @property
     def both_joints(self) -> bool:
         """Whether the study covers the knee and the ankle (the supply and the transfer need both)."""
         return {"knee", "ankle"} <= set(self.joints)
-    #: with a gait set: each gait's name and weight, ``"name (weight)"``; empty for one gait
-    gait_names: tuple[str, ...] = ()
 
     def summary(self, joint: str, config: str, motor: str, limits: str | None = None) -> CaseSummary:
         name = self.settings.limits if limits is None else limits
@@ -273,12 +273,11 @@ def run_study(
         raise OptimiseError(f"{gait.source}: the gait has neither knee nor ankle (joints: {list(joints)})")
     t0 = time.perf_counter()
     spec = executor if executor is not None else ExecutorSpec(workers=settings.workers)
-    seam = {"executor": spec, "store": store, "resume": resume}
     if store is not None and not resume:
         store.clear()
-    runs = run_optimisations(cases_run, gait, settings, on_case=on_case, **seam)
-    summaries = runs.summaries
-    cases = tuple(cs.best for cs in summaries[settings.limits])
+    runs = run_optimisations(cases_run, gait, settings, on_case=on_case, executor=spec, store=store,
+                             resume=resume)
+    cases = tuple(cs.best for cs in runs.summaries[settings.limits])
     names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
         if isinstance(gait, GaitSet) else ()
     gait = gait.gaits[0] if isinstance(gait, GaitSet) else gait
@@ -311,7 +310,7 @@ def run_study(
         wall_time_s=time.perf_counter() - t0,
         gait_source=f"{gait.source} ({gait.kinematics} kinematics, torques from {gait.torques})",
         net_work=net,
-        summaries=summaries,
+        summaries=runs.summaries,
         tasks_run=runs.tasks_run,
         executor=spec.describe(),
         resumed_cases=runs.resumed,

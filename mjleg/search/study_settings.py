@@ -27,6 +27,8 @@ CASES: tuple[tuple[str, str, str], ...] = (
     ("knee", "sea", "SEA+FSS"),
     ("knee", "lps", "LPS+SEA"),
 )
+
+
 def cases_for(joints: Sequence[str]) -> tuple[tuple[str, str, str], ...]:
     """The cases of :data:`CASES` on the joints ``joints`` (the gait's), in the paper's order."""
     return tuple(case for case in CASES if case[0] in joints)

@@ -80,10 +80,6 @@ class StudyTask:
     limits: str
     first_step: int = 0
 
-    @property
-    def case_key(self) -> tuple[str, str, str, str]:
-        return (self.joint, self.config, self.motor, self.limits)
-
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class CaseSummary:
@@ -256,8 +252,9 @@ def run_optimisations(
     """
     inputs = study_inputs(gait, settings)
     main = study_tasks(settings, cases=cases)
+    compared = tuple(name for name in settings.compare_limits if name != settings.limits)
     seeds: dict[tuple[str, str, str], list[StudyCase]] = {}
-    reused: dict[str, list[CaseSummary]] = {name: [] for name in settings.compare_limits}
+    reused: dict[str, list[CaseSummary]] = {name: [] for name in compared}
 
     def follow(_: str, run: StudyCase) -> list[Task]:
         if run.limits != settings.limits:
@@ -266,11 +263,9 @@ def run_optimisations(
         done.append(run)
         if len(done) < settings.seeds:
             return []
-        (cs,) = _summaries(sorted(done, key=lambda r: r.seed), settings.limits)
+        (cs,) = _summaries(done, settings.limits)
         jobs = []
-        for name in settings.compare_limits:
-            if name == settings.limits:
-                continue
+        for name in compared:
             answer = compared_case(cs, name, settings)
             if isinstance(answer, CaseSummary):
                 reused[name].append(answer)
@@ -285,27 +280,24 @@ def run_optimisations(
     out = run_executor_tasks([_job(t, gait, settings, inputs) for t in main], executor=executor, store=store,
                              resume=resume, on_done=done, follow=follow)
     runs = list(out.results.values())
-    order = {(j, c, m): i for i, (j, c, m) in enumerate((t.joint, t.config, t.motor) for t in main)}
+    order = {(t.joint, t.config, t.motor): i for i, t in enumerate(main)}
 
-    def case_order(cs: CaseSummary) -> int:
-        return order[(cs.joint, cs.config, cs.motor)]
+    def under(name: str) -> tuple[CaseSummary, ...]:
+        """Every case under limit set ``name``, in the study's case order."""
+        found = reused.get(name, []) + _summaries([r for r in runs if r.limits == name], name)
+        return tuple(sorted(found, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
 
-    summaries = {settings.limits: tuple(_summaries(
-        sorted((r for r in runs if r.limits == settings.limits), key=lambda r: r.seed), settings.limits))}
-    for name in settings.compare_limits:
-        if name == settings.limits:
-            continue
-        redone = sorted((r for r in runs if r.limits == name), key=lambda r: r.seed)
-        summaries[name] = tuple(sorted(reused[name] + _summaries(redone, name), key=case_order))
-    summaries[settings.limits] = tuple(sorted(summaries[settings.limits], key=case_order))
+    summaries = {name: under(name) for name in (settings.limits, *compared)}
     return StudyRuns(summaries=summaries, tasks_run=len(runs), resumed=len(out.loaded))
 
 
-def _summaries(runs: Sequence[StudyCase], limits: str, *, reused: bool = False) -> list[CaseSummary]:
+def _summaries(runs: Sequence[StudyCase], limits: str) -> list[CaseSummary]:
+    """One summary per case of ``runs`` (all under ``limits``), its seeds in seed order."""
     groups: dict[tuple[str, str, str], list[StudyCase]] = {}
     for r in runs:
         groups.setdefault((r.joint, r.config, r.motor), []).append(r)
     return [
-        CaseSummary(joint=j, config=c, label=g[0].label, motor=m, limits=limits, runs=tuple(g), reused=reused)
+        CaseSummary(joint=j, config=c, label=g[0].label, motor=m, limits=limits,
+                    runs=tuple(sorted(g, key=lambda r: r.seed)))
         for (j, c, m), g in groups.items()
     ]

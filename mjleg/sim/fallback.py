@@ -34,9 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.errors import DesignError
 from mjleg.motors import Motor, get_motor
-from mjleg.params import LegDesign, check_range
+from mjleg.params import LegDesign, check_count, check_range
 from mjleg.sim.gait import Gait
 from mjleg.sim.model import JOINTS, LegModel, build_model
 from mjleg.sim.rollout import RolloutSettings, simulate
@@ -91,9 +90,7 @@ class FallbackSettings:
         check_range("FallbackSettings.hold_fraction", self.hold_fraction, low=0.0, high=1.0)
         check_range("FallbackSettings.periodic_tolerance", self.periodic_tolerance, low=0.0,
                     low_inclusive=False)
-        if not isinstance(self.max_strides, int) or not 1 <= self.max_strides <= 1000:
-            raise DesignError(f"FallbackSettings.max_strides must be an int in [1, 1000], got "
-                              f"{self.max_strides!r}")
+        check_count("FallbackSettings.max_strides", self.max_strides, low=1, high=1000)
 
 
 def rotor_damping(

@@ -453,10 +453,8 @@ def simulate(
             if seen_contacts is None:
                 continue
             contact = (heel_flags[k], toe_flags[k])
-            changed = contact != seen_contacts
-            if not (changed or cue_hits[k] or watch.watch_load):
-                continue  # needs_step is False whatever the load
             load = np.abs(qfrc_spring[cv])  # the parallel spring's force on its carriage
+            changed = contact != seen_contacts
             if not needs_step(watch, contact_changed=changed, cue_hit=cue_hits[k], load=load):
                 continue
             seen_contacts = contact
