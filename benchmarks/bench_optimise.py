@@ -43,13 +43,16 @@ def _random_designs(problem, n: int, seed: int = 0) -> np.ndarray:
     return s.lower + rng.uniform(size=(n, s.dimensions)) * (s.upper - s.lower)
 
 
-def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[str, float]:
-    """Rollout, objective and bare-engine particle-strides/s on a bank of ``legs`` ankle-LPS designs."""
+def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3, *,
+                  units_only: bool = False) -> dict[str, float]:
+    """Rollout, objective and bare-engine particle-strides/s on a bank of ``legs`` ankle-LPS designs
+    (``units_only``: the actuation units without the leg, ``models/units.xml``)."""
     gait = default_gait()
     problem = make_problem("ankle", "lps", timestep=timestep)
     x = _random_designs(problem, legs)
     designs = [problem.space.to_leg(row) for row in x]
-    lm = build_model(designs, timestep=timestep, dynamics_only=True, joints=("ankle",))
+    lm = build_model(designs, timestep=timestep, dynamics_only=True, joints=("ankle",),
+                     units_only=units_only)
     contacts = contact_schedule(gait, timestep=timestep)
     settings = RolloutSettings(max_strides=problem.max_strides)
     t_roll, t_obj = [], []
@@ -92,6 +95,7 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3) -> dict[s
     roll, obj, bare = min(t_roll), min(t_obj), min(t_bare)
     return {
         "legs": legs,
+        "bank": "units" if units_only else "whole leg",
         "timestep_s": timestep,
         "strides_per_rollout": strides_run,
         "steps": steps,
@@ -226,17 +230,25 @@ def main() -> None:
     import os
 
     report["load_average_at_start"] = os.getloadavg()
-    report["rollout"] = [bench_rollout(n) for n in args.legs]
+    report["rollout"] = [bench_rollout(n, units_only=u) for n in args.legs for u in (False, True)]
+    report["units_over_whole"] = [
+        {"legs": w["legs"], "rollout": u["rollout_s"] / w["rollout_s"],
+         "engine_step": u["bare_mj_step_s"] / w["bare_mj_step_s"]}
+        for w, u in zip(report["rollout"][::2], report["rollout"][1::2], strict=True)
+    ]
     for r in report["rollout"]:
         print(
-            f"bank of {r['legs']:3d} legs: rollout {r['rollout_particle_strides_per_s']:7.1f} "
-            "particle-strides/s, "
+            f"{r['bank']:>9s} bank of {r['legs']:3d} legs: rollout "
+            f"{r['rollout_particle_strides_per_s']:7.1f} particle-strides/s, "
             f"objective {r['objective_particle_strides_per_s']:7.1f}, bare mj_step "
             f"{r['bare_particle_strides_per_s']:7.1f}; rollout/bare {r['rollout_over_bare']:.2f}x, "
             f"objective/bare {r['objective_over_bare']:.2f}x; engine share of the rollout "
             f"{100 * r['engine_share_of_rollout']:.0f} % (rollout / its own engine time "
             f"{r['rollout_over_engine_in_rollout']:.2f}x)"
         )
+    for r in report["units_over_whole"]:
+        print(f"units bank / whole-leg bank at {r['legs']} legs: rollout {r['rollout']:.2f}x, engine step "
+              f"{r['engine_step']:.2f}x")
     pso = bench_pso(args.iterations, args.full)
     report["pso"] = pso
     print(

@@ -10,7 +10,10 @@
   through mujoco.MjSpec and the model arrays. Nothing here is templated as text.
 
   Per joint J in {knee, ankle}:
-    J            the prosthesis joint; its trajectory is prescribed from the gait (large armature, see docs).
+    J            the prosthesis joint; its trajectory is prescribed from the gait. Its armature (1e9 kg m^2)
+                 swamps the segments' pose-dependent inertia, so the knee stop (calibrated on the limit row's
+                 inverse inertia at one pose) gives K_p2 x penetration at every pose to ~1e-10; rotor and
+                 carriage bodies are 1e-9 kg points for the same reason (units.xml matches this leg's forces).
     J_rotor      motor rotor, in joint-side coordinates q_m = theta_mot / N_red (armature = I_mot N_red^2).
     J_carriage   parallel-spring anchor (carriage of the overcenter lock).
     J_sea        fixed tendon q_m - q_J with stiffness K_s: the series spring, tau_ss = K_s (q_m - q_J).
@@ -24,26 +27,7 @@
     J_motor      motor torque on the rotor through gear N_red; force = ctrl - kp theta_mot - kd omega_mot.
 -->
 <mujoco model="mjleg-transfemoral-leg">
-  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="0.001" integrator="Euler" gravity="0 0 -9.81" solver="PGS" iterations="50" tolerance="1e-10"/>
-
-  <default>
-    <joint type="hinge" damping="0"/>
-    <geom contype="0" conaffinity="0" group="1" rgba="0.7 0.7 0.75 1"/>
-    <default class="contact">
-      <geom contype="1" conaffinity="1" group="3" rgba="0.9 0.3 0.2 0.4" margin="0.015"/>
-    </default>
-    <default class="rotor">
-      <joint armature="1"/>
-    </default>
-    <default class="carriage">
-      <joint armature="0.001"/>
-    </default>
-    <default class="tiny">
-      <geom rgba="0.25 0.45 0.85 1"/>
-    </default>
-    <equality solref="0.002 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
-  </default>
+  <include file="actuation.xml"/>
 
   <asset>
     <mesh name="socket"/>
@@ -66,7 +50,7 @@
       <site name="hip" pos="0 0 0" size="0.01"/>
 
       <body name="shank" pos="0 0 -0.3139">
-        <joint name="knee" axis="0 1 0" armature="1000" limited="true" range="0 3.1"/>
+        <joint name="knee" axis="0 1 0" armature="1e9" limited="true" range="0 3.1"/>
         <inertial pos="0 0 -0.2" mass="1" fullinertia="0.01 0.01 0.001 0 0 0"/>
         <geom name="pylon" type="mesh" mesh="pylon"/>
         <geom name="knee_housing" type="mesh" mesh="knee_housing" rgba="0.3 0.3 0.35 1"/>
@@ -74,27 +58,27 @@
 
         <body name="knee_rotor" pos="0.045 0 -0.12">
           <joint name="knee_rotor" class="rotor" axis="0 1 0"/>
-          <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-10 1e-10 1e-10"/>
+          <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-13 1e-13 1e-13"/>
           <geom name="knee_rotor_mark" class="tiny" type="box" size="0.012 0.004 0.002" pos="0.012 -0.045 0"/>
         </body>
         <body name="knee_carriage" pos="-0.04 0 -0.05">
           <joint name="knee_carriage" class="carriage" axis="0 1 0"/>
-          <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-10 1e-10 1e-10"/>
+          <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-13 1e-13 1e-13"/>
           <geom name="knee_carriage_arm" class="tiny" type="capsule" fromto="0 -0.05 0 0 -0.05 0.09" size="0.006"/>
         </body>
         <body name="ankle_rotor" pos="0.045 0 -0.25">
           <joint name="ankle_rotor" class="rotor" axis="0 -1 0"/>
-          <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-10 1e-10 1e-10"/>
+          <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-13 1e-13 1e-13"/>
           <geom name="ankle_rotor_mark" class="tiny" type="box" size="0.012 0.004 0.002" pos="0.012 -0.045 0"/>
         </body>
         <body name="ankle_carriage" pos="-0.04 0 -0.36">
           <joint name="ankle_carriage" class="carriage" axis="0 -1 0"/>
-          <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-10 1e-10 1e-10"/>
+          <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-13 1e-13 1e-13"/>
           <geom name="ankle_carriage_arm" class="tiny" type="capsule" fromto="0 -0.05 0 0 -0.05 -0.05" size="0.006"/>
         </body>
 
         <body name="foot" pos="0 0 -0.4185">
-          <joint name="ankle" axis="0 -1 0" armature="1000"/>
+          <joint name="ankle" axis="0 -1 0" armature="1e9"/>
           <inertial pos="0.05 0 -0.05" mass="1" fullinertia="0.001 0.003 0.003 0 0 0"/>
           <geom name="foot_shell" type="mesh" mesh="foot_shell" rgba="0.55 0.55 0.6 1"/>
           <geom name="heel" class="contact" type="sphere" size="0.030" pos="-0.0491 0 -0.0553"/>
@@ -106,34 +90,4 @@
     </body>
   </worldbody>
 
-  <tendon>
-    <fixed name="knee_sea" stiffness="1000" springlength="0">
-      <joint joint="knee_rotor" coef="1"/>
-      <joint joint="knee" coef="-1"/>
-    </fixed>
-    <fixed name="knee_lps" stiffness="0" springlength="-10 0">
-      <joint joint="knee" coef="1"/>
-      <joint joint="knee_carriage" coef="-1"/>
-    </fixed>
-    <fixed name="ankle_sea" stiffness="1000" springlength="0">
-      <joint joint="ankle_rotor" coef="1"/>
-      <joint joint="ankle" coef="-1"/>
-    </fixed>
-    <fixed name="ankle_lps" stiffness="0" springlength="-10 0">
-      <joint joint="ankle" coef="1"/>
-      <joint joint="ankle_carriage" coef="-1"/>
-    </fixed>
-  </tendon>
-
-  <equality>
-    <joint name="knee_lock" joint1="knee_carriage" polycoef="0 0 0 0 0" active="true"/>
-    <joint name="knee_follow" joint1="knee_carriage" polycoef="0 0 0 0 0" active="false"/>
-    <joint name="ankle_lock" joint1="ankle_carriage" polycoef="0 0 0 0 0" active="true"/>
-    <joint name="ankle_follow" joint1="ankle_carriage" polycoef="0 0 0 0 0" active="false"/>
-  </equality>
-
-  <actuator>
-    <general name="knee_motor" joint="knee_rotor" gear="100" gainprm="1" biastype="affine" biasprm="0 0 0"/>
-    <general name="ankle_motor" joint="ankle_rotor" gear="100" gainprm="1" biastype="affine" biasprm="0 0 0"/>
-  </actuator>
 </mujoco>

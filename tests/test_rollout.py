@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -112,7 +113,7 @@ def test_knee_stop_torque_is_kp2_times_penetration(rollout):
     active = penetration > math.radians(0.2)
     assert active.sum() > 10
     expected = k_p2 * penetration[active]
-    np.testing.assert_allclose(knee.limit_torque[active], expected, rtol=0.05)
+    np.testing.assert_allclose(knee.limit_torque[active], expected, rtol=1e-9)
     assert np.all(knee.limit_torque[penetration < 0] == 0.0)
 
 
@@ -207,3 +208,36 @@ def test_build_model_refuses_bad_joints():
     for joints in ((), ("hip",), "knee"):
         with pytest.raises(DesignError, match="joints must be"):
             build_model(default_design(), joints=joints)
+
+
+@pytest.mark.parametrize(("joint", "config"), [("ankle", "lps"), ("ankle", "sea"), ("ankle", "fss"),
+                                             ("knee", "lps"), ("knee", "sea")])
+def test_a_units_only_bank_gives_the_whole_legs_forces(joint, config):
+    """``build_model(units_only=True)`` integrates the actuation units alone (models/units.xml, one body per
+    unit). The joints are prescribed, so on random designs the units' motor torques and energies equal the
+    whole leg's to 1e-9 relative, with the same lock events at the same steps."""
+    from mjleg.search.objective import joint_metrics, make_problem
+    from mjleg.sim.gait import default_gait
+    from mjleg.sim.model import build_model
+    from mjleg.sim.rollout import contact_schedule, simulate
+
+    problem = make_problem(joint, config)
+    rng = np.random.default_rng(11)
+    s = problem.space
+    designs = [s.to_leg(row) for row in s.lower + rng.uniform(size=(6, s.dimensions)) * (s.upper - s.lower)]
+    gait = default_gait()
+    contacts = contact_schedule(gait)
+    settings = RolloutSettings(max_strides=problem.max_strides)
+    models = [build_model(designs, dynamics_only=True, joints=(joint,), units_only=u) for u in (False, True)]
+    assert models[1].model.nbody == 1 + len(designs)  # the world and one body per unit
+    whole, units = (simulate(lm, gait, settings=settings, contacts=contacts) for lm in models)
+    for a, b, design in zip(whole, units, designs, strict=True):
+        ja, jb = a.joint(joint), b.joint(joint)
+        peak = np.max(np.abs(ja.motor_torque))
+        assert np.max(np.abs(ja.motor_torque - jb.motor_torque)) <= 1e-9 * peak
+        ea = joint_metrics(a, design, joint)["electrical_energy"]
+        eb = joint_metrics(b, design, joint)["electrical_energy"]
+        assert abs(ea - eb) <= 1e-9 * abs(ea)
+        assert [dataclasses.replace(e, load=0.0) for e in a.events] == \
+            [dataclasses.replace(e, load=0.0) for e in b.events]
+        np.testing.assert_allclose([e.load for e in b.events], [e.load for e in a.events], rtol=1e-9, atol=1e-9)

@@ -41,9 +41,10 @@ _CONTACTS: dict[tuple[int, float], tuple[Gait, Any]] = {}
 class _Bank:
     """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker).
 
-    By default only the optimised joint gets its actuation unit (``build_model(joints=...)``): the other unit
-    does not act on it and would cost ~35 % of the engine time; ``whole_leg`` builds both (for the report of
-    the best design, whose electrical summary covers both joints).
+    By default the bank holds the optimised joint's actuation units alone (``build_model(joints=...,
+    units_only=True)``): the joints are prescribed, so neither the leg's segments nor the other joint's unit
+    act on it, and they would cost more than half of the engine time. ``whole_leg`` builds the whole leg with
+    both units (for the report of the best design, whose electrical summary covers both joints).
     """
 
     def __init__(
@@ -70,7 +71,8 @@ class _Bank:
         from mjleg.sim.kinematics import leg_geometry
 
         self.model = build_model([space.to_leg(mid, self.base_leg)] * size, timestep=timestep,
-                                 dynamics_only=True, joints=joints, catalogue=space.catalogue,
+                                 dynamics_only=True, units_only=not whole_leg, joints=joints,
+                                 catalogue=space.catalogue,
                                  geometry=leg_geometry(gait))
         key = (id(gait), float(timestep))
         if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep

@@ -52,7 +52,9 @@ class BankIndex:
         lock_eq: the equality that holds the carriage at its anchor (the overcenter lock locked).
         follow_eq: the equality that makes the carriage follow the joint (the lock free or armed).
         actuator: the motor actuator.
-        hinge_qpos, hinge_dof: every prescribed hinge, unit or not, ``(2 · legs,)``, JOINTS-major.
+        hinge_joints: the joints with a hinge in the model (both, or a units-only model's unit joints).
+        hinge_qpos, hinge_dof: every prescribed hinge, unit or not, ``(len(hinge_joints) · legs,)``,
+            joint-major.
         unit_joint: the joint of each unit; unit_leg: its leg.
         is_knee, lockable: per unit; lockable units have a lockable parallel spring (LPS).
         engagement: theta_r of each unit [rad]; reduction: N_red of each unit [-].
@@ -70,6 +72,7 @@ class BankIndex:
     lock_eq: np.ndarray
     follow_eq: np.ndarray
     actuator: np.ndarray
+    hinge_joints: tuple[str, ...]
     hinge_qpos: np.ndarray
     hinge_dof: np.ndarray
     unit_joint: tuple[str, ...]
@@ -104,10 +107,11 @@ def bank_index(leg_model: LegModel) -> BankIndex:
     arrays = {name: np.concatenate([leg_model.unit_array(field, j) for j in joints])
               for name, field in _UNIT_FIELDS.items()}
     per_unit = [(j, d) for j in joints for d in leg_model.designs]
+    hinge_joints = tuple(j for j in JOINTS if j in leg_model.hinges[0])
     return BankIndex(
-        joints=joints, legs=legs, **arrays,
-        hinge_qpos=np.concatenate([leg_model.hinge_array("qpos", j) for j in JOINTS]),
-        hinge_dof=np.concatenate([leg_model.hinge_array("dof", j) for j in JOINTS]),
+        joints=joints, legs=legs, **arrays, hinge_joints=hinge_joints,
+        hinge_qpos=np.concatenate([leg_model.hinge_array("qpos", j) for j in hinge_joints]),
+        hinge_dof=np.concatenate([leg_model.hinge_array("dof", j) for j in hinge_joints]),
         unit_joint=tuple(j for j in joints for _ in range(legs)),
         unit_leg=np.tile(np.arange(legs), len(joints)),
         is_knee=np.repeat([j == "knee" for j in joints], legs),
@@ -162,8 +166,8 @@ def prescribed(ix: BankIndex, s: GaitSample, heel: np.ndarray, toe: np.ndarray,
 
     return Prescribed(
         thigh_pos=thigh[0], thigh_quat=thigh[1],
-        hinge_angle=per_leg([s.angle(j) for j in JOINTS]),
-        hinge_velocity=per_leg([s.velocity(j) for j in JOINTS]),
+        hinge_angle=per_leg([s.angle(j) for j in ix.hinge_joints]),
+        hinge_velocity=per_leg([s.velocity(j) for j in ix.hinge_joints]),
         unit_angle=per_leg([s.angle(j) for j in ix.joints]),
         unit_velocity=per_leg([s.velocity(j) for j in ix.joints]),
         heel=heel.tolist(), toe=toe.tolist(),
@@ -256,9 +260,11 @@ class BankStepper:
         hq, hv, act, cv, rows = ix.hinge_qpos, ix.hinge_dof, ix.actuator, ix.carriage_dof, self._mocap_rows
         eq_flat, follow_flat, bias = self._eq_flat, self._follow_flat, self._bias_minus_passive
         lockable = self.seen_contacts is not None
+        thigh = self.m.nmocap > 0  # a units-only model has no thigh to pose
         for k in range(k0, k1):
-            mocap_pos[rows] = positions[k]
-            mocap_quat[rows] = mo.thigh_quat[k]
+            if thigh:
+                mocap_pos[rows] = positions[k]
+                mocap_quat[rows] = mo.thigh_quat[k]
             qpos[hq] = mo.hinge_angle[k]
             qvel[hv] = mo.hinge_velocity[k]
             eq_flat[follow_flat] = mo.unit_angle[k]

@@ -48,16 +48,17 @@ __all__ = [
 JOINTS: tuple[str, str] = ("knee", "ankle")
 
 
-def model_xml_path() -> Path:
-    """Path of ``leg.xml``: the repository's ``models/`` in a source checkout, else the copy in the wheel."""
+def model_xml_path(name: str = "leg.xml") -> Path:
+    """Path of an MJCF file of ``models/`` (``leg.xml``, the whole leg; ``units.xml``, the actuation units
+    alone): the repository's ``models/`` in a source checkout, else the copy in the wheel."""
     package = Path(__file__).resolve().parents[1]
-    checkout = package.parent / "models" / "leg.xml"
+    checkout = package.parent / "models" / name
     if checkout.is_file():
         return checkout
-    bundled = Path(str(resources.files("mjleg").joinpath("_models/leg.xml")))
+    bundled = Path(str(resources.files("mjleg").joinpath(f"_models/{name}")))
     if bundled.is_file():
         return bundled
-    raise ModelError(f"leg.xml not found in {checkout.parent} nor in the installed package")
+    raise ModelError(f"{name} not found in {checkout.parent} nor in the installed package")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -141,14 +142,16 @@ class LegModel:
         units: ``units[leg][joint]`` indices.
         designs: design currently written into each leg.
         motors: motor of each joint of each leg.
-        mocap_ids: mocap index of each leg's thigh.
+        mocap_ids: mocap index of each leg's thigh (empty for a units-only model, whose thighs are static).
         body_names: names of the bodies of leg 0 (for visualisation).
         limit_inverse_inertia: A of the knee-limit row of each leg (``(n_legs,)``) used to calibrate K_p2.
         controller: SEA controller gains in use.
         prefix: name prefix of each leg's elements (``""`` for a single leg, ``p<i>/`` in a bank).
         dynamics_only: the legs have no geoms or sites (see :func:`build_model`).
+        units_only: the model holds the actuation units without the leg (``models/units.xml``).
         joints: joints that have an actuation unit (``units[leg]`` holds only these; see :func:`build_model`).
-        hinges: ``hinges[leg][joint]`` = (qpos address, dof address) of both prosthesis joints of each leg.
+        hinges: ``hinges[leg][joint]`` = (qpos address, dof address) of each leg's prosthesis joints (both;
+            a units-only model: those with a unit).
         geometry: the segment geometry the legs were built with.
     """
 
@@ -162,6 +165,7 @@ class LegModel:
     controller: ControllerSettings
     prefix: tuple[str, ...]
     dynamics_only: bool = False
+    units_only: bool = False
     joints: tuple[str, ...] = JOINTS
     hinges: tuple[dict[str, tuple[int, int]], ...] = ()
     geometry: LegGeometry = dataclasses.field(default_factory=LegGeometry)
@@ -278,15 +282,30 @@ def _leg_spec(
     if dynamics_only:  # the inertias above are explicit, so the geoms carry nothing the dynamics needs
         for element in [*(g for g in spec.geoms if g.name != "floor"), *spec.sites, *spec.meshes]:
             spec.delete(element)
+    _drop_units(spec, joints)
+    return spec
+
+
+def _drop_units(spec: mujoco.MjSpec, joints: Sequence[str]) -> None:
+    """Delete the actuation unit of every joint not in ``joints``: its hinge stays (prescribed), with no
+    rotor, carriage, springs, motor or stop."""
     for j in JOINTS:
         if j in joints:
             continue
-        # Drop the unit: the hinge stays (prescribed), with no rotor, carriage, springs, motor or stop.
         for element in (spec.tendon(f"{j}_sea"), spec.tendon(f"{j}_lps"), spec.equality(f"{j}_lock"),
                         spec.equality(f"{j}_follow"), spec.actuator(f"{j}_motor"), spec.body(f"{j}_rotor"),
                         spec.body(f"{j}_carriage")):
             spec.delete(element)
         spec.joint(j).limited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def _unit_spec(joints: Sequence[str]) -> mujoco.MjSpec:
+    """The actuation units of ``joints`` without the leg (``models/units.xml``): a joint without a unit has
+    no hinge either (nothing it drives is simulated)."""
+    spec = mujoco.MjSpec.from_file(str(model_xml_path("units.xml")))
+    for j in JOINTS:
+        if j not in joints:
+            spec.delete(spec.body(f"{j}_unit"))  # with its joints, tendons, equalities and motor
     return spec
 
 
@@ -312,6 +331,7 @@ def build_model(
     catalogue: Mapping[str, Motor] | None = None,
     dynamics_only: bool = False,
     joints: Sequence[str] = JOINTS,
+    units_only: bool = False,
 ) -> LegModel:
     """Compile a model holding one leg per design and write the designs into it.
 
@@ -330,6 +350,12 @@ def build_model(
             (the joints are prescribed), so the optimised joint's metrics are the same (ankle to round-off,
             knee to ≤ 1e-8 relative through the tiny inertias the ankle unit adds to the shank;
             ``tests/test_optimise.py``) at ~35 % less engine time.
+        units_only: the actuation units of ``joints`` without the leg (``models/units.xml``: one body per
+            unit holding its hinge, rotor and carriage; no thigh, shank, foot, nor the hinge of a joint
+            without a unit). The joints are prescribed, so the units' forces are the whole leg's (motor
+            torques and energies to ≤ 1e-9 relative, the same lock events; ``tests/test_rollout.py``) at
+            0.4–0.6× the engine time (``benchmarks/bench_optimise.py``); the optimiser's banks use it.
+            Implies ``dynamics_only`` (no contacts, nothing to draw, no mocap).
 
     Raises:
         DesignError: a design is invalid or names an unknown motor.
@@ -347,20 +373,25 @@ def build_model(
     controller = controller or ControllerSettings()
     motors = [_resolve_motors(d, catalogue) for d in design_list]
 
+    dynamics_only = dynamics_only or units_only
+
+    def leg_spec(mot: Mapping[str, Motor]) -> mujoco.MjSpec:
+        return _unit_spec(joints) if units_only else _leg_spec(geometry, mot, dynamics_only=dynamics_only,
+                                                                joints=joints)
+
     if single:
-        spec = _leg_spec(geometry, motors[0], dynamics_only=dynamics_only, joints=joints)
+        spec = leg_spec(motors[0])
         prefixes: tuple[str, ...] = ("",)
     else:
-        spec = mujoco.MjSpec.from_file(str(model_xml_path()))
+        spec = mujoco.MjSpec.from_file(str(model_xml_path("units.xml" if units_only else "leg.xml")))
         # Keep the world (floor, light) of the XML; replace its leg by one attached copy per design.
         for element in [*spec.actuators, *spec.equalities, *spec.tendons, *spec.meshes]:
             spec.delete(element)
         spec.delete(spec.body("thigh"))
         prefixes = tuple(f"p{i}/" for i in range(len(design_list)))
         for prefix, mot in zip(prefixes, motors, strict=True):
-            child = _leg_spec(geometry, mot, dynamics_only=dynamics_only, joints=joints)
             frame = spec.worldbody.add_frame()
-            frame.attach_body(child.body("thigh"), prefix, "")
+            frame.attach_body(leg_spec(mot).body("thigh"), prefix, "")
     spec.option.timestep = timestep
     try:
         model = spec.compile()
@@ -372,7 +403,7 @@ def build_model(
     for prefix in prefixes:
         per_joint = {}
         hinge = {}
-        for j in JOINTS:
+        for j in (joints if units_only else JOINTS):
             jid = model.joint(prefix + j).id
             hinge[j] = (int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid]))
             if j not in joints:
@@ -398,7 +429,8 @@ def build_model(
                 raise ModelError(f"{model_xml_path()}: missing element {exc}") from None
         units.append(per_joint)
         hinges.append(hinge)
-    mocap_ids = np.array([model.body_mocapid[model.body(p + "thigh").id] for p in prefixes], dtype=int)
+    mocap_ids = (np.zeros(0, dtype=int) if units_only  # the units model has no thigh to pose
+                 else np.array([model.body_mocapid[model.body(p + "thigh").id] for p in prefixes], dtype=int))
 
     # Inverse inertia of each knee's limit row at the reference pose (joint armature dominates it).
     data = mujoco.MjData(model)
@@ -409,6 +441,8 @@ def build_model(
     inv_m = np.zeros(model.nv)
     a_inv = np.zeros(len(prefixes))
     for i, h in enumerate(hinges):
+        if "knee" not in h:  # a units-only ankle bank: no knee, no stop
+            continue
         e = np.zeros(model.nv)
         e[h["knee"][1]] = 1.0
         mujoco.mj_solveM(model, data, inv_m.reshape(1, -1), e.reshape(1, -1))
@@ -425,6 +459,7 @@ def build_model(
         controller=controller,
         prefix=prefixes,
         dynamics_only=dynamics_only,
+        units_only=units_only,
         joints=joints,
         hinges=tuple(hinges),
         geometry=geometry,
