@@ -1,22 +1,26 @@
 """Benchmark of the optimiser's batched rollout against the bare MuJoCo engine loop, and of a whole PSO run.
 
-Run:  python benchmarks/bench_optimise.py [--legs 20 40] [--iterations 100] [--full] [--json out.json]
+Run:  python benchmarks/bench_optimise.py [--legs 40 160] [--iterations 100] [--full] [--json out.json]
 
-Figures (printed, and written as JSON with --json):
+Figures (printed, and written as JSON with --json), every ratio from one run:
 
-* particle-strides/s of :func:`mjleg.sim.rollout.simulate` on a bank of N legs (one leg per particle, built
-as the
-  optimiser builds it: no geoms, only the ankle's actuation unit), counting every simulated stride (warm-up
-  from the swing peak + 1 measuring + ``max_strides`` = 2.3 strides with the optimiser's ``max_strides = 1``),
-  and of the objective (rollout + electrical metrics of every particle);
-* the same figure for a bare loop of ``mj_step`` on the same compiled bank for the same number of steps, from
-  ``mj_resetData``, contacts disabled as in the rollout (the engine's limit), and the ratio rollout / bare;
-* the engine's share of the rollout's own time (cProfile of ``mj_step1``/``mj_step2`` inside one rollout):
-  the bare loop from rest has fewer active constraints and no solver iterations, the rollout's engine work
-  does not, so rollout / own-engine-time is the state-matched measure of the Python overhead;
+* two banks of the same N random ankle-LPS designs (one leg per particle), measured interleaved, best of
+  ``--repeats``: the whole-leg bank (``build_model(dynamics_only=True)``, the model replay uses, without
+  geoms) and the optimiser's bank of the actuation units alone (``units_only=True``); per bank the
+  particle-strides/s of :func:`mjleg.sim.rollout.simulate` counting every simulated stride (warm-up from the
+  swing peak + 1 measuring + ``max_strides`` = 2.3 strides with the optimiser's ``max_strides = 1``), of the
+  objective (rollout + electrical metrics of every particle) and of a bare ``mj_step`` loop on the same
+  compiled bank for the same number of steps from ``mj_resetData`` (contacts disabled as in the rollout);
+* the targets: the optimiser's rollout over the whole-leg bank's bare ``mj_step``, the units bank's engine
+  step over the whole-leg bank's, and each bank's rollout over its own bare loop;
+* the engine's share of each rollout's own time (cProfile of ``mj_step1``/``mj_step2`` inside one rollout:
+  the state-matched measure, since the bare loop from rest has fewer active constraints);
 * the wall time of one PSO run of 40 particles × ``--iterations`` with 2 workers: measured when ``--full``
   is given, otherwise extrapolated from 10 measured iterations (start-up cost + per-iteration cost × n);
 * the 1 ms vs 2 ms timestep check: relative change of the objective's metrics on random designs.
+
+Timings on a shared machine wander by tens of per cent between runs; the ratios of one run, interleaved, do
+much less. ``load_average_at_start``/``_at_end`` are in the JSON.
 """
 
 from __future__ import annotations
@@ -43,47 +47,23 @@ def _random_designs(problem, n: int, seed: int = 0) -> np.ndarray:
     return s.lower + rng.uniform(size=(n, s.dimensions)) * (s.upper - s.lower)
 
 
-def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3, *,
-                  units_only: bool = False) -> dict[str, float]:
-    """Rollout, objective and bare-engine particle-strides/s on a bank of ``legs`` ankle-LPS designs
-    (``units_only``: the actuation units without the leg, ``models/units.xml``)."""
-    gait = default_gait()
-    problem = make_problem("ankle", "lps", timestep=timestep)
-    x = _random_designs(problem, legs)
-    designs = [problem.space.to_leg(row) for row in x]
-    lm = build_model(designs, timestep=timestep, dynamics_only=True, joints=("ankle",),
-                     units_only=units_only)
-    contacts = contact_schedule(gait, timestep=timestep)
-    settings = RolloutSettings(max_strides=problem.max_strides)
-    t_roll, t_obj = [], []
-    for _ in range(repeats):
-        for i, d in enumerate(designs):
-            apply_design(lm, i, d)
-        t0 = time.perf_counter()
-        traces = simulate(lm, gait, settings=settings, contacts=contacts)
-        t1 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            for tr, d in zip(traces, designs, strict=True):
-                joint_metrics(tr, d, "ankle")
-        t2 = time.perf_counter()
-        t_roll.append(t1 - t0)
-        t_obj.append(t2 - t0)
-    steps = traces[0].steps_simulated
-    _, dt = stride_grid(gait, timestep)
-    strides_run = steps * dt / gait.period
+def _bare_seconds(lm, steps: int) -> float:
+    """A bare ``mj_step`` loop of ``steps`` steps on ``lm``'s compiled model from ``mj_resetData``, contacts
+    disabled as in the rollout [s]."""
     m = lm.model
     d = mujoco.MjData(m)
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    t_bare = []
-    for _ in range(repeats):
-        mujoco.mj_resetData(m, d)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            mujoco.mj_step(m, d)
-        t_bare.append(time.perf_counter() - t0)
-    # The engine's share of the rollout itself (same states, same constraint work): time inside
-    # mj_step1/mj_step2 during one rollout, from cProfile (the profiler inflates the Python side a little).
+    mujoco.mj_resetData(m, d)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+    return time.perf_counter() - t0
+
+
+def _engine_share(lm, gait, settings, contacts) -> float:
+    """Time inside ``mj_step1``/``mj_step2`` over the time of one rollout, from cProfile (the profiler
+    inflates the Python side a little): the state-matched engine share (the bare loop from rest has fewer
+    active constraints)."""
     profile = cProfile.Profile()
     profile.enable()
     simulate(lm, gait, settings=settings, contacts=contacts)
@@ -91,24 +71,65 @@ def bench_rollout(legs: int, repeats: int = 3, timestep: float = 1e-3, *,
     stats = pstats.Stats(profile).stats
     engine = sum(v[2] for k, v in stats.items() if k[2].endswith(("mj_step1>", "mj_step2>")))  # builtins
     profiled = sum(v[3] for k, v in stats.items() if k[2] == "simulate")
+    return engine / profiled if profiled else float("nan")
+
+
+def bench_banks(legs: int, repeats: int = 5, timestep: float = 1e-3) -> dict[str, object]:
+    """The whole-leg bank and the optimiser's units bank (``build_model(units_only=True)``) of the same
+    ``legs`` random ankle-LPS designs, measured interleaved in one run (best of ``repeats``): rollout,
+    objective (rollout + electrical metrics) and bare ``mj_step`` per bank, and the ratios of the targets."""
+    gait = default_gait()
+    problem = make_problem("ankle", "lps", timestep=timestep)
+    x = _random_designs(problem, legs)
+    designs = [problem.space.to_leg(row) for row in x]
+    banks = {kind: build_model(designs, timestep=timestep, dynamics_only=True, joints=("ankle",),
+                               units_only=kind == "units") for kind in ("whole leg", "units")}
+    contacts = contact_schedule(gait, timestep=timestep)
+    settings = RolloutSettings(max_strides=problem.max_strides)
+    times: dict[str, dict[str, list[float]]] = {
+        kind: {"rollout": [], "objective": [], "bare": []} for kind in banks}
+    steps = 0
+    for _ in range(repeats):
+        for kind, lm in banks.items():
+            for i, d in enumerate(designs):
+                apply_design(lm, i, d)
+            t0 = time.perf_counter()
+            traces = simulate(lm, gait, settings=settings, contacts=contacts)
+            t1 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                for tr, d in zip(traces, designs, strict=True):
+                    joint_metrics(tr, d, "ankle")
+            t2 = time.perf_counter()
+            steps = traces[0].steps_simulated
+            times[kind]["rollout"].append(t1 - t0)
+            times[kind]["objective"].append(t2 - t0)
+            times[kind]["bare"].append(_bare_seconds(lm, steps))
+    _, dt = stride_grid(gait, timestep)
+    strides_run = steps * dt / gait.period
     ps = legs * strides_run
-    roll, obj, bare = min(t_roll), min(t_obj), min(t_bare)
+    best = {kind: {what: min(v) for what, v in t.items()} for kind, t in times.items()}
+    per_bank = {
+        kind: {
+            "rollout_s": b["rollout"], "objective_s": b["objective"], "bare_mj_step_s": b["bare"],
+            "rollout_particle_strides_per_s": ps / b["rollout"],
+            "objective_particle_strides_per_s": ps / b["objective"],
+            "bare_particle_strides_per_s": ps / b["bare"],
+            "rollout_over_bare": b["rollout"] / b["bare"],
+            "engine_share_of_rollout": _engine_share(banks[kind], gait, settings, contacts),
+        }
+        for kind, b in best.items()
+    }
+    whole, units = best["whole leg"], best["units"]
     return {
-        "legs": legs,
-        "bank": "units" if units_only else "whole leg",
-        "timestep_s": timestep,
-        "strides_per_rollout": strides_run,
-        "steps": steps,
-        "rollout_s": roll,
-        "objective_s": obj,
-        "bare_mj_step_s": bare,
-        "rollout_particle_strides_per_s": ps / roll,
-        "objective_particle_strides_per_s": ps / obj,
-        "bare_particle_strides_per_s": ps / bare,
-        "rollout_over_bare": roll / bare,
-        "objective_over_bare": obj / bare,
-        "engine_share_of_rollout": engine / profiled if profiled else float("nan"),
-        "rollout_over_engine_in_rollout": profiled / engine if engine else float("nan"),
+        "legs": legs, "timestep_s": timestep, "strides_per_rollout": strides_run, "steps": steps,
+        "repeats": repeats, "banks": per_bank,
+        # The issue's targets: the optimiser's rollout against the whole-leg bank's bare engine, and the
+        # optimiser bank's engine step against the whole-leg bank's.
+        "optimiser_rollout_over_whole_leg_bare": units["rollout"] / whole["bare"],
+        "whole_leg_rollout_over_its_bare": whole["rollout"] / whole["bare"],
+        "units_engine_step_over_whole_leg": units["bare"] / whole["bare"],
+        "units_rollout_over_whole_leg_rollout": units["rollout"] / whole["rollout"],
     }
 
 
@@ -220,6 +241,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--legs", type=int, nargs="+", default=[20, 40])
     ap.add_argument("--iterations", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=5, help="rollouts per bank (the best is kept)")
     ap.add_argument(
         "--full", action="store_true", help="run the whole PSO instead of extrapolating from 10 it."
     )
@@ -230,25 +252,19 @@ def main() -> None:
     import os
 
     report["load_average_at_start"] = os.getloadavg()
-    report["rollout"] = [bench_rollout(n, units_only=u) for n in args.legs for u in (False, True)]
-    report["units_over_whole"] = [
-        {"legs": w["legs"], "rollout": u["rollout_s"] / w["rollout_s"],
-         "engine_step": u["bare_mj_step_s"] / w["bare_mj_step_s"]}
-        for w, u in zip(report["rollout"][::2], report["rollout"][1::2], strict=True)
-    ]
-    for r in report["rollout"]:
-        print(
-            f"{r['bank']:>9s} bank of {r['legs']:3d} legs: rollout "
-            f"{r['rollout_particle_strides_per_s']:7.1f} particle-strides/s, "
-            f"objective {r['objective_particle_strides_per_s']:7.1f}, bare mj_step "
-            f"{r['bare_particle_strides_per_s']:7.1f}; rollout/bare {r['rollout_over_bare']:.2f}x, "
-            f"objective/bare {r['objective_over_bare']:.2f}x; engine share of the rollout "
-            f"{100 * r['engine_share_of_rollout']:.0f} % (rollout / its own engine time "
-            f"{r['rollout_over_engine_in_rollout']:.2f}x)"
-        )
-    for r in report["units_over_whole"]:
-        print(f"units bank / whole-leg bank at {r['legs']} legs: rollout {r['rollout']:.2f}x, engine step "
-              f"{r['engine_step']:.2f}x")
+    report["banks"] = [bench_banks(n, args.repeats) for n in args.legs]
+    for r in report["banks"]:
+        for kind, b in r["banks"].items():
+            print(f"{kind:>9s} bank of {r['legs']:3d} legs: rollout "
+                  f"{b['rollout_particle_strides_per_s']:7.1f} particle-strides/s, objective "
+                  f"{b['objective_particle_strides_per_s']:7.1f}, bare mj_step "
+                  f"{b['bare_particle_strides_per_s']:7.1f}; rollout/bare {b['rollout_over_bare']:.2f}x; "
+                  f"engine share of the rollout {100 * b['engine_share_of_rollout']:.0f} %")
+        print(f"  {r['legs']} legs: optimiser rollout / whole-leg bare mj_step "
+              f"{r['optimiser_rollout_over_whole_leg_bare']:.2f}x (whole-leg rollout / its bare "
+              f"{r['whole_leg_rollout_over_its_bare']:.2f}x); units engine step / whole-leg engine step "
+              f"{r['units_engine_step_over_whole_leg']:.2f}x; units rollout / whole-leg rollout "
+              f"{r['units_rollout_over_whole_leg_rollout']:.2f}x")
     pso = bench_pso(args.iterations, args.full)
     report["pso"] = pso
     print(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -116,3 +118,40 @@ def test_kinematic_cues_shape_is_checked():
     with pytest.raises(ValueError, match="angle"):
         kinematic_cues(is_knee=np.array([True]), angle=np.zeros((4, 2)), velocity=np.zeros((4, 2)),
                        settings=S)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cue_schedule_finds_the_next_sample_a_cue_can_matter(seed):
+    """CueSchedule.next_hit(w, k) is the first sample >= k where w.hits(cues) holds (samples if none), for
+    machines in every state."""
+    from mjleg.sim.lock import CueSchedule
+
+    rng = np.random.default_rng(seed)
+    n_obs, n_units = 400, 7
+    cues = (rng.uniform(size=(n_obs, n_units, 3)) < 0.02) * np.array([1, 2, 4])
+    cues = cues.sum(axis=2).astype(np.uint8)
+    schedule = CueSchedule(cues)
+    is_knee = rng.uniform(size=n_units) < 0.5
+    for _ in range(20):
+        m = initial_machine(is_knee=is_knee, lockable=np.ones(n_units, bool))
+        m = dataclasses.replace(m, mode=rng.integers(0, 3, n_units).astype(np.int8),
+                                swing_seen=rng.uniform(size=n_units) < 0.5)
+        w = wake(m, S)
+        hits = np.flatnonzero(w.hits(cues))
+        for k in rng.integers(0, n_obs + 1, 15):
+            later = hits[hits >= k]
+            assert schedule.next_hit(w, int(k)) == (int(later[0]) if later.size else n_obs)
+
+
+def test_load_window_is_the_thresholds_exactly():
+    """Wake.load_crossed is load < unload_load (locked and loaded) or load > engage_load (locked, not yet
+    loaded), at the thresholds themselves too."""
+    m = initial_machine(is_knee=np.zeros(3, bool), lockable=np.ones(3, bool))
+    m = dataclasses.replace(m, mode=np.array([2, 2, 0], np.int8), loaded=np.array([False, True, False]))
+    w = wake(m, S)
+    scratch = np.empty(3)
+    e, u = S.engage_load, S.unload_load
+    cases = [((e, u, 1e9), False), ((np.nextafter(e, 10), u, 0.0), True),
+             ((0.0, np.nextafter(u, 0), 0.0), True), ((e, 1e3, np.inf), False)]
+    for load, crossed in cases:
+        assert w.load_crossed(np.array(load), scratch) is crossed, load

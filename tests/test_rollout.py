@@ -240,4 +240,5 @@ def test_a_units_only_bank_gives_the_whole_legs_forces(joint, config):
         assert abs(ea - eb) <= 1e-9 * abs(ea)
         assert [dataclasses.replace(e, load=0.0) for e in a.events] == \
             [dataclasses.replace(e, load=0.0) for e in b.events]
-        np.testing.assert_allclose([e.load for e in b.events], [e.load for e in a.events], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose([e.load for e in b.events], [e.load for e in a.events], rtol=1e-9,
+                                   atol=1e-9)

@@ -19,12 +19,12 @@ import numpy as np
 from mjleg.params import Config
 from mjleg.sim.gait import GaitSample
 from mjleg.sim.lock import (
+    CueSchedule,
     LockSettings,
     LockState,
     Transition,
     initial_machine,
     kinematic_cues,
-    needs_step,
     spring_slack,
     step,
     wake,
@@ -33,6 +33,8 @@ from mjleg.sim.model import JOINTS, LegModel
 from mjleg.sim.trace import LockEvent
 
 __all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK"]
+
+_STATE_NAMES = tuple(state.name.lower() for state in LockState)  # by LockState code
 
 #: Dead-band length of a free (unlocked) parallel spring [rad]: beyond any joint excursion, so it is slack.
 FREE_SLACK = 3.0
@@ -174,6 +176,52 @@ def prescribed(ix: BankIndex, s: GaitSample, heel: np.ndarray, toe: np.ndarray,
     )
 
 
+def compact_index(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a basic slice when it is evenly spaced and increasing (a slice gives views, and writes
+    through it cost about half a fancy-index write), else unchanged."""
+    idx = np.asarray(index, dtype=int)
+    if idx.size == 1:
+        return slice(int(idx[0]), int(idx[0]) + 1)
+    if idx.size >= 2:
+        step = int(idx[1] - idx[0])
+        if step > 0 and np.all(np.diff(idx) == step):
+            return slice(int(idx[0]), int(idx[-1]) + 1, step)
+    return idx
+
+
+class _Targets:
+    """Where the step loop writes and reads MuJoCo's arrays (views where the addresses form a slice)."""
+
+    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, ix: BankIndex, mocap: np.ndarray) -> None:
+        self.hinge_q, self.hinge_v = compact_index(ix.hinge_qpos), compact_index(ix.hinge_dof)
+        self.actuator = compact_index(ix.actuator)
+        self.carriage_v = compact_index(ix.carriage_dof)
+        self.mocap = (None if m.nmocap == 0 else
+                      slice(None) if np.array_equal(mocap, np.arange(m.nmocap)) else mocap)
+        eq_flat = m.eq_data.reshape(-1)
+        if not np.shares_memory(eq_flat, m.eq_data):  # MuJoCo's arrays are C-contiguous; a copy would lose
+            raise RuntimeError("the model's eq_data is not contiguous")  # writes
+        self.eq_flat, self.follow = eq_flat, compact_index(ix.follow_eq * m.eq_data.shape[1])
+        # The prescribed hinges' smooth forces, cancelled through qfrc_applied: one subtraction on views when
+        # the hinges form a slice, else on whole rows times a 0/1 mask (the other DOFs get no applied force).
+        if isinstance(self.hinge_v, slice):
+            self.cancel = (d.qfrc_bias[self.hinge_v], d.qfrc_passive[self.hinge_v],
+                           d.qfrc_applied[self.hinge_v], None)
+        else:
+            mask = np.zeros(m.nv)
+            mask[ix.hinge_dof] = 1.0
+            self.cancel = (d.qfrc_bias, d.qfrc_passive, d.qfrc_applied, mask)
+        self.load = np.empty(ix.units)  # |parallel-spring force| on each carriage [N·m]
+        self.scratch = np.empty(ix.units)
+
+    def carriage_load(self, qfrc_spring: np.ndarray) -> np.ndarray:
+        """``|qfrc_spring|`` of every carriage, into :attr:`load`."""
+        if isinstance(self.carriage_v, slice):
+            return np.abs(qfrc_spring[self.carriage_v], out=self.load)
+        np.take(qfrc_spring, self.carriage_v, out=self.load)
+        return np.abs(self.load, out=self.load)
+
+
 class BankStepper:
     """Steps a bank on its prescribed motion, with the motor commands ``ctrl`` ``(n, units)`` it is given, and
     runs the overcenter-lock machine on the MuJoCo foot contact, the joint motion and the spring load.
@@ -191,23 +239,16 @@ class BankStepper:
         self._check = check
         self.rec = Recording(m, time.size, ix.units)
         self.machine = initial_machine(is_knee=ix.is_knee, lockable=ix.lockable)
-        self.cues = kinematic_cues(is_knee=ix.is_knee, angle=motion.unit_angle, velocity=motion.unit_velocity,
-                                   settings=lock)
+        self.cues = CueSchedule(kinematic_cues(is_knee=ix.is_knee, angle=motion.unit_angle,
+                                               velocity=motion.unit_velocity, settings=lock))
         self.watch = wake(self.machine, lock)
-        self.cue_hits = self.watch.hits(self.cues).tolist()
         self.seen_contacts = ((bool(self.machine.heel_before[0]), bool(self.machine.toe_before[0]))
                               if ix.lockable.any() else None)
+        self.contacts = list(zip(motion.heel, motion.toe, strict=True))
         self.events: list[tuple[int, LockEvent]] = []  # (leg, event) of the stride being recorded
         self.steps = 0
         self.ctrl = np.zeros((time.size, ix.units))
-        # Cheaper forms of the same writes: a basic slice for the mocap bodies (all of them), flat indices
-        # into the equality data.
-        self._mocap_rows = slice(None) if np.array_equal(mocap, np.arange(m.nmocap)) else mocap
-        eq_flat = m.eq_data.reshape(-1)
-        if not np.shares_memory(eq_flat, m.eq_data):  # MuJoCo's arrays are C-contiguous; a copy would lose
-            raise RuntimeError("the model's eq_data is not contiguous")  # writes
-        self._eq_flat, self._follow_flat = eq_flat, ix.follow_eq * m.eq_data.shape[1]
-        self._bias_minus_passive = np.zeros(m.nv)
+        self._at = _Targets(m, self.d, ix, mocap)
 
     def start(self, k: int) -> None:
         """Joints on the gait at sample ``k``, carriages on their anchors, locks free."""
@@ -240,8 +281,8 @@ class BankStepper:
             return
         for u, src, dst, cause in zip(tr.units, tr.source, tr.target, tr.cause, strict=True):
             self.events.append((int(ix.unit_leg[u]), LockEvent(
-                time=float(self.t[k]), joint=ix.unit_joint[u], source=LockState(src).name.lower(),
-                target=LockState(dst).name.lower(), cause=cause,
+                time=float(self.t[k]), joint=ix.unit_joint[u], source=_STATE_NAMES[src],
+                target=_STATE_NAMES[dst], cause=cause,
                 load=float(abs(d.qfrc_constraint[ix.carriage_dof[u]])),
                 angle=float(self.motion.unit_angle[k, u]),
             )))
@@ -249,57 +290,59 @@ class BankStepper:
     def run(self, k0: int, k1: int, stride_time0: float, progression: float, *, record: bool = False) -> None:
         """Steps ``k0``…``k1 - 1`` of the stride grid, the stride starting at ``stride_time0`` [s] with the
         hip moved forward by ``progression`` [m]; ``record``: keep the lock events (the measured stride)."""
-        m, d, ix, mo, rec = self.m, self.d, self.ix, self.motion, self.rec
+        m, d, mo, rec, at = self.m, self.d, self.motion, self.rec, self._at
         self.steps += k1 - k0
         positions = mo.thigh_pos + np.array([progression, 0.0, 0.0])
         # Views into the MuJoCo buffers (attribute access creates a new view each time).
-        qpos, qvel, qacc, ctrl_in, qfrc_applied = d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied
-        qfrc_bias, qfrc_passive, qfrc_spring, qfrc_constraint = (d.qfrc_bias, d.qfrc_passive, d.qfrc_spring,
-                                                                 d.qfrc_constraint)
-        actuator_force, mocap_pos, mocap_quat = d.actuator_force, d.mocap_pos, d.mocap_quat
-        hq, hv, act, cv, rows = ix.hinge_qpos, ix.hinge_dof, ix.actuator, ix.carriage_dof, self._mocap_rows
-        eq_flat, follow_flat, bias = self._eq_flat, self._follow_flat, self._bias_minus_passive
-        lockable = self.seen_contacts is not None
-        thigh = self.m.nmocap > 0  # a units-only model has no thigh to pose
+        qpos, qvel, qacc, ctrl_in = d.qpos, d.qvel, d.qacc, d.ctrl
+        qfrc_spring, qfrc_constraint, actuator_force = d.qfrc_spring, d.qfrc_constraint, d.actuator_force
+        mocap_pos, mocap_quat, rows = d.mocap_pos, d.mocap_quat, at.mocap
+        hq, hv, act, eq_flat, follow = at.hinge_q, at.hinge_v, at.actuator, at.eq_flat, at.follow
+        bias, passive, applied, mask = at.cancel
+        rec_q, rec_v, rec_next, rec_a = rec.qpos, rec.qvel, rec.qnext, rec.qacc
+        rec_spring, rec_constraint, rec_force, rec_mode = rec.spring, rec.constraint, rec.force, rec.mode
+        lockable, contacts, ctrl = self.seen_contacts is not None, self.contacts, self.ctrl
+        watch, seen, mode = self.watch, self.seen_contacts, self.machine.mode
+        next_cue = self.cues.next_hit(watch, k0)
         for k in range(k0, k1):
-            if thigh:
+            if rows is not None:
                 mocap_pos[rows] = positions[k]
                 mocap_quat[rows] = mo.thigh_quat[k]
             qpos[hq] = mo.hinge_angle[k]
             qvel[hv] = mo.hinge_velocity[k]
-            eq_flat[follow_flat] = mo.unit_angle[k]
-            ctrl_in[act] = self.ctrl[k]
-            rec.qpos[k] = qpos
-            rec.qvel[k] = qvel
+            eq_flat[follow] = mo.unit_angle[k]
+            ctrl_in[act] = ctrl[k]
+            rec_q[k] = qpos
+            rec_v[k] = qvel
             mujoco.mj_step1(m, d)
-            np.subtract(qfrc_bias, qfrc_passive, out=bias)
-            qfrc_applied[hv] = bias[hv]  # the prescribed hinges: smooth forces cancelled, zero acceleration
+            # The prescribed hinges: smooth forces cancelled, so their unconstrained acceleration is zero.
+            np.subtract(bias, passive, out=applied)
+            if mask is not None:
+                applied *= mask
             mujoco.mj_step2(m, d)
-            rec.qnext[k] = qpos
-            rec.qacc[k] = qacc
-            rec.spring[k] = qfrc_spring
-            rec.constraint[k] = qfrc_constraint
-            rec.force[k] = actuator_force
-            rec.mode[k] = self.machine.mode
-            if lockable and (self.cue_hits[k] or self.watch.watch_load
-                             or (mo.heel[k], mo.toe[k]) != self.seen_contacts):
-                self._lock_step(k, stride_time0, np.abs(qfrc_spring[cv]), record=record)
+            rec_next[k] = qpos
+            rec_a[k] = qacc
+            rec_spring[k] = qfrc_spring
+            rec_constraint[k] = qfrc_constraint
+            rec_force[k] = actuator_force
+            rec_mode[k] = mode
+            if lockable and (k == next_cue or contacts[k] != seen or (
+                    watch.watch_load and watch.load_crossed(at.carriage_load(qfrc_spring), at.scratch))):
+                self._lock_step(k, stride_time0, record=record)
+                watch, seen, mode = self.watch, self.seen_contacts, self.machine.mode
+                next_cue = self.cues.next_hit(watch, k + 1)
         self._check(d, (k0, k1, stride_time0))
 
-    def _lock_step(self, k: int, stride_time0: float, load: np.ndarray, *, record: bool) -> None:
-        """The lock machine at step ``k`` (``load``: the parallel spring's force on its carriage [N·m]); it
-        only runs when a contact changed, a kinematic cue fired or a watched load crossed its threshold (the
-        caller skips the steps where none can, without reading the load)."""
-        contact = (self.motion.heel[k], self.motion.toe[k])
-        changed = contact != self.seen_contacts
-        if not needs_step(self.watch, contact_changed=changed, cue_hit=self.cue_hits[k], load=load):
-            return
-        self.seen_contacts = contact
+    def _lock_step(self, k: int, stride_time0: float, *, record: bool) -> None:
+        """The lock machine at step ``k``, which :meth:`run` calls only where it can change (a contact
+        changed, a kinematic cue fired or a watched load left its window: :func:`mjleg.sim.lock.needs_step`),
+        with the parallel spring's force on each carriage as its load [N·m]."""
         mo = self.motion
+        self.seen_contacts = contact = self.contacts[k]
+        load = self._at.carriage_load(self.d.qfrc_spring).copy()
         self.machine, tr = step(self.machine, time=stride_time0 + self.t[k], heel_contact=contact[0],
                                 toe_contact=contact[1], angle=mo.unit_angle[k], velocity=mo.unit_velocity[k],
                                 load=load, settings=self.lock)
         self.watch = wake(self.machine, self.lock)
-        self.cue_hits = self.watch.hits(self.cues).tolist()
         if tr is not None:
             self.toggle(tr, k, record=record)

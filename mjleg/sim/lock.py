@@ -24,7 +24,8 @@ toe-off (the falling edge of the toe contact; cause ``"toe-off, never loaded"``)
 Skipping quiet observations: most observations change nothing. :func:`wake` says, from the machine alone,
 which conditions could change it at the next :func:`step` (a contact edge, a unit's angle/velocity cue from
 :func:`kinematic_cues`, a load leaving a window); when none holds (:func:`needs_step` is ``False``) the step
-would return the same machine and no transition, so a caller may skip it. The rollout does, exactly.
+would return the same machine and no transition, so a caller may skip it. The rollout does, exactly, and
+finds the next sample a cue can matter from a :class:`CueSchedule` of the stride.
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ from mjleg.errors import DesignError
 from mjleg.params import check_range
 
 __all__ = [
-    "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "step", "initial_machine",
-    "kinematic_cues", "wake", "needs_step", "ENGAGEMENTS", "spring_slack",
+    "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "CueSchedule", "step",
+    "initial_machine", "kinematic_cues", "wake", "needs_step", "ENGAGEMENTS", "spring_slack",
 ]
 
 
@@ -275,34 +276,77 @@ class Wake:
 
     Attributes:
         cues: per unit, the ``CUE_*`` bits that would change it.
-        load_low, load_high: a step is needed when a unit's load leaves ``[load_low, load_high]`` [N·m]
-            (±inf where the load does not matter).
         watch_load: some unit is ``LOCKED`` (else the load never matters).
+        load_sign, load_offset: a step is needed when ``load_sign · load + load_offset > 0`` for some unit:
+            +1 and −engage_load (locked, not yet loaded: the load rose above engage_load), −1 and
+            +unload_load (locked and loaded: it fell below unload_load), 0 and −1 (the load does not matter).
     """
 
     cues: np.ndarray
-    load_low: np.ndarray
-    load_high: np.ndarray
     watch_load: bool
+    load_sign: np.ndarray
+    load_offset: np.ndarray
 
     def hits(self, cues: np.ndarray) -> np.ndarray:
         """Whether observations with :func:`kinematic_cues` ``cues`` (``(..., n)``) can change the machine."""
         return (np.asarray(cues) & self.cues).any(axis=-1)
 
+    def load_crossed(self, load: np.ndarray, scratch: np.ndarray) -> bool:
+        """Whether some unit's ``load`` [N·m] ``(n,)`` (magnitudes) left its window; ``scratch``, a float
+        buffer ``(n,)``, saves the allocations in a per-step loop. Four array operations in all: ``a − e > 0``
+        is exactly ``a > e`` in IEEE arithmetic, so this is the window test itself."""
+        np.multiply(load, self.load_sign, out=scratch)
+        np.add(scratch, self.load_offset, out=scratch)
+        return bool(np.greater(scratch, 0.0).any())
+
+
+class CueSchedule:
+    """Where the kinematic cues of a stride fire: for every unit and every set of ``CUE_*`` bits a machine
+    can watch, the next sample at or after ``k`` that has one of them, so a caller finds the next sample whose
+    cues can change a machine with one look-up per machine state (:meth:`next_hit`) instead of testing every
+    sample.
+
+    Args:
+        cues: :func:`kinematic_cues` of the stride, ``(samples, units)``.
+    """
+
+    def __init__(self, cues: np.ndarray) -> None:
+        cues = np.asarray(cues)
+        if cues.ndim != 2:
+            raise ValueError(f"cues must be (samples, units), got shape {cues.shape}")
+        self.samples = n = cues.shape[0]
+        units = cues.shape[1]
+        # later[watched, k, u]: first sample >= k where unit u has one of the bits of ``watched`` (n: none).
+        self._later = np.full((8, n + 1, units), n, np.int32)
+        sample = np.arange(n, dtype=np.int32)[:, None]
+        for bit in (CUE_SWING, CUE_ARM_ZONE, CUE_ENGAGE):
+            at = np.where(cues & bit, sample, np.int32(n))
+            self._later[bit, :n] = np.minimum.accumulate(at[::-1], axis=0)[::-1]
+        for watched in (3, 5, 6, 7):  # several bits: the earliest of theirs
+            low = watched & -watched
+            np.minimum(self._later[low], self._later[watched - low], out=self._later[watched])
+        self._units = np.arange(units)
+
+    def next_hit(self, w: Wake, k: int) -> int:
+        """The first sample ``≥ k`` whose cues can change the machine ``w`` was computed from (``samples``
+        when none is left in the stride): the first sample where ``w.hits(cues)`` holds."""
+        return int(self._later[w.cues, k, self._units].min())
+
 
 def wake(machine: LockMachine, settings: LockSettings) -> Wake:
     """When the next :func:`step` of ``machine`` is not a no-op (besides a contact edge)."""
-    mode, knee = machine.mode, machine.is_knee
+    mode, knee, swing = machine.mode, machine.is_knee, machine.swing_seen
     locked = mode == _LOCKED
-    cues = np.where(knee & ~machine.swing_seen, CUE_SWING, 0)
-    cues |= np.where(knee & (mode == _FREE) & machine.swing_seen, CUE_ARM_ZONE, 0)
-    cues |= np.where(mode == _ARMED, CUE_ENGAGE, 0)
-    return Wake(
-        cues=cues.astype(np.uint8),
-        load_low=np.where(locked & machine.loaded, settings.unload_load, -np.inf),
-        load_high=np.where(locked & ~machine.loaded, settings.engage_load, np.inf),
-        watch_load=bool(locked.any()),
-    )
+    rising, falling = locked & ~machine.loaded, locked & machine.loaded
+    cues = (knee & ~swing).view(np.uint8) * np.uint8(CUE_SWING)
+    cues |= (knee & swing & (mode == _FREE)).view(np.uint8) * np.uint8(CUE_ARM_ZONE)
+    cues |= (mode == _ARMED).view(np.uint8) * np.uint8(CUE_ENGAGE)
+    sign = rising.astype(float)
+    sign -= falling
+    offset = falling * settings.unload_load
+    offset -= rising * settings.engage_load
+    offset -= ~locked
+    return Wake(cues=cues, watch_load=bool(locked.any()), load_sign=sign, load_offset=offset)
 
 
 def needs_step(w: Wake, *, contact_changed: bool, cue_hit: bool, load: np.ndarray) -> bool:
@@ -319,4 +363,4 @@ def needs_step(w: Wake, *, contact_changed: bool, cue_hit: bool, load: np.ndarra
     """
     if contact_changed or cue_hit:
         return True
-    return w.watch_load and bool(((load < w.load_low) | (load > w.load_high)).any())
+    return w.watch_load and w.load_crossed(np.asarray(load, float), np.empty(np.shape(load)))

@@ -54,7 +54,7 @@ from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.lock import LockSettings
 from mjleg.sim.model import JOINTS, LegModel, build_model
 from mjleg.sim.signals import periodic_running_mean
-from mjleg.sim.trace import JointTrace, StrideTrace
+from mjleg.sim.trace import JointTrace, LockEvent, StrideTrace
 
 __all__ = [
     "RolloutSettings", "ContactSchedule", "simulate", "simulate_design", "contact_schedule", "stride_grid",
@@ -402,43 +402,48 @@ def simulate(
     return _traces(leg_model, gait, s, bank, torque, contacts, strides=strides, residual=residual)
 
 
-def _unit_series(bank: BankStepper) -> dict[str, np.ndarray]:
-    """The recorded stride split into per-unit series, each ``(n, units)`` (one fancy-index copy each)."""
-    rec, ix = bank.rec, bank.ix
-    col = rec.column
-    return {"tau_ss": -col(rec.spring, ix.rotor_dof), "tau_ps": -col(rec.spring, ix.carriage_dof),
-            "tau_lim": col(rec.constraint, ix.joint_dof), "lock_force": col(rec.constraint, ix.carriage_dof),
-            "rotor_q": col(rec.qpos, ix.rotor_qpos), "rotor_v": col(rec.qvel, ix.rotor_dof),
-            "rotor_a": col(rec.qacc, ix.rotor_dof), "force": col(rec.force, ix.actuator),
-            "carriage": col(rec.qpos, ix.carriage_qpos), "angle_next": col(rec.qnext, ix.joint_qpos)}
+def _unit_series(bank: BankStepper, s: GaitSample) -> dict[str, np.ndarray]:
+    """The recorded stride as per-unit series, each ``(units, n)`` and C-contiguous (one gather and one
+    transposed copy per array), so a unit's series is a row of it; with the trace's derived series (delivered
+    torque, motor-shaft quantities, tracking error) computed for every unit at once."""
+    rec, ix, dt = bank.rec, bank.ix, bank.dt
+
+    def rows(recorded: np.ndarray, index: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(recorded[:, index].T)
+
+    red = ix.reduction[:, None]
+    tau_ss = np.negative(rows(rec.spring, ix.rotor_dof))
+    tau_ps = np.negative(rows(rec.spring, ix.carriage_dof))
+    tau_lim = rows(rec.constraint, ix.joint_dof)
+    rotor_v, rotor_a = rows(rec.qvel, ix.rotor_dof), rows(rec.qacc, ix.rotor_dof)
+    following = np.concatenate([np.repeat(np.roll(s.angle(j), -1)[None, :], ix.legs, 0) for j in ix.joints])
+    return {
+        "angle": np.ascontiguousarray(bank.motion.unit_angle.T),
+        "velocity": np.ascontiguousarray(bank.motion.unit_velocity.T),
+        "series_torque": tau_ss, "parallel_torque": tau_ps, "limit_torque": tau_lim,
+        "delivered_torque": tau_ss + tau_ps + tau_lim,
+        "motor_angle": red * rows(rec.qpos, ix.rotor_qpos),
+        # Midpoint speed: the step-start velocity is half a step behind the torque of the step.
+        "motor_speed": red * (rotor_v + 0.5 * dt * rotor_a),
+        "motor_acceleration": red * rotor_a,
+        "motor_torque": rows(rec.force, ix.actuator),
+        "lock_state": np.ascontiguousarray(rec.mode.T),
+        "lock_force": rows(rec.constraint, ix.carriage_dof),
+        "carriage_angle": rows(rec.qpos, ix.carriage_qpos),
+        "tracking_error": rows(rec.qnext, ix.joint_qpos) - following,
+    }
 
 
 def _joint_trace(bank: BankStepper, series: dict[str, np.ndarray], s: GaitSample, torque: np.ndarray,
                  joint: str, u: int) -> JointTrace:
     """Unit ``u``'s series over the measured stride (``torque``: the joint torque it delivers, ``(n,)``;
-    ``series``: :func:`_unit_series`)."""
-    dt, red = bank.dt, float(bank.ix.reduction[u])
-    unit = {k: v[:, u] for k, v in series.items()}
+    ``series``: :func:`_unit_series`, whose rows it views)."""
     return JointTrace(
-        angle=bank.motion.unit_angle[:, u].copy(),
-        velocity=bank.motion.unit_velocity[:, u].copy(),
+        **{name: block[u] for name, block in series.items()},
         acceleration=s.acceleration(joint).copy(),
         reference_angle=s.angle(joint).copy(),
         gait_torque=torque.copy(),
-        series_torque=unit["tau_ss"].copy(),
-        parallel_torque=unit["tau_ps"].copy(),
-        limit_torque=unit["tau_lim"].copy(),
-        delivered_torque=unit["tau_ss"] + unit["tau_ps"] + unit["tau_lim"],
-        motor_angle=red * unit["rotor_q"],
-        # Midpoint speed: the step-start velocity is half a step behind the torque of the step.
-        motor_speed=red * (unit["rotor_v"] + 0.5 * dt * unit["rotor_a"]),
-        motor_acceleration=red * unit["rotor_a"],
-        motor_torque=unit["force"].copy(),
-        lock_state=bank.rec.mode[:, u].copy(),
-        lock_force=unit["lock_force"].copy(),
-        carriage_angle=unit["carriage"].copy(),
-        reduction=red,
-        tracking_error=unit["angle_next"] - np.roll(s.angle(joint), -1),
+        reduction=float(bank.ix.reduction[u]),
         lock_end_state=int(bank.machine.mode[u]),
     )
 
@@ -447,7 +452,10 @@ def _traces(leg_model: LegModel, gait: Gait, s: GaitSample, bank: BankStepper, t
             contacts: ContactSchedule, *, strides: int, residual: float) -> list[StrideTrace]:
     """One :class:`StrideTrace` per leg from the bank's recording of the measured stride."""
     legs, t = leg_model.n_legs, bank.t
-    series = _unit_series(bank)
+    series = _unit_series(bank, s)
+    events: dict[int, list[LockEvent]] = {leg: [] for leg in range(legs)}
+    for leg, event in bank.events:
+        events[leg].append(event)
     traces = []
     for leg in range(legs):
         joints: dict[str, JointTrace | None] = dict.fromkeys(JOINTS)
@@ -456,7 +464,7 @@ def _traces(leg_model: LegModel, gait: Gait, s: GaitSample, bank: BankStepper, t
         traces.append(StrideTrace(
             time=t.copy(), period=gait.period, timestep=bank.dt, knee=joints["knee"], ankle=joints["ankle"],
             heel_contact=contacts.heel.copy(), toe_contact=contacts.toe.copy(),
-            events=tuple(e for lg, e in bank.events if lg == leg), strides_run=strides,
+            events=tuple(events[leg]), strides_run=strides,
             periodicity_residual=residual, steps_simulated=bank.steps,
             meta={
                 "design": leg_model.designs[leg].to_dict(),
