@@ -34,10 +34,6 @@ log = logging.getLogger(__name__)
 MetricFn = Callable[[StrideTrace, LegDesign, str], Mapping[str, float]]
 
 
-#: Contact schedules by (id(gait), timestep); the gait is kept alive with it so the id stays valid.
-_CONTACTS: dict[tuple[int, float], tuple[Gait, Any]] = {}
-
-
 class _Bank:
     """A compiled bank of ``size`` legs for one design space, reused for every batch (runs in a worker).
 
@@ -74,10 +70,7 @@ class _Bank:
                                  dynamics_only=True, units_only=not whole_leg, joints=joints,
                                  catalogue=space.catalogue,
                                  geometry=leg_geometry(gait))
-        key = (id(gait), float(timestep))
-        if key not in _CONTACTS:  # design independent: one MuJoCo collision sweep per gait and timestep
-            _CONTACTS[key] = (gait, contact_schedule(gait, timestep=timestep))
-        self.contacts = _CONTACTS[key][1]
+        self.contacts = contact_schedule(gait, timestep=timestep)  # design independent, cached per gait
         self.settings = RolloutSettings(max_strides=max_strides)
 
     def _simulate(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:

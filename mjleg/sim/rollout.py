@@ -135,6 +135,12 @@ def thigh_pose(s: GaitSample) -> tuple[np.ndarray, np.ndarray]:
     return pos, _thigh_quat(s.thigh_angle)
 
 
+#: Contact schedules by (id(gait), timestep), with the gait kept alive so its id stays valid; design
+#: independent, so one MuJoCo collision sweep serves every rollout of a gait (oldest dropped beyond 8).
+_CONTACT_CACHE: dict[tuple[int, float], tuple[Gait, ContactSchedule]] = {}
+_CONTACT_CACHE_SIZE = 8
+
+
 def contact_schedule(
     gait: Gait, *, timestep: float = 1e-3, leg_model: LegModel | None = None
 ) -> ContactSchedule:
@@ -149,7 +155,27 @@ def contact_schedule(
     A gait without some channels (:attr:`~mjleg.sim.gait.Gait.standins`: one joint, or no thigh/hip columns)
     has no foot kinematics: heel and toe are then in contact over the stance phase, from heel contact (t = 0)
     to the data's toe-off.
+
+    The schedule depends on the gait and the timestep only (not on the design, nor on ``leg_model``, which
+    merely saves building a model), so it is computed once per gait object and timestep; its arrays are
+    read-only.
     """
+    key = (id(gait), float(timestep))
+    cached = _CONTACT_CACHE.get(key)
+    if cached is not None and cached[0] is gait:
+        return cached[1]
+    schedule = _contact_sweep(gait, timestep, leg_model)
+    for arr in (schedule.time, schedule.heel, schedule.toe):
+        arr.setflags(write=False)
+    while len(_CONTACT_CACHE) >= _CONTACT_CACHE_SIZE:
+        _CONTACT_CACHE.pop(next(iter(_CONTACT_CACHE)))
+    _CONTACT_CACHE[key] = (gait, schedule)
+    return schedule
+
+
+def _contact_sweep(gait: Gait, timestep: float, leg_model: LegModel | None) -> ContactSchedule:
+    """:func:`contact_schedule` computed: every contact the model can make is a foot sphere's with the floor
+    (the leg's other geoms do not collide), so a sample's contacts are read from MuJoCo's contact geoms."""
     if not gait.kinematic_contact:
         t, _ = stride_grid(gait, timestep)
         stance = t < (gait.events.toe_off if gait.events.toe_off is not None else gait.period)
@@ -170,7 +196,7 @@ def contact_schedule(
     prefix = lm.prefix[0]
     heel_id = m.geom(prefix + "heel").id
     toe_names = ("toe", "forefoot") if lm.geometry.forefoot_point is not None else ("toe",)
-    toe_ids = {m.geom(prefix + name).id for name in toe_names}
+    toe_ids = np.array([m.geom(prefix + name).id for name in toe_names])
     knee_q, ankle_q = lm.hinges[0]["knee"][0], lm.hinges[0]["ankle"][0]
     heel = np.zeros(t.size, bool)
     toe = np.zeros(t.size, bool)
@@ -183,11 +209,11 @@ def contact_schedule(
         d.qpos[ankle_q] = s.ankle_angle[k]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        for c in d.contact[: d.ncon]:
-            pair = {int(c.geom[0]), int(c.geom[1])}
-            if floor in pair:
-                heel[k] |= heel_id in pair
-                toe[k] |= bool(toe_ids & pair)
+        if d.ncon:
+            pairs = d.contact.geom[: d.ncon]
+            with_floor = pairs[(pairs == floor).any(axis=1)]
+            heel[k] = bool((with_floor == heel_id).any())
+            toe[k] = bool(np.isin(with_floor, toe_ids).any())
     return ContactSchedule(time=t, heel=heel, toe=toe)
 
 
