@@ -32,7 +32,7 @@ from mjleg.sim.lock import (
 from mjleg.sim.model import JOINTS, LegModel
 from mjleg.sim.trace import LockEvent
 
-__all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK"]
+__all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK", "compact_index"]
 
 _STATE_NAMES = tuple(state.name.lower() for state in LockState)  # by LockState code
 
