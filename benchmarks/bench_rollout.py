@@ -15,7 +15,6 @@ import argparse
 import time
 
 import mujoco
-import numpy as np
 
 from mjleg.params import default_design
 from mjleg.sim.gait import default_gait
@@ -26,12 +25,13 @@ from mjleg.sim.rollout import RolloutSettings, contact_schedule, simulate, strid
 def _bank(legs: int, random: bool):
     if not random:
         return build_model([default_design()] * legs) if legs > 1 else build_model(default_design())
+    from bench_optimise import _random_designs  # this folder's script: the same designs as its banks
+
     from mjleg.search.objective import make_problem
 
-    space = make_problem("ankle", "lps").space
-    rng = np.random.default_rng(0)
-    rows = space.lower + rng.uniform(size=(legs, space.dimensions)) * (space.upper - space.lower)
-    return build_model([space.to_leg(r) for r in rows], dynamics_only=True, joints=("ankle",))
+    problem = make_problem("ankle", "lps")
+    rows = _random_designs(problem, legs)
+    return build_model([problem.space.to_leg(r) for r in rows], dynamics_only=True, joints=("ankle",))
 
 
 def main() -> None:

@@ -374,6 +374,7 @@ def build_model(
     motors = [_resolve_motors(d, catalogue) for d in design_list]
 
     dynamics_only = dynamics_only or units_only
+    xml = model_xml_path("units.xml" if units_only else "leg.xml")
 
     def leg_spec(mot: Mapping[str, Motor]) -> mujoco.MjSpec:
         return _unit_spec(joints) if units_only else _leg_spec(geometry, mot, dynamics_only=dynamics_only,
@@ -383,7 +384,7 @@ def build_model(
         spec = leg_spec(motors[0])
         prefixes: tuple[str, ...] = ("",)
     else:
-        spec = mujoco.MjSpec.from_file(str(model_xml_path("units.xml" if units_only else "leg.xml")))
+        spec = mujoco.MjSpec.from_file(str(xml))
         # Keep the world (floor, light) of the XML; replace its leg by one attached copy per design.
         for element in [*spec.actuators, *spec.equalities, *spec.tendons, *spec.meshes]:
             spec.delete(element)
@@ -396,7 +397,7 @@ def build_model(
     try:
         model = spec.compile()
     except ValueError as exc:
-        raise ModelError(f"cannot compile {model_xml_path()}: {exc}") from None
+        raise ModelError(f"cannot compile {xml}: {exc}") from None
 
     units = []
     hinges = []
@@ -426,7 +427,7 @@ def build_model(
                     actuator=model.actuator(f"{prefix}{j}_motor").id,
                 )
             except KeyError as exc:
-                raise ModelError(f"{model_xml_path()}: missing element {exc}") from None
+                raise ModelError(f"{xml}: missing element {exc}") from None
         units.append(per_joint)
         hinges.append(hinge)
     mocap_ids = (np.zeros(0, dtype=int) if units_only  # the units model has no thigh to pose

@@ -435,7 +435,7 @@ def _unit_series(bank: BankStepper, s: GaitSample) -> dict[str, np.ndarray]:
     rec, ix, dt = bank.rec, bank.ix, bank.dt
 
     def rows(recorded: np.ndarray, index: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(recorded[:, index].T)
+        return np.ascontiguousarray(rec.column(recorded, index).T)
 
     red = ix.reduction[:, None]
     tau_ss = np.negative(rows(rec.spring, ix.rotor_dof))
