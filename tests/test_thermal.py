@@ -190,3 +190,31 @@ def test_step_maps_of_the_real_motor_at_a_large_current_equal_scipy_expm():
     ref = expm(aug)
     np.testing.assert_allclose(phi, ref[:, :m, :m], rtol=1e-13)
     np.testing.assert_allclose(gamma, ref[:, :m, m], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 64, 1060])
+def test_prefix_products_equal_the_sample_by_sample_recursion(n):
+    from mjleg.electrical.thermal import prefix_products
+
+    rng = np.random.default_rng(n)
+    maps = np.eye(3)[None] + 0.05 * rng.normal(size=(n, 3, 3))
+    expected, acc = np.empty_like(maps), np.eye(3)
+    for k in range(n):
+        acc = maps[k] @ acc
+        expected[k] = acc
+    np.testing.assert_allclose(prefix_products(maps), expected, rtol=1e-12, atol=1e-13)
+
+
+def test_periodic_orbit_is_a_fixed_point_of_the_step_by_step_stride():
+    """The orbit from the prefix products, stepped through the stride one map at a time, returns to itself."""
+    net = ThermalNetwork.from_motor(EC30, ThermalOptions())
+    t = np.arange(1060) * 1e-3
+    q = (6.0 + 5.0 * np.sin(2 * np.pi * t / 1.06)) ** 2
+    orbit = periodic_steady_state(net, q, 1e-3, start=np.array([25.0, 25.0]), tolerance=None)
+    phi, gamma = net.step_maps(q, 1e-3)
+    x = orbit.states[0]
+    for k in range(q.size):
+        np.testing.assert_allclose(x, orbit.states[k], rtol=1e-12)
+        x = phi[k] @ x + gamma[k]
+    np.testing.assert_allclose(x, orbit.states[0], rtol=1e-12)
+    assert orbit.states[:, 0].max() > 26.0

@@ -97,7 +97,7 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "boost_efficiency": "eta_b [-], (0, 1]; 1 = ideal regeneration through the converter",
         "max_strides": "most strides integrated to the periodic steady state, [1, 100000]",
         "drift_tolerance_V": "steady state when u_cap moves less than this per stride [V], > 0",
-        "rtol": "relative tolerance of the ODE solver, [1e-13, 1e-3]",
+        "rtol": "relative tolerance of the capacitor ODE (a stride's u_cap and energies), [1e-13, 1e-3]",
     },
     "limits": {
         "set": "named limit set: paper | strict (paper + gearhead input speed and output torque)",

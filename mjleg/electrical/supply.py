@@ -20,11 +20,11 @@ Without energy transfer: each motor driver dumps its own regenerated power in a 
 (p_bus = sum_j max(p_e,j, 0)), and there is no capacitor: the battery feeds the bus through the diode and the
 wiring resistance, ``u_bus·i_d = p_bus`` with ``u_bus = u_batt - u_ft - R_s·i_d``.
 
-The capacitor ODE is integrated with :func:`scipy.integrate.solve_ivp` (RK45, step ≤ the trace time step, the
-bus power interpolated linearly on the trace grid), stride after stride until the capacitor voltage drifts
-less than a tolerance over a stride. The right-hand side is continuous in ``u_cap`` at both switches (diode
-turn-on, converter direction): only its slope jumps there, which the step-size control handles.
-Loss and energy integrals are extra ODE states, so the bookkeeping closes to the solver tolerance.
+The capacitor ODE (:mod:`mjleg.electrical.capacitor_ode`) is integrated on the trace's own grid, the bus power
+linear between samples: one RK4 step per sample (more if ``rtol`` asks for them), split exactly where the
+diode or the converter switches, so no step straddles a kink; stride after stride until the capacitor voltage
+drifts less than a tolerance over a stride. Loss and energy integrals are extra ODE states, so the
+bookkeeping closes to the integration error (~1e-11 relative on the default design).
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ import math
 import warnings
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from mjleg.electrical.capacitor_ode import DEPLETED_V, CapacitorBus, integrate_stride, substeps_for
 from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
 from mjleg.errors import DesignError
 from mjleg.options import set_range
@@ -54,6 +54,7 @@ __all__ = [
     "CapacitorDepletedWarning",
     "simulate_with_transfer",
     "simulate_without_transfer",
+    "DEPLETED_V",
 ]
 
 log = logging.getLogger(__name__)
@@ -95,7 +96,8 @@ class SupplyOptions:
         boost_efficiency: eta_b [-]; 0.95 (paper).
         max_strides: most strides integrated while seeking the periodic steady state.
         drift_tolerance_V: steady state when u_cap changes less than this over one stride [V].
-        rtol: relative tolerance of the ODE solver.
+        rtol: relative tolerance of the ODE solution: the RK4 steps per trace sample are doubled (from one)
+            until halving them changes a stride's final capacitor voltage and energies by less than this.
     """
 
     battery_voltage_V: float = 24.0
@@ -219,50 +221,12 @@ def _relative_error(lhs: float, rhs: float) -> float:
     return 0.0 if scale == 0.0 else abs(lhs - rhs) / scale
 
 
-class _Bus:
-    """Right-hand side of the capacitor ODE with energy accumulators (scalar, pure-Python for speed)."""
-
-    def __init__(self, power: np.ndarray, dt: float, o: SupplyOptions) -> None:
-        self.p = [float(v) for v in power] + [float(power[0])]  # closed periodic grid
-        self.n = len(power)
-        self.dt = dt
-        self.period = dt * self.n
-        self.g = o.gain
-        self.ub, self.uft, self.rs = o.battery_voltage_V, o.diode_threshold_V, o.supply_resistance_ohm
-        self.eta, self.c = o.boost_efficiency, o.capacitance_F
-
-    def power(self, t: float) -> float:
-        s = (t % self.period) / self.dt
-        k = min(int(s), self.n - 1)
-        return self.p[k] + (self.p[k + 1] - self.p[k]) * (s - k)
-
-    def currents(self, u_cap: float, p_bus: float) -> tuple[float, float, float, float]:
-        """(u_bus, i_bus, i_d, i_bc) for a capacitor voltage [V] and bus power [W]."""
-        u_bus = self.g * u_cap
-        i_bus = p_bus / u_bus
-        i_d = max(self.ub - u_bus - self.uft, 0.0) / self.rs
-        return u_bus, i_bus, i_d, i_bus - i_d
-
-    def rhs(self, t: float, y: np.ndarray) -> list[float]:
-        p_bus = self.power(t)
-        u_bus, _, i_d, i_bc = self.currents(float(y[0]), p_bus)
-        if i_bc > 0.0:
-            i_cap, conv = self.g * i_bc / self.eta, u_bus * i_bc * (1.0 / self.eta - 1.0)
-        else:
-            i_cap, conv = self.g * i_bc * self.eta, -u_bus * i_bc * (1.0 - self.eta)
-        # state: u_cap, E_batt, E_diode, E_wire, E_conv, ∫i_d², E_bus
-        return [-i_cap / self.c, self.ub * i_d, self.uft * i_d, self.rs * i_d * i_d, conv, i_d * i_d, p_bus]
-
-
-#: Capacitor voltage taken as empty [V] (the bus current p_bus/(G·u_cap) diverges as u_cap -> 0).
-DEPLETED_V = 1e-3
-
-
-def _depleted(t: float, y: np.ndarray) -> float:
-    return float(y[0]) - DEPLETED_V
-
-
-_depleted.terminal = True  # type: ignore[attr-defined]
+def _bus(power: np.ndarray, dt: float, o: SupplyOptions) -> CapacitorBus:
+    """The capacitor ODE's parameters for the stride's bus power (closed periodically)."""
+    return CapacitorBus(power=tuple(float(v) for v in power) + (float(power[0]),), dt=dt, gain=o.gain,
+                        battery_V=o.battery_voltage_V, diode_V=o.diode_threshold_V,
+                        resistance=o.supply_resistance_ohm, efficiency=o.boost_efficiency,
+                        capacitance=o.capacitance_F)
 
 
 def _driver_gains(voltages: dict[str, np.ndarray], u_bus: np.ndarray, mode: str) -> dict[str, float]:
@@ -300,37 +264,23 @@ def simulate_with_transfer(
     :func:`_depleted_mode`), and a :class:`CapacitorDepletedWarning` is emitted; the validity flag
     ``capacitor_depleted`` (:mod:`mjleg.electrical.validity`) carries it to the table and JSON.
     """
-    bus = _Bus(power, dt, options)
-    period = bus.period
-    grid = np.arange(bus.n) * dt
+    bus = _bus(power, dt, options)
     u0 = options.capacitor_initial_V
+    substeps, sol = substeps_for(bus, u0, options.rtol)
     peak_seen = u0
-    strides = 0
-    drift = math.inf
+    strides = 1
     while True:
-        strides += 1
-        last = strides >= options.max_strides
-        sol = solve_ivp(
-            bus.rhs,
-            (0.0, period),
-            [u0, 0, 0, 0, 0, 0, 0],
-            method="RK45",
-            max_step=dt,
-            rtol=options.rtol,
-            atol=1e-12,
-            dense_output=True,
-            events=_depleted,
-        )
-        if sol.status == 1:
-            return _depleted_mode(bus, voltages, stride=strides, time=float(sol.t_events[0][0]),
-                                  peak_seen=peak_seen)
-        u_end = float(sol.y[0, -1])
-        peak_seen = max(peak_seen, float(np.max(sol.y[0])))
+        if sol.depleted_at is not None:
+            return _depleted_mode(bus, voltages, stride=strides, time=sol.depleted_at, peak_seen=peak_seen)
+        u_end = float(sol.u_cap[-1])
+        peak_seen = max(peak_seen, float(np.max(sol.u_cap)))
         drift = abs(u_end - u0)
-        no_battery = sol.y[1, -1] == 0.0
-        if drift < options.drift_tolerance_V or last or (no_battery and u_end > u0):
+        no_battery = sol.totals[0] == 0.0
+        if drift < options.drift_tolerance_V or strides >= options.max_strides or (no_battery and u_end > u0):
             break
         u0 = u_end
+        strides += 1
+        sol = integrate_stride(bus, u0, substeps=substeps)
     converged = drift < options.drift_tolerance_V
     if peak_seen > options.capacitor_rated_V:
         warnings.warn(
@@ -342,7 +292,7 @@ def simulate_with_transfer(
     if not converged:
         why = (
             "the stride regenerates more than it consumes, so the capacitor keeps charging"
-            if sol.y[1, -1] == 0.0 and u_end > u0
+            if no_battery and u_end > u0
             else f"max_strides = {options.max_strides} reached"
         )
         warnings.warn(
@@ -350,16 +300,17 @@ def simulate_with_transfer(
             SupplyNotSteadyWarning,
             stacklevel=3,
         )
-    u_cap = sol.sol(grid)[0]
+    u_cap = sol.u_cap[:-1]
     samples = [bus.currents(float(u), float(p)) for u, p in zip(u_cap, power, strict=True)]
     u_bus, i_bus, i_d, i_bc = (np.array(v) for v in zip(*samples, strict=True))
-    i_cap = np.where(i_bc > 0.0, bus.g * i_bc / bus.eta, bus.g * i_bc * bus.eta)
-    e_batt, e_diode, e_wire, e_conv, q2, e_bus = (float(v) for v in sol.y[1:, -1])
-    de_cap = 0.5 * options.capacitance_F * (sol.y[0, -1] ** 2 - sol.y[0, 0] ** 2)
+    g, eta = bus.gain, bus.efficiency
+    i_cap = np.where(i_bc > 0.0, g * i_bc / eta, g * i_bc * eta)
+    e_batt, e_diode, e_wire, e_conv, q2, e_bus = (float(v) for v in sol.totals)
+    de_cap = 0.5 * options.capacitance_F * (sol.u_cap[-1] ** 2 - sol.u_cap[0] ** 2)
     gains = _driver_gains(voltages, u_bus, "with transfer")
     return SupplyMode(
         transfer=True,
-        capacitor_voltage=u_cap,
+        capacitor_voltage=u_cap.copy(),
         bus_voltage=u_bus,
         battery_current=i_d,
         bus_current=i_bus,
@@ -372,7 +323,7 @@ def simulate_with_transfer(
         converter_loss=e_conv,
         capacitor_energy_change=float(de_cap),
         bookkeeping_error=_relative_error(e_batt, e_bus + e_diode + e_wire + e_conv + de_cap),
-        battery_rms_current=math.sqrt(max(q2, 0.0) / period),
+        battery_rms_current=math.sqrt(max(q2, 0.0) / (bus.dt * bus.n)),
         battery_peak_current=float(np.max(i_d)),
         capacitor_min_voltage=float(np.min(u_cap)),
         capacitor_max_voltage=float(np.max(u_cap)),
@@ -385,13 +336,13 @@ def simulate_with_transfer(
     )
 
 
-def _depleted_mode(bus: _Bus, voltages: dict[str, np.ndarray], *, stride: int, time: float,
+def _depleted_mode(bus: CapacitorBus, voltages: dict[str, np.ndarray], *, stride: int, time: float,
                    peak_seen: float) -> SupplyMode:
     """The with-transfer mode of a capacitor that ran empty at ``time`` [s] into stride ``stride``: no
     steady state exists, so every array and energy is NaN (not computed), never a number to read; only
     ``dumped_energy`` stays 0, as in every with-transfer mode (the regenerated energy goes to the capacitor,
     there is no brake resistor to burn it in)."""
-    p_dep = bus.power(time)
+    p_dep = bus.power_at(time)
     warnings.warn(
         f"supply with transfer: the ultracapacitor ran empty in stride {stride} at t = {time:.4f} s of the "
         f"stride (bus power {p_dep:.0f} W): the bus demands more than the battery and the capacitor can "
@@ -412,7 +363,7 @@ def _depleted_mode(bus: _Bus, voltages: dict[str, np.ndarray], *, stride: int, t
         peak_driver_gain_ankle=math.nan if "ankle" in voltages else None,
         strides=stride, drift=math.nan, converged=False,
         depleted=True, depleted_stride=stride, depleted_time=time,
-        depleted_fraction=time / bus.period, depleted_bus_power=p_dep,
+        depleted_fraction=time / (bus.dt * bus.n), depleted_bus_power=p_dep,
     )
 
 

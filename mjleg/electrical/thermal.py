@@ -41,6 +41,7 @@ __all__ = [
     "batched_expm",
     "MotorOverheatWarning",
     "periodic_steady_state",
+    "prefix_products",
 ]
 
 
@@ -142,6 +143,15 @@ class ThermalNetwork:
         e = batched_expm(self.step_generators(current_sq, dt))
         return e[:, :m, :m], e[:, :m, m]
 
+    def cumulative_maps(self, current_sq: np.ndarray, dt: float) -> np.ndarray:
+        """Maps from the start to after each step, ``[x[k+1]; 1] = P[k]·[x[0]; 1]``: the products of the
+        augmented one-step maps ``[[Phi[k], Gamma[k]], [0, 1]]``, shape ``(n, m + 1, m + 1)``.
+
+        Computed as a prefix product in ⌈log2 n⌉ batched matrix products (no loop over samples); the
+        products differ from the sample-by-sample recursion only by rounding (associativity).
+        """
+        return prefix_products(batched_expm(self.step_generators(current_sq, dt)))
+
     def step_generators(self, current_sq: np.ndarray, dt: float) -> np.ndarray:
         """``dt·[[A(q), b(q)], [0, 0]]`` per sample, shape ``(n, m + 1, m + 1)``: the matrices whose
         exponentials are the one-step maps of :meth:`step_maps`."""
@@ -154,11 +164,11 @@ class ThermalNetwork:
 
     def simulate(self, current_sq: np.ndarray, dt: float, x0: np.ndarray) -> np.ndarray:
         """Node temperatures at ``t_k = k·dt``, k = 0..n, from ``x0`` (shape ``(n + 1, m)``) [°C]."""
-        phi, gamma = self.step_maps(current_sq, dt)
-        x = np.empty((len(gamma) + 1, self.size))
+        m, x0 = self.size, np.asarray(x0, dtype=float)
+        p = self.cumulative_maps(current_sq, dt)
+        x = np.empty((len(p) + 1, m))
         x[0] = x0
-        for k in range(len(gamma)):
-            x[k + 1] = phi[k] @ x[k] + gamma[k]
+        x[1:] = p[:, :m, :m] @ x0 + p[:, :m, m]
         return x
 
 
@@ -168,6 +178,18 @@ TAYLOR_MAX_NORM = 1.0 / 16.0
 TAYLOR_ORDER = 9
 #: Most squarings before :func:`batched_expm` hands a stack to scipy (norm > 2**30 / 16: an absurd current).
 MAX_SQUARINGS = 30
+
+
+def prefix_products(maps: np.ndarray) -> np.ndarray:
+    """``P[k] = maps[k] @ maps[k-1] @ … @ maps[0]`` for every ``k`` of a stack ``(n, k, k)`` (an inclusive
+    scan: ⌈log2 n⌉ batched products, each pairing a partial product with the one ``shift`` samples
+    before it)."""
+    out = np.array(maps, dtype=float)
+    shift = 1
+    while shift < len(out):
+        out[shift:] = out[shift:] @ out[:-shift]  # the right side is evaluated before it is stored
+        shift *= 2
+    return out
 
 
 def batched_expm(mats: np.ndarray) -> np.ndarray:
@@ -200,7 +222,8 @@ class PeriodicOrbit:
     Attributes:
         states: node temperatures at the stride's samples, shape ``(n, m)`` [°C] (inf on runaway).
         spectral_radius: of the stride monodromy Phi [-] (>= 1: runaway).
-        residual: max |x(period) - x(0)| after integrating the orbit once more [K].
+        residual: max |x(period) - x(0)| of the orbit mapped through the stride once more [K] (rounding
+            of the solve and the products only).
         strides_to_settle: strides from all nodes at ambient until within the tolerance of the orbit
             (-1: runaway or not counted).
     """
@@ -223,26 +246,23 @@ def periodic_steady_state(
         start: cold-start state (all nodes at ambient) for the settle count [°C].
         tolerance: settle tolerance [K]; ``None`` skips the settle count (``strides_to_settle = -1``).
     """
-    phi, gamma = network.step_maps(current_sq, dt)
     m = network.size
-    mono, offset = np.eye(m), np.zeros(m)
-    for k in range(len(gamma)):
-        mono = phi[k] @ mono
-        offset = phi[k] @ offset + gamma[k]
+    p = network.cumulative_maps(current_sq, dt)
+    n = len(p)
+    mono, offset = (p[-1, :m, :m], p[-1, :m, m]) if n else (np.eye(m), np.zeros(m))
     # A monodromy that overflowed (an absurd current) has no periodic orbit either: report it as a runaway.
     rho = float(np.max(np.abs(np.linalg.eigvals(mono)))) if np.all(np.isfinite(mono)) else math.inf
     if rho >= 1.0 - 1e-12 or not np.all(np.isfinite(offset)):
         return PeriodicOrbit(
-            states=np.full((len(gamma), m), np.inf),
+            states=np.full((n, m), np.inf),
             spectral_radius=rho,
             residual=math.inf,
             strides_to_settle=-1,
         )
     x0 = np.linalg.solve(np.eye(m) - mono, offset)
-    x = np.empty((len(gamma) + 1, m))
+    x = np.empty((n + 1, m))
     x[0] = x0
-    for k in range(len(gamma)):
-        x[k + 1] = phi[k] @ x[k] + gamma[k]
+    x[1:] = p[:, :m, :m] @ x0 + p[:, :m, m]
     return PeriodicOrbit(
         states=x[:-1],
         spectral_radius=rho,
