@@ -155,8 +155,10 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Write ``fig`` as a PNG at :data:`DPI`. Every study figure uses constrained layout, which keeps titles
+    and the outside legends inside the figure, so it is drawn once (a tight bounding box drew it twice)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=DPI)
     _pyplot().close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 
