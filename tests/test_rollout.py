@@ -242,3 +242,32 @@ def test_a_units_only_bank_gives_the_whole_legs_forces(joint, config):
             [dataclasses.replace(e, load=0.0) for e in b.events]
         np.testing.assert_allclose([e.load for e in b.events], [e.load for e in a.events], rtol=1e-9,
                                    atol=1e-9)
+
+
+@pytest.mark.parametrize("config", ["lps", "sea", "fss"])
+def test_an_ankle_only_bank_starts_late_and_gives_the_two_joint_banks_ankle(config):
+    """Without a knee unit the warm-up starts just before touch-down (a fixed spring: 0.1 s earlier), not at
+    the swing's peak: fewer steps, and the ankle's motor torque, energy and lock events are those of a bank
+    with both units, whose knee needs the whole late swing."""
+    from mjleg.search.objective import joint_metrics, make_problem
+    from mjleg.sim.gait import default_gait
+    from mjleg.sim.model import build_model
+    from mjleg.sim.rollout import contact_schedule, simulate
+
+    problem = make_problem("ankle", config)
+    rng = np.random.default_rng(5)
+    s = problem.space
+    designs = [s.to_leg(row) for row in s.lower + rng.uniform(size=(5, s.dimensions)) * (s.upper - s.lower)]
+    gait, settings = default_gait(), RolloutSettings(max_strides=problem.max_strides)
+    contacts = contact_schedule(gait)
+    both, ankle = (simulate(build_model(designs, dynamics_only=True, joints=joints, units_only=True), gait,
+                            settings=settings, contacts=contacts)
+                   for joints in (("knee", "ankle"), ("ankle",)))
+    assert ankle[0].steps_simulated < both[0].steps_simulated
+    for a, b, design in zip(both, ankle, designs, strict=True):
+        ja, jb = a.joint("ankle"), b.joint("ankle")
+        assert np.max(np.abs(ja.motor_torque - jb.motor_torque)) <= 1e-9 * np.max(np.abs(ja.motor_torque))
+        ea, eb = (joint_metrics(t, design, "ankle")["electrical_energy"] for t in (a, b))
+        assert abs(ea - eb) <= 1e-9 * abs(ea)
+        assert [dataclasses.replace(e, load=0.0) for e in a.events if e.joint == "ankle"] == \
+            [dataclasses.replace(e, load=0.0) for e in b.events]

@@ -66,7 +66,8 @@ class Problem:
         timestep: MuJoCo timestep of the rollouts [s].
         max_strides: measured strides of each rollout (:class:`~mjleg.sim.rollout.RolloutSettings`); 1
         (default):
-            a warm-up from the swing peak (≈ 0.3 stride) + 1 measuring + 1 measured stride, which the rollout
+            a warm-up (from the swing peak, ≈ 0.3 stride; an ankle bank ≈ 0.1 stride) + 1 measuring + 1
+            measured stride, which the rollout
             makes periodic to 1e-10 N·m (metrics equal to those with 2 measured strides to 1e-9 relative).
         electrical: options of the drivetrain, motor and thermal models the metrics use (supply: unused).
     """

@@ -23,7 +23,8 @@ that MuJoCo's semi-implicit Euler step realises (see :func:`_motor_reference`), 
 motor speed is the step's midpoint speed, so torque and speed are paired at the same instant.
 
 Schedule: a warm-up from the swing's peak knee flexion (≈ 0.3 stride; the knee locks in late swing, so the
-locks are in their periodic state at t = 0, see :func:`_warmup_start`), one stride that measures the parallel
+locks are in their periodic state at t = 0, see :func:`_warmup_start`; a bank without a knee unit starts
+just before touch-down instead, ≈ 0.1 stride), one stride that measures the parallel
 and limit torques (its last ``settle_time`` already runs on the final reference, so the controller's reset
 transient has decayed), then measured strides until two consecutive strides agree (``periodic_tolerance``) or
 ``max_strides`` is reached. The last stride is returned.
@@ -278,16 +279,31 @@ def _leaking_units(measured: np.ndarray, used: np.ndarray, tail: int, *, toleran
     return np.flatnonzero(np.max(np.abs(measured[tail:] - used[tail:]), axis=0) > tolerance)
 
 
-def _warmup_start(knee_angle: np.ndarray, latest: int) -> int:
+def _warmup_start(knee_angle: np.ndarray, latest: int, *, knee_unit: bool,
+                  foot_down: np.ndarray | None = None, margin: int = 0) -> int:
     """Sample where the warm-up starts: the swing's peak knee flexion (the stride's maximum), or mid-stride if
-    that comes after ``latest``.
+    that comes after ``latest``; without a knee unit, as late as ``latest - margin`` if the foot stays off the
+    ground from that peak on (``foot_down``: heel or toe contact per sample).
 
     From the peak of swing every lock reaches its periodic state by the end of the stride whatever the design:
     the ankle is free in swing (its spring, anchored at the plantarflexion minimum after heel strike, is
-    unloaded beyond toe-off), and the knee has seen its swing flexion, so it arms and locks in late swing.
+    unloaded beyond toe-off), and the knee has seen its swing flexion, so it arms and locks in late swing. An
+    ankle stays free until the foot touches down, and the lock machine starts free, so without a knee unit
+    the steps from the peak to the last sample before touch-down change nothing that is kept: the rotors
+    are reset on the final reference ``settle_time`` before the measured strides, and a free or missing
+    parallel spring carries no load. A fixed spring (FSS) does, and its carriage starts undeflected: the
+    caller gives a ``margin`` for that transient (the soft lock's 2 ms time constant) to decay before the
+    warm-up's tail, whose parallel torque the motor reference uses.
     """
     peak = int(np.argmax(knee_angle))
-    return peak if peak < latest else knee_angle.size // 2
+    start = peak if peak < latest else knee_angle.size // 2
+    latest -= margin
+    if knee_unit or foot_down is None or latest <= start:
+        return start
+    touch = np.flatnonzero(foot_down[start:latest + 1])
+    if touch.size == 0:
+        return latest
+    return start + max(int(touch[0]) - 1, 0)
 
 
 #: A unit whose parallel torque in the warm-up's tail differs from the measured stride's by more than this
@@ -335,7 +351,10 @@ def _periodic_stride(bank: BankStepper, reference: _MotorReference, gait: Gait,
     strides run and the periodicity residual [N·m] (NaN when one measured stride was run)."""
     n, ix, rec = bank.t.size, bank.ix, bank.rec
     settle = min(max(int(round(settings.settle_time / bank.dt)), 1), n // 2)
-    start = _warmup_start(reference.s.knee_angle, n - settle)
+    fixed_spring = ~ix.lockable & (bank.m.tendon_stiffness[ix.parallel_tendon] > 0.0)
+    start = _warmup_start(reference.s.knee_angle, n - settle, knee_unit=bool(ix.is_knee.any()),
+                          foot_down=np.logical_or(bank.motion.heel, bank.motion.toe),
+                          margin=settle if fixed_spring.any() else 0)
     bank.start(start)
     _use(bank, reference.build(np.zeros((n, ix.units))), rotors_at=start)
     # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the stride's end.
