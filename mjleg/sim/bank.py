@@ -289,7 +289,8 @@ class BankStepper:
 
     def run(self, k0: int, k1: int, stride_time0: float, progression: float, *, record: bool = False) -> None:
         """Steps ``k0``…``k1 - 1`` of the stride grid, the stride starting at ``stride_time0`` [s] with the
-        hip moved forward by ``progression`` [m]; ``record``: keep the lock events (the measured stride)."""
+        hip moved forward by ``progression`` [m]; ``record``: a measured stride (keep the lock events and every
+        recorded array; otherwise only the spring and constraint forces, which give the parallel torque)."""
         m, d, mo, rec, at = self.m, self.d, self.motion, self.rec, self._at
         self.steps += k1 - k0
         positions = mo.thigh_pos + np.array([progression, 0.0, 0.0])
@@ -312,20 +313,22 @@ class BankStepper:
             qvel[hv] = mo.hinge_velocity[k]
             eq_flat[follow] = mo.unit_angle[k]
             ctrl_in[act] = ctrl[k]
-            rec_q[k] = qpos
-            rec_v[k] = qvel
+            if record:
+                rec_q[k] = qpos
+                rec_v[k] = qvel
             mujoco.mj_step1(m, d)
             # The prescribed hinges: smooth forces cancelled, so their unconstrained acceleration is zero.
             np.subtract(bias, passive, out=applied)
             if mask is not None:
                 applied *= mask
             mujoco.mj_step2(m, d)
-            rec_next[k] = qpos
-            rec_a[k] = qacc
             rec_spring[k] = qfrc_spring
             rec_constraint[k] = qfrc_constraint
-            rec_force[k] = actuator_force
-            rec_mode[k] = mode
+            if record:
+                rec_next[k] = qpos
+                rec_a[k] = qacc
+                rec_force[k] = actuator_force
+                rec_mode[k] = mode
             if lockable and (k == next_cue or contacts[k] != seen or (
                     watch.watch_load and watch.load_crossed(at.carriage_load(qfrc_spring), at.scratch))):
                 self._lock_step(k, stride_time0, record=record)
