@@ -365,3 +365,27 @@ def test_sweep_and_optimize_seeds_keep_finished_tasks_too(tmp_path, command, cap
     assert "holds 2 finished task result(s)" in capsys.readouterr().err and files(tmp_path) == before
     assert main([*argv, "--resume"]) in (0, 1)
     assert main([*argv, "--fresh"]) in (0, 1)
+
+
+def test_a_resumed_study_resumes_its_sensitivity_table_too(tmp_path, monkeypatch):
+    """The sensitivity variants' optimisations go into the study's task store under keys of their own inputs
+    (the CLI passes the study's store and --resume): a resumed run loads every one, runs none, and gives the
+    same rows. Kept small: the baseline, one optimised variant and one re-measured one, 2 particles x 1."""
+    import mjleg.search.study_sensitivity as sens
+    import mjleg.search.study_tasks as study_tasks
+
+    keep = ("baseline", "weights_energy_only", "peak_window_20ms")
+    monkeypatch.setattr(sens, "VARIANTS", tuple(v for v in sens.VARIANTS if v.key in keep))
+    settings = sens.sensitivity_settings(quick_settings(), swarm_size=2, iterations=1)
+    settings = dataclasses.replace(settings, workers=1)
+    first = sens.run_sensitivity(default_gait(), settings, store=TaskStore(tmp_path / "tasks"))
+    stored = len(list((tmp_path / "tasks").glob("*.npz")))
+    assert first.resumed_cases == 0 and stored > 0
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a resumed sensitivity ran an optimisation")
+
+    monkeypatch.setattr(study_tasks, "run_task", refuse)
+    again = sens.run_sensitivity(default_gait(), settings, store=TaskStore(tmp_path / "tasks"), resume=True)
+    assert again.resumed_cases == stored  # both optimised variants' cases, every one from the store
+    assert again.rows == first.rows

@@ -160,7 +160,7 @@ def _run(args: argparse.Namespace) -> int:
                 from mjleg.search.study_sensitivity import run_sensitivity
 
                 sens = run_sensitivity(
-                    gaits.gaits[0], sens_settings, executor=executor,
+                    gaits.gaits[0], sens_settings, executor=executor, store=store, resume=args.resume,
                     on_variant=lambda key, i, n: step(0, f"sensitivity {i + 1}/{n}: {key}"),
                     on_case=lambda case, done, total: step(1, f"sensitivity {case.key}"))
                 result = dataclasses.replace(result, sensitivity=sens)

@@ -33,6 +33,7 @@ import numpy as np
 from mjleg.search.executors import ExecutorSpec
 from mjleg.search.objective import PEAK_POWER_WINDOW_S
 from mjleg.search.study import PAPER, StudyCase, StudyResult, StudySettings, run_study
+from mjleg.search.task_store import TaskStore
 from mjleg.sim.gait import PAPER_NET_WORK_J, Gait, load_gait, with_net_work
 
 __all__ = [
@@ -168,12 +169,14 @@ class SensitivityResult:
             "note"}``, :data:`VARIANTS` order.
         swarm_size, iterations: the budget of every optimised variant.
         wall_time_s: time the sensitivity took [s].
+        resumed_cases: its optimisations loaded from the task store instead of run (a resumed study).
     """
 
     rows: tuple[dict[str, Any], ...]
     swarm_size: int
     iterations: int
     wall_time_s: float
+    resumed_cases: int = 0
 
     def ratio(self, variant: str, row: str) -> float:
         for r in self.rows:
@@ -183,7 +186,8 @@ class SensitivityResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"command": SENSITIVITY_COMMAND, "swarm_size": self.swarm_size, "iterations": self.iterations,
-                "wall_time_s": self.wall_time_s, "rows": [dict(r) for r in self.rows]}
+                "wall_time_s": self.wall_time_s, "resumed_cases": self.resumed_cases,
+                "rows": [dict(r) for r in self.rows]}
 
 
 def _ratios(result: StudyResult, *, peak_window_s: float = PEAK_POWER_WINDOW_S) -> dict[str, float]:
@@ -214,6 +218,8 @@ def run_sensitivity(
     settings: StudySettings,
     *,
     executor: ExecutorSpec | None = None,
+    store: TaskStore | None = None,
+    resume: bool = False,
     on_variant: Callable[[str, int, int], None] | None = None,
     on_case: Callable[[StudyCase, int, int], None] | None = None,
 ) -> SensitivityResult:
@@ -223,6 +229,9 @@ def run_sensitivity(
         gait: the study's gait (one gait; a gait set's first).
         settings: the sensitivity's base settings (:func:`sensitivity_settings` of the study's).
         executor: where the optimisations run.
+        store, resume: as for :func:`~mjleg.search.study.run_study` (the study's own store: each variant's
+            optimisations are kept under keys of their own inputs, so an interrupted study resumes its
+            sensitivity too).
         on_variant: called as ``on_variant(key, done, total)`` when a variant starts (progress).
         on_case: passed to :func:`run_study` of every optimised variant.
     """
@@ -232,13 +241,15 @@ def run_sensitivity(
     total = len(VARIANTS)
     baseline: StudyResult | None = None
     rows = []
+    resumed = 0
     for i, v in enumerate(VARIANTS):
         if on_variant is not None:
             on_variant(v.key, i, total)
         if v.method == "optimised" or baseline is None:
             g = v.gait(gait) if v.gait is not None else gait
             result = run_study(g, settings=_variant_settings(settings, v), executor=executor, on_case=on_case,
-                               fallback=False)
+                               fallback=False, store=store, resume=resume)
+            resumed += result.resumed_cases
             baseline = result if baseline is None else baseline
             ratios = _ratios(result)
             note = f"net work ankle {result.net_work['ankle']:+.1f} J, knee {result.net_work['knee']:+.1f} J"
@@ -250,7 +261,7 @@ def run_sensitivity(
         rows.append({"variant": v.key, "choice": v.choice, "value": v.value, "method": v.method,
                      "ratios": ratios, "note": note})
     return SensitivityResult(rows=tuple(rows), swarm_size=settings.swarm_size, iterations=settings.iterations,
-                             wall_time_s=time.perf_counter() - t0)
+                             wall_time_s=time.perf_counter() - t0, resumed_cases=resumed)
 
 
 #: θ_r offsets below the anchor and K_p factors the ``eq3`` lock variant tries around a baseline LPS design.

@@ -283,6 +283,7 @@ class TaskStore:
     def __init__(self, folder: str | Path, *, fresh: bool = False, reuse_stale: bool = False) -> None:
         self.folder = Path(folder)
         self.fresh, self.reuse_stale = fresh, reuse_stale
+        self._begun = False
         self._skip: set[str] = set()  # keys the resume scan found damaged (warned once)
         self._stale: Counter[CodeIdentity] = Counter()  # entries of other code loaded (reuse_stale)
 
@@ -311,7 +312,8 @@ class TaskStore:
         return entries, damaged, legacy
 
     def begin(self, *, resume: bool) -> None:
-        """Start a run on this store (the front doors call it once, before any task).
+        """Start a run on this store (the front doors call it before any task; a later call on the same
+        store does nothing, so the parts of one run, a study and its sensitivity variants, share it).
 
         ``resume``: warn of the entries that will not be used (an old format, damaged) and refuse entries
         of other code unless ``reuse_stale``. Otherwise refuse a folder holding finished entries unless
@@ -320,6 +322,9 @@ class TaskStore:
         Raises:
             StoreError: entries of other code on resume; finished entries without resume nor fresh.
         """
+        if self._begun:
+            return
+        self._begun = True
         entries, damaged, legacy = self._scan()
         if resume:
             self._check_resume(entries, damaged, legacy)

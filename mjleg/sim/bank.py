@@ -289,8 +289,9 @@ class BankStepper:
 
     def run(self, k0: int, k1: int, stride_time0: float, progression: float, *, record: bool = False) -> None:
         """Steps ``k0``…``k1 - 1`` of the stride grid, the stride starting at ``stride_time0`` [s] with the
-        hip moved forward by ``progression`` [m]; ``record``: a measured stride (keep the lock events and every
-        recorded array; otherwise only the spring and constraint forces, which give the parallel torque)."""
+        hip moved forward by ``progression`` [m]; ``record``: a measured stride (keep the lock events and
+        every recorded array; otherwise only the spring and constraint forces, which give the parallel
+        torque)."""
         m, d, mo, rec, at = self.m, self.d, self.motion, self.rec, self._at
         self.steps += k1 - k0
         positions = mo.thigh_pos + np.array([progression, 0.0, 0.0])
