@@ -7,8 +7,8 @@ Figures (printed, and written as JSON with --json), every ratio from one run:
 * two banks of the same N random ankle-LPS designs (one leg per particle), measured interleaved, best of
   ``--repeats``: the whole-leg bank (``build_model(dynamics_only=True)``, the model replay uses, without
   geoms) and the optimiser's bank of the actuation units alone (``units_only=True``); per bank the
-  particle-strides/s of :func:`mjleg.sim.rollout.simulate` counting every simulated stride (warm-up from the
-  swing peak + 1 measuring + ``max_strides`` = 2.3 strides with the optimiser's ``max_strides = 1``), of the
+  particle-strides/s of :func:`mjleg.sim.rollout.simulate` counting every simulated stride (warm-up + 1
+  measuring + ``max_strides``: 2.1 strides for these ankle banks with the optimiser's ``max_strides = 1``), of the
   objective (rollout + electrical metrics of every particle) and of a bare ``mj_step`` loop on the same
   compiled bank for the same number of steps from ``mj_resetData`` (contacts disabled as in the rollout);
 * the targets: the optimiser's rollout over the whole-leg bank's bare ``mj_step``, the units bank's engine
