@@ -103,3 +103,12 @@ def test_the_bus_energy_is_the_exact_integral_of_the_piecewise_linear_power():
     bus = _bus(SWITCHING)
     sol = integrate_stride(bus, 2.65)
     assert sol.totals[5] == pytest.approx(float(np.sum(SWITCHING)) * DT, rel=1e-13)
+
+
+def test_a_non_finite_bus_power_is_refused_naming_the_sample():
+    from mjleg.electrical.supply import simulate_with_transfer
+
+    power = np.full(N, 50.0)
+    power[37] = np.nan
+    with pytest.raises(ValueError, match=r"not finite at 1 sample\(s\) \(first: sample 37"):
+        simulate_with_transfer(power, {"knee": np.full(N, 10.0)}, DT, SupplyOptions())

@@ -96,8 +96,9 @@ class SupplyOptions:
         boost_efficiency: eta_b [-]; 0.95 (paper).
         max_strides: most strides integrated while seeking the periodic steady state.
         drift_tolerance_V: steady state when u_cap changes less than this over one stride [V].
-        rtol: relative tolerance of the ODE solution: the RK4 steps per trace sample are doubled (from one)
-            until halving them changes a stride's final capacitor voltage and energies by less than this.
+        rtol: relative tolerance of the ODE solution: the RK4 steps per trace sample are doubled (from one,
+            at most 64) until halving them changes a stride's final capacitor voltage and energies by less
+            than this.
     """
 
     battery_voltage_V: float = 24.0
@@ -264,6 +265,11 @@ def simulate_with_transfer(
     :func:`_depleted_mode`), and a :class:`CapacitorDepletedWarning` is emitted; the validity flag
     ``capacitor_depleted`` (:mod:`mjleg.electrical.validity`) carries it to the table and JSON.
     """
+    bad = np.flatnonzero(~np.isfinite(power))
+    if bad.size:
+        raise ValueError(f"supply with transfer: the bus power is not finite at {bad.size} sample(s) (first: "
+                         f"sample {bad[0]}, t = {bad[0] * dt:.4f} s); the stride's electrical power must be "
+                         "finite")
     bus = _bus(power, dt, options)
     u0 = options.capacitor_initial_V
     substeps, sol = substeps_for(bus, u0, options.rtol)
