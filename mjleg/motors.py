@@ -158,9 +158,6 @@ def builtin_catalogue() -> dict[str, Motor]:
     return dict(_BUILTIN)
 
 
-#: Aliases accepted for the paper's motor names (input only: outputs spell the catalogue key).
-
-
 def extend_catalogue(
     extra: Mapping[str, Motor] | None, *, override: bool = False, source: str = "user motors"
 ) -> dict[str, Motor]:

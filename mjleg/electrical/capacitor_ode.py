@@ -58,9 +58,14 @@ class CapacitorBus:
     def n(self) -> int:
         return len(self.power) - 1
 
+    @property
+    def period(self) -> float:
+        """The stride period, ``n · dt`` [s]."""
+        return self.dt * self.n
+
     def power_at(self, t: float) -> float:
         """Bus power at ``t`` [s] into the stride (linear between samples) [W]."""
-        s = (t % (self.dt * self.n)) / self.dt
+        s = (t % self.period) / self.dt
         k = min(int(s), self.n - 1)
         return self.power[k] + (self.power[k + 1] - self.power[k]) * (s - k)
 

@@ -329,7 +329,7 @@ def simulate_with_transfer(
         converter_loss=e_conv,
         capacitor_energy_change=float(de_cap),
         bookkeeping_error=_relative_error(e_batt, e_bus + e_diode + e_wire + e_conv + de_cap),
-        battery_rms_current=math.sqrt(max(q2, 0.0) / (bus.dt * bus.n)),
+        battery_rms_current=math.sqrt(max(q2, 0.0) / bus.period),
         battery_peak_current=float(np.max(i_d)),
         capacitor_min_voltage=float(np.min(u_cap)),
         capacitor_max_voltage=float(np.max(u_cap)),
@@ -369,7 +369,7 @@ def _depleted_mode(bus: CapacitorBus, voltages: dict[str, np.ndarray], *, stride
         peak_driver_gain_ankle=math.nan if "ankle" in voltages else None,
         strides=stride, drift=math.nan, converged=False,
         depleted=True, depleted_stride=stride, depleted_time=time,
-        depleted_fraction=time / (bus.dt * bus.n), depleted_bus_power=p_dep,
+        depleted_fraction=time / bus.period, depleted_bus_power=p_dep,
     )
 
 

@@ -279,8 +279,8 @@ def _leaking_units(measured: np.ndarray, used: np.ndarray, tail: int, *, toleran
     return np.flatnonzero(np.max(np.abs(measured[tail:] - used[tail:]), axis=0) > tolerance)
 
 
-def _warmup_start(knee_angle: np.ndarray, latest: int, *, knee_unit: bool,
-                  foot_down: np.ndarray | None = None, margin: int = 0) -> int:
+def _warmup_start(knee_angle: np.ndarray, latest: int, *, knee_unit: bool, foot_down: np.ndarray,
+                  margin: int = 0) -> int:
     """Sample where the warm-up starts: the swing's peak knee flexion (the stride's maximum), or mid-stride if
     that comes after ``latest``; without a knee unit, as late as ``latest - margin`` if the foot stays off the
     ground from that peak on (``foot_down``: heel or toe contact per sample).
@@ -298,7 +298,7 @@ def _warmup_start(knee_angle: np.ndarray, latest: int, *, knee_unit: bool,
     peak = int(np.argmax(knee_angle))
     start = peak if peak < latest else knee_angle.size // 2
     latest -= margin
-    if knee_unit or foot_down is None or latest <= start:
+    if knee_unit or latest <= start:
         return start
     touch = np.flatnonzero(foot_down[start:latest + 1])
     if touch.size == 0:
