@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.electrical.pipeline import PerJointResult, PipelineContext, ResultBase, StageBase
+from mjleg.motors import Motor
 from mjleg.options import set_choice, set_flag, set_range
 from mjleg.params import BALL_SCREW_REDUCTION
 from mjleg.sim.signals import peak_abs
@@ -39,6 +40,11 @@ __all__ = [
     "gearhead_efficiency",
     "gearhead_data",
     "transmission_factor",
+    "Chain",
+    "chain",
+    "LossyTorque",
+    "lossy_motor_torque",
+    "viscous_coefficient",
 ]
 
 
@@ -155,7 +161,8 @@ def transmission_factor(
     """eta_m per sample (eq. 11): ``1/eta`` where ``series_power > 0``, else ``eta``; ``1/eta`` everywhere for
     the ``"divisor"`` mode.
 
-    ``series_power`` is one periodic stride sampled at equal steps. Each sample stands for its cell (half a
+    ``series_power`` is one periodic stride sampled at equal steps, along the last axis (a stack ``(legs, n)``
+    takes ``chain_efficiency`` per leg as ``(legs, 1)``). Each sample stands for its cell (half a
     step either side); where ``series_power`` changes sign inside a cell (linear between samples), eta_m is
     the cell's time average of the two branches, so the stride sums of the lossy torque's quantities (energy,
     copper loss, RMS torque) do not jump with where the switch falls between samples (a first-order error
@@ -163,9 +170,9 @@ def transmission_factor(
     Away from sign changes the factor is eq. 11's exactly.
     """
     if EfficiencyMode(mode) is EfficiencyMode.DIVISOR:
-        return np.full_like(series_power, 1.0 / chain_efficiency, dtype=float)
+        return np.ones_like(series_power, dtype=float) / chain_efficiency
     p = np.asarray(series_power, dtype=float)
-    before, after = 0.5 * (np.roll(p, 1) + p), 0.5 * (p + np.roll(p, -1))  # the cell's ends
+    before, after = 0.5 * (np.roll(p, 1, axis=-1) + p), 0.5 * (p + np.roll(p, -1, axis=-1))  # the cell's ends
     driving = 0.5 * (positive_fraction(before, p) + positive_fraction(p, after))
     return driving / chain_efficiency + (1.0 - driving) * chain_efficiency
 
@@ -215,35 +222,96 @@ class DrivetrainResult(PerJointResult):
     options: DrivetrainOptions
 
 
-def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOptions) -> DrivetrainJoint:
-    """Compute the drivetrain quantities of ``joint`` from the trace."""
-    jt = context.trace.joint(joint)
-    motor = context.motor(joint)
-    n_red = float(jt.reduction)
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Chain:
+    """How a reduction N_red splits between gearhead and ball screw, and what the chain loses.
+
+    Attributes:
+        gearhead_ratio: N_red / screw reduction [-].
+        lookup_ratio: ratio the gearhead efficiency is looked up at [-].
+        gearhead_efficiency: eta_g [-].
+        chain_efficiency: eta_g·eta_s [-].
+        gearhead_inertia: J_g of the reference gearhead when the option is on and there is a gearhead stage,
+            else 0 [kg·m²].
+    """
+
+    gearhead_ratio: float
+    lookup_ratio: float
+    gearhead_efficiency: float
+    chain_efficiency: float
+    gearhead_inertia: float
+
+
+def chain(reduction: float, options: DrivetrainOptions) -> Chain:
+    """The :class:`Chain` of a joint with reduction N_red = ``reduction`` [-]."""
+    n_red = float(reduction)
     gear_ratio = n_red / options.screw_reduction
     lookup = n_red if options.gearhead_ratio_basis is GearheadBasis.TOTAL else gear_ratio
     eta_g = gearhead_efficiency(lookup, model=options.gearhead_model, constant=options.gearhead_efficiency)
-    eta = eta_g * options.screw_efficiency
-    omega = np.asarray(jt.motor_speed, dtype=float)
-    load = np.asarray(jt.series_torque, dtype=float) / n_red
-    p_ss = load * omega
-    eta_m = transmission_factor(p_ss, eta, options.efficiency_mode)
-    b = motor.viscous_friction_Nm_s_per_rad if options.viscous_friction else 0.0
-    friction = b * omega
     ref = gearhead_data()["reference_gearhead"]
     j_g = float(ref["inertia_kg_m2"]) if options.gearhead_inertia and gear_ratio > 1.0 else 0.0
-    tau = (
-        np.asarray(jt.motor_torque, dtype=float)
-        - load
-        + load * eta_m
-        + friction
-        + j_g * jt.motor_acceleration
-    )
+    return Chain(gearhead_ratio=gear_ratio, lookup_ratio=lookup, gearhead_efficiency=eta_g,
+                 chain_efficiency=eta_g * options.screw_efficiency, gearhead_inertia=j_g)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LossyTorque:
+    """Eq. 10–11 on the motor shaft, arrays over the stride (last axis) [SI].
+
+    Attributes:
+        series_power: p_ss = tau_ss·omega_mot/N [W].
+        efficiency_factor: eta_m per sample [-].
+        friction_torque: b·omega_mot [N·m].
+        motor_torque: tau_mot,loss [N·m].
+    """
+
+    series_power: np.ndarray
+    efficiency_factor: np.ndarray
+    friction_torque: np.ndarray
+    motor_torque: np.ndarray
+
+
+def lossy_motor_torque(
+    *, motor_torque: np.ndarray, series_torque: np.ndarray, motor_speed: np.ndarray,
+    motor_acceleration: np.ndarray, reduction: float | np.ndarray, chain_efficiency: float | np.ndarray,
+    gearhead_inertia: float | np.ndarray, viscous_friction: float, mode: EfficiencyMode | str,
+) -> LossyTorque:
+    """The lossy motor torque of the module docstring from the trace's arrays (one stride ``(n,)``, or a
+    bank's strides ``(legs, n)`` with the per-leg constants ``reduction``, ``chain_efficiency`` and
+    ``gearhead_inertia`` as ``(legs, 1)``); ``viscous_friction`` b [N·m·s/rad]."""
+    omega = np.asarray(motor_speed, dtype=float)
+    load = np.asarray(series_torque, dtype=float) / reduction
+    p_ss = load * omega
+    eta_m = transmission_factor(p_ss, chain_efficiency, mode)
+    friction = viscous_friction * omega
+    accel = np.asarray(motor_acceleration, dtype=float)
+    tau = np.asarray(motor_torque, dtype=float) - load + load * eta_m + friction + gearhead_inertia * accel
+    return LossyTorque(series_power=p_ss, efficiency_factor=eta_m, friction_torque=friction, motor_torque=tau)
+
+
+def viscous_coefficient(motor: Motor, options: DrivetrainOptions) -> float:
+    """b [N·m·s/rad] the drivetrain applies: the motor's when the option is on, else 0."""
+    return motor.viscous_friction_Nm_s_per_rad if options.viscous_friction else 0.0
+
+
+def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOptions) -> DrivetrainJoint:
+    """Compute the drivetrain quantities of ``joint`` from the trace."""
+    jt = context.trace.joint(joint)
+    ch = chain(jt.reduction, options)
+    b = viscous_coefficient(context.motor(joint), options)
+    omega = np.asarray(jt.motor_speed, dtype=float)
+    lossy = lossy_motor_torque(
+        motor_torque=jt.motor_torque, series_torque=jt.series_torque, motor_speed=omega,
+        motor_acceleration=jt.motor_acceleration, reduction=float(jt.reduction),
+        chain_efficiency=ch.chain_efficiency, gearhead_inertia=ch.gearhead_inertia, viscous_friction=b,
+        mode=options.efficiency_mode)
+    p_ss, eta_m, friction, tau = (lossy.series_power, lossy.efficiency_factor, lossy.friction_torque,
+                                  lossy.motor_torque)
     return DrivetrainJoint(
-        gearhead_ratio=gear_ratio,
-        lookup_ratio=lookup,
-        gearhead_efficiency=eta_g,
-        chain_efficiency=eta,
+        gearhead_ratio=ch.gearhead_ratio,
+        lookup_ratio=ch.lookup_ratio,
+        gearhead_efficiency=ch.gearhead_efficiency,
+        chain_efficiency=ch.chain_efficiency,
         series_power=p_ss,
         efficiency_factor=eta_m,
         motor_torque=tau,
@@ -251,10 +319,10 @@ def drivetrain_joint(context: PipelineContext, joint: str, options: DrivetrainOp
         transmission_loss_power=p_ss * (eta_m - 1.0) + friction * omega,
         mechanical_power=tau * omega,
         peak_input_speed=peak_abs(omega),
-        input_speed_limit=float(ref["max_input_speed_rad_s"]),
+        input_speed_limit=float(gearhead_data()["reference_gearhead"]["max_input_speed_rad_s"]),
         viscous_friction_applied=b > 0.0,
-        gearhead_inertia_applied=j_g > 0.0,
-        gearhead_loss_applied=lookup > 1.0 and eta_g < 1.0,
+        gearhead_inertia_applied=ch.gearhead_inertia > 0.0,
+        gearhead_loss_applied=ch.lookup_ratio > 1.0 and ch.gearhead_efficiency < 1.0,
     )
 
 

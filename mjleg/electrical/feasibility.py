@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -41,7 +41,7 @@ import numpy as np
 from mjleg.errors import LimitsError
 from mjleg.motors import Motor
 from mjleg.params import BALL_SCREW_REDUCTION, check_range
-from mjleg.sim.signals import peak_abs, rms
+from mjleg.sim.signals import peak_abs
 from mjleg.sim.trace import StrideTrace
 
 __all__ = [
@@ -437,8 +437,14 @@ MIN_GAIT_TORQUE_NM = 1e-6
 def torque_delivery_error(trace: StrideTrace, joint: str) -> float:
     """RMS of delivered minus gait torque over the peak |gait torque| [-] (0 for an unloaded joint)."""
     jt = trace.joint(joint)
-    peak = peak_abs(jt.gait_torque)
-    return jt.torque_error_rms / peak if peak > MIN_GAIT_TORQUE_NM else 0.0
+    return float(_delivery_error(np.asarray(jt.torque_error_rms), np.asarray(peak_abs(jt.gait_torque))))
+
+
+def _delivery_error(error_rms: np.ndarray, peak_gait: np.ndarray) -> np.ndarray:
+    """Torque delivery error from the RMS torque error and the peak |gait torque| [N·m] (0 where the joint is
+    unloaded: a peak below :data:`MIN_GAIT_TORQUE_NM`)."""
+    loaded = peak_gait > MIN_GAIT_TORQUE_NM
+    return np.where(loaded, error_rms / np.where(loaded, peak_gait, 1.0), 0.0)
 
 
 def trace_metrics(trace: StrideTrace, joint: str) -> dict[str, float]:
@@ -446,15 +452,28 @@ def trace_metrics(trace: StrideTrace, joint: str) -> dict[str, float]:
     output torque (peak and RMS), and whether the stride can be reported: ``lock_not_periodic`` (1.0 when the
     lock ends the stride in another state than it started it in) and ``torque_delivery_error`` (RMS of
     delivered minus gait torque over the peak gait torque)."""
-    jt = trace.joint(joint)
-    tau = gearhead_output_torque(jt.series_torque)
+    return {k: float(v[0]) for k, v in bank_trace_metrics([trace], joint).items()}
+
+
+def bank_trace_metrics(traces: Sequence[StrideTrace], joint: str) -> dict[str, np.ndarray]:
+    """:func:`trace_metrics` of every trace of a bank (same stride grid), as arrays ``(len(traces),)``."""
+    jts = [t.joint(joint) for t in traces]
+
+    def stack(name: str) -> np.ndarray:
+        return np.stack([getattr(j, name) for j in jts])
+
+    tau = gearhead_output_torque(stack("series_torque"))
+    gait = stack("gait_torque")
+    peak_gait = np.max(np.abs(gait), axis=-1)
+    error_rms = np.sqrt(np.mean((stack("delivered_torque") - gait) ** 2, axis=-1))
+    delivery = _delivery_error(error_rms, peak_gait)
     return {
-        "reduction": float(jt.reduction),
-        "peak_motor_speed": peak_abs(jt.motor_speed),
-        "rms_gearhead_torque": rms(tau),
-        "peak_gearhead_torque": peak_abs(tau),
-        "lock_not_periodic": 0.0 if jt.lock_periodic else 1.0,
-        "torque_delivery_error": torque_delivery_error(trace, joint),
+        "reduction": np.array([float(j.reduction) for j in jts]),
+        "peak_motor_speed": np.max(np.abs(stack("motor_speed")), axis=-1),
+        "rms_gearhead_torque": np.sqrt(np.mean(np.square(tau), axis=-1)),
+        "peak_gearhead_torque": np.max(np.abs(tau), axis=-1),
+        "lock_not_periodic": np.array([0.0 if j.lock_periodic else 1.0 for j in jts]),
+        "torque_delivery_error": delivery,
     }
 
 

@@ -31,6 +31,8 @@ __all__ = [
     "MotorStage",
     "resistance_at",
     "motor_electrical",
+    "MotorArrays",
+    "motor_arrays",
 ]
 
 #: Temperature coefficient of the resistance of annealed copper near 20 °C [1/K] (IEC 60028: 0.00393).
@@ -105,18 +107,31 @@ class MotorResult(PerJointResult):
     options: MotorModelOptions
 
 
-def motor_electrical(
-    motor: Motor, torque: np.ndarray, speed: np.ndarray, dt: float, options: MotorModelOptions
-) -> MotorJoint:
-    """Motor current, voltage and powers for a periodic torque [N·m] and speed [rad/s] profile.
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MotorArrays:
+    """Eqs. 12–16 on arrays over the stride (last axis: one stride ``(n,)`` or a bank's ``(legs, n)``).
 
-    Args:
-        motor: datasheet constants.
-        torque: motor shaft torque tau_mot (lossy) [N·m].
-        speed: motor shaft speed [rad/s].
-        dt: sample spacing of the periodic grid [s].
-        options: model options.
+    Attributes:
+        current [A], voltage [V], back_emf [V], terminal_power [W], electrical_power [W]: as in
+            :class:`MotorJoint`.
+        resistance [Ω], inductance [H], eta_me [-]: the constants used.
     """
+
+    current: np.ndarray
+    voltage: np.ndarray
+    back_emf: np.ndarray
+    terminal_power: np.ndarray
+    electrical_power: np.ndarray
+    resistance: float
+    inductance: float
+    eta_me: float
+
+
+def motor_arrays(
+    motor: Motor, torque: np.ndarray, speed: np.ndarray, dt: float, options: MotorModelOptions
+) -> MotorArrays:
+    """Motor current, voltage and powers for periodic torque [N·m] and speed [rad/s] profiles sampled every
+    ``dt`` [s] along their last axis (see :func:`motor_electrical`)."""
     k = motor.torque_constant_Nm_per_A
     r = (
         motor.resistance_ohm
@@ -136,17 +151,35 @@ def motor_electrical(
     ui = u * i
     eta_me = motor.max_efficiency if options.efficiency_factor else 1.0
     p_e = np.where(ui > 0.0, ui / eta_me, ui * eta_me)
+    return MotorArrays(current=i, voltage=u, back_emf=emf, terminal_power=ui, electrical_power=p_e,
+                       resistance=r, inductance=ell, eta_me=eta_me)
+
+
+def motor_electrical(
+    motor: Motor, torque: np.ndarray, speed: np.ndarray, dt: float, options: MotorModelOptions
+) -> MotorJoint:
+    """Motor current, voltage and powers for a periodic torque [N·m] and speed [rad/s] profile.
+
+    Args:
+        motor: datasheet constants.
+        torque: motor shaft torque tau_mot (lossy) [N·m].
+        speed: motor shaft speed [rad/s].
+        dt: sample spacing of the periodic grid [s].
+        options: model options.
+    """
+    a = motor_arrays(motor, torque, speed, dt, options)
+    i, u = a.current, a.voltage
     return MotorJoint(
         current=i,
         voltage=u,
-        back_emf=emf,
-        terminal_power=ui,
-        electrical_power=p_e,
-        copper_loss=r * i * i,
-        efficiency_factor_loss=p_e - ui,
-        resistance=r,
-        inductance=ell,
-        eta_me=eta_me,
+        back_emf=a.back_emf,
+        terminal_power=a.terminal_power,
+        electrical_power=a.electrical_power,
+        copper_loss=a.resistance * i * i,
+        efficiency_factor_loss=a.electrical_power - a.terminal_power,
+        resistance=a.resistance,
+        inductance=a.inductance,
+        eta_me=a.eta_me,
         rms_current=rms(i),
         peak_current=peak_abs(i),
         peak_voltage=peak_abs(u),

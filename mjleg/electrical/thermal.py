@@ -41,6 +41,8 @@ __all__ = [
     "batched_expm",
     "MotorOverheatWarning",
     "periodic_steady_state",
+    "periodic_winding_peaks",
+    "rowwise_expm",
     "prefix_products",
 ]
 
@@ -192,6 +194,15 @@ def prefix_products(maps: np.ndarray) -> np.ndarray:
     return out
 
 
+def _squarings(norm: float) -> int | None:
+    """Squarings :func:`batched_expm` uses for a stack whose largest 1-norm is ``norm`` (``None``: the stack
+    goes to scipy)."""
+    if not math.isfinite(norm):
+        return None
+    squarings = max(0, math.ceil(math.log2(norm / TAYLOR_MAX_NORM))) if norm > TAYLOR_MAX_NORM else 0
+    return None if squarings > MAX_SQUARINGS else squarings
+
+
 def batched_expm(mats: np.ndarray) -> np.ndarray:
     """``expm`` of each matrix of a stack ``(n, k, k)``, to double precision (scaling and squaring).
 
@@ -201,9 +212,8 @@ def batched_expm(mats: np.ndarray) -> np.ndarray:
     than :func:`scipy.linalg.expm` on a stack, which runs one Padé evaluation per matrix; non-finite or absurd
     stacks still go to scipy.
     """
-    norm = float(np.max(np.sum(np.abs(mats), axis=-2))) if mats.size else 0.0
-    squarings = max(0, math.ceil(math.log2(norm / TAYLOR_MAX_NORM))) if norm > TAYLOR_MAX_NORM else 0
-    if not math.isfinite(norm) or squarings > MAX_SQUARINGS:
+    squarings = _squarings(float(np.max(np.sum(np.abs(mats), axis=-2))) if mats.size else 0.0)
+    if squarings is None:
         return expm(mats)
     scaled = mats / 2.0**squarings
     eye = np.broadcast_to(np.eye(mats.shape[-1]), mats.shape)
@@ -212,6 +222,19 @@ def batched_expm(mats: np.ndarray) -> np.ndarray:
         out = eye + (scaled @ out) / j
     for _ in range(squarings):
         out = out @ out
+    return out
+
+
+def rowwise_expm(mats: np.ndarray) -> np.ndarray:
+    """:func:`batched_expm` of each row of a stack ``(rows, n, k, k)``, every row scaled for its own largest
+    norm, so a row's result is the one it gets alone (it does not depend on the rows beside it)."""
+    rows = mats.shape[0]
+    norms = np.max(np.sum(np.abs(mats), axis=-2).reshape(rows, -1), axis=1) if mats.size else np.zeros(rows)
+    keys = [_squarings(float(v)) for v in norms]
+    out = np.empty_like(mats, dtype=float)
+    for key in set(keys):
+        pick = np.array([k == key for k in keys])
+        out[pick] = batched_expm(mats[pick].reshape(-1, *mats.shape[-2:])).reshape(out[pick].shape)
     return out
 
 
@@ -250,27 +273,61 @@ def periodic_steady_state(
     p = network.cumulative_maps(current_sq, dt)
     n = len(p)
     mono, offset = (p[-1, :m, :m], p[-1, :m, m]) if n else (np.eye(m), np.zeros(m))
-    # A monodromy that overflowed (an absurd current) has no periodic orbit either: report it as a runaway.
-    rho = float(np.max(np.abs(np.linalg.eigvals(mono)))) if np.all(np.isfinite(mono)) else math.inf
-    if rho >= 1.0 - 1e-12 or not np.all(np.isfinite(offset)):
+    rho, x0s = _orbit_starts(mono[None], offset[None])
+    if not math.isfinite(x0s[0, 0]):
         return PeriodicOrbit(
             states=np.full((n, m), np.inf),
-            spectral_radius=rho,
+            spectral_radius=float(rho[0]),
             residual=math.inf,
             strides_to_settle=-1,
         )
-    x0 = np.linalg.solve(np.eye(m) - mono, offset)
+    x0 = x0s[0]
     x = np.empty((n + 1, m))
     x[0] = x0
     x[1:] = p[:, :m, :m] @ x0 + p[:, :m, m]
     return PeriodicOrbit(
         states=x[:-1],
-        spectral_radius=rho,
+        spectral_radius=float(rho[0]),
         residual=float(np.max(np.abs(x[-1] - x0))),
         strides_to_settle=(
             -1 if tolerance is None else _strides_to_settle(mono, np.asarray(start) - x0, tolerance)
         ),
     )
+
+
+def _orbit_starts(mono: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Spectral radius of each stride monodromy ``(rows, m, m)`` and the periodic orbit's start
+    ``x0 = (I − Phi)⁻¹·offset`` ``(rows, m)``, inf where there is none: a radius ≥ 1 − 1e-12 (runaway) or a
+    non-finite monodromy or offset (an absurd current overflowed; reported as a runaway too)."""
+    rows, m = offset.shape
+    finite = np.all(np.isfinite(mono), axis=(1, 2))
+    rho = np.full(rows, math.inf)
+    if finite.any():
+        rho[finite] = np.max(np.abs(np.linalg.eigvals(mono[finite])), axis=1)
+    ok = (rho < 1.0 - 1e-12) & np.all(np.isfinite(offset), axis=1)
+    x0 = np.full((rows, m), math.inf)
+    if ok.any():
+        x0[ok] = np.linalg.solve(np.eye(m) - mono[ok], offset[ok][..., None])[..., 0]
+    return rho, x0
+
+
+def periodic_winding_peaks(network: ThermalNetwork, current_sq: np.ndarray, dt: float) -> np.ndarray:
+    """Peak winding temperature on the periodic orbit of each row of ``current_sq`` ``(rows, n)`` [A²], i.e.
+    ``max(periodic_steady_state(...).states[:, 0])`` row by row, for a whole bank at once [°C] (inf: no
+    periodic orbit, see :func:`periodic_steady_state`)."""
+    q = np.atleast_2d(np.asarray(current_sq, dtype=float))
+    rows, n = q.shape
+    m = network.size
+    gens = network.step_generators(q.reshape(-1), dt).reshape(rows, n, m + 1, m + 1)
+    p = prefix_products(np.swapaxes(rowwise_expm(gens), 0, 1))  # (n, rows, m + 1, m + 1)
+    _, x0 = _orbit_starts(p[-1, :, :m, :m], p[-1, :, :m, m])
+    peaks = np.full(rows, math.inf)
+    ok = np.isfinite(x0[:, 0])
+    if ok.any():
+        start = x0[ok]
+        winding = np.einsum("krj,rj->kr", p[:-1, ok, 0, :m], start) + p[:-1, ok, 0, m]  # x[1 .. n-1]
+        peaks[ok] = np.maximum(start[:, 0], np.max(winding, axis=0, initial=-math.inf))
+    return peaks
 
 
 def _strides_to_settle(mono: np.ndarray, error0: np.ndarray, tolerance: float) -> int:

@@ -20,6 +20,7 @@ from mjleg.params import (
     check_count,
     default_design,
 )
+from mjleg.search.metrics import JointMetrics
 from mjleg.search.objective import (
     Problem,
     evaluate_cost,
@@ -86,6 +87,8 @@ class _Bank:
         traces = simulate(self.model, self.gait, settings=self.settings, contacts=self.contacts)
         traces = traces[: len(designs)]
         joint = self.space.joint.value
+        if isinstance(self.metric, JointMetrics):  # the problem's metrics: the whole bank at once
+            return self.metric.bank(traces, designs, joint), traces
         return [dict(self.metric(t, d, joint)) for t, d in zip(traces, designs, strict=True)], traces
 
     def run(self, x: np.ndarray) -> tuple[list[dict[str, float]], list[StrideTrace]]:

@@ -30,14 +30,21 @@ from mjleg.electrical.feasibility import (
     LimitSet,
     Verdict,
     limit_set,
-    trace_metrics,
 )
 from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
-from mjleg.params import LegDesign, check_count
+from mjleg.params import check_count
+from mjleg.search.metrics import (  # noqa: F401  (the objective's metrics, re-exported)
+    METRICS,
+    PEAK_POWER_WINDOW_S,
+    THERMAL_BLOCK_S,
+    THERMAL_SHORTCUT_FACTOR,
+    JointMetrics,
+    joint_metrics,
+    peak_filtered,
+)
 from mjleg.search.space import DesignSpace, default_space
-from mjleg.sim.trace import StrideTrace
 
 #: MuJoCo timestep of the optimisation rollouts [s] (see docs/optimise.md for the 1 ms vs 2 ms check).
 DEFAULT_TIMESTEP = 1e-3
@@ -45,8 +52,6 @@ DEFAULT_TIMESTEP = 1e-3
 PENALTY_OFFSET = 1e6
 #: Every constraint any limit set knows, in report order (:data:`mjleg.electrical.feasibility.LIMIT_SETS`).
 CONSTRAINTS: tuple[str, ...] = ALL_CONSTRAINTS
-#: Thermal model resolution inside the objective: i² is averaged over blocks of about this length [s].
-THERMAL_BLOCK_S = 0.05
 
 
 # ------------------------------------------------------------------------------------------------- problem
@@ -91,11 +96,10 @@ class Problem:
     def motor(self) -> Motor:
         return get_motor(self.space.motor, self.space.catalogue)
 
-    def metric(self) -> Any:
-        """The per-particle metric function with this problem's electrical options and motors (picklable)."""
-        import functools
-
-        return functools.partial(joint_metrics, options=self.electrical, motors=self.space.catalogue)
+    def metric(self) -> JointMetrics:
+        """The per-particle metric function with this problem's electrical options and motors (picklable;
+        its :meth:`~mjleg.search.metrics.JointMetrics.bank` computes a whole bank at once)."""
+        return JointMetrics(options=self.electrical, motors=self.space.catalogue)
 
     @property
     def limit_set(self) -> LimitSet:
@@ -187,129 +191,7 @@ def make_problem(
     )
 
 
-# ------------------------------------------------------------------------------------------------- metrics
-#: Per-particle metrics produced by :func:`joint_metrics` (all floats, SI units).
-METRICS: tuple[str, ...] = (
-    "electrical_energy",
-    "regenerated_energy",
-    "mechanical_energy",
-    "joint_work",
-    "peak_electrical_power",
-    "peak_electrical_power_raw",
-    "peak_voltage",
-    "rms_lossy_motor_torque",
-    "peak_lossy_motor_torque",
-    "peak_motor_speed",
-    "peak_winding_temperature",
-    "rms_gearhead_torque",
-    "peak_gearhead_torque",
-    "lock_not_periodic",
-    "torque_delivery_error",
-    "reduction",
-)
-
-
-def _block_length(n: int, dt: float) -> int:
-    target = max(1, int(round(THERMAL_BLOCK_S / dt)))
-    for b in range(target, 0, -1):
-        if n % b == 0:
-            return b
-    return 1
-
-
-#: Skip the periodic thermal solution when the mean-current steady state already exceeds this multiple of the
-#: motor's maximum winding temperature (the design is far infeasible; its value is then that estimate).
-THERMAL_SHORTCUT_FACTOR = 1.5
-
-
-#: Window of the periodic running mean applied to the electrical power before taking its peak [s].
-PEAK_POWER_WINDOW_S = 0.01
-
-
-def peak_filtered(values: np.ndarray, dt: float, window_s: float = PEAK_POWER_WINDOW_S) -> float:
-    """Peak |value| after a centred periodic running mean over ``window_s`` (at least one sample ``dt``)."""
-    from mjleg.sim.signals import peak_abs, periodic_running_mean
-
-    return peak_abs(periodic_running_mean(values, max(1, int(round(window_s / dt)))))
-
-
-def _mean_winding_temperature(net: Any, mean_current_sq: float) -> float:
-    """Winding temperature of the network's steady state under the stride-mean i² [°C] (inf: runaway)."""
-    a = net.a0 + mean_current_sq * net.a1
-    if np.max(np.linalg.eigvals(a).real) >= 0.0:
-        return math.inf
-    return float(np.linalg.solve(a, -(net.b0 + mean_current_sq * net.b1))[0])
-
-
-def joint_metrics(
-    trace: StrideTrace,
-    design: LegDesign,
-    joint: str,
-    *,
-    options: ElectricalOptions | None = None,
-    motors: Mapping[str, Motor] | None = None,
-) -> dict[str, float]:
-    """Electrical figures of ``joint`` on one stride, from the electrical plugins' functions.
-
-    ``options`` (default: the paper's) give the drivetrain, motor and thermal models; ``motors`` extends the
-    built-in catalogue.
-
-    Drivetrain losses (eq. 11), motor current, voltage and power (eqs. 12–17) and the periodic winding
-    temperature (two-node thermal network). The thermal network is driven by i² averaged over blocks of
-    about :data:`THERMAL_BLOCK_S` (the winding time constants are 2–22 s; the peak temperature moves by
-    < 0.1 K against the full resolution, see docs/optimise.md), which makes it ~25× faster. A design whose
-    mean-current steady state is already above :data:`THERMAL_SHORTCUT_FACTOR` × the maximum gets that
-    estimate instead.
-
-    The peak electrical power is taken on the power after a periodic running mean over
-    :data:`PEAK_POWER_WINDOW_S` (10 ms): the raw peak is a spike at the lock transitions whose height grows as
-    the timestep shrinks (18 % median change from 1 ms to 0.5 ms on random designs), the filtered one
-    converges (see docs/optimise.md); the raw value is kept as ``peak_electrical_power_raw``.
-
-    Returns:
-        ``{metric: value}`` for every name in :data:`METRICS`; non-finite values mark a failed rollout.
-    """
-    from mjleg.electrical.drivetrain import drivetrain_joint
-    from mjleg.electrical.motor import motor_electrical
-    from mjleg.electrical.pipeline import PipelineContext, resolve_motors
-    from mjleg.electrical.thermal import ThermalNetwork, periodic_steady_state
-    from mjleg.sim.signals import peak_abs, rms, stride_integral
-
-    jt = trace.joint(joint)
-    n = trace.time.size
-    dt = trace.period / n
-    if not (np.all(np.isfinite(jt.motor_torque)) and np.all(np.isfinite(jt.motor_speed))):
-        return {k: math.inf for k in METRICS} | {"reduction": float(jt.reduction)}
-    from_trace = trace_metrics(trace, joint)  # the feasibility module's own rollout figures
-    opts = options or ElectricalOptions()
-    motors = resolve_motors(design, motors)
-    ctx = PipelineContext(trace=trace, design=design, motors=motors)
-    drive = drivetrain_joint(ctx, joint, opts.drivetrain)
-    mot = motor_electrical(motors[joint], drive.motor_torque, jt.motor_speed, dt, opts.motor_model)
-    topts = opts.thermal
-    net = ThermalNetwork.from_motor(motors[joint], topts)
-    b = _block_length(n, dt)
-    q = np.square(mot.current).reshape(-1, b).mean(axis=1)
-    t_peak = _mean_winding_temperature(net, float(np.mean(q)))
-    if t_peak <= THERMAL_SHORTCUT_FACTOR * motors[joint].max_winding_temperature_C:
-        start = np.full(net.size, topts.ambient_C)
-        orbit = periodic_steady_state(net, q, dt * b, start=start, tolerance=None)
-        t_peak = math.inf if orbit.spectral_radius >= 1.0 - 1e-12 else float(np.max(orbit.states[:, 0]))
-    return {
-        "electrical_energy": stride_integral(mot.electrical_power, dt),
-        "regenerated_energy": -stride_integral(np.minimum(mot.electrical_power, 0.0), dt),
-        "mechanical_energy": stride_integral(drive.mechanical_power, dt),
-        "joint_work": stride_integral(jt.gait_torque * jt.velocity, dt),
-        "peak_electrical_power": peak_filtered(mot.electrical_power, dt),
-        "peak_electrical_power_raw": peak_abs(mot.electrical_power),
-        "peak_voltage": mot.peak_voltage,
-        "rms_lossy_motor_torque": rms(drive.motor_torque),
-        "peak_lossy_motor_torque": peak_abs(drive.motor_torque),
-        "peak_winding_temperature": t_peak,
-        **from_trace,
-    }
-
-
+# ------------------------------------------------------------------------------------------------- cost
 def constraint_violations(problem: Problem, metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Relative excess of each constraint of the problem's limit set, ``{name: (n,)}`` clipped to [0, 1e3]
     (the feasibility module decides)."""

@@ -247,9 +247,11 @@ def guard_checkpoint(path: Path | None, *, resume: bool, fresh: bool, reuse_stal
 
 
 def _save_checkpoint(
-    path: Path, swarm: Any, iteration: int, rng: Any, history: Sequence[IterationRecord], fingerprint: str,
+    path: Path, swarm: Any, iteration: int, rng: Any, history: Sequence[Mapping[str, Any]], fingerprint: str,
     total: int,
 ) -> None:
+    """Write the checkpoint; ``history``: the iteration records as JSON rows (kept by the caller as they come,
+    so a save does not convert the whole history again)."""
     name, keys, pos, has_gauss, cached = rng
     header = {
         **checkpoint_stamp(total),
@@ -259,7 +261,7 @@ def _save_checkpoint(
         "rng_pos": int(pos),
         "rng_has_gauss": int(has_gauss),
         "rng_cached": float(cached),
-        "history": [dataclasses.asdict(h) for h in history],
+        "history": list(history),
     }
     buf = io.BytesIO()
     np.savez(
@@ -372,6 +374,7 @@ def run_pso(
                      total=settings.iterations, unit="iterations")
 
     history: list[IterationRecord] = []
+    rows: list[dict[str, Any]] = []  # the history as the checkpoint's JSON rows
     start_iteration = 0
     if resume and ckpt is not None and ckpt.exists():
         data = _load_checkpoint(ckpt, fp, n, d)
@@ -384,7 +387,7 @@ def run_pso(
         swarm.pbest_pos, swarm.pbest_cost = data["pbest_pos"], data["pbest_cost"]
         swarm.best_pos, swarm.best_cost = data["best_pos"], float(data["best_cost"][0])
         start_iteration = int(h["iteration"])
-        history = _records(h["history"])
+        history, rows = _records(h["history"]), list(h["history"])
         log.info("resuming from %s at iteration %d", ckpt, start_iteration)
     else:
         rng = [np.random.RandomState(settings.seed).get_state()]
@@ -416,7 +419,8 @@ def run_pso(
         )
         history.append(record)
         if ckpt is not None:
-            _save_checkpoint(ckpt, swarm, iteration + 1, rng[0], history, fp, settings.iterations)
+            rows.append(dataclasses.asdict(record))
+            _save_checkpoint(ckpt, swarm, iteration + 1, rng[0], rows, fp, settings.iterations)
         if on_iteration is not None:
             on_iteration(record)
 

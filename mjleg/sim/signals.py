@@ -46,8 +46,8 @@ def stride_integral(values: np.ndarray, dt: float) -> float:
 
 
 def periodic_derivative(values: np.ndarray, dt: float) -> np.ndarray:
-    """Second-order centred difference of a periodic sampled signal [unit/s]."""
-    return (np.roll(values, -1) - np.roll(values, 1)) / (2.0 * dt)
+    """Second-order centred difference of a periodic sampled signal along its last axis [unit/s]."""
+    return (np.roll(values, -1, axis=-1) - np.roll(values, 1, axis=-1)) / (2.0 * dt)
 
 
 def periodic_running_mean(values: np.ndarray, width: int) -> np.ndarray:
