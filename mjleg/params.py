@@ -319,6 +319,20 @@ def default_design() -> LegDesign:
     return LegDesign(knee=units["knee"], ankle=units["ankle"])
 
 
+def design_tables(data: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """The ``knee`` and ``ankle`` tables of ``data`` (a design file, or a configuration or result holding
+    one).
+
+    Raises:
+        DesignError: ``data`` has neither table (naming ``source``).
+    """
+    tables = {j: data[j] for j in ("knee", "ankle") if j in data}
+    if not tables:
+        raise DesignError(f"{source}: holds no design (no [knee] or [ankle] table); give at least one joint "
+                          "(examples/design.toml lists every field)")
+    return tables
+
+
 def load_design(path: str | Path) -> LegDesign:
     """Load a design from a TOML or JSON file with ``[knee]`` and/or ``[ankle]`` tables (SI units, radians;
     a joint or field the file does not give is the built-in design's). A file with neither table is refused.
@@ -337,9 +351,7 @@ def load_design(path: str | Path) -> LegDesign:
             f"{p}: expected an object with 'knee' and 'ankle' tables, got {type(data).__name__}")
     if "design" in data and isinstance(data["design"], Mapping):  # an optimiser result file
         data = data["design"]
-    if not {"knee", "ankle"} & set(data):
-        raise DesignError(f"{p}: holds no design (no [knee] or [ankle] table); give at least one joint "
-                          "(examples/design.toml lists every field)")
+    design_tables(data, str(p))
     try:
         return LegDesign.from_dict(data, source=str(p))
     except DesignError as exc:

@@ -255,14 +255,12 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
               "override": getattr(args, "override_motors", None)}
     cfg = cfg.with_values("motors", **{k: v for k, v in motors.items() if v is not None})
     if hasattr(args, "overrides"):  # a command that runs one design
-        if args.design is not None:
-            held = positional_design(args)
-            cfg = dataclasses.replace(cfg, design=held.design, design_from_builtin=held.from_builtin,
-                                      design_refusal=None)
-        elif cfg.design_refusal is not None:
+        if args.design is None and cfg.design_refusal is not None:
             raise MjlegError(f"--config {cfg.design_refusal}")
-        cfg = cfg.with_design(apply_set_overrides(cfg.design, args.overrides))
-        _note_builtin(cfg.design_from_builtin, args.design or args.config_file)
+        design, from_builtin = _held_design(args, base=cfg.design, base_from_builtin=cfg.design_from_builtin)
+        cfg = dataclasses.replace(cfg, design_from_builtin=from_builtin, design_refusal=None)
+        cfg = cfg.with_design(design)
+        _note_builtin(from_builtin, args.design or args.config_file)
     else:  # optimize, pareto, study, sweep: the design is only the base of the search
         cfg = dataclasses.replace(cfg, design_from_builtin=(), design_refusal=None)
     return cfg.resolved(command)
@@ -307,13 +305,21 @@ def load_design_from_args(args: argparse.Namespace, *, base: Any = None):  # noq
     """The positional design file (default ``base``, else the built-in design) with the --set overrides."""
     from mjleg.params import default_design
 
+    design, from_builtin = _held_design(args, base=default_design() if base is None else base)
+    _note_builtin(from_builtin, args.design)
+    return design
+
+
+def _held_design(args: argparse.Namespace, *, base: Any, base_from_builtin: Sequence[str] = ()  # noqa: ANN401
+                 ) -> tuple[Any, tuple[str, ...]]:
+    """``(design, the joints or fields it took from the built-in design)``: the positional design file, else
+    ``base``, with the --set overrides applied."""
     if args.design is not None:
         held = positional_design(args)
-        _note_builtin(held.from_builtin, args.design)
-        design = held.design
+        design, from_builtin = held.design, tuple(held.from_builtin)
     else:
-        design = default_design() if base is None else base
-    return apply_set_overrides(design, args.overrides)
+        design, from_builtin = base, tuple(base_from_builtin)
+    return apply_set_overrides(design, args.overrides), from_builtin
 
 
 def apply_set_overrides(design: Any, overrides: Sequence[str]):  # noqa: ANN201, ANN401 - LegDesign

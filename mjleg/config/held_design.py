@@ -18,8 +18,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from mjleg.errors import ConfigError, MjlegError
-from mjleg.params import JointDesign, LegDesign, default_design, motor_key, read_text_file
+from mjleg.errors import ConfigError, DesignError, MjlegError
+from mjleg.params import JointDesign, LegDesign, default_design, design_tables, motor_key, read_text_file
 
 __all__ = ["HeldDesign", "read_design", "split_selector", "design_from_builtin", "is_result",
            "SeveralDesignsError"]
@@ -134,10 +134,10 @@ def _leg(data: Mapping[str, Any], source: str) -> LegDesign:
 
 def _design_tables(data: Mapping[str, Any], source: str) -> LegDesign:
     """The ``knee``/``ankle`` tables of ``data``; refused when it has neither."""
-    tables = {j: data[j] for j in _JOINTS if j in data}
-    if not tables:
-        raise ConfigError(f"{source}: holds no design (no [knee] or [ankle] table); give at least one joint "
-                          "(examples/design.toml lists every field)")
+    try:
+        tables = design_tables(data, source)
+    except DesignError as exc:
+        raise ConfigError(str(exc)) from None
     return _leg(tables, source)
 
 
@@ -332,7 +332,9 @@ def _pareto_row(data: Mapping[str, Any], source: str, selector: str | None) -> H
     joint = str(data.get("joint"))
     params = {k: float(v) for k, v in front[n].items() if k in _FIELDS}
     try:
-        unit = _search_unit(joint, str(data.get("config")), str(data.get("motor")), params)
+        from mjleg.search.space import search_unit
+
+        unit = search_unit(joint, str(data.get("config")), str(data.get("motor")), params)
     except (MjlegError, ValueError) as exc:
         raise ConfigError(f"{source}#row={n}: {exc}") from None
     relax = dict(data.get("relax") or {})
@@ -342,20 +344,6 @@ def _pareto_row(data: Mapping[str, Any], source: str, selector: str | None) -> H
     return HeldDesign(design=default_design().replace_joint(unit), kind="pareto design",
                       source=f"{source}#row={n}", from_builtin=(other,), verdicts=verdict, relax=relax,
                       metrics=metrics, configuration=config or None)
-
-
-def _search_unit(joint: str, config: str, motor: str, params: Mapping[str, float]) -> JointDesign:
-    """The unit the optimiser's design space (:func:`mjleg.search.space.default_space`) builds from
-    ``params``: the searched parameters, the others as the space fixes them on the built-in design."""
-    src = default_design().joint(joint)
-    return JointDesign(
-        joint=joint, config=config, motor=motor,
-        series_stiffness=params["series_stiffness"], reduction=params["reduction"],
-        parallel_stiffness=params.get("parallel_stiffness", 0.0),
-        engagement_angle=params.get("engagement_angle", src.engagement_angle),
-        limit_stiffness=params.get("limit_stiffness", 0.0 if joint == "ankle" else src.limit_stiffness),
-        limit_angle=src.limit_angle,
-    )
 
 
 # -------------------------------------------------------------------------------------------------- reading

@@ -20,11 +20,11 @@ from mjleg.params import (
     check_count,
     default_design,
 )
-from mjleg.search.metrics import JointMetrics
 from mjleg.search.objective import (
     Problem,
     evaluate_cost,
 )
+from mjleg.search.particle_metrics import JointMetrics
 from mjleg.search.space import DesignSpace
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace

@@ -35,7 +35,7 @@ from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
 from mjleg.params import check_count
-from mjleg.search.metrics import (  # noqa: F401  (the objective's metrics, re-exported)
+from mjleg.search.particle_metrics import (  # noqa: F401  (the objective's metrics, re-exported)
     METRICS,
     PEAK_POWER_WINDOW_S,
     THERMAL_BLOCK_S,
@@ -98,7 +98,7 @@ class Problem:
 
     def metric(self) -> JointMetrics:
         """The per-particle metric function with this problem's electrical options and motors (picklable;
-        its :meth:`~mjleg.search.metrics.JointMetrics.bank` computes a whole bank at once)."""
+        its :meth:`~mjleg.search.particle_metrics.JointMetrics.bank` computes a whole bank at once)."""
         return JointMetrics(options=self.electrical, motors=self.space.catalogue)
 
     @property

@@ -224,25 +224,33 @@ def default_space(
         raise OptimiseError(f"motor: {exc}") from None
     bounds = DEFAULT_BOUNDS[(j.value, c.value)]
     params = tuple(Parameter(name=n, low=lo, high=hi, unit=_UNITS[n]) for n, (lo, hi) in bounds.items())
-    src = (base or default_design()).joint(j)
-    mid = {p.name: 0.5 * (p.low + p.high) for p in params}
-    fixed = {"limit_stiffness": 0.0} if j is JointName.ANKLE else {}
-    unit = JointDesign(
-        joint=j,
-        config=c,
-        motor=motor,
-        series_stiffness=mid["series_stiffness"],
-        reduction=mid["reduction"],
-        parallel_stiffness=mid.get("parallel_stiffness", 0.0),
-        engagement_angle=mid.get("engagement_angle", src.engagement_angle),
-        limit_stiffness=mid.get("limit_stiffness", fixed.get("limit_stiffness", src.limit_stiffness)),
-        limit_angle=src.limit_angle,
-    )
+    unit = search_unit(j, c, motor, {p.name: 0.5 * (p.low + p.high) for p in params}, base=base)
     builtin = builtin_catalogue()
     user = tuple(m for k, m in sorted((motors or {}).items()) if builtin.get(k) != m)
     space = DesignSpace(joint=j, config=c, motor=motor, parameters=params, base=unit, user_motors=user)
     space.check()
     return space
+
+
+def search_unit(joint: JointName | str, config: Config | str, motor: str, values: Mapping[str, float], *,
+                base: LegDesign | None = None) -> JointDesign:
+    """The unit a design space builds from ``values`` (its searched parameters: ``series_stiffness`` and
+    ``reduction``, and those of the configuration); the others as every space fixes them on ``base`` (default:
+    the built-in design): no parallel spring unless searched, ``base``'s engagement and limit angles, its
+    hyperextension stop at the knee and none at the ankle."""
+    j = JointName(joint)
+    src = (base or default_design()).joint(j)
+    return JointDesign(
+        joint=j,
+        config=Config(config),
+        motor=motor,
+        series_stiffness=values["series_stiffness"],
+        reduction=values["reduction"],
+        parallel_stiffness=values.get("parallel_stiffness", 0.0),
+        engagement_angle=values.get("engagement_angle", src.engagement_angle),
+        limit_stiffness=values.get("limit_stiffness", 0.0 if j is JointName.ANKLE else src.limit_stiffness),
+        limit_angle=src.limit_angle,
+    )
 
 
 def parse_bound(text: str) -> tuple[str, tuple[float, float]]:

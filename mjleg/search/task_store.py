@@ -248,7 +248,12 @@ def _json_array(obj: Any) -> np.ndarray:
 def _read_header(path: Path) -> dict[str, Any]:
     """The checked header of an entry (raises on anything else: unreadable, not an archive, other format)."""
     with np.load(path, allow_pickle=False) as z:
-        header = _json_member(z, "header")
+        return _checked_header(z)
+
+
+def _checked_header(z: Any) -> dict[str, Any]:  # noqa: ANN401 - an open NpzFile
+    """The header member of the open entry ``z``, checked (raises on another format or a missing field)."""
+    header = _json_member(z, "header")
     h = Fields(header, "header")
     if h.get("format", "str") != FORMAT or h.get("layout", "int") != LAYOUT:
         raise EntryError(f"not a {FORMAT} entry of layout {LAYOUT}")
@@ -370,16 +375,16 @@ class TaskStore:
         if key in self._skip or not p.is_file():
             return False, None
         try:
-            header = _read_header(p)
-            if header["key"] != key or header["kind"] != codec.kind:
-                raise EntryError(f"holds {header['kind']!r} result {header['key']!r}, expected "
-                                 f"{codec.kind!r} result {key!r}")
-            who = _producer(header)
-            if who != code_identity() and not self.reuse_stale:
-                log.warning("%s: written by %s, this is %s; the task runs again", p, who.describe(),
-                            code_identity().describe())
-                return False, None
             with np.load(p, allow_pickle=False) as z:
+                header = _checked_header(z)
+                if header["key"] != key or header["kind"] != codec.kind:
+                    raise EntryError(f"holds {header['kind']!r} result {header['key']!r}, expected "
+                                     f"{codec.kind!r} result {key!r}")
+                who = _producer(header)
+                if who != code_identity() and not self.reuse_stale:
+                    log.warning("%s: written by %s, this is %s; the task runs again", p, who.describe(),
+                                code_identity().describe())
+                    return False, None
                 tree = _json_member(z, "result")
                 arrays = {k: z[k] for k in z.files if k not in _MEMBERS}
             value = codec.decode(unpack(tree, arrays), args)
