@@ -149,9 +149,10 @@ def test_load_window_is_the_thresholds_exactly():
     m = initial_machine(is_knee=np.zeros(3, bool), lockable=np.ones(3, bool))
     m = dataclasses.replace(m, mode=np.array([2, 2, 0], np.int8), loaded=np.array([False, True, False]))
     w = wake(m, S)
-    scratch = np.empty(3)
     e, u = S.engage_load, S.unload_load
     cases = [((e, u, 1e9), False), ((np.nextafter(e, 10), u, 0.0), True),
              ((0.0, np.nextafter(u, 0), 0.0), True), ((e, 1e3, np.inf), False)]
     for load, crossed in cases:
-        assert w.load_crossed(np.array(load), scratch) is crossed, load
+        assert w.load_crossed(list(load)) is crossed, load
+        assert w.load_crossed([-v for v in load]) is crossed, load  # a load is the force's magnitude
+        assert w.load_crossed([0.0, *load], at=[1, 2, 3]) is crossed, load

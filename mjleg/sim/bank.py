@@ -212,7 +212,7 @@ class _Targets:
             mask[ix.hinge_dof] = 1.0
             self.cancel = (d.qfrc_bias, d.qfrc_passive, d.qfrc_applied, mask)
         self.load = np.empty(ix.units)  # |parallel-spring force| on each carriage [N·m]
-        self.scratch = np.empty(ix.units)
+        self.carriage_dofs = tuple(int(v) for v in ix.carriage_dof)  # each unit's load in qfrc_spring
 
     def carriage_load(self, qfrc_spring: np.ndarray) -> np.ndarray:
         """``|qfrc_spring|`` of every carriage, into :attr:`load`."""
@@ -305,6 +305,7 @@ class BankStepper:
         rec_spring, rec_constraint, rec_force, rec_mode = rec.spring, rec.constraint, rec.force, rec.mode
         lockable, contacts, ctrl = self.seen_contacts is not None, self.contacts, self.ctrl
         watch, seen, mode = self.watch, self.seen_contacts, self.machine.mode
+        carriage = at.carriage_dofs
         next_cue = self.cues.next_hit(watch, k0)
         for k in range(k0, k1):
             if rows is not None:
@@ -331,7 +332,7 @@ class BankStepper:
                 rec_force[k] = actuator_force
                 rec_mode[k] = mode
             if lockable and (k == next_cue or contacts[k] != seen or (
-                    watch.watch_load and watch.load_crossed(at.carriage_load(qfrc_spring), at.scratch))):
+                    watch.watch_load and watch.load_crossed(qfrc_spring.tolist(), carriage))):
                 self._lock_step(k, stride_time0, record=record)
                 watch, seen, mode = self.watch, self.seen_contacts, self.machine.mode
                 next_cue = self.cues.next_hit(watch, k + 1)

@@ -31,6 +31,7 @@ finds the next sample a cue can matter from a :class:`CueSchedule` of the stride
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from enum import IntEnum
 
 import numpy as np
@@ -272,32 +273,41 @@ def kinematic_cues(
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Wake:
-    """What can change a machine at its next :func:`step` (from :func:`wake`); arrays ``(n,)``.
+    """What can change a machine at its next :func:`step` (from :func:`wake`).
 
     Attributes:
-        cues: per unit, the ``CUE_*`` bits that would change it.
+        cues: per unit, the ``CUE_*`` bits that would change it, ``(n,)``.
         watch_load: some unit is ``LOCKED`` (else the load never matters).
-        load_sign, load_offset: a step is needed when ``load_sign · load + load_offset > 0`` for some unit:
-            +1 and −engage_load (locked, not yet loaded: the load rose above engage_load), −1 and
-            +unload_load (locked and loaded: it fell below unload_load), 0 and −1 (the load does not matter).
+        rising: the locked units not yet loaded: a step is needed when one's load rises above
+            ``engage_load``.
+        falling: the locked, loaded units: a step is needed when one's load falls below ``unload_load``.
+        engage_load, unload_load: the thresholds [N·m] (:class:`LockSettings`).
     """
 
     cues: np.ndarray
     watch_load: bool
-    load_sign: np.ndarray
-    load_offset: np.ndarray
+    rising: tuple[int, ...]
+    falling: tuple[int, ...]
+    engage_load: float
+    unload_load: float
 
     def hits(self, cues: np.ndarray) -> np.ndarray:
         """Whether observations with :func:`kinematic_cues` ``cues`` (``(..., n)``) can change the machine."""
         return (np.asarray(cues) & self.cues).any(axis=-1)
 
-    def load_crossed(self, load: np.ndarray, scratch: np.ndarray) -> bool:
-        """Whether some unit's ``load`` [N·m] ``(n,)`` (magnitudes) left its window; ``scratch``, a float
-        buffer ``(n,)``, saves the allocations in a per-step loop. Four array operations in all: ``a − e > 0``
-        is exactly ``a > e`` in IEEE arithmetic, so this is the window test itself."""
-        np.multiply(load, self.load_sign, out=scratch)
-        np.add(scratch, self.load_offset, out=scratch)
-        return bool(np.greater(scratch, 0.0).any())
+    def load_crossed(self, force: Sequence[float], at: Sequence[int] | None = None) -> bool:
+        """Whether some locked unit's load ``|force|`` [N·m] left its window: above ``engage_load`` for a unit
+        not yet loaded, below ``unload_load`` for a loaded one (strictly: the thresholds themselves are in
+        the window, as in :func:`step`).
+
+        ``force`` holds the units' parallel-spring forces (signed), unit ``u``'s at ``at[u]`` (default
+        ``u``): the rollout passes MuJoCo's whole ``qfrc_spring`` as a list, so a step's test touches only the
+        locked units, in plain floats.
+        """
+        where = range(len(force)) if at is None else at
+        high, low = self.engage_load, self.unload_load
+        return (any(abs(force[where[u]]) > high for u in self.rising)
+                or any(abs(force[where[u]]) < low for u in self.falling))
 
 
 class CueSchedule:
@@ -341,12 +351,9 @@ def wake(machine: LockMachine, settings: LockSettings) -> Wake:
     cues = (knee & ~swing).view(np.uint8) * np.uint8(CUE_SWING)
     cues |= (knee & swing & (mode == _FREE)).view(np.uint8) * np.uint8(CUE_ARM_ZONE)
     cues |= (mode == _ARMED).view(np.uint8) * np.uint8(CUE_ENGAGE)
-    sign = rising.astype(float)
-    sign -= falling
-    offset = falling * settings.unload_load
-    offset -= rising * settings.engage_load
-    offset -= ~locked
-    return Wake(cues=cues, watch_load=bool(locked.any()), load_sign=sign, load_offset=offset)
+    return Wake(cues=cues, watch_load=bool(locked.any()), rising=tuple(np.flatnonzero(rising).tolist()),
+                falling=tuple(np.flatnonzero(falling).tolist()), engage_load=settings.engage_load,
+                unload_load=settings.unload_load)
 
 
 def needs_step(w: Wake, *, contact_changed: bool, cue_hit: bool, load: np.ndarray) -> bool:
@@ -363,4 +370,4 @@ def needs_step(w: Wake, *, contact_changed: bool, cue_hit: bool, load: np.ndarra
     """
     if contact_changed or cue_hit:
         return True
-    return w.watch_load and w.load_crossed(np.asarray(load, float), np.empty(np.shape(load)))
+    return w.watch_load and w.load_crossed(np.asarray(load, float).tolist())
