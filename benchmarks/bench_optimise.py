@@ -8,8 +8,9 @@ Figures (printed, and written as JSON with --json), every ratio from one run:
   ``--repeats``: the whole-leg bank (``build_model(dynamics_only=True)``, the model replay uses, without
   geoms) and the optimiser's bank of the actuation units alone (``units_only=True``); per bank the
   particle-strides/s of :func:`mjleg.sim.rollout.simulate` counting every simulated stride (warm-up + 1
-  measuring + ``max_strides``: 2.1 strides for these ankle banks with the optimiser's ``max_strides = 1``), of the
-  objective (rollout + electrical metrics of every particle) and of a bare ``mj_step`` loop on the same
+  measuring + ``max_strides``: 2.1 strides for these ankle banks with the optimiser's ``max_strides = 1``),
+  of the objective (rollout + the bank's electrical metrics, computed as the optimiser does: all particles
+  at once) and of a bare ``mj_step`` loop on the same
   compiled bank for the same number of steps from ``mj_resetData`` (contacts disabled as in the rollout);
 * the targets: the optimiser's rollout over the whole-leg bank's bare ``mj_step``, the units bank's engine
   step over the whole-leg bank's, and each bank's rollout over its own bare loop;
@@ -98,8 +99,7 @@ def bench_banks(legs: int, repeats: int = 5, timestep: float = 1e-3) -> dict[str
             t1 = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                for tr, d in zip(traces, designs, strict=True):
-                    joint_metrics(tr, d, "ankle")
+                problem.metric().bank(traces, designs, "ankle")  # as the optimiser's banks do
             t2 = time.perf_counter()
             steps = traces[0].steps_simulated
             times[kind]["rollout"].append(t1 - t0)
