@@ -1,4 +1,5 @@
-"""The optimisation problem: per-particle metrics from a stride, constraints, and the penalised cost.
+"""The optimisation problem: design space, weights and constraints, and the penalised cost of the
+per-particle metrics (:mod:`mjleg.search.particle_metrics`, re-exported here).
 
 Objective (minimised, dimensionless)::
 
