@@ -239,6 +239,32 @@ def test_a_looser_compared_set_is_always_reoptimised():
     assert result.tasks_run == 2 * len(CASES)
 
 
+def test_studies_run_as_one_batch_give_each_studys_own_results():
+    """run_studies puts several studies' optimisations into one batch of tasks (the sensitivity's variants):
+    each study's cases, compared-set follow-ups and supply equal those of the study run alone, and two studies
+    with the same inputs are refused (their tasks would share keys)."""
+    import dataclasses
+
+    from mjleg.search.study import run_studies
+
+    base = quick_settings(swarm_size=3, iterations=2, motors=("EC30-4p",), relax_steps=({},), workers=2)
+    other = dataclasses.replace(base, energy_weight=0.5, compare_limits=())
+    together = run_studies([(default_gait(), base), (default_gait(), other)], fallback=False)
+    for settings, batched in zip((base, other), together, strict=True):
+        alone = run_study(default_gait(), settings=settings, fallback=False)
+        assert list(batched.summaries) == list(alone.summaries)
+        for name in alone.summaries:
+            for a, b in zip(alone.summaries[name], batched.summaries[name], strict=True):
+                assert (a.joint, a.config, a.motor, a.reused) == (b.joint, b.config, b.motor, b.reused)
+                assert [r.result.cost for r in a.runs] == [r.result.cost for r in b.runs]
+        assert batched.tasks_run == alone.tasks_run
+        assert [s.summary["energy"]["total_electrical_energy"] for s in batched.supply] == \
+            [s.summary["energy"]["total_electrical_energy"] for s in alone.supply]
+    assert list(together[0].summaries) == ["paper", "strict"] and list(together[1].summaries) == ["paper"]
+    with pytest.raises(OptimiseError, match="same inputs"):
+        run_studies([(default_gait(), base), (default_gait(), base)])
+
+
 def test_figure_peaks_equal_the_tables_peaks(report):
     """Fig. 8/9 draw the 10 ms running mean the tables use: the peaks drawn are the tables' peaks."""
     from mjleg.search.study import FIGURE_MOTOR

@@ -29,7 +29,7 @@ import dataclasses
 import logging
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,7 @@ from mjleg.search.study_tasks import (
     StudyRuns,
     StudyTask,
     compared_case,
+    run_optimisation_batches,
     run_optimisations,
     run_task,
     study_inputs,
@@ -78,6 +79,7 @@ __all__ = [
     "CASES",
     "MOTORS",
     "run_study",
+    "run_studies",
     "quick_settings",
 ]
 
@@ -271,18 +273,50 @@ def run_study(
         resume: reuse the optimisations ``store`` holds for these inputs and run only the others.
         fallback: simulate each supply combination with the drivers off too (:attr:`SupplyCase.fallback`).
     """
+    (result,) = run_studies([(gait, settings)], on_case=on_case, executor=executor, store=store,
+                            resume=resume, fallback=fallback)
+    return result
+
+
+def run_studies(
+    studies: Sequence[tuple[Gait | GaitSet, StudySettings]],
+    *,
+    on_case: Callable[[StudyCase, int, int], None] | None = None,
+    executor: ExecutorSpec | None = None,
+    store: TaskStore | None = None,
+    resume: bool = False,
+    fallback: bool = True,
+) -> list[StudyResult]:
+    """:func:`run_study` of several ``(gait, settings)``: their optimisations run as one batch of tasks (no
+    worker waits for one study's last optimisation while another's wait), then each study's supply
+    combinations. The executor defaults to a local pool of the first settings' ``workers``; each result's
+    ``wall_time_s`` runs from the batch's start to that study's end.
+
+    Raises:
+        OptimiseError: a gait with neither joint, or two studies with the same inputs.
+    """
     from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
-    joints = tuple(gait.joints)
-    cases_run = cases_for(joints)
-    if not cases_run:
-        raise OptimiseError(f"{gait.source}: the gait has neither knee nor ankle (joints: {list(joints)})")
+    plans = []
+    for gait, settings in studies:
+        cases_run = cases_for(tuple(gait.joints))
+        if not cases_run:
+            raise OptimiseError(f"{gait.source}: the gait has neither knee nor ankle (joints: "
+                                f"{list(gait.joints)})")
+        plans.append((cases_run, gait, settings))
     t0 = time.perf_counter()
-    spec = executor if executor is not None else ExecutorSpec(workers=settings.workers)
+    spec = executor if executor is not None else ExecutorSpec(workers=studies[0][1].workers)
     if store is not None:
         store.begin(resume=resume)
-    runs = run_optimisations(cases_run, gait, settings, on_case=on_case, executor=spec, store=store,
-                             resume=resume)
+    batch = run_optimisation_batches(plans, on_case=on_case, executor=spec, store=store, resume=resume)
+    return [_finish_study(gait, settings, runs, executor=spec, started=t0, fallback=fallback)
+            for (gait, settings), runs in zip(studies, batch, strict=True)]
+
+
+def _finish_study(gait: Gait | GaitSet, settings: StudySettings, runs: StudyRuns, *, executor: ExecutorSpec,
+                  started: float, fallback: bool) -> StudyResult:
+    """The study's result from its optimisations: the supply combinations (both joints) and the net work."""
+    joints = tuple(gait.joints)
     cases = tuple(cs.best for cs in runs.summaries[settings.limits])
     names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
         if isinstance(gait, GaitSet) else ()
@@ -314,12 +348,12 @@ def run_study(
         settings=settings,
         cases=cases,
         supply=tuple(supply),
-        wall_time_s=time.perf_counter() - t0,
+        wall_time_s=time.perf_counter() - started,
         gait_source=f"{gait.source} ({gait.kinematics} kinematics, torques from {gait.torques})",
         net_work=net,
         summaries=runs.summaries,
         tasks_run=runs.tasks_run,
-        executor=spec.describe(),
+        executor=executor.describe(),
         resumed_cases=runs.resumed,
         joints=tuple(j for j in ("knee", "ankle") if j in joints),
         supply_note="" if both else SUPPLY_NEEDS_BOTH_JOINTS,

@@ -32,7 +32,7 @@ import numpy as np
 
 from mjleg.search.executors import ExecutorSpec
 from mjleg.search.objective import PEAK_POWER_WINDOW_S
-from mjleg.search.study import PAPER, StudyCase, StudyResult, StudySettings, run_study
+from mjleg.search.study import PAPER, StudyCase, StudyResult, StudySettings, run_studies
 from mjleg.search.task_store import TaskStore
 from mjleg.sim.gait import PAPER_NET_WORK_J, Gait, load_gait, with_net_work
 
@@ -206,6 +206,11 @@ def _variant_settings(base: StudySettings, variant: Variant) -> StudySettings:
     return dataclasses.replace(base, electrical=electrical, **changes)
 
 
+def _variant_study(gait: Gait, settings: StudySettings, v: Variant) -> tuple[Gait, StudySettings]:
+    """The gait and settings variant ``v`` optimises with."""
+    return (v.gait(gait) if v.gait is not None else gait), _variant_settings(settings, v)
+
+
 def sensitivity_settings(settings: StudySettings, *, swarm_size: int = SENSITIVITY_SWARM,
                          iterations: int = SENSITIVITY_ITERATIONS) -> StudySettings:
     """The study's settings at the sensitivity budget: EC30-4p only, one seed, no compared limit set."""
@@ -232,25 +237,31 @@ def run_sensitivity(
         store, resume: as for :func:`~mjleg.search.study.run_study` (the study's own store: each variant's
             optimisations are kept under keys of their own inputs, so an interrupted study resumes its
             sensitivity too).
-        on_variant: called as ``on_variant(key, done, total)`` when a variant starts (progress).
-        on_case: passed to :func:`run_study` of every optimised variant.
+        on_variant: called as ``on_variant(key, done, total)`` when a variant starts (progress); the
+            optimised variants start together, as ``"N optimised variants"``.
+        on_case: called as each optimisation of the optimised variants finishes
+            (:func:`~mjleg.search.study.run_studies`: one batch of tasks for all of them).
     """
     import time
 
     t0 = time.perf_counter()
     total = len(VARIANTS)
-    baseline: StudyResult | None = None
+    # Every optimised variant (the first, the baseline, always) in one batch of tasks: no worker waits for one
+    # variant's last optimisation while another's wait.
+    optimised = [i for i, v in enumerate(VARIANTS) if v.method == "optimised" or i == 0]
+    if on_variant is not None:
+        on_variant(f"{len(optimised)} optimised variants", 0, total)
+    studies = run_studies([_variant_study(gait, settings, VARIANTS[i]) for i in optimised], executor=executor,
+                          on_case=on_case, fallback=False, store=store, resume=resume)
+    by_variant = dict(zip(optimised, studies, strict=True))
+    baseline = by_variant[0]
     rows = []
-    resumed = 0
+    resumed = sum(r.resumed_cases for r in studies)
     for i, v in enumerate(VARIANTS):
-        if on_variant is not None:
+        if on_variant is not None and i not in by_variant:
             on_variant(v.key, i, total)
-        if v.method == "optimised" or baseline is None:
-            g = v.gait(gait) if v.gait is not None else gait
-            result = run_study(g, settings=_variant_settings(settings, v), executor=executor, on_case=on_case,
-                               fallback=False, store=store, resume=resume)
-            resumed += result.resumed_cases
-            baseline = result if baseline is None else baseline
+        if i in by_variant:
+            result = by_variant[i]
             ratios = _ratios(result)
             note = f"net work ankle {result.net_work['ankle']:+.1f} J, knee {result.net_work['knee']:+.1f} J"
         elif v.key == "lock_eq3":

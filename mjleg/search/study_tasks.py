@@ -287,45 +287,95 @@ def run_optimisations(
     (:func:`compared_case`), started as soon as that seed finishes and ahead of the main set's waiting tasks,
     so no worker idles while the others finish the main set.
     """
-    inputs = study_inputs(gait, settings)
-    main = study_tasks(settings, cases=cases)
-    compared = tuple(name for name in settings.compare_limits if name != settings.limits)
-    seeds: dict[tuple[str, str, str], list[StudyCase]] = {}
-    reused: dict[str, list[CaseSummary]] = {name: [] for name in compared}
+    (runs,) = run_optimisation_batches([(cases, gait, settings)], on_case=on_case, executor=executor,
+                                       store=store, resume=resume)
+    return runs
 
-    def follow(_: str, run: StudyCase) -> list[Task]:
+
+class _Batch:
+    """One study's part of a batch of tasks: its tasks, and the follow-ups its finished seeds call for."""
+
+    def __init__(self, cases: Sequence[tuple[str, str, str]], gait: Gait | GaitSet,
+                 settings: StudySettings) -> None:
+        self.gait, self.settings = gait, settings
+        self.inputs = study_inputs(gait, settings)
+        self.main = study_tasks(settings, cases=cases)
+        self.compared = tuple(name for name in settings.compare_limits if name != settings.limits)
+        self.seeds: dict[tuple[str, str, str], list[StudyCase]] = {}
+        self.reused: dict[str, list[CaseSummary]] = {name: [] for name in self.compared}
+
+    def jobs(self) -> list[Task]:
+        return [_job(t, self.gait, self.settings, self.inputs) for t in self.main]
+
+    def follow(self, run: StudyCase) -> list[Task]:
+        """The compared sets' re-optimisations of ``run``'s case once its last seed is in."""
+        settings = self.settings
         if run.limits != settings.limits:
             return []
-        done = seeds.setdefault((run.joint, run.config, run.motor), [])
+        done = self.seeds.setdefault((run.joint, run.config, run.motor), [])
         done.append(run)
         if len(done) < settings.seeds:
             return []
         (cs,) = _summaries(done, settings.limits)
         jobs = []
-        for name in compared:
+        for name in self.compared:
             answer = compared_case(cs, name, settings)
             if isinstance(answer, CaseSummary):
-                reused[name].append(answer)
+                self.reused[name].append(answer)
             else:
-                jobs += [_job(t, gait, settings, inputs, priority=1) for t in answer]
+                jobs += [_job(t, self.gait, settings, self.inputs, priority=1) for t in answer]
         return jobs
+
+    def runs(self, runs: list[StudyCase], resumed: int) -> StudyRuns:
+        order = {(t.joint, t.config, t.motor): i for i, t in enumerate(self.main)}
+
+        def under(name: str) -> tuple[CaseSummary, ...]:
+            """Every case under limit set ``name``, in the study's case order."""
+            found = self.reused.get(name, []) + _summaries([r for r in runs if r.limits == name], name)
+            return tuple(sorted(found, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
+
+        summaries = {name: under(name) for name in (self.settings.limits, *self.compared)}
+        return StudyRuns(summaries=summaries, tasks_run=len(runs), resumed=resumed)
+
+
+def run_optimisation_batches(
+    plans: Sequence[tuple[Sequence[tuple[str, str, str]], Gait | GaitSet, StudySettings]],
+    *,
+    on_case: Callable[[StudyCase, int, int], None] | None = None,
+    executor: ExecutorSpec,
+    store: TaskStore | None = None,
+    resume: bool = False,
+) -> list[StudyRuns]:
+    """:func:`run_optimisations` of several studies ``(cases, gait, settings)`` as one batch of tasks, so no
+    worker waits for one study's last task while another's are waiting (a task's result does not depend on
+    the batch it runs in).
+
+    Raises:
+        OptimiseError: two plans with the same inputs (their tasks would share keys).
+    """
+    batches = [_Batch(cases, gait, settings) for cases, gait, settings in plans]
+    owner: dict[str, int] = {}  # task key -> its plan
+    jobs: list[Task] = []
+    for i, batch in enumerate(batches):
+        for job in batch.jobs():
+            if job.key in owner:
+                raise OptimiseError(f"plans {owner[job.key]} and {i} of the batch have the same inputs")
+            owner[job.key] = i
+            jobs.append(job)
+
+    def follow(key: str, run: StudyCase) -> list[Task]:
+        more = batches[owner[key]].follow(run)
+        owner.update(dict.fromkeys((job.key for job in more), owner[key]))
+        return more
 
     def done(_: str, run: StudyCase, n: int, total: int) -> None:
         if on_case is not None:
             on_case(run, n, total)
 
-    out = run_executor_tasks([_job(t, gait, settings, inputs) for t in main], executor=executor, store=store,
-                             resume=resume, on_done=done, follow=follow)
-    runs = list(out.results.values())
-    order = {(t.joint, t.config, t.motor): i for i, t in enumerate(main)}
-
-    def under(name: str) -> tuple[CaseSummary, ...]:
-        """Every case under limit set ``name``, in the study's case order."""
-        found = reused.get(name, []) + _summaries([r for r in runs if r.limits == name], name)
-        return tuple(sorted(found, key=lambda cs: order[(cs.joint, cs.config, cs.motor)]))
-
-    summaries = {name: under(name) for name in (settings.limits, *compared)}
-    return StudyRuns(summaries=summaries, tasks_run=len(runs), resumed=len(out.loaded))
+    out = run_executor_tasks(jobs, executor=executor, store=store, resume=resume, on_done=done, follow=follow)
+    return [batch.runs([r for k, r in out.results.items() if owner[k] == i],
+                       resumed=sum(owner[k] == i for k in out.loaded))
+            for i, batch in enumerate(batches)]
 
 
 def _summaries(runs: Sequence[StudyCase], limits: str) -> list[CaseSummary]:
