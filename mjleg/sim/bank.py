@@ -195,7 +195,6 @@ class _Targets:
     def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, ix: BankIndex, mocap: np.ndarray) -> None:
         self.hinge_q, self.hinge_v = compact_index(ix.hinge_qpos), compact_index(ix.hinge_dof)
         self.actuator = compact_index(ix.actuator)
-        self.carriage_v = compact_index(ix.carriage_dof)
         self.mocap = (None if m.nmocap == 0 else
                       slice(None) if np.array_equal(mocap, np.arange(m.nmocap)) else mocap)
         eq_flat = m.eq_data.reshape(-1)
@@ -211,15 +210,7 @@ class _Targets:
             mask = np.zeros(m.nv)
             mask[ix.hinge_dof] = 1.0
             self.cancel = (d.qfrc_bias, d.qfrc_passive, d.qfrc_applied, mask)
-        self.load = np.empty(ix.units)  # |parallel-spring force| on each carriage [N·m]
         self.carriage_dofs = tuple(int(v) for v in ix.carriage_dof)  # each unit's load in qfrc_spring
-
-    def carriage_load(self, qfrc_spring: np.ndarray) -> np.ndarray:
-        """``|qfrc_spring|`` of every carriage, into :attr:`load`."""
-        if isinstance(self.carriage_v, slice):
-            return np.abs(qfrc_spring[self.carriage_v], out=self.load)
-        np.take(qfrc_spring, self.carriage_v, out=self.load)
-        return np.abs(self.load, out=self.load)
 
 
 class BankStepper:
@@ -344,7 +335,7 @@ class BankStepper:
         with the parallel spring's force on each carriage as its load [N·m]."""
         mo = self.motion
         self.seen_contacts = contact = self.contacts[k]
-        load = self._at.carriage_load(self.d.qfrc_spring).copy()
+        load = np.abs(self.d.qfrc_spring[self.ix.carriage_dof])
         self.machine, tr = step(self.machine, time=stride_time0 + self.t[k], heel_contact=contact[0],
                                 toe_contact=contact[1], angle=mo.unit_angle[k], velocity=mo.unit_velocity[k],
                                 load=load, settings=self.lock)

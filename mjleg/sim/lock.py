@@ -277,7 +277,6 @@ class Wake:
 
     Attributes:
         cues: per unit, the ``CUE_*`` bits that would change it, ``(n,)``.
-        watch_load: some unit is ``LOCKED`` (else the load never matters).
         rising: the locked units not yet loaded: a step is needed when one's load rises above
             ``engage_load``.
         falling: the locked, loaded units: a step is needed when one's load falls below ``unload_load``.
@@ -285,11 +284,15 @@ class Wake:
     """
 
     cues: np.ndarray
-    watch_load: bool
     rising: tuple[int, ...]
     falling: tuple[int, ...]
     engage_load: float
     unload_load: float
+
+    @property
+    def watch_load(self) -> bool:
+        """Some unit is ``LOCKED`` (else the load never matters)."""
+        return bool(self.rising or self.falling)
 
     def hits(self, cues: np.ndarray) -> np.ndarray:
         """Whether observations with :func:`kinematic_cues` ``cues`` (``(..., n)``) can change the machine."""
@@ -351,7 +354,7 @@ def wake(machine: LockMachine, settings: LockSettings) -> Wake:
     cues = (knee & ~swing).view(np.uint8) * np.uint8(CUE_SWING)
     cues |= (knee & swing & (mode == _FREE)).view(np.uint8) * np.uint8(CUE_ARM_ZONE)
     cues |= (mode == _ARMED).view(np.uint8) * np.uint8(CUE_ENGAGE)
-    return Wake(cues=cues, watch_load=bool(locked.any()), rising=tuple(np.flatnonzero(rising).tolist()),
+    return Wake(cues=cues, rising=tuple(np.flatnonzero(rising).tolist()),
                 falling=tuple(np.flatnonzero(falling).tolist()), engage_load=settings.engage_load,
                 unload_load=settings.unload_load)
 
