@@ -29,11 +29,11 @@ import time
 
 import numpy as np
 
-from mjleg.search.executors import ExecutorSpec, Task, dask_client, run_tasks
-from mjleg.search.objective import make_problem
-from mjleg.search.seeds import seed_tasks
-from mjleg.search.swarm import PSOSettings
-from mjleg.search.sweep import SweepSpec, sweep_designs, sweep_problem, sweep_tasks
+from mjleg.optimise.objective import make_problem
+from mjleg.optimise.seeds import seed_tasks
+from mjleg.optimise.swarm import PSOSettings
+from mjleg.optimise.sweep import SweepSpec, sweep_designs, sweep_problem, sweep_tasks
+from mjleg.runs.executors import ExecutorSpec, Task, dask_client, run_tasks
 from mjleg.sim.gait import default_gait
 
 

@@ -36,7 +36,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from mjleg.search.optimise import PSOSettings, RolloutEvaluator, joint_metrics, make_problem, optimise
+from mjleg.optimise.optimiser import PSOSettings, RolloutEvaluator, joint_metrics, make_problem, optimise
 from mjleg.sim.gait import default_gait
 from mjleg.sim.model import apply_design, build_model
 from mjleg.sim.rollout import RolloutSettings, contact_schedule, simulate, stride_grid

@@ -27,7 +27,7 @@ def _bank(legs: int, random: bool):
         return build_model([default_design()] * legs) if legs > 1 else build_model(default_design())
     from bench_optimise import _random_designs  # this folder's script: the same designs as its banks
 
-    from mjleg.search.objective import make_problem
+    from mjleg.optimise.objective import make_problem
 
     problem = make_problem("ankle", "lps")
     rows = _random_designs(problem, legs)

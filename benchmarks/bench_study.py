@@ -32,9 +32,9 @@ from mjleg.electrical.energy import run_electrical
 from mjleg.electrical.thermal import ThermalNetwork, ThermalOptions, batched_expm
 from mjleg.motors import get_motor
 from mjleg.params import default_design
-from mjleg.search.study import MOTORS, StudySettings, run_study
 from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
+from mjleg.study.runner import MOTORS, StudySettings, run_study
 
 
 def _cpu_s() -> float:

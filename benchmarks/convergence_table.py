@@ -16,8 +16,8 @@ import math
 import warnings
 from pathlib import Path
 
+from mjleg.optimise.objective import joint_metrics
 from mjleg.params import LegDesign, default_design
-from mjleg.search.objective import joint_metrics
 from mjleg.sim.gait import FILTER_CUTOFF_HZ, default_gait
 from mjleg.sim.rollout import simulate_design
 

@@ -4,7 +4,7 @@ Run:  nice -n 10 python benchmarks/soak.py --n 1000 [--seed 0] [--bank 8] [--wor
 
 The N designs are spread evenly over every (joint, configuration, motor) case the optimiser offers (knee
 sea/lps, ankle sea/fss/lps; EC30-4p, EC22-4p, BP3274-4p: 15 cases). Each is drawn uniformly from the case's
-default bounds (:func:`mjleg.search.space.default_space`), simulated with the whole leg (the other joint at
+default bounds (:func:`mjleg.optimise.space.default_space`), simulated with the whole leg (the other joint at
 the default design) on the default gait at 1 ms as ``mjleg replay`` does (rollouts batched ``--bank`` legs per
 MuJoCo model, which gives the same strides; the cases take turns, one bank each, so a run stopped early
 covers every case and its JSON, rewritten after each round, holds the figures so far; ``--workers`` runs the
@@ -41,8 +41,8 @@ import numpy as np
 from mjleg.electrical.energy import run_electrical, summary_dict
 from mjleg.electrical.validity import engagement_flags, validity_flags
 from mjleg.errors import MjlegError
+from mjleg.optimise.space import default_space
 from mjleg.params import default_design
-from mjleg.search.space import default_space
 from mjleg.sim.gait import default_gait
 from mjleg.sim.model import build_model
 from mjleg.sim.rollout import simulate

@@ -58,7 +58,7 @@ def _verdicts(data: dict) -> str:
 
 
 def _gait_work() -> str:
-    from mjleg.search.study_sensitivity import gait_work_candidates
+    from mjleg.study.sensitivity import gait_work_candidates
 
     lines = ["| processing of Winter's stride | ankle [J] | knee [J] | sum [J] |", "|---|---|---|---|",
              "| **the paper (its Fig. 1, 75 kg)** | **+16** | **-12** | **4** |"]

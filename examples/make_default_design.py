@@ -36,8 +36,8 @@ from mjleg import __version__
 from mjleg.electrical.energy import run_electrical
 from mjleg.files import atomic_write_text
 from mjleg.motors import get_motor
+from mjleg.optimise.space import DEFAULT_BOUNDS
 from mjleg.params import DEFAULT_DESIGN_FILE, JointDesign, LegDesign
-from mjleg.search.space import DEFAULT_BOUNDS
 from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
 

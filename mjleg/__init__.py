@@ -8,8 +8,11 @@ Packages, lowest layer first (each may import only the layers below it; ``tests/
 * :mod:`mjleg.sim`: gait → MuJoCo model → overcenter lock → rollout → stride trace;
 * :mod:`mjleg.electrical`: the plugin pipeline on a stride's actuator forces (drivetrain, motor, thermal,
 supply);
-* :mod:`mjleg.search` (design space, objective, PSO, study) and :mod:`mjleg.checks` (lock timing);
-* :mod:`mjleg.viz` (Rerun recordings; the repository's ``viz/`` folder) and :mod:`mjleg.cli` on top.
+* :mod:`mjleg.runs` (where coarse tasks run, the task store) and :mod:`mjleg.checks` (lock timing);
+* :mod:`mjleg.optimise` (design space, objective, PSO, Pareto fronts, sweeps);
+* :mod:`mjleg.study` (the paper's study: tables, figures, sensitivity);
+* :mod:`mjleg.viz` (Rerun recordings; the repository's ``viz/`` folder) and :mod:`mjleg.config` (the run
+  configuration), then :mod:`mjleg.cli` on top.
 """
 
 from __future__ import annotations

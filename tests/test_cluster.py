@@ -20,21 +20,21 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import MjlegError, OptimiseError
-from mjleg.search.executors import (
+from mjleg.optimise.objective import CONSTRAINTS, make_problem
+from mjleg.optimise.seeds import optimise_seeds
+from mjleg.optimise.swarm import PSOSettings
+from mjleg.optimise.sweep import SweepSpec, run_sweep, sweep_designs, sweep_problem, sweep_tasks
+from mjleg.runs.executors import (
     ExecutorSpec,
     Task,
     dask_client,
     parse_cluster,
     run_tasks,
 )
-from mjleg.search.objective import CONSTRAINTS, make_problem
-from mjleg.search.seeds import optimise_seeds
-from mjleg.search.study import quick_settings, run_study, study_inputs, study_tasks, task_key
-from mjleg.search.study_report import TABLES, write_report
-from mjleg.search.swarm import PSOSettings
-from mjleg.search.sweep import SweepSpec, run_sweep, sweep_designs, sweep_problem, sweep_tasks
-from mjleg.search.task_store import TaskStore, digest
+from mjleg.runs.task_store import TaskStore, digest
 from mjleg.sim.gait import default_gait
+from mjleg.study.report import TABLES, write_report
+from mjleg.study.runner import quick_settings, run_study, study_inputs, study_tasks, task_key
 
 distributed = pytest.importorskip("distributed")
 psutil = pytest.importorskip("psutil")
@@ -258,7 +258,7 @@ def test_optimize_seeds_on_pool_and_cluster_agree_with_single_runs(tmp_path, cap
     multi = optimise_seeds(
         [problem], default_gait(), settings=settings, seeds=[3, 4], executor=ExecutorSpec(workers=2)
     )
-    from mjleg.search.optimise import optimise
+    from mjleg.optimise.optimiser import optimise
 
     for run in multi.runs:
         single = optimise(

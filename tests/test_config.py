@@ -226,7 +226,7 @@ def test_user_motor_reaches_build_model_simulate_design_and_the_electrical_stage
 def test_optimise_problem_carries_the_user_motor_and_electrical_options():
     from mjleg.electrical.drivetrain import DrivetrainOptions
     from mjleg.electrical.options import ElectricalOptions
-    from mjleg.search.objective import make_problem
+    from mjleg.optimise.objective import make_problem
 
     cat = user_catalogue(EXAMPLES / "my-motors.toml")
     opts = ElectricalOptions(drivetrain=DrivetrainOptions(gearhead_model="constant"))

@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
+from mjleg.optimise.objective import joint_metrics
 from mjleg.params import Config, LegDesign, default_design
-from mjleg.search.objective import joint_metrics
 from mjleg.sim.gait import FILTER_CUTOFF_HZ, default_gait
 from mjleg.sim.model import build_model
 from mjleg.sim.rollout import simulate

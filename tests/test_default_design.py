@@ -8,8 +8,8 @@ import pytest
 
 from mjleg.electrical.energy import run_electrical
 from mjleg.motors import get_motor
+from mjleg.optimise.objective import joint_metrics, make_problem, verdict
 from mjleg.params import Config, default_design, default_design_record, load_design
-from mjleg.search.objective import joint_metrics, make_problem, verdict
 from mjleg.sim.gait import default_gait
 from mjleg.sim.rollout import simulate_design
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjleg.search.objective import make_problem
-from mjleg.search.pareto import ParetoResult, ParetoSettings, plot_front
-from mjleg.search.sweep_report import _cells, colour_range
+from mjleg.optimise.objective import make_problem
+from mjleg.optimise.pareto import ParetoResult, ParetoSettings, plot_front
+from mjleg.optimise.sweep_report import _cells, colour_range
 
 
 def _empty_front() -> ParetoResult:
@@ -73,7 +73,7 @@ def test_hatching_covers_exactly_the_cells_without_a_feasible_design():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjleg.search.sweep_report import _hatch
+    from mjleg.optimise.sweep_report import _hatch
 
     fig, ax = plt.subplots()
     cells = np.zeros((4, 5), dtype=bool)

@@ -24,9 +24,9 @@ from mjleg.electrical.feasibility import (
 from mjleg.electrical.pipeline import resolve_motors
 from mjleg.errors import LimitsError, OptimiseError
 from mjleg.motors import get_motor
+from mjleg.optimise.objective import evaluate_cost, joint_metrics, make_problem, verdict
+from mjleg.optimise.swarm import convergence
 from mjleg.params import default_design
-from mjleg.search.objective import evaluate_cost, joint_metrics, make_problem, verdict
-from mjleg.search.swarm import convergence
 from mjleg.sim.rollout import simulate_design
 
 EC30 = get_motor("EC30-4p")

@@ -11,8 +11,8 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import GaitError
-from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.gaits import (
+from mjleg.optimise.evaluator import RolloutEvaluator
+from mjleg.optimise.gaits import (
     GaitSet,
     MultiGaitEvaluator,
     combine_metrics,
@@ -21,7 +21,7 @@ from mjleg.search.gaits import (
     make_evaluator,
     robustness_table,
 )
-from mjleg.search.objective import evaluate_cost, make_problem
+from mjleg.optimise.objective import evaluate_cost, make_problem
 
 
 @pytest.fixture(scope="module")

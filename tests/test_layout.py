@@ -1,12 +1,14 @@
-"""The package layout's import contract: every import goes down the layers, and no import cycle exists.
+"""The package layout's import contract: every import goes down the layers, no two modules import each
+other (directly or round a longer loop, function-level imports included), and no package holds over a fifth
+of the code.
 
-Layers, lowest first (a module may import its own layer and the ones below, never one above; the two layer-3
-packages do not import each other):
+Layers, lowest first (a module may import its own package and the layers below, never one above; two
+packages of one layer do not import each other):
 
 0. foundations: ``mjleg`` itself, ``mjleg.errors``, ``params``, ``options``, ``motors``, ``files``,
    ``identity``
-1. ``mjleg.sim``  2. ``mjleg.electrical``  3. ``mjleg.search`` | ``mjleg.checks``  4. ``mjleg.viz``  5.
-``mjleg.cli``
+1. ``mjleg.sim``  2. ``mjleg.electrical``  3. ``mjleg.runs`` | ``mjleg.checks``  4. ``mjleg.optimise``
+5. ``mjleg.study``  6. ``mjleg.viz`` | ``mjleg.config``  7. ``mjleg.cli``
 """
 
 from __future__ import annotations
@@ -22,15 +24,17 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 FOUNDATIONS = ("mjleg", "mjleg.errors", "mjleg.params", "mjleg.options", "mjleg.motors", "mjleg.files",
                "mjleg.identity")
-LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.search": 3, "mjleg.checks": 3, "mjleg.viz": 4,
-          "mjleg.config": 4,
-          "mjleg.cli": 5, "mjleg.__main__": 5}
+LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.runs": 3, "mjleg.checks": 3, "mjleg.optimise": 4,
+          "mjleg.study": 5, "mjleg.viz": 6, "mjleg.config": 6, "mjleg.cli": 7}
+MAX_PACKAGE_SHARE = 0.2
 
 
 def package_of(module: str) -> str:
     """The layer package a module belongs to (``mjleg.sim.rollout`` → ``mjleg.sim``)."""
     if module in FOUNDATIONS or module.startswith("mjleg.data"):
         return "mjleg"
+    if module == "mjleg.__main__":
+        return "mjleg.cli"
     parts = module.split(".")
     return ".".join(parts[:2])
 
@@ -96,44 +100,80 @@ def test_every_import_goes_down_the_layers():
             if mod is None or mod == "mjleg":
                 continue
             a, b = package_of(name), package_of(mod)
-            if layer_of(mod) > layer_of(name) or (layer_of(mod) == layer_of(name) == 3 and a != b):
+            same_layer_sibling = layer_of(mod) == layer_of(name) and a != b and a != "mjleg"
+            if layer_of(mod) > layer_of(name) or same_layer_sibling:
                 bad.append(f"{name} (layer {layer_of(name)}) imports {mod} (layer {layer_of(mod)})")
     assert not bad, "\n".join(bad)
 
 
-def test_no_import_cycle():
-    graph = {
-        n: {resolve(t) for t in imports_of(n, p, top_level_only=True)} - {None, n} for n, p in MODULES.items()
-    }
-    # A package's __init__ is imported before its submodules: an edge to the parent package is not a cycle.
-    state: dict[str, int] = {}
-    stack: list[str] = []
+def import_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """Module → the modules it imports anywhere in its file (function-level and ``TYPE_CHECKING`` imports
+    included). An edge to one's own parent package is left out: a package's ``__init__`` is imported before
+    its submodules, so such an edge never loops."""
+    graph = {}
+    for n, p in modules.items():
+        targets = {resolve(t) for t in imports_of(n, p, top_level_only=False)} - {None, n, "mjleg"}
+        graph[n] = {m for m in targets if not n.startswith(m + ".")}
+    return graph
 
-    def visit(n: str) -> None:
-        state[n] = 1
-        stack.append(n)
-        for m in sorted(graph.get(n, ())):
-            if n.startswith(m + "."):
-                continue
-            if state.get(m) == 1:
-                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(m):] + [m]))
-            if m not in state:
-                visit(m)
-        stack.pop()
-        state[n] = 2
 
-    for n in sorted(graph):
-        if n not in state:
-            visit(n)
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (each a set of modules that reach each other)."""
+    reach: dict[str, set[str]] = {}
+    for start in graph:
+        seen, todo = set(), list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m not in seen:
+                seen.add(m)
+                todo += graph.get(m, ())
+        reach[start] = seen
+    circles = {frozenset({n} | {m for m in reach[n] if n in reach.get(m, ())})
+               for n in graph if n in reach[n]}
+    return sorted(sorted(c) for c in circles)
+
+
+def test_no_import_circle_between_modules():
+    """No module reaches itself through imports, counting function-level imports: every pair or loop of
+    modules that need each other is reported with its members."""
+    circles = import_circles(import_graph(MODULES))
+    assert not circles, "modules that import each other: " + "; ".join(" <-> ".join(c) for c in circles)
+
+
+def test_the_circle_check_sees_a_circle(tmp_path):
+    """The circle check is not vacuous: two modules importing each other inside functions are found."""
+    a, b = tmp_path / "a.py", tmp_path / "b.py"
+    a.write_text("def f():\n    from mjleg.runs.b import g\n")
+    b.write_text("def g():\n    import mjleg.runs.a\n")
+    graph = {"mjleg.runs.a": {"mjleg.runs.b"}, "mjleg.runs.b": {"mjleg.runs.a"}, "mjleg.runs.c": set()}
+    assert import_circles(graph) == [["mjleg.runs.a", "mjleg.runs.b"]]
+    found = {t for t in imports_of("mjleg.runs.a", a, top_level_only=False)}
+    assert "mjleg.runs.b" in found or "mjleg.runs.b.g" in found
+
+
+def package_lines() -> dict[str, int]:
+    """Lines of code per layer package (``mjleg.viz`` from ``viz/``; the foundations as ``mjleg``)."""
+    lines: dict[str, int] = {}
+    for n, p in MODULES.items():
+        pkg = package_of(n)
+        lines[pkg] = lines.get(pkg, 0) + len(p.read_text(encoding="utf-8").splitlines())
+    return lines
+
+
+def test_no_package_holds_over_a_fifth_of_the_code():
+    lines = package_lines()
+    total = sum(lines.values())
+    big = {pkg: f"{k / total:.0%}" for pkg, k in lines.items() if k > MAX_PACKAGE_SHARE * total}
+    assert not big, f"packages over {MAX_PACKAGE_SHARE:.0%} of {total} lines: {big}"
 
 
 def test_the_contract_test_sees_a_violation(tmp_path, monkeypatch):
     """The checker is not vacuous: a sim module importing the search layer is reported."""
     fake = tmp_path / "fake.py"
-    fake.write_text("from mjleg.search.optimise import optimise\n")
+    fake.write_text("from mjleg.optimise.optimiser import optimise\n")
     targets = imports_of("mjleg.sim.fake", fake, top_level_only=False)
-    assert resolve("mjleg.search.optimise.optimise") in {resolve(t) for t in targets}
-    assert layer_of("mjleg.search.optimise") > layer_of("mjleg.sim.fake")
+    assert resolve("mjleg.optimise.optimiser.optimise") in {resolve(t) for t in targets}
+    assert layer_of("mjleg.optimise.optimiser") > layer_of("mjleg.sim.fake")
 
 
 def test_every_module_is_small():

@@ -86,7 +86,7 @@ def test_replay_of_an_ankle_only_gait_has_no_knee_anywhere(tmp_path, capsys):
     assert e["supply"]["with_transfer"]["peak_driver_gain_knee"] is None
     assert not [k for k in np.load(tmp_path / "a.npz").files if k.startswith("knee")]
     with pytest.raises(MjlegError):  # nothing half-done: the recorder refuses a one-joint gait up front
-        from mjleg.cli.common import recorder
+        from mjleg.cli.output_flags import recorder
 
         recorder(load_gait(gait))
 
@@ -130,7 +130,7 @@ def test_study_of_a_one_joint_gait_covers_that_joint_only(tmp_path, capsys, join
     omitted with a note, and the report says what it covers."""
     from pathlib import Path
 
-    from mjleg.search.study import CASES, PAPER, SUPPLY_NEEDS_BOTH_JOINTS
+    from mjleg.study.runner import CASES, PAPER, SUPPLY_NEEDS_BOTH_JOINTS
 
     other = "knee" if joint == "ankle" else "ankle"
     example = Path(__file__).resolve().parents[1] / "docs" / "examples" / "winter2009-ankle-only.csv"

@@ -1,4 +1,4 @@
-"""Tests of the PSO design optimiser (mjleg.search.optimise) and the ``mjleg optimize`` command."""
+"""Tests of the PSO design optimiser (mjleg.optimise.optimiser) and the ``mjleg optimize`` command."""
 
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.params import Config, JointName
-from mjleg.search.optimise import (
+from mjleg.optimise.optimiser import (
     CONSTRAINTS,
     LIMIT_SETS,
     PENALTY_OFFSET,
@@ -28,6 +27,7 @@ from mjleg.search.optimise import (
     parse_bound,
     run_pso,
 )
+from mjleg.params import Config, JointName
 from mjleg.sim.gait import default_gait
 
 FAST_TS = 2e-3  # tests only: a 2 ms timestep halves the rollouts (the library default is 1 ms)
@@ -337,7 +337,7 @@ def test_cli_optimize_interrupt_and_resume_match_a_straight_run(tmp_path, monkey
     assert straight["feasibility"]["knee"]["feasible"] == straight["feasible"]
     assert 0.0 <= straight["convergence"]["relative_improvement"] <= 1.0
 
-    import mjleg.search.optimise as opt
+    import mjleg.optimise.optimiser as opt
 
     real = opt._append_log
     calls = {"n": 0}
@@ -387,7 +387,7 @@ def test_pyswarms_does_not_touch_logging_or_the_working_directory(tmp_path):
         "import logging, os\n"
         "logging.basicConfig(level=logging.WARNING)\n"
         "handlers = list(logging.getLogger().handlers)\n"
-        "from mjleg.search.optimise import PSOSettings, run_pso\n"
+        "from mjleg.optimise.optimiser import PSOSettings, run_pso\n"
         "run_pso(lambda x: (x**2).sum(axis=1), [-1], [1], settings=PSOSettings(swarm_size=3, iterations=2))\n"
         "assert logging.getLogger().level == logging.WARNING\n"
         "assert logging.getLogger().handlers == handlers\n"
@@ -402,8 +402,8 @@ def test_objective_metrics_agree_with_the_electrical_plugins(rollout):
     import warnings
 
     from mjleg.electrical.energy import run_electrical
+    from mjleg.optimise.optimiser import joint_metrics
     from mjleg.params import default_design
-    from mjleg.search.optimise import joint_metrics
     from mjleg.sim.signals import peak_abs, rms, stride_integral
 
     design = default_design()

@@ -1,5 +1,5 @@
 """The study against the paper: Table I motors, the gait's work, the lock engagement, verdicts and the
-sensitivity table (mjleg.search.study_sensitivity)."""
+sensitivity table (mjleg.study.sensitivity)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,11 @@ import pytest
 
 from mjleg.errors import DesignError, GaitError, MotorError, OptimiseError
 from mjleg.motors import TABLE_I, builtin_catalogue, paper_motors, table1_catalogue
-from mjleg.search.study import PAPER, StudySettings
-from mjleg.search.study_report import differences_section
-from mjleg.search.study_sensitivity import (
+from mjleg.sim.gait import PAPER_NET_WORK_J, default_gait, with_net_work
+from mjleg.sim.lock import LockSettings, spring_slack
+from mjleg.study.report import differences_section
+from mjleg.study.runner import PAPER, StudySettings
+from mjleg.study.sensitivity import (
     CAUSES,
     SENSITIVITY_COMMAND,
     VARIANTS,
@@ -21,8 +23,6 @@ from mjleg.search.study_sensitivity import (
     gait_work_candidates,
     verdicts,
 )
-from mjleg.sim.gait import PAPER_NET_WORK_J, default_gait, with_net_work
-from mjleg.sim.lock import LockSettings, spring_slack
 
 #: The paper's Table I, in its own units (mN·m, mN·m/A, ohm, g cm², g).
 PAPER_TABLE_I = {
@@ -162,7 +162,7 @@ def test_no_text_attributes_to_the_paper_a_budget_weights_or_a_window():
 def test_the_sensitivity_help_states_its_budget():
     """``mjleg study --help`` names the budget the sensitivity variants are optimised at."""
     from mjleg.cli import build_parser
-    from mjleg.search.study_sensitivity import SENSITIVITY_ITERATIONS, SENSITIVITY_SWARM
+    from mjleg.study.sensitivity import SENSITIVITY_ITERATIONS, SENSITIVITY_SWARM
 
     study = build_parser()._subparsers._group_actions[0].choices["study"]  # noqa: SLF001
     text = " ".join(study.format_help().split())

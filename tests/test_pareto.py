@@ -10,8 +10,8 @@ import pytest
 
 from mjleg.cli import main
 from mjleg.errors import OptimiseError
-from mjleg.search.objective import METRICS, evaluate_cost, make_problem
-from mjleg.search.pareto import (
+from mjleg.optimise.objective import METRICS, evaluate_cost, make_problem
+from mjleg.optimise.pareto import (
     ParetoSettings,
     front_distance,
     non_dominated,
@@ -19,7 +19,7 @@ from mjleg.search.pareto import (
     run_pareto,
     write_outputs,
 )
-from mjleg.search.swarm import PSOSettings, run_pso
+from mjleg.optimise.swarm import PSOSettings, run_pso
 
 
 class AnalyticEvaluator:

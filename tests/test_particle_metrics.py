@@ -1,4 +1,4 @@
-"""The objective's metrics of a whole bank (:func:`mjleg.search.particle_metrics.bank_metrics`) are each
+"""The objective's metrics of a whole bank (:func:`mjleg.optimise.particle_metrics.bank_metrics`) are each
 leg's own: equal to the one-trace metrics, whatever legs stand beside it (other designs, another motor, a
 failed rollout), and the batched periodic thermal orbit equals the one-profile solution row by row."""
 
@@ -21,8 +21,8 @@ from mjleg.electrical.thermal import (
     periodic_winding_peaks,
 )
 from mjleg.motors import get_motor
-from mjleg.search.objective import make_problem
-from mjleg.search.particle_metrics import METRICS, JointMetrics, bank_metrics, joint_metrics
+from mjleg.optimise.objective import make_problem
+from mjleg.optimise.particle_metrics import METRICS, JointMetrics, bank_metrics, joint_metrics
 from mjleg.sim.gait import default_gait
 from mjleg.sim.model import build_model
 from mjleg.sim.rollout import RolloutSettings, simulate

@@ -318,12 +318,12 @@ def test_every_command_checks_its_output_first(tmp_path, capsys, no_simulation, 
 
 
 def test_sweep_checks_its_folder_first(tmp_path, capsys, monkeypatch):
-    import mjleg.search.sweep
+    import mjleg.optimise.sweep
 
     def refuse(*args, **kwargs):
         raise AssertionError("the sweep started before its folder was checked")
 
-    monkeypatch.setattr(mjleg.search.sweep, "run_sweep", refuse)
+    monkeypatch.setattr(mjleg.optimise.sweep, "run_sweep", refuse)
     (tmp_path / "report").write_text("x")
     argv = ["sweep", "--joint", "ankle", "--config", "sea", "--bound", "reduction=300:900", "--grid", "2",
             "--no-progress", "--out", str(tmp_path / "report")]
@@ -334,7 +334,7 @@ def test_sweep_checks_its_folder_first(tmp_path, capsys, monkeypatch):
 def test_sweep_takes_the_configurations_limits_and_the_flags_on_top(tmp_path, capsys, monkeypatch):
     """``[limits]`` relaxations and the ``[supply]`` voltage of --config reach the sweep's problem, --relax
     and --supply-voltage override them (as in optimize and study): the sweep used to read --relax only."""
-    import mjleg.search.sweep
+    import mjleg.optimise.sweep
     from mjleg.errors import MjlegError
 
     seen = {}
@@ -343,7 +343,7 @@ def test_sweep_takes_the_configurations_limits_and_the_flags_on_top(tmp_path, ca
         seen["problem"] = spec.problem
         raise MjlegError("stopped by the test")
 
-    monkeypatch.setattr(mjleg.search.sweep, "run_sweep", capture)
+    monkeypatch.setattr(mjleg.optimise.sweep, "run_sweep", capture)
     cfg = tmp_path / "run.toml"
     cfg.write_text("[limits]\nrms_torque = 1.5\nmotor_speed = 1.1\n[supply]\nbattery_voltage_V = 36.0\n")
     argv = ["sweep", "--joint", "ankle", "--actuator", "sea", "--bound", "reduction=300:900", "--grid", "2",

@@ -216,7 +216,7 @@ def test_a_units_only_bank_gives_the_whole_legs_forces(joint, config):
     """``build_model(units_only=True)`` integrates the actuation units alone (models/units.xml, one body per
     unit). The joints are prescribed, so on random designs the units' motor torques and energies equal the
     whole leg's to 1e-9 relative, with the same lock events at the same steps."""
-    from mjleg.search.objective import joint_metrics, make_problem
+    from mjleg.optimise.objective import joint_metrics, make_problem
     from mjleg.sim.gait import default_gait
     from mjleg.sim.model import build_model
     from mjleg.sim.rollout import contact_schedule, simulate
@@ -249,7 +249,7 @@ def test_an_ankle_only_bank_starts_late_and_gives_the_two_joint_banks_ankle(conf
     """Without a knee unit the warm-up starts just before touch-down (a fixed spring: 0.1 s earlier), not at
     the swing's peak: fewer steps, and the ankle's motor torque, energy and lock events are those of a bank
     with both units, whose knee needs the whole late swing."""
-    from mjleg.search.objective import joint_metrics, make_problem
+    from mjleg.optimise.objective import joint_metrics, make_problem
     from mjleg.sim.gait import default_gait
     from mjleg.sim.model import build_model
     from mjleg.sim.rollout import contact_schedule, simulate

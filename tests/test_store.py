@@ -29,12 +29,12 @@ from mjleg import __version__
 from mjleg.cli import main
 from mjleg.errors import StoreError
 from mjleg.identity import code_identity
-from mjleg.search.seeds import SEED_RUN, _seed_task
-from mjleg.search.study import cases_for, quick_settings
-from mjleg.search.study_tasks import STUDY_CASE, run_task, study_tasks
-from mjleg.search.swarm import PSOSettings, run_pso
-from mjleg.search.task_store import EntryError, TaskStore, pack, unpack
+from mjleg.optimise.seeds import SEED_RUN, _seed_task
+from mjleg.optimise.swarm import PSOSettings, run_pso
+from mjleg.runs.task_store import EntryError, TaskStore, pack, unpack
 from mjleg.sim.gait import default_gait, load_gait
+from mjleg.study.runner import cases_for, quick_settings
+from mjleg.study.tasks import STUDY_CASE, run_task, study_tasks
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLES = ("table3_knee.md", "table3_knee.csv", "feasibility.csv")
@@ -371,8 +371,8 @@ def test_a_resumed_study_resumes_its_sensitivity_table_too(tmp_path, monkeypatch
     """The sensitivity variants' optimisations go into the study's task store under keys of their own inputs
     (the CLI passes the study's store and --resume): a resumed run loads every one, runs none, and gives the
     same rows. Kept small: the baseline, one optimised variant and one re-measured one, 2 particles x 1."""
-    import mjleg.search.study_sensitivity as sens
-    import mjleg.search.study_tasks as study_tasks
+    import mjleg.study.sensitivity as sens
+    import mjleg.study.tasks as study_tasks
 
     keep = ("baseline", "weights_energy_only", "peak_window_20ms")
     monkeypatch.setattr(sens, "VARIANTS", tuple(v for v in sens.VARIANTS if v.key in keep))

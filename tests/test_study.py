@@ -1,4 +1,4 @@
-"""Tests of the paper's study (mjleg.search.study) in its quick mode, and of ``mjleg study``."""
+"""Tests of the paper's study (mjleg.study.runner) in its quick mode, and of ``mjleg study``."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from mjleg.cli import main
 from mjleg.electrical.feasibility import LIMIT_SETS
 from mjleg.errors import OptimiseError
 from mjleg.params import motor_key
-from mjleg.search.study import CASES, MOTORS, PAPER, StudySettings, quick_settings, run_study
-from mjleg.search.study_report import FIGURES, POWER_FIGURES, TABLES, comparison, write_report
 from mjleg.sim.gait import default_gait
+from mjleg.study.report import FIGURES, POWER_FIGURES, TABLES, comparison, write_report
+from mjleg.study.runner import CASES, MOTORS, PAPER, StudySettings, quick_settings, run_study
 
 #: The fixture's study: every case from two seeds, two motors (keeps the suite's one quick study short).
 STUDY_MOTORS = ("EC30-4p", "BP3274-4p")
@@ -131,7 +131,7 @@ def test_study_settings_refuse_bad_input():
 def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, monkeypatch, capsys):
     """``mjleg study --quick``: the CLI builds the quick settings and writes the report (the study itself is
     the module fixture's, so the suite runs the quick study once)."""
-    import mjleg.search.study as study
+    import mjleg.study.runner as study
 
     result, _, _ = report
     seen = {}
@@ -245,7 +245,7 @@ def test_studies_run_as_one_batch_give_each_studys_own_results():
     with the same inputs are refused (their tasks would share keys)."""
     import dataclasses
 
-    from mjleg.search.study import run_studies
+    from mjleg.study.runner import run_studies
 
     base = quick_settings(swarm_size=3, iterations=2, motors=("EC30-4p",), relax_steps=({},), workers=2)
     other = dataclasses.replace(base, energy_weight=0.5, compare_limits=())
@@ -267,9 +267,9 @@ def test_studies_run_as_one_batch_give_each_studys_own_results():
 
 def test_figure_peaks_equal_the_tables_peaks(report):
     """Fig. 8/9 draw the 10 ms running mean the tables use: the peaks drawn are the tables' peaks."""
-    from mjleg.search.study import FIGURE_MOTOR
-    from mjleg.search.study_figures import joint_figure_series
-    from mjleg.search.study_report import comparison
+    from mjleg.study.figures import joint_figure_series
+    from mjleg.study.report import comparison
+    from mjleg.study.runner import FIGURE_MOTOR
 
     result, _, _ = report
     for joint, config, _ in CASES:
@@ -289,7 +289,7 @@ def test_figure_peaks_equal_the_tables_peaks(report):
 def test_figures_are_print_resolution_with_one_colour_per_configuration(report):
     from PIL import Image
 
-    from mjleg.search.study_figures import CONFIG_COLORS, DPI
+    from mjleg.study.figures import CONFIG_COLORS, DPI
 
     _, _, out = report
     assert DPI >= 200
@@ -311,7 +311,7 @@ def test_fig10_shows_the_current_flows_of_the_supply(report):
 
 
 def test_quick_report_explains_identical_designs_across_motors(report):
-    from mjleg.search.study_report import identical_designs_note
+    from mjleg.study.report import identical_designs_note
 
     result, _, out = report
     same = [

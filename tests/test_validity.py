@@ -150,9 +150,9 @@ def test_not_applicable_arrays_are_not_divergence():
 
 
 def test_optimiser_bank_gives_a_diverging_particle_nan_metrics():
-    from mjleg.search.evaluator import _Bank
-    from mjleg.search.objective import joint_metrics
-    from mjleg.search.space import default_space
+    from mjleg.optimise.evaluator import _Bank
+    from mjleg.optimise.objective import joint_metrics
+    from mjleg.optimise.space import default_space
 
     space = default_space("knee", "sea")
     names = space.names

@@ -8,19 +8,15 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
-from mjleg.cli.common import (
-    add_config_args,
-    add_design_args,
-    add_gait_args,
-    add_limits_args,
+from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.design_flags import add_design_args, parse_value
+from mjleg.cli.gait_flags import add_gait_args
+from mjleg.cli.output_flags import (
     add_strides_arg,
-    apply_limit_flags,
     check_screenshot_flag,
     claimed_outputs,
     output_file,
-    parse_value,
     recorder,
-    resolve_config,
     screenshot_recording,
 )
 from mjleg.errors import MjlegError

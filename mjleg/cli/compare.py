@@ -14,7 +14,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import add_config_args, add_gait_args, resolve_config
+from mjleg.cli.config_flags import add_config_args, resolve_config
+from mjleg.cli.gait_flags import add_gait_args
 
 #: Units of the design fields ("-": dimensionless or a name).
 FIELD_UNITS = {

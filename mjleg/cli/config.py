@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import claimed_outputs, output_file
+from mjleg.cli.output_flags import claimed_outputs, output_file
 
 
 def add_parser(sub: Any) -> None:

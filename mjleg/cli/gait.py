@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import GAIT_FORMAT_HELP, claimed_outputs, output_file
+from mjleg.cli.gait_flags import GAIT_FORMAT_HELP
+from mjleg.cli.output_flags import claimed_outputs, output_file
 
 
 def add_parser(sub: Any) -> None:

@@ -8,30 +8,27 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import (
-    ACTUATORS,
-    accept_old_config_flag,
+from mjleg.cli.config_flags import (
     add_config_args,
-    add_executor_args,
-    add_gait_args,
     add_limits_args,
-    add_store_args,
     apply_limit_flags,
+    parse_relax,
+    resolve_config,
+)
+from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
+from mjleg.cli.output_flags import claimed_outputs, output_file
+from mjleg.cli.run_flags import (
+    add_executor_args,
+    add_store_args,
     check_store_flags,
-    claimed_outputs,
     cpus,
     executor_from_args,
-    gait_provenance,
-    gait_set_provenance,
     interrupted,
-    load_gaits,
-    output_file,
-    parse_relax,
     progress_bar,
-    resolve_config,
     stale_checkpoint,
     task_store,
 )
+from mjleg.cli.unit_flags import ACTUATORS, accept_old_config_flag
 from mjleg.errors import MjlegError
 
 
@@ -103,7 +100,7 @@ def _optimise_config(args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.c
     if "joint" in opt and "actuator" not in opt and cfg.optimise.actuator == "fss" and opt["joint"] == "knee":
         opt["actuator"] = "sea"
     if args.bounds:
-        from mjleg.search.optimise import parse_bound
+        from mjleg.optimise.optimiser import parse_bound
 
         bounds = dict((k, (lo, hi)) for k, lo, hi in cfg.optimise.bounds)
         bounds.update(dict(parse_bound(b) for b in args.bounds))
@@ -124,7 +121,7 @@ def _optimise_stages(cfg: Any) -> list[dict[str, float]]:  # noqa: ANN401 - mjle
 
 
 def format_optimisation(result: Any) -> str:
-    """Plain-text summary of an :class:`~mjleg.search.optimise.OptimisationResult`."""
+    """Plain-text summary of an :class:`~mjleg.optimise.optimiser.OptimisationResult`."""
     p = result.problem
     lines = [f"{p.joint} {p.space.config.value} with {p.space.motor}: {result.message}",
              f"  cost {result.cost:.6g} (objective {result.objective:.6g} = {p.energy_weight:g}/J x E "
@@ -154,8 +151,8 @@ def _several_gaits(args: argparse.Namespace, result: Any, gaits: Any, ev: Any, s
     """Each gait's figures for the chosen design (and, with ``--robustness``, the design-A-on-gait-B table);
     written next to the result as ``OUT.gaits.csv`` / ``OUT.robustness.csv``. Returns the text to print."""
     from mjleg.files import atomic_write_text
-    from mjleg.search.gaits import format_robustness, robustness_csv, robustness_table
-    from mjleg.search.optimise import optimise
+    from mjleg.optimise.gaits import format_robustness, robustness_csv, robustness_table
+    from mjleg.optimise.optimiser import optimise
 
     best = result.problem.space.vector(result.design.joint(result.problem.joint))
     designs = {"weighted set": best}
@@ -201,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, float]],
          paths: list[tuple[Path, Path]]) -> int:
-    from mjleg.search.optimise import PSOSettings, make_problem
+    from mjleg.optimise.optimiser import PSOSettings, make_problem
 
     o = cfg.optimise
     gaits = load_gaits(cfg, args)
@@ -220,7 +217,7 @@ def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, f
             raise MjlegError("--seeds and --cluster/--scheduler optimise on one gait; several gaits "
                              "(--gait A B, --gait-variant) run with the local pool (--workers)")
         return _run_seeds(args, cfg, gait, problems, settings, executor, out)
-    from mjleg.search.gaits import make_evaluator
+    from mjleg.optimise.gaits import make_evaluator
 
     with make_evaluator(problems[0], gaits, swarm_size=settings.swarm_size, workers=args.workers) as ev:
         return _run_stages(args, cfg, problems, gaits, ev, settings, out, paths)
@@ -230,7 +227,7 @@ def _run_stages(args: argparse.Namespace, cfg: Any, problems: list[Any], gaits: 
                 settings: Any, out: Path, paths: list[tuple[Path, Path]]) -> int:  # noqa: ANN401
     """Optimise with each relaxation stage in turn until one is feasible; report and write the result."""
     from mjleg.config import provenance
-    from mjleg.search.optimise import optimise
+    from mjleg.optimise.optimiser import optimise
 
     o = cfg.optimise
     result = None
@@ -286,7 +283,7 @@ def _run_seeds(args: argparse.Namespace, cfg: Any, gait: Any, problems: list[Any
                executor: Any, out: Path) -> int:
     """``--seeds K`` (or a cluster): one task per seed, finished seeds kept in OUT.tasks for --resume."""
     from mjleg.config import provenance
-    from mjleg.search.seeds import optimise_seeds
+    from mjleg.optimise.seeds import optimise_seeds
 
     if args.seeds < 1:
         raise MjlegError(f"--seeds must be ≥ 1, got {args.seeds}")

@@ -8,23 +8,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import (
-    ACTUATORS,
-    accept_old_config_flag,
-    add_config_args,
-    add_gait_args,
-    add_limits_args,
-    add_store_args,
-    apply_limit_flags,
-    check_store_flags,
-    claimed_outputs,
-    cpus,
-    gait_provenance,
-    gait_set_provenance,
-    load_gaits,
-    resolve_config,
-    stale_checkpoint,
-)
+from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
+from mjleg.cli.output_flags import claimed_outputs
+from mjleg.cli.run_flags import add_store_args, check_store_flags, cpus, stale_checkpoint
+from mjleg.cli.unit_flags import ACTUATORS, accept_old_config_flag
 from mjleg.errors import MjlegError
 
 
@@ -78,8 +66,8 @@ def read_optimum(path: Path) -> dict[str, float]:
 
 
 def format_front(result: Any, optimum: dict[str, float] | None) -> str:
-    """Plain-text summary of a :class:`~mjleg.search.pareto.ParetoResult`."""
-    from mjleg.search.pareto import optimum_distance
+    """Plain-text summary of a :class:`~mjleg.optimise.pareto.ParetoResult`."""
+    from mjleg.optimise.pareto import optimum_distance
 
     p = result.problem
     lines = [f"{p.joint} {p.space.config.value} with {p.space.motor}: {len(result.x)} designs on the front "
@@ -117,10 +105,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, cfg: Any, stem: Path, ckpt: Path) -> int:
-    from mjleg.search.gaits import make_evaluator
-    from mjleg.search.objective import make_problem
-    from mjleg.search.pareto import ParetoSettings, run_pareto, write_outputs
-    from mjleg.search.space import parse_bound
+    from mjleg.optimise.gaits import make_evaluator
+    from mjleg.optimise.objective import make_problem
+    from mjleg.optimise.pareto import ParetoSettings, run_pareto, write_outputs
+    from mjleg.optimise.space import parse_bound
 
     gaits = load_gaits(cfg, args)
     bounds = {k: (lo, hi) for k, lo, hi in cfg.optimise.bounds}

@@ -10,14 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import (
-    add_config_args,
-    add_design_args,
-    add_gait_args,
-    claimed_outputs,
-    output_file,
-    resolve_config,
-)
+from mjleg.cli.config_flags import add_config_args, resolve_config
+from mjleg.cli.design_flags import add_design_args
+from mjleg.cli.gait_flags import add_gait_args
+from mjleg.cli.output_flags import claimed_outputs, output_file
 
 #: Lock-state shading (state code → colour, label), the recording's colours.
 _LOCK_SHADES = {1: ("#f0aa1e", "armed"), 2: ("#d72828", "locked")}

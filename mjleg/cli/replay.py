@@ -9,20 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import (
-    GAIT_FORMAT_HELP,
-    add_config_args,
-    add_design_args,
-    add_gait_args,
-    add_limits_args,
+from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.design_flags import add_design_args
+from mjleg.cli.gait_flags import GAIT_FORMAT_HELP, add_gait_args, gait_provenance
+from mjleg.cli.output_flags import (
     add_strides_arg,
-    apply_limit_flags,
     check_screenshot_flag,
     claimed_outputs,
-    gait_provenance,
     output_file,
     recorder,
-    resolve_config,
     screenshot_recording,
 )
 from mjleg.cli.power_args import add_power_args

@@ -7,20 +7,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import (
-    add_config_args,
+from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.gait_flags import add_gait_args, load_gaits
+from mjleg.cli.output_flags import claimed_outputs
+from mjleg.cli.run_flags import (
     add_executor_args,
-    add_gait_args,
-    add_limits_args,
     add_store_args,
-    apply_limit_flags,
-    claimed_outputs,
     cpus,
     executor_from_args,
     interrupted,
-    load_gaits,
     progress_bar,
-    resolve_config,
     task_store,
 )
 from mjleg.errors import MjlegError
@@ -81,8 +77,8 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
     from mjleg.motors import builtin_catalogue
-    from mjleg.search.study import StudySettings, cases_for, run_study
-    from mjleg.search.study_report import QUICK_BANNER, write_report
+    from mjleg.study.report import QUICK_BANNER, write_report
+    from mjleg.study.runner import StudySettings, cases_for, run_study
 
     cfg = resolve_config(args, "study-quick" if args.quick else "study")
     opt = {"swarm_size": args.swarm, "iterations": args.iterations, "seed": args.seed,
@@ -115,13 +111,13 @@ def _run(args: argparse.Namespace) -> int:
     supply_note = ("optimisations done; simulating the supply (SEA, FSS, LPS: 1 ms rollouts and the "
                    "capacitor to its steady state)")
 
-    from mjleg.search.study_sensitivity import SENSITIVITY_MOTOR
+    from mjleg.study.sensitivity import SENSITIVITY_MOTOR
 
     possible = len(joints) == 2 and len(gaits.gaits) == 1 and SENSITIVITY_MOTOR in settings.motors
     sensitivity = (not args.quick and possible) if args.sensitivity is None else args.sensitivity
     sens_settings = None
     if sensitivity:
-        from mjleg.search.study_sensitivity import VARIANTS, sensitivity_settings
+        from mjleg.study.sensitivity import VARIANTS, sensitivity_settings
 
         if not possible:
             raise MjlegError(f"--sensitivity needs one gait with both joints and the {SENSITIVITY_MOTOR} "
@@ -157,7 +153,7 @@ def _run(args: argparse.Namespace) -> int:
             if sens_settings is not None:
                 import dataclasses
 
-                from mjleg.search.study_sensitivity import run_sensitivity
+                from mjleg.study.sensitivity import run_sensitivity
 
                 sens = run_sensitivity(
                     gaits.gaits[0], sens_settings, executor=executor, store=store, resume=args.resume,

@@ -6,23 +6,19 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.common import (
-    actuator_from_args,
+from mjleg.cli.config_flags import add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.gait_flags import add_gait_args
+from mjleg.cli.output_flags import claimed_outputs
+from mjleg.cli.run_flags import (
     add_executor_args,
-    add_gait_args,
-    add_limits_args,
     add_store_args,
-    add_unit_args,
-    add_weight_args,
-    apply_limit_flags,
-    claimed_outputs,
     cpus,
     executor_from_args,
     interrupted,
     progress_bar,
-    resolve_config,
     task_store,
 )
+from mjleg.cli.unit_flags import actuator_from_args, add_unit_args, add_weight_args
 from mjleg.errors import MjlegError
 
 
@@ -78,9 +74,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mjleg.search.space import parse_bound
-    from mjleg.search.sweep import SweepSpec, run_sweep, sweep_problem
-    from mjleg.search.sweep_report import import_pyarrow, write_sweep
+    from mjleg.optimise.space import parse_bound
+    from mjleg.optimise.sweep import SweepSpec, run_sweep, sweep_problem
+    from mjleg.optimise.sweep_report import import_pyarrow, write_sweep
 
     import_pyarrow()  # a clear error before any work when the extra is missing
     executor = executor_from_args(args)

@@ -9,14 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.cli.common import (
-    add_design_args,
-    add_motor_args,
-    claimed_outputs,
-    load_design_from_args,
-    motor_catalogue,
-    output_file,
-)
+from mjleg.cli.config_flags import add_motor_args, motor_catalogue
+from mjleg.cli.design_flags import add_design_args, load_design_from_args
+from mjleg.cli.output_flags import claimed_outputs, output_file
 
 #: RMS error a joint may have, in % of its tabulated peak moment.
 TOLERANCE_PERCENT = 3.0

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from mjleg.config.sections import SECTIONS
 from mjleg.errors import ConfigError, DesignError, MjlegError
 from mjleg.params import JointDesign, LegDesign, default_design, design_tables, motor_key, read_text_file
 
@@ -332,7 +333,7 @@ def _pareto_row(data: Mapping[str, Any], source: str, selector: str | None) -> H
     joint = str(data.get("joint"))
     params = {k: float(v) for k, v in front[n].items() if k in _FIELDS}
     try:
-        from mjleg.search.space import search_unit
+        from mjleg.optimise.space import search_unit
 
         unit = search_unit(joint, str(data.get("config")), str(data.get("motor")), params)
     except (MjlegError, ValueError) as exc:
@@ -395,8 +396,6 @@ def _from_mapping(data: Any, path: Path, source: str, selector: str | None) -> H
         return _optimize(data, source)
     if kind == "result":
         return _replay_like(data, source)
-    from mjleg.config.run_config import SECTIONS
-
     if set(data) <= set(SECTIONS) and set(data) - set(_JOINTS):  # a run configuration
         return HeldDesign(design=_design_tables(data, source), kind="configuration", source=source,
                           from_builtin=design_from_builtin(data), configuration=dict(data))

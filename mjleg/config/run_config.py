@@ -25,7 +25,14 @@ from typing import Any
 
 from mjleg import __version__
 from mjleg.config.docs import KEY_DOCS, SECTION_DOCS
-from mjleg.config.sections import GaitSection, LimitsSection, MotorsSection, OptimiseSection, RolloutSection
+from mjleg.config.sections import (
+    SECTIONS,
+    GaitSection,
+    LimitsSection,
+    MotorsSection,
+    OptimiseSection,
+    RolloutSection,
+)
 from mjleg.electrical.drivetrain import DrivetrainOptions
 from mjleg.electrical.motor import MotorModelOptions
 from mjleg.electrical.options import ElectricalOptions
@@ -48,20 +55,6 @@ __all__ = [
     "provenance",
 ]
 
-#: Section name → the dataclass holding it (``knee``/``ankle`` together are a :class:`LegDesign`).
-SECTIONS: dict[str, type] = {
-    "gait": GaitSection,
-    "knee": LegDesign,
-    "ankle": LegDesign,
-    "drivetrain": DrivetrainOptions,
-    "motor_model": MotorModelOptions,
-    "thermal": ThermalOptions,
-    "supply": SupplyOptions,
-    "limits": LimitsSection,
-    "rollout": RolloutSection,
-    "optimise": OptimiseSection,
-    "motors": MotorsSection,
-}
 #: Commands a configuration can be resolved for.
 COMMANDS: tuple[str, ...] = ("replay", "check-lock", "optimize", "study", "study-quick")
 #: Keys of a result JSON that hold the configuration and the versions.

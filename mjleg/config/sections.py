@@ -15,8 +15,12 @@ import dataclasses
 from enum import StrEnum
 
 from mjleg.electrical import feasibility
+from mjleg.electrical.drivetrain import DrivetrainOptions
+from mjleg.electrical.motor import MotorModelOptions
+from mjleg.electrical.supply import SupplyOptions
+from mjleg.electrical.thermal import ThermalOptions
 from mjleg.errors import ConfigError
-from mjleg.params import check_count, check_range, motor_key
+from mjleg.params import LegDesign, check_count, check_range, motor_key
 
 __all__ = [
     "GaitSection",
@@ -316,3 +320,19 @@ class MotorsSection:
     def __post_init__(self) -> None:
         _text(self, "file", optional=True)
         _flag(self, "override")
+
+
+#: Section name → the dataclass holding it (``knee``/``ankle`` together are a :class:`LegDesign`).
+SECTIONS: dict[str, type] = {
+    "gait": GaitSection,
+    "knee": LegDesign,
+    "ankle": LegDesign,
+    "drivetrain": DrivetrainOptions,
+    "motor_model": MotorModelOptions,
+    "thermal": ThermalOptions,
+    "supply": SupplyOptions,
+    "limits": LimitsSection,
+    "rollout": RolloutSection,
+    "optimise": OptimiseSection,
+    "motors": MotorsSection,
+}

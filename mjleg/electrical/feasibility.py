@@ -1,7 +1,7 @@
 """Feasibility of a design: named limit sets, each constraint's value, limit and margin, a verdict per joint.
 
 This is the one place that decides whether a design is feasible. The optimiser's penalty
-(:mod:`mjleg.search.objective`, vectorised over a swarm through :meth:`LimitSet.violations`), its constraint
+(:mod:`mjleg.optimise.objective`, vectorised over a swarm through :meth:`LimitSet.violations`), its constraint
 reports, ``mjleg replay``, ``mjleg check-lock`` and the study's tables (through :meth:`LimitSet.check`) all
 call it, so they cannot disagree on a verdict.
 

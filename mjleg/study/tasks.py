@@ -1,6 +1,6 @@
 """The study's optimisations as tasks: one per case, motor, seed and limit set (:class:`StudyTask`), run in
 any process by :func:`run_task`, scheduled by :func:`run_optimisations` on an executor of
-:mod:`mjleg.search.executors`.
+:mod:`mjleg.runs.executors`.
 
 A case whose best design under the main limit set does not settle a compared set (:func:`compared_case`) is
 re-optimised under it by follow-up tasks, started as soon as the case's last seed finishes.
@@ -17,16 +17,16 @@ import numpy as np
 
 from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, Verdict, limit_set
 from mjleg.errors import OptimiseError
-from mjleg.search.executors import ExecutorSpec, Task
-from mjleg.search.executors import run_tasks as run_executor_tasks
-from mjleg.search.gaits import GaitSet, MultiGaitEvaluator, RobustnessRow, make_evaluator, robustness_table
-from mjleg.search.objective import Problem, make_problem
-from mjleg.search.optimise import OptimisationResult, optimise
-from mjleg.search.stored_results import outcome_data, outcome_from
-from mjleg.search.study_settings import CASES, StudySettings
-from mjleg.search.swarm import PSOSettings
-from mjleg.search.task_store import EntryError, Fields, ResultCodec, TaskStore, digest, record_data
+from mjleg.optimise.gaits import GaitSet, MultiGaitEvaluator, RobustnessRow, make_evaluator, robustness_table
+from mjleg.optimise.objective import Problem, make_problem
+from mjleg.optimise.optimiser import OptimisationResult, optimise
+from mjleg.optimise.stored_results import outcome_data, outcome_from
+from mjleg.optimise.swarm import PSOSettings
+from mjleg.runs.executors import ExecutorSpec, Task
+from mjleg.runs.executors import run_tasks as run_executor_tasks
+from mjleg.runs.task_store import EntryError, Fields, ResultCodec, TaskStore, digest, record_data
 from mjleg.sim.gait import Gait
+from mjleg.study.settings import CASES, StudySettings
 
 __all__ = [
     "StudyTask", "StudyCase", "CaseSummary", "StudyRuns", "study_tasks", "run_task", "task_key",
@@ -46,7 +46,7 @@ class StudyCase:
         seed: the PSO seed; limits: the limit set it was optimised under.
         attempt_verdicts: the verdict line of each step's best design (e.g. the nominal step's
             ``INFEASIBLE: rms_torque +27 %``, which says which limit binds before any relaxation).
-        gait_rows: with several gaits, the chosen design on each gait (:func:`mjleg.search.gaits.
+        gait_rows: with several gaits, the chosen design on each gait (:func:`mjleg.optimise.gaits.
             robustness_table`); empty for one gait.
     """
 

@@ -1,8 +1,9 @@
 """One optimisation from several seeds (``optimize --seeds K``): one task per seed, the winner and the spread.
 
-Each seed is a whole optimisation with its relaxation steps (:func:`~mjleg.search.optimise.optimise_relaxed`,
-one process) and one task of :func:`~mjleg.search.executors.run_tasks`, so the seeds run side by side on the
-local pool or a Dask cluster, and a finished seed is kept in the task store for ``--resume``. The winner is
+Each seed is a whole optimisation with its relaxation steps
+(:func:`~mjleg.optimise.optimiser.optimise_relaxed`, one process) and one task of
+:func:`~mjleg.runs.executors.run_tasks`, so the seeds run side by side on the local pool or a Dask cluster,
+and a finished seed is kept in the task store for ``--resume``. The winner is
 the feasible run with the lowest cost (else the lowest cost), ties to the lower seed.
 """
 
@@ -15,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import OptimiseError
-from mjleg.search.executors import ExecutorSpec, Task, run_tasks
-from mjleg.search.objective import Problem
-from mjleg.search.optimise import OptimisationResult, optimise_relaxed
-from mjleg.search.stored_results import outcome_data, outcome_from
-from mjleg.search.swarm import PSOSettings
-from mjleg.search.task_store import EntryError, Fields, ResultCodec, TaskStore, digest
+from mjleg.optimise.objective import Problem
+from mjleg.optimise.optimiser import OptimisationResult, optimise_relaxed
+from mjleg.optimise.stored_results import outcome_data, outcome_from
+from mjleg.optimise.swarm import PSOSettings
+from mjleg.runs.executors import ExecutorSpec, Task, run_tasks
+from mjleg.runs.task_store import EntryError, Fields, ResultCodec, TaskStore, digest
 from mjleg.sim.gait import Gait
 
 __all__ = ["SeedRun", "MultiSeedResult", "seed_tasks", "optimise_seeds"]

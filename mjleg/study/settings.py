@@ -11,9 +11,9 @@ from mjleg.electrical.feasibility import DEFAULT_LIMITS, LIMIT_SETS, limit_set
 from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import MOTOR_DATA, Motor, paper_motors
+from mjleg.optimise.objective import DEFAULT_TIMESTEP, make_problem
+from mjleg.optimise.swarm import PSOSettings
 from mjleg.params import check_count, motor_key
-from mjleg.search.objective import DEFAULT_TIMESTEP, make_problem
-from mjleg.search.swarm import PSOSettings
 
 __all__ = ["MOTORS", "CASES", "cases_for", "StudySettings", "quick_settings"]
 
@@ -46,7 +46,7 @@ class StudySettings:
         limits: limit set of the optimisations (``paper``, default, or ``strict``).
         compare_limits: further limit sets reported side by side (default ``("strict",)``); a case whose best
             design already satisfies such a set is not re-optimised under it
-            (:func:`mjleg.search.study_tasks.compared_case`).
+            (:func:`mjleg.study.tasks.compared_case`).
         timestep: MuJoCo timestep of the optimisation rollouts [s].
         workers: optimisations run at once (one process each).
         relax_steps: relaxations tried in turn while an optimisation has no feasible design.

@@ -1,11 +1,11 @@
-"""An optimisation's result as plain data for the task store (:mod:`mjleg.search.task_store`), and back.
+"""An optimisation's result as plain data for the task store (:mod:`mjleg.runs.task_store`), and back.
 
 What is stored is what the optimisation found: the best design, its cost, metrics, constraint checks and
 verdict, the electrical summary, the iteration history and (when kept) the best design's stride trace. What
 it was asked, the problem and the swarm settings, are the task's own inputs (its key digests them), so
 :func:`outcome_from` takes them from the task. Every field is type-checked on the way back
-(:class:`~mjleg.search.task_store.Fields`): an entry that is not of this form raises
-:class:`~mjleg.search.task_store.EntryError` naming the field.
+(:class:`~mjleg.runs.task_store.Fields`): an entry that is not of this form raises
+:class:`~mjleg.runs.task_store.EntryError` naming the field.
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 
 from mjleg.electrical.feasibility import ConstraintCheck, Verdict
+from mjleg.optimise.objective import Problem
+from mjleg.optimise.optimiser import OptimisationResult
+from mjleg.optimise.swarm import IterationRecord, PSOSettings
 from mjleg.params import JointDesign, LegDesign
-from mjleg.search.objective import Problem
-from mjleg.search.optimise import OptimisationResult
-from mjleg.search.swarm import IterationRecord, PSOSettings
-from mjleg.search.task_store import EntryError, Fields, record, record_data
+from mjleg.runs.task_store import EntryError, Fields, record, record_data
 from mjleg.sim.trace import LockEvent, StrideTrace
 
 __all__ = ["Attempts", "outcome_data", "outcome_from", "result_data", "result_from"]

@@ -1,5 +1,5 @@
 """The optimisation problem: design space, weights and constraints, and the penalised cost of the
-per-particle metrics (:mod:`mjleg.search.particle_metrics`, re-exported here).
+per-particle metrics (:mod:`mjleg.optimise.particle_metrics`, re-exported here).
 
 Objective (minimised, dimensionless)::
 
@@ -8,7 +8,7 @@ Objective (minimised, dimensionless)::
 with E_elec the electrical energy per stride of the optimised joint [J] (> 0 consumed; < 0 harvested) and
 P_peak the filtered peak absolute electrical power [W]; the weights are in 1/J and 1/W. A particle violating
 any constraint costs ``PENALTY_OFFSET + penalty · Σ r_c`` with ``r_c = value/limit − 1`` the relative excess,
-so every feasible particle beats every infeasible one (see :mod:`mjleg.search.optimise` for the constraint
+so every feasible particle beats every infeasible one (see :mod:`mjleg.optimise.optimiser` for the constraint
 list).
 """
 
@@ -35,8 +35,7 @@ from mjleg.electrical.feasibility import (
 from mjleg.electrical.options import ElectricalOptions
 from mjleg.errors import OptimiseError
 from mjleg.motors import Motor, get_motor
-from mjleg.params import check_count
-from mjleg.search.particle_metrics import (  # noqa: F401  (the objective's metrics, re-exported)
+from mjleg.optimise.particle_metrics import (  # noqa: F401  (the objective's metrics, re-exported)
     METRICS,
     PEAK_POWER_WINDOW_S,
     THERMAL_BLOCK_S,
@@ -45,7 +44,8 @@ from mjleg.search.particle_metrics import (  # noqa: F401  (the objective's metr
     joint_metrics,
     peak_filtered,
 )
-from mjleg.search.space import DesignSpace, default_space
+from mjleg.optimise.space import DesignSpace, default_space
+from mjleg.params import check_count
 
 #: MuJoCo timestep of the optimisation rollouts [s] (see docs/optimise.md for the 1 ms vs 2 ms check).
 DEFAULT_TIMESTEP = 1e-3
@@ -99,7 +99,7 @@ class Problem:
 
     def metric(self) -> JointMetrics:
         """The per-particle metric function with this problem's electrical options and motors (picklable;
-        its :meth:`~mjleg.search.particle_metrics.JointMetrics.bank` computes a whole bank at once)."""
+        its :meth:`~mjleg.optimise.particle_metrics.JointMetrics.bank` computes a whole bank at once)."""
         return JointMetrics(options=self.electrical, motors=self.space.catalogue)
 
     @property

@@ -25,11 +25,11 @@ import numpy as np
 from mjleg.errors import OptimiseError, StoreError
 from mjleg.files import atomic_write_bytes
 from mjleg.identity import CodeIdentity, code_identity, other_code_error
-from mjleg.params import check_count
-from mjleg.search.objective import (
+from mjleg.optimise.objective import (
     PENALTY_OFFSET,
     check_weight,
 )
+from mjleg.params import check_count
 
 
 # ----------------------------------------------------------------------------------------------------- PSO

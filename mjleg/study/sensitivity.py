@@ -1,6 +1,6 @@
 """The study's sensitivity to what the paper leaves open, and a verdict on every comparison row.
 
-:func:`run_sensitivity` re-runs the headline comparison (:func:`mjleg.search.study_report.comparison`,
+:func:`run_sensitivity` re-runs the headline comparison (:func:`mjleg.study.report.comparison`,
 EC30-4p at both joints) under each choice the paper does not state (:data:`VARIANTS`): the gait's treatment
 (as tabulated, or low-passed at 8 Hz), the gait's work (as published, or each joint's moment scaled to the
 net work the paper states, +16 J and -12 J), the ratio the gearhead efficiency is read at, the motor data
@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.search.executors import ExecutorSpec
-from mjleg.search.objective import PEAK_POWER_WINDOW_S
-from mjleg.search.study import PAPER, StudyCase, StudyResult, StudySettings, run_studies
-from mjleg.search.task_store import TaskStore
+from mjleg.optimise.objective import PEAK_POWER_WINDOW_S
+from mjleg.runs.executors import ExecutorSpec
+from mjleg.runs.task_store import TaskStore
 from mjleg.sim.gait import PAPER_NET_WORK_J, Gait, load_gait, with_net_work
+from mjleg.study.runner import PAPER, StudyCase, StudyResult, StudySettings, run_studies
 
 __all__ = [
     "Variant", "VARIANTS", "SensitivityResult", "run_sensitivity", "verdicts", "CAUSES", "TOLERANCE",
@@ -191,7 +191,7 @@ class SensitivityResult:
 
 
 def _ratios(result: StudyResult, *, peak_window_s: float = PEAK_POWER_WINDOW_S) -> dict[str, float]:
-    from mjleg.search.study_report import comparison
+    from mjleg.study.comparison import comparison
 
     return {r["figure"]: r["our_change"] for r in comparison(result, peak_window_s=peak_window_s)}
 
@@ -234,13 +234,13 @@ def run_sensitivity(
         gait: the study's gait (one gait; a gait set's first).
         settings: the sensitivity's base settings (:func:`sensitivity_settings` of the study's).
         executor: where the optimisations run.
-        store, resume: as for :func:`~mjleg.search.study.run_study` (the study's own store: each variant's
+        store, resume: as for :func:`~mjleg.study.runner.run_study` (the study's own store: each variant's
             optimisations are kept under keys of their own inputs, so an interrupted study resumes its
             sensitivity too).
         on_variant: called as ``on_variant(key, done, total)`` when a variant starts (progress); the
             optimised variants start together, as ``"N optimised variants"``.
         on_case: called as each optimisation of the optimised variants finishes
-            (:func:`~mjleg.search.study.run_studies`: one batch of tasks for all of them).
+            (:func:`~mjleg.study.runner.run_studies`: one batch of tasks for all of them).
     """
     import time
 
@@ -295,10 +295,10 @@ def lock_variant(baseline: StudyResult, gait: Gait, settings: StudySettings) -> 
     penalty when infeasible). The rows that need the supply are not re-computed (NaN). Returns the ratios and
     a note naming the chosen θ_r and K_p.
     """
-    from mjleg.search.objective import evaluate_cost, joint_metrics, verdict
-    from mjleg.search.study_report import SUPPLY_ROWS
+    from mjleg.optimise.objective import evaluate_cost, joint_metrics, verdict
     from mjleg.sim.lock import LockSettings
     from mjleg.sim.rollout import RolloutSettings, simulate_design
+    from mjleg.study.comparison import SUPPLY_ROWS
 
     rollout = RolloutSettings(lock=LockSettings(engagement="eq3"))
     cases = {(c.joint, c.config, c.motor): c for c in baseline.cases}

@@ -3,29 +3,27 @@ together."""
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
-from typing import Any
 
 import numpy as np
 
 from mjleg.errors import DivergenceError, OptimiseError
+from mjleg.optimise.objective import (
+    Problem,
+    evaluate_cost,
+)
+from mjleg.optimise.particle_metrics import JointMetrics
+from mjleg.optimise.space import DesignSpace
 from mjleg.params import (
     LegDesign,
     check_count,
     default_design,
 )
-from mjleg.search.objective import (
-    Problem,
-    evaluate_cost,
-)
-from mjleg.search.particle_metrics import JointMetrics
-from mjleg.search.space import DesignSpace
+from mjleg.runs.processes import mp_context, prepare_worker_process
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
 
@@ -138,29 +136,6 @@ def _worker_init(
     _WORKER_BANK = _Bank(space, gait, timestep, max_strides, size, metric)
 
 
-def prepare_worker_process(*, ignore_interrupt: bool = True) -> None:
-    """Set up a worker process (pool initializer): one BLAS thread, Ctrl-C left to the parent (if
-    ``ignore_interrupt``), die with the parent.
-
-    A forked worker inherits the parent's BLAS thread pool (environment variables set after NumPy was imported
-    do not change it); two workers with two BLAS threads each on two cores slowed a PSO iteration 3.8×
-    through oversubscription (0.66 s → 2.5 s mean per iteration, 40 particles), hence ``threadpoolctl``.
-    Ctrl-C goes to the parent only (it keeps the last checkpoint and stops the pool); a worker whose parent
-    dies (kill) is terminated by the kernel instead of lingering (Linux ``prctl(PR_SET_PDEATHSIG)``).
-    """
-    import signal
-
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)
-    if ignore_interrupt:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
-
-
 def _worker_run(x: np.ndarray) -> list[dict[str, float]]:
     assert _WORKER_BANK is not None
     return _WORKER_BANK.run(x)[0]
@@ -169,13 +144,6 @@ def _worker_run(x: np.ndarray) -> list[dict[str, float]]:
 def _worker_ready(_: int) -> bool:
     time.sleep(0.05)  # keep this worker busy so the next warm-up task starts another one
     return _WORKER_BANK is not None
-
-
-def mp_context() -> Any:
-    """``fork`` where available (no ``__main__`` guard needed in user scripts, fast start), else ``spawn``."""
-    import multiprocessing
-
-    return get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
 
 
 class RolloutEvaluator:

@@ -10,12 +10,12 @@
   transfer.
 
 * Fig. 12 and 13 are mjleg's additions (the paper has Fig. 1–11): autonomy per charge and the passive fallback
-  (:mod:`mjleg.search.study_power`).
+  (:mod:`mjleg.study.power`).
 
 Every configuration has one colour in every figure, Fig. 8–13 (:data:`CONFIG_COLORS`); with/without transfer
 is told apart by hatching or line style, never by colour. A figure showing an infeasible design says so in
 red (:func:`infeasible_designs`). The motor-side curves of Fig. 8–9 are the 10 ms periodic running mean the
-tables use (:func:`mjleg.search.objective.peak_filtered`), so the peaks in the figures equal those in the
+tables use (:func:`mjleg.optimise.objective.peak_filtered`), so the peaks in the figures equal those in the
 tables (:func:`joint_figure_series` is what the figures and the tests read). Legends sit below the panels,
 outside the data. PNGs are written at :data:`DPI` dots per inch.
 """
@@ -32,9 +32,16 @@ from typing import Any
 import numpy as np
 
 from mjleg.files import atomic_write_bytes
-from mjleg.search.objective import PEAK_POWER_WINDOW_S
-from mjleg.search.study import FIGURE_MOTOR, StudyResult
+from mjleg.optimise.objective import PEAK_POWER_WINDOW_S
 from mjleg.sim.signals import periodic_running_mean
+from mjleg.study.figure_style import (
+    CONFIG_COLORS,
+    FLAG_COLOR,
+    figure_motor,
+    flag_text,
+    infeasible_designs,
+)
+from mjleg.study.runner import FIGURE_MOTOR, StudyResult
 
 __all__ = [
     "CONFIG_COLORS",
@@ -51,11 +58,8 @@ __all__ = [
 DPI = 200
 #: File names of Fig. 8–11 (in this order).
 FIGURES = ("fig8_ankle.png", "fig9_knee.png", "fig10_battery_current.png", "fig11_total_energy.png")
-#: Autonomy per charge and the passive fallback (:mod:`mjleg.search.study_power`).
+#: Autonomy per charge and the passive fallback (:mod:`mjleg.study.power`).
 POWER_FIGURES = ("fig12_autonomy.png", "fig13_fallback.png")
-#: One colour per configuration in every figure (config key of the optimisation; the supply combination
-#: ``SEA`` / ``FSS`` / ``LPS`` takes the colour of its ankle configuration).
-CONFIG_COLORS: dict[str, str] = {"sea": "#1f77b4", "fss": "#ff7f0e", "lps": "#2ca02c"}
 _COMBINATION_CONFIG = {"SEA": "sea", "FSS": "fss", "LPS": "lps"}
 _COMBINATION_TEXT = {
     "SEA": "SEA\n(ankle SEA,\nknee SEA+FSS)",
@@ -163,41 +167,6 @@ def _save(fig: Any, path: Path) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def _figure_motor(result: StudyResult) -> str:
-    motors = result.settings.motors
-    return FIGURE_MOTOR if FIGURE_MOTOR in motors else motors[0]
-
-
-#: Which designs each supply combination uses: (joint, config).
-COMBINATION_DESIGNS: dict[str, tuple[tuple[str, str], ...]] = {
-    "SEA": (("ankle", "sea"), ("knee", "sea")),
-    "FSS": (("ankle", "fss"), ("knee", "sea")),
-    "LPS": (("ankle", "lps"), ("knee", "lps")),
-}
-#: Colour of an infeasibility flag.
-FLAG_COLOR = "firebrick"
-
-
-def infeasible_designs(result: StudyResult, name: str) -> list[str]:
-    """The infeasible designs of supply combination ``name`` (``["ankle sea", ...]``, figure motor)."""
-    motor = _figure_motor(result)
-    out = []
-    for joint, config in COMBINATION_DESIGNS.get(name, ()):
-        try:
-            case = result.case(joint, config, motor)
-        except KeyError:
-            continue
-        if not case.result.feasible:
-            out.append(f"{joint} {case.label}")
-    return out
-
-
-def flag_text(result: StudyResult, name: str, *, sep: str = " ") -> str:
-    """``"INFEASIBLE: ankle SEA"`` for a combination with an infeasible design, else ``""``."""
-    bad = infeasible_designs(result, name)
-    return "" if not bad else f"{sep}INFEASIBLE: {', '.join(bad)}"
-
-
 def _legend_below(fig: Any, handles: Sequence[Any], *, ncol: int) -> None:
     fig.legend(handles=list(handles), loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
 
@@ -206,7 +175,7 @@ def _plot_joint(path: Path, result: StudyResult, joint: str, rows: Sequence[tupl
     plt = _pyplot()
     from matplotlib.lines import Line2D
 
-    motor = _figure_motor(result)
+    motor = figure_motor(result)
     fig, axes = plt.subplots(
         len(rows), 2, figsize=(11, 2.7 * len(rows) + 1.0), sharex=True, sharey="col", squeeze=False,
         layout="constrained",
@@ -361,7 +330,7 @@ def _plot_energy(path: Path, result: StudyResult) -> Path:
 def write_figures(result: StudyResult, out_dir: Path) -> dict[str, Path]:
     """Write Fig. 8–13 into ``out_dir``; returns ``{file name: path}``. A one-joint study draws its joint's
     figure only (Fig. 10–13 need the supply, which needs both joints)."""
-    from mjleg.search import study_power
+    from mjleg.study import power as study_power
 
     written = {}
     if "ankle" in result.joints:

@@ -1,8 +1,8 @@
 """Designs across several gaits: a weighted gait set, a multi-gait objective and the robustness table.
 
 One design is optimised on a weighted set of strides (different subjects, speeds, conditions): each gait has
-its own batched MuJoCo evaluator (:class:`~mjleg.search.evaluator.RolloutEvaluator`), and the metrics of a
-design vector are combined so that the optimiser's cost (:func:`~mjleg.search.objective.evaluate_cost`)
+its own batched MuJoCo evaluator (:class:`~mjleg.optimise.evaluator.RolloutEvaluator`), and the metrics of a
+design vector are combined so that the optimiser's cost (:func:`~mjleg.optimise.objective.evaluate_cost`)
 becomes
 
 * objective: the weighted mean over the gaits of ``energy_weight · E + power_weight · P`` (it is linear in the
@@ -28,8 +28,8 @@ import numpy as np
 
 from mjleg.electrical.feasibility import FEASIBILITY_METRICS
 from mjleg.errors import GaitError
-from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.objective import Problem, constraint_reports, evaluate_cost
+from mjleg.optimise.evaluator import RolloutEvaluator
+from mjleg.optimise.objective import Problem, constraint_reports, evaluate_cost
 from mjleg.sim.gait import Gait, load_gait
 from mjleg.sim.trace import StrideTrace
 
@@ -141,8 +141,8 @@ def combine_metrics(
 
 class MultiGaitEvaluator:
     """The optimiser's evaluator on a gait set: one :class:`RolloutEvaluator` per gait, metrics combined by
-    :func:`combine_metrics`. It has the interface :func:`~mjleg.search.optimise.optimise` and
-    :func:`~mjleg.search.pareto.run_pareto` use (``metrics``, ``__call__``, ``evaluate_one``,
+    :func:`combine_metrics`. It has the interface :func:`~mjleg.optimise.optimiser.optimise` and
+    :func:`~mjleg.optimise.pareto.run_pareto` use (``metrics``, ``__call__``, ``evaluate_one``,
     ``with_problem``, ``workers``, ``close``).
     """
 

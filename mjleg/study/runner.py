@@ -2,7 +2,7 @@
 
 :func:`run_study` runs the optimisations of Tables II and III on one gait (ankle: SEA, FSS+SEA, LPS+SEA; knee:
 SEA+FSS, i.e. our knee ``sea`` with the K_p2 stop, and LPS+SEA; each with EC30-4p, EC22-4p and BP3274-4p;
-:mod:`mjleg.search.study_settings`) as independent tasks (:mod:`mjleg.search.study_tasks`: one optimisation
+:mod:`mjleg.study.settings`) as independent tasks (:mod:`mjleg.study.tasks`: one optimisation
 per task and core, on a local process pool by default or a Dask cluster), each finished one kept in a task
 store so an interrupted study resumes. An optimisation with no feasible design is rerun with the RMS-torque
 limit relaxed step by step (the paper's +20 % and +40 %, :attr:`StudySettings.relax_steps`); the report says
@@ -19,7 +19,7 @@ optimisations (:func:`cases_for`); the supply combinations, the energy-transfer 
 both joints and are not computed (:attr:`StudyResult.supply` is empty, :attr:`StudyResult.supply_note` says
 why), and the absent joint appears in no output.
 
-:func:`mjleg.search.study_report.write_report` writes the report folder (tables, figures, ``report.md`` and
+:func:`mjleg.study.report.write_report` writes the report folder (tables, figures, ``report.md`` and
 ``study.json``). The names of the two modules above are importable from here too (the study's front door).
 """
 
@@ -35,13 +35,17 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import OptimiseError
+from mjleg.optimise.gaits import GaitSet
+from mjleg.optimise.objective import DEFAULT_TIMESTEP
+from mjleg.optimise.optimiser import OptimisationResult
 from mjleg.params import LegDesign, motor_key
-from mjleg.search.executors import ExecutorSpec
-from mjleg.search.gaits import GaitSet
-from mjleg.search.objective import DEFAULT_TIMESTEP
-from mjleg.search.optimise import OptimisationResult
-from mjleg.search.study_settings import CASES, MOTORS, StudySettings, cases_for, quick_settings
-from mjleg.search.study_tasks import (
+from mjleg.runs.executors import ExecutorSpec
+from mjleg.runs.task_store import TaskStore
+from mjleg.sim.fallback import FallbackResult, passive_fallback
+from mjleg.sim.gait import Gait
+from mjleg.sim.trace import StrideTrace
+from mjleg.study.settings import CASES, MOTORS, StudySettings, cases_for, quick_settings
+from mjleg.study.tasks import (
     CaseSummary,
     StudyCase,
     StudyRuns,
@@ -54,10 +58,6 @@ from mjleg.search.study_tasks import (
     study_tasks,
     task_key,
 )
-from mjleg.search.task_store import TaskStore
-from mjleg.sim.fallback import FallbackResult, passive_fallback
-from mjleg.sim.gait import Gait
-from mjleg.sim.trace import StrideTrace
 
 __all__ = [
     "StudySettings",
@@ -181,7 +181,7 @@ class StudyResult:
     supply_note: str = ""
     #: with a gait set: each gait's name and weight, ``"name (weight)"``; empty for one gait
     gait_names: tuple[str, ...] = ()
-    #: the sensitivity table (:func:`mjleg.search.study_sensitivity.run_sensitivity`), if it was run
+    #: the sensitivity table (:func:`mjleg.study.sensitivity.run_sensitivity`), if it was run
     sensitivity: Any = None
 
     @property
@@ -268,7 +268,7 @@ def run_study(
         on_case: called as ``on_case(case, done, total)`` when an optimisation finishes (progress).
         executor: where the optimisations run (default: a local pool of ``settings.workers`` processes).
         store: where each finished optimisation is kept (e.g. ``TaskStore(out / "tasks")``); checked first by
-            :meth:`~mjleg.search.task_store.TaskStore.begin` (raises ``StoreError``: results of other code on
+            :meth:`~mjleg.runs.task_store.TaskStore.begin` (raises ``StoreError``: results of other code on
             resume, or finished results without resume unless the store was made with ``fresh=True``).
         resume: reuse the optimisations ``store`` holds for these inputs and run only the others.
         fallback: simulate each supply combination with the drivers off too (:attr:`SupplyCase.fallback`).

@@ -19,7 +19,7 @@ Every task runs with one BLAS thread and the rollout's RuntimeWarnings silenced 
 and a task's answer depends only on its arguments, so the executors give bit-identical answers. A worker that
 dies mid-task (killed, out of memory, node lost) is Dask's business: the scheduler reruns the task on another
 worker (``distributed.scheduler.allowed-failures``, default 3 deaths per task). Finished results go to a
-:class:`~mjleg.search.task_store.TaskStore` as they arrive, so an interrupted run resumes.
+:class:`~mjleg.runs.task_store.TaskStore` as they arrive, so an interrupted run resumes.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from typing import Any, Protocol
 
 from mjleg.errors import MjlegError, OptimiseError
 from mjleg.params import check_count
-from mjleg.search.task_store import PLAIN, ResultCodec, TaskStore
+from mjleg.runs.task_store import PLAIN, ResultCodec, TaskStore
 
 __all__ = [
     "ExecutorSpec",
@@ -62,7 +62,7 @@ class Task:
         fn: a module-level function (it is pickled to the worker by reference).
         args: its positional arguments (pickled to the worker).
         priority: waiting tasks with a higher priority start first (ties: in submission order).
-        codec: how the task store keeps its result (default: plain values, :data:`~mjleg.search.task_store.
+        codec: how the task store keeps its result (default: plain values, :data:`~mjleg.runs.task_store.
             PLAIN`); the result itself crosses to and from the workers as a Python object.
     """
 
@@ -185,7 +185,7 @@ class _Pool:
     """A local process pool that is handed a task only when a worker is free (so priorities hold)."""
 
     def __init__(self, workers: int) -> None:
-        from mjleg.search.evaluator import mp_context, prepare_worker_process
+        from mjleg.runs.processes import mp_context, prepare_worker_process
 
         self._workers = workers
         self._pool = ProcessPoolExecutor(

@@ -44,9 +44,8 @@ import numpy as np
 from mjleg.electrical.feasibility import LIMIT_SETS, Verdict
 from mjleg.errors import MjlegError, OptimiseError
 from mjleg.files import atomic_write_text
-from mjleg.params import LegDesign
-from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.objective import (
+from mjleg.optimise.evaluator import RolloutEvaluator
+from mjleg.optimise.objective import (
     CONSTRAINTS,
     DEFAULT_TIMESTEP,
     PENALTY_OFFSET,
@@ -58,8 +57,8 @@ from mjleg.search.objective import (
     make_problem,
     verdict,
 )
-from mjleg.search.space import DesignSpace, Parameter, default_space, parse_bound
-from mjleg.search.swarm import (
+from mjleg.optimise.space import DesignSpace, Parameter, default_space, parse_bound
+from mjleg.optimise.swarm import (
     CONVERGENCE_FRACTION,
     IterationRecord,
     PSORun,
@@ -68,6 +67,7 @@ from mjleg.search.swarm import (
     convergence,
     run_pso,
 )
+from mjleg.params import LegDesign
 from mjleg.sim.gait import Gait
 from mjleg.sim.trace import StrideTrace
 
@@ -141,7 +141,7 @@ class OptimisationResult:
     @property
     def convergence(self) -> float:
         """Relative improvement of the best cost over the last 20 % of the iterations [-]
-        (:func:`mjleg.search.swarm.convergence`; 0: no improvement there)."""
+        (:func:`mjleg.optimise.swarm.convergence`; 0: no improvement there)."""
         return convergence([h.best_cost for h in self.history])[0]
 
     @property

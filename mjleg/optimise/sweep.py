@@ -1,14 +1,14 @@
 """Design sweeps: each design of a grid or a seeded Latin hypercube over named parameters, on the rollout.
 
 A sweep covers one joint, configuration and motor. The swept parameters and their bounds use the names and
-the syntax of ``optimize --bound`` (:func:`~mjleg.search.space.parse_bound`); the other parameters of the
+the syntax of ``optimize --bound`` (:func:`~mjleg.optimise.space.parse_bound`); the other parameters of the
 design space stay at fixed values (default: the middle of their default bounds). The designs are cut into
-chunks of ``chunk`` rows; each chunk is one task (:mod:`mjleg.search.executors`) evaluated as one batched
-MuJoCo bank by a :class:`~mjleg.search.evaluator.RolloutEvaluator`, so a design's row depends neither on the
+chunks of ``chunk`` rows; each chunk is one task (:mod:`mjleg.runs.executors`) evaluated as one batched
+MuJoCo bank by a :class:`~mjleg.optimise.evaluator.RolloutEvaluator`, so a design's row depends neither on the
 chunking nor on the executor. Each row holds the parameters, the metrics
-(:data:`~mjleg.search.objective.METRICS`), the objective and cost of
-:func:`~mjleg.search.objective.evaluate_cost`, every constraint's value, limit and margin
-(:func:`~mjleg.search.objective.constraint_reports`, the optimiser's own verdict) and the feasibility.
+(:data:`~mjleg.optimise.objective.METRICS`), the objective and cost of
+:func:`~mjleg.optimise.objective.evaluate_cost`, every constraint's value, limit and margin
+(:func:`~mjleg.optimise.objective.constraint_reports`, the optimiser's own verdict) and the feasibility.
 """
 
 from __future__ import annotations
@@ -21,17 +21,17 @@ from typing import Any
 import numpy as np
 
 from mjleg.errors import DesignError, OptimiseError
-from mjleg.params import check_count
-from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.executors import ExecutorSpec, Task, run_tasks
-from mjleg.search.objective import (
+from mjleg.optimise.evaluator import RolloutEvaluator
+from mjleg.optimise.objective import (
     METRICS,
     Problem,
     constraint_reports,
     evaluate_cost,
     make_problem,
 )
-from mjleg.search.task_store import TaskStore, digest
+from mjleg.params import check_count
+from mjleg.runs.executors import ExecutorSpec, Task, run_tasks
+from mjleg.runs.task_store import TaskStore, digest
 from mjleg.sim.gait import Gait
 
 __all__ = ["METHODS", "SweepSpec", "SweepResult", "sweep_problem", "sweep_designs", "run_sweep"]
@@ -56,7 +56,7 @@ def sweep_problem(
     bounds).
 
     Args:
-        joint, config, motor: as for :func:`~mjleg.search.objective.make_problem`.
+        joint, config, motor: as for :func:`~mjleg.optimise.objective.make_problem`.
         bounds: ``{[joint.]name: (low, high)}`` of the swept parameters (SI units), at least one.
         fixed: ``{[joint.]name: value}`` of parameters held fixed (SI units).
         problem_kw: weights, relaxations, supply voltage, timestep of :func:`make_problem`.

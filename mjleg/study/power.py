@@ -1,7 +1,7 @@
 """The study's power-budget sections: autonomy per charge, lock actuation energy and passive fallback for
 every supply combination (SEA, FSS, LPS), with and without energy transfer.
 
-Tables are returned as ``(header, rows)`` and figures as matplotlib figures; :mod:`mjleg.search.study_report`
+Tables are returned as ``(header, rows)`` and figures as matplotlib figures; :mod:`mjleg.study.report`
 writes them (``autonomy.{md,csv}``, ``fallback.{md,csv}``, ``fig12_autonomy.png``, ``fig13_fallback.png``).
 """
 
@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.search.study import StudyResult
 from mjleg.sim.fallback import stance_mask
+from mjleg.study.figure_style import CONFIG_COLORS, FLAG_COLOR, flag_text, infeasible_designs
+from mjleg.study.runner import StudyResult
 
 __all__ = ["autonomy_rows", "fallback_rows", "plot_autonomy", "plot_fallback", "power_notes"]
 
@@ -71,8 +72,6 @@ def plot_autonomy(result: StudyResult, plt: Any) -> Any:
     combination, coloured by configuration as in Fig. 8–11; without transfer hatched."""
     from matplotlib.patches import Patch
 
-    from mjleg.search.study_figures import CONFIG_COLORS, FLAG_COLOR, flag_text, infeasible_designs
-
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.4), layout="constrained")
     cases = [s for s in result.supply if s.summary.get("autonomy")]
     names = [s.name for s in cases]
@@ -112,8 +111,6 @@ def plot_fallback(result: StudyResult, plt: Any) -> Any:
     gait's, per combination and joint, on a symmetric-log torque axis (the shorted winding's swing braking
     reaches far beyond the gait's torques; nothing is clipped)."""
     from matplotlib.lines import Line2D
-
-    from mjleg.search.study_figures import CONFIG_COLORS, FLAG_COLOR, flag_text
 
     cases = [s for s in result.supply if s.fallback is not None]
     ncol = max(len(cases), 1)

@@ -1,7 +1,8 @@
 """Trade-off fronts: NSGA-II (pymoo) on the optimiser's batched MuJoCo objective.
 
-Two objectives, both minimised, from the same per-design metrics as :mod:`mjleg.search.optimise`
-(:func:`~mjleg.search.objective.joint_metrics` through a :class:`~mjleg.search.evaluator.RolloutEvaluator`):
+Two objectives, both minimised, from the same per-design metrics as :mod:`mjleg.optimise.optimiser`
+(:func:`~mjleg.optimise.objective.joint_metrics` through a
+:class:`~mjleg.optimise.evaluator.RolloutEvaluator`):
 the electrical energy per stride of the optimised joint [J] and its filtered peak electrical power [W]. The
 constraints are the optimiser's (voltage, RMS torque, motor and gearhead speed, winding temperature, with the
 same relaxations), given to pymoo as inequality constraints ``g_c = value/limit − 1 ≤ 0`` (clipped at 0), so
@@ -37,10 +38,10 @@ import numpy as np
 from mjleg.electrical.pipeline import to_jsonable
 from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.optimise.evaluator import RolloutEvaluator
+from mjleg.optimise.objective import Problem, check_weight, constraint_violations
+from mjleg.optimise.swarm import checkpoint_stamp, guard_checkpoint, read_checkpoint
 from mjleg.params import check_count
-from mjleg.search.evaluator import RolloutEvaluator
-from mjleg.search.objective import Problem, check_weight, constraint_violations
-from mjleg.search.swarm import checkpoint_stamp, guard_checkpoint, read_checkpoint
 from mjleg.sim.gait import Gait
 
 __all__ = [
@@ -312,7 +313,7 @@ def run_pareto(
     """Run NSGA-II on ``problem`` and return the energy–peak-power front.
 
     Args:
-        problem: from :func:`~mjleg.search.objective.make_problem` (the same constraints and relaxations as
+        problem: from :func:`~mjleg.optimise.objective.make_problem` (the same constraints and relaxations as
             ``mjleg optimize``; the weights are not used).
         gait: the reference stride (not needed when ``evaluator`` is given).
         settings: NSGA-II settings.
@@ -322,7 +323,7 @@ def run_pareto(
         evaluator: any object with ``metrics(x) -> {metric: (n,)}`` for physical design vectors (e.g. an open
             :class:`RolloutEvaluator` or a multi-gait evaluator); it is not closed here.
         fresh, reuse_stale: what may happen to an existing checkpoint (as for
-            :func:`~mjleg.search.swarm.run_pso`, :func:`~mjleg.search.swarm.guard_checkpoint`).
+            :func:`~mjleg.optimise.swarm.run_pso`, :func:`~mjleg.optimise.swarm.guard_checkpoint`).
 
     Raises:
         OptimiseError: bad settings or a checkpoint of another run.

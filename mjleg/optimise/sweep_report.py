@@ -16,7 +16,7 @@ import numpy as np
 
 from mjleg.errors import MjlegError, OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
-from mjleg.search.sweep import SweepResult, column_units
+from mjleg.optimise.sweep import SweepResult, column_units
 
 __all__ = ["import_pyarrow", "sweep_metadata", "write_sweep", "plot_landscape", "colour_range"]
 

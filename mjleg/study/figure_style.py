@@ -1,0 +1,51 @@
+"""What every study figure shares: one colour per configuration, the designs of each supply combination, and
+how a figure flags an infeasible design (:mod:`mjleg.study.figures` and :mod:`mjleg.study.power` draw with
+them)."""
+
+from __future__ import annotations
+
+from mjleg.study.runner import FIGURE_MOTOR, StudyResult
+
+__all__ = ["COMBINATION_DESIGNS", "CONFIG_COLORS", "FLAG_COLOR", "figure_motor", "flag_text",
+           "infeasible_designs"]
+
+#: One colour per configuration in every figure (config key of the optimisation; the supply combination
+#: ``SEA`` / ``FSS`` / ``LPS`` takes the colour of its ankle configuration).
+CONFIG_COLORS: dict[str, str] = {"sea": "#1f77b4", "fss": "#ff7f0e", "lps": "#2ca02c"}
+
+
+def figure_motor(result: StudyResult) -> str:
+    """The motor the figures show: :data:`~mjleg.study.runner.FIGURE_MOTOR` if the study has it, else its
+    first motor."""
+    motors = result.settings.motors
+    return FIGURE_MOTOR if FIGURE_MOTOR in motors else motors[0]
+
+
+#: Which designs each supply combination uses: (joint, config).
+COMBINATION_DESIGNS: dict[str, tuple[tuple[str, str], ...]] = {
+    "SEA": (("ankle", "sea"), ("knee", "sea")),
+    "FSS": (("ankle", "fss"), ("knee", "sea")),
+    "LPS": (("ankle", "lps"), ("knee", "lps")),
+}
+#: Colour of an infeasibility flag.
+FLAG_COLOR = "firebrick"
+
+
+def infeasible_designs(result: StudyResult, name: str) -> list[str]:
+    """The infeasible designs of supply combination ``name`` (``["ankle sea", ...]``, figure motor)."""
+    motor = figure_motor(result)
+    out = []
+    for joint, config in COMBINATION_DESIGNS.get(name, ()):
+        try:
+            case = result.case(joint, config, motor)
+        except KeyError:
+            continue
+        if not case.result.feasible:
+            out.append(f"{joint} {case.label}")
+    return out
+
+
+def flag_text(result: StudyResult, name: str, *, sep: str = " ") -> str:
+    """``"INFEASIBLE: ankle SEA"`` for a combination with an infeasible design, else ``""``."""
+    bad = infeasible_designs(result, name)
+    return "" if not bad else f"{sep}INFEASIBLE: {', '.join(bad)}"
