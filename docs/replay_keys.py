@@ -259,12 +259,18 @@ limits.constraints ; array ;  ; constraint names of the set
 limits.relax ; object ;  ; relaxation factor per constraint (≥ 1; empty: none)
 limits.supply_voltage_V ; number ; V ; bus voltage limit
 feasibility ; object ;  ; the verdict per joint
-feasibility.<joint>.feasible ; boolean ;  ; every constraint satisfied and no stride issue
+feasibility.<joint>.feasible ; boolean ;  ; every constraint satisfied, no stride issue and no figure of the
+    judged supply mode outside the model's validity
 feasibility.<joint>.limits ; string ;  ; limit set
 feasibility.<joint>.verdict ; string ;  ; FEASIBLE, or INFEASIBLE: violations, excess
 feasibility.<joint>.relax ; object ;  ; relaxation factors applied
 feasibility.<joint>.stride_issues ; array ;  ; validity flags that make the stride invalid
     (lock_not_periodic, torque_delivery)
+feasibility.<joint>.supply_mode ; string ;  ; the supply mode the verdict judges: supply with transfer
+feasibility.<joint>.validity ; array ;  ; this joint's figures of the judged mode outside the model's
+    validity (e.g. driver_gain 1.03); any makes the verdict INFEASIBLE
+feasibility.<joint>.other_mode_validity ; array ;  ; the same for the supply without transfer: named on the
+    verdict's line, not judged
 feasibility.<joint>.constraints ; array ;  ; one entry per constraint of the set
 feasibility.<joint>.constraints.[].name ; string ;  ; voltage, rms_torque, motor_speed, ...
 feasibility.<joint>.constraints.[].value ; number? ; (unit) ; the design's value

@@ -2,9 +2,9 @@
 
 The version alone cannot tell two builds apart (it changes at releases only), so every stored result and
 ``mjleg --version`` also carry :func:`code_identity`'s digest: SHA-256 over the package's Python files, its
-data files (``mjleg/data``) and the MuJoCo model (``models/leg.xml``), each under its path inside the
-package, so a source checkout and the wheel built from it have the same digest. It is computed once per
-process.
+data files (``mjleg/data``) and the MuJoCo models (every ``models/*.xml``: the leg, the units and the
+actuation they share), each under its path inside the package, so a source checkout and the wheel built from
+it have the same digest. It is computed once per process.
 """
 
 from __future__ import annotations
@@ -55,10 +55,11 @@ def _program_files(package: Path) -> Iterator[tuple[str, Path]]:
     for path in (package / "data").iterdir():
         if path.is_file():
             yield f"mjleg/data/{path.name}", path
-    checkout, wheel = package.parent / "models" / "leg.xml", package / "_models" / "leg.xml"
-    model = checkout if checkout.is_file() else wheel
-    if model.is_file():
-        yield "models/leg.xml", model
+    checkout, wheel = package.parent / "models", package / "_models"
+    models = checkout if (checkout / "leg.xml").is_file() else wheel
+    if models.is_dir():
+        for path in models.glob("*.xml"):
+            yield f"models/{path.name}", path
 
 
 @functools.cache

@@ -20,7 +20,8 @@ from mjleg.errors import MotorError
 from mjleg.params import check_range, motor_key, read_text_file
 
 __all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor", "extend_catalogue", "user_catalogue",
-           "motor_key", "TABLE_I", "MOTOR_DATA", "table1_catalogue", "paper_motors"]
+           "motor_key", "TABLE_I", "MOTOR_DATA", "DEFAULT_MOTOR_DATA", "table1_catalogue", "paper_motors",
+           "base_catalogue", "run_catalogue"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -159,20 +160,22 @@ def builtin_catalogue() -> dict[str, Motor]:
 
 
 def extend_catalogue(
-    extra: Mapping[str, Motor] | None, *, override: bool = False, source: str = "user motors"
+    extra: Mapping[str, Motor] | None, *, override: bool = False, source: str = "user motors",
+    base: Mapping[str, Motor] | None = None,
 ) -> dict[str, Motor]:
-    """The built-in catalogue plus ``extra``.
+    """``base`` (default: the built-in catalogue) plus ``extra``.
 
     Args:
         extra: user motors by key (``None`` or empty: the built-in catalogue alone).
         override: let a user motor replace a built-in motor of the same key (or paper alias); otherwise a
             name clash is refused.
         source: named in the clash message (e.g. the motor file).
+        base: the catalogue extended (e.g. :func:`base_catalogue`); ``None``: the built-in one.
 
     Raises:
         MotorError: a user motor's key clashes with a built-in motor and ``override`` is false.
     """
-    cat = builtin_catalogue()
+    cat = builtin_catalogue() if base is None else dict(base)
     for key, motor in (extra or {}).items():
         if not isinstance(motor, Motor):
             raise MotorError(f"{source}: motor {key!r} must be a Motor, got {type(motor).__name__}")
@@ -228,6 +231,27 @@ def paper_motors(source: str) -> dict[str, Motor]:
     if source == "datasheet":
         return {key: builtin_catalogue()[key] for key in TABLE_I}
     raise MotorError(f"motor data {source!r}: must be one of {list(MOTOR_DATA)}")
+
+
+#: The motor data every command uses unless told otherwise (``[motors] data``, ``--motor-data``): the
+#: paper's Table I, so that a replay, an optimisation and the study of one design give one number.
+DEFAULT_MOTOR_DATA = "table1"
+
+
+def base_catalogue(data: str = DEFAULT_MOTOR_DATA) -> dict[str, Motor]:
+    """The built-in catalogue with the paper's three motors from ``data`` (:data:`MOTOR_DATA`)."""
+    return {**builtin_catalogue(), **paper_motors(data)}
+
+
+def run_catalogue(
+    data: str = DEFAULT_MOTOR_DATA, path: str | Path | None = None, *, override: bool = False
+) -> dict[str, Motor]:
+    """The catalogue a run uses: :func:`base_catalogue` of ``data`` extended by the motor file ``path``
+    (``None``: none); ``override`` lets the file replace a motor of the same key."""
+    if path is None:
+        return base_catalogue(data)
+    extra = load_catalogue(path)
+    return extend_catalogue(extra, override=override, source=str(path), base=base_catalogue(data))
 
 
 def get_motor(name: str, catalogue: Mapping[str, Motor] | None = None) -> Motor:

@@ -47,9 +47,9 @@ def test_user_motor_at_both_joints_replays_with_the_passive_fallback(user_motors
     data = json.loads(out.read_text())
     assert data["passive_fallback"]["shorted"]["knee_holds"] is not None
     assert {data["configuration"][j]["motor"] for j in ("knee", "ankle")} == {"T1"}
-    # T1 is the EC30_4p: the same figures as the built-in motor
+    # T1 is the EC30_4p of the datasheets: the same figures as the built-in motor with datasheet data
     ref = tmp_path / "ref.json"
-    assert main(["replay", "--json", str(ref)]) == 0
+    assert main(["replay", "--motor-data", "datasheet", "--json", str(ref)]) == 0
     capsys.readouterr()
     ref_data = json.loads(ref.read_text())
     for j in ("knee", "ankle"):

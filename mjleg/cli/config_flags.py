@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.design_flags import held_design, note_builtin
+from mjleg.cli.design_flags import held_design, note_builtin, positional_design
 from mjleg.cli.gait_flags import gait_paths
 from mjleg.errors import MjlegError
+from mjleg.motors import MOTOR_DATA
 
 
 def add_config_args(p: argparse.ArgumentParser, *, config_flag: str = "--config") -> None:
@@ -30,13 +32,17 @@ def add_motor_args(p: argparse.ArgumentParser) -> None:
                    help="user motor file ([motors.<key>] tables) extending the built-in catalogue")
     p.add_argument("--override-motors", action="store_true", default=None,
                    help="let --motors replace built-in motors of the same key (otherwise a clash is refused)")
+    p.add_argument("--motor-data", choices=MOTOR_DATA, default=None,
+                   help="figures of the paper's three motors: table1 (default, the paper's Table I, as the "
+                        "study uses them) or datasheet (the manufacturers' datasheets); [motors] data")
 
 
 def motor_catalogue(args: argparse.Namespace) -> dict[str, Any]:
     """The built-in catalogue extended by ``--motors`` (a command without a run configuration)."""
-    from mjleg.motors import user_catalogue
+    from mjleg.motors import DEFAULT_MOTOR_DATA, run_catalogue
 
-    return user_catalogue(args.motors, override=bool(args.override_motors))
+    data = args.motor_data or DEFAULT_MOTOR_DATA
+    return run_catalogue(data, args.motors, override=bool(args.override_motors))
 
 
 def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
@@ -56,10 +62,48 @@ def add_limits_args(p: argparse.ArgumentParser, *, relax: bool = False) -> None:
 
 def apply_limit_flags(cfg: Any, args: argparse.Namespace) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
     """``cfg`` with ``--relax`` factors and ``--supply-voltage`` (where the command has them) applied."""
-    cfg = cfg.with_values("limits", **parse_relax_factors(getattr(args, "relax", [])))
+    out = cfg.with_values("limits", **parse_relax_factors(getattr(args, "relax", [])))
     if getattr(args, "supply_voltage", None) is not None:
-        cfg = cfg.with_values("supply", battery_voltage_V=args.supply_voltage)
-    return cfg
+        out = out.with_values("supply", battery_voltage_V=args.supply_voltage)
+    say_overrides(cfg, out)
+    return out
+
+
+def say_overrides(before: Any, after: Any) -> None:  # noqa: ANN401 - mjleg.config.RunConfig
+    """Say (stderr) each setting of a configuration restored from a result that flags changed from
+    ``before`` to ``after``."""
+    from mjleg.config.restore import override_notes
+
+    known = set(override_notes(before.restored, before.to_dict()))
+    for note in override_notes(after.restored, after.to_dict()):
+        if note not in known:
+            print(f"mjleg: note: a flag overrides the result's setting: {note}", file=sys.stderr)
+
+
+def _restored_config(args: argparse.Namespace) -> tuple[Any, argparse.Namespace]:  # noqa: ANN401
+    """``(configuration, args)``: ``--config`` (or the defaults); a positional result without ``--config``
+    is read as ``--config`` is, so that it restores all that made the result, not only its design."""
+    from mjleg.config import RunConfig, load_config
+    from mjleg.config.restore import restore_warnings
+
+    design = getattr(args, "design", None)
+    if getattr(args, "config_file", None) is None and design is not None and positional_design(args).kind \
+            not in ("design", "configuration"):
+        args = argparse.Namespace(**{**vars(args), "config_file": design, "design": None})
+    if getattr(args, "config_file", None) is None:
+        return RunConfig(), args
+    cfg = load_config(args.config_file)
+    if cfg.restored is not None:
+        r = cfg.restored
+        limits = r.configuration["limits"]
+        relax = ", ".join(f"{k} x{v:g}" for k, v in sorted(cfg.limits.relax().items())) or "no relaxation"
+        print(f"mjleg: note: repeating {r.source} ({r.kind}): its configuration, motor data "
+              f"{cfg.motors.data}, limits {limits['set']} ({relax})", file=sys.stderr)
+        files = {"gait": cfg.gait.file if not gait_paths(args) else None,
+                 "motors": cfg.motors.file if getattr(args, "motors", None) is None else None}
+        for warning in restore_warnings(r, files):
+            print(f"mjleg: warning: {warning}", file=sys.stderr)
+    return cfg, args
 
 
 def parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
@@ -93,11 +137,9 @@ def parse_relax_factors(items: Sequence[str]) -> dict[str, float]:
 def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
     """The run configuration of ``args``: ``--config`` (or the defaults), the gait, motor and design flags
     applied on top, resolved for ``command`` (see :meth:`mjleg.config.RunConfig.resolved`)."""
-    from mjleg.config import RunConfig, load_config
-
-    cfg = load_config(args.config_file) if getattr(args, "config_file", None) is not None else RunConfig()
+    restored, args = _restored_config(args)
     # the file is validated; whatever is refused from here on came from a flag
-    cfg = dataclasses.replace(cfg, source="command-line flags")
+    cfg = dataclasses.replace(restored, source="command-line flags")
     paths = gait_paths(args)
     gait = {"file": str(paths[0].resolve()) if paths else None,
             "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
@@ -110,7 +152,7 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
     if getattr(args, "limits", None) is not None:
         cfg = cfg.with_values("limits", set=args.limits)
     motors = {"file": None if getattr(args, "motors", None) is None else str(Path(args.motors).resolve()),
-              "override": getattr(args, "override_motors", None)}
+              "override": getattr(args, "override_motors", None), "data": getattr(args, "motor_data", None)}
     cfg = cfg.with_values("motors", **{k: v for k, v in motors.items() if v is not None})
     if hasattr(args, "overrides"):  # a command that runs one design
         if args.design is None and cfg.design_refusal is not None:
@@ -121,4 +163,14 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
         note_builtin(from_builtin, args.design or args.config_file)
     else:  # optimize, pareto, study, sweep: the design is only the base of the search
         cfg = dataclasses.replace(cfg, design_from_builtin=(), design_refusal=None)
+    say_overrides(restored, cfg)
     return cfg.resolved(command)
+
+
+def problem_settings(cfg: Any) -> dict[str, Any]:  # noqa: ANN401 - mjleg.config.RunConfig
+    """The keyword arguments of :func:`mjleg.optimise.objective.make_problem` that the run configuration
+    sets (supply voltage, timestep, motors, electrical options, limit set and relaxation): every search
+    scores its designs as a replay of the same configuration does."""
+    return {"supply_voltage": cfg.supply.battery_voltage_V, "timestep": cfg.rollout.timestep,
+            "motors": cfg.catalogue(), "electrical": cfg.electrical_options(), "limits": cfg.limits.set,
+            "relax": cfg.limits.relax()}

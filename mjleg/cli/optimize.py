@@ -13,6 +13,7 @@ from mjleg.cli.config_flags import (
     add_limits_args,
     apply_limit_flags,
     parse_relax,
+    problem_settings,
     resolve_config,
 )
 from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
@@ -204,12 +205,9 @@ def _run(args: argparse.Namespace, cfg: Any, out: Path, stages: list[dict[str, f
     gaits = load_gaits(cfg, args)
     gait = gaits.gaits[0]
     settings = PSOSettings(swarm_size=o.swarm_size, iterations=o.iterations, seed=o.seed)
-    catalogue = cfg.catalogue()
     problems = [make_problem(o.joint, o.actuator, o.motor, bounds=o.bound_map(),
                              energy_weight=o.energy_weight, power_weight=o.power_weight,
-                             supply_voltage=cfg.supply.battery_voltage_V, relax=relax,
-                             timestep=cfg.rollout.timestep, motors=catalogue,
-                             electrical=cfg.electrical_options(), limits=cfg.limits.set)
+                             **{**problem_settings(cfg), "relax": relax})
                 for relax in stages]
     executor = executor_from_args(args)
     if args.seeds != 1 or executor.kind == "dask":

@@ -8,7 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.config_flags import (
+    add_config_args,
+    add_limits_args,
+    apply_limit_flags,
+    problem_settings,
+    resolve_config,
+)
 from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
 from mjleg.cli.output_flags import claimed_outputs
 from mjleg.cli.run_flags import add_store_args, check_store_flags, cpus, stale_checkpoint
@@ -113,10 +119,7 @@ def _run(args: argparse.Namespace, cfg: Any, stem: Path, ckpt: Path) -> int:
     gaits = load_gaits(cfg, args)
     bounds = {k: (lo, hi) for k, lo, hi in cfg.optimise.bounds}
     bounds.update(dict(parse_bound(b) for b in args.bounds))
-    problem = make_problem(args.joint, args.actuator, args.motor, bounds=bounds,
-                           relax=cfg.limits.relax(),
-                           supply_voltage=cfg.supply.battery_voltage_V, timestep=cfg.rollout.timestep,
-                           motors=cfg.catalogue(), electrical=cfg.electrical_options(), limits=cfg.limits.set)
+    problem = make_problem(args.joint, args.actuator, args.motor, bounds=bounds, **problem_settings(cfg))
     settings = ParetoSettings(population=args.population, generations=args.generations, seed=args.seed)
     optimum = read_optimum(args.optimum) if args.optimum is not None else None
     bar = None

@@ -55,9 +55,6 @@ def add_parser(sub: Any) -> None:
                    help="add the sensitivity table (the headline ratios under each choice the paper leaves "
                         "open, every variant optimised at 16 particles x 30 iterations on the EC30-4p, about "
                         "5 min on 2 cores); default: on, off with --quick")
-    p.add_argument("--motor-data", choices=["table1", "datasheet"], default="table1",
-                   help="figures of the paper's three motors: table1 (default, the paper's Table I) or "
-                        "datasheet (the manufacturers' datasheets, the built-in catalogue)")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted study in --out: reuse its finished optimisations "
                         "(OUT/tasks) and run only the others")
@@ -76,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
-    from mjleg.motors import builtin_catalogue
+    from mjleg.motors import base_catalogue
     from mjleg.study.report import QUICK_BANNER, write_report
     from mjleg.study.runner import StudySettings, cases_for, run_study
 
@@ -94,14 +91,14 @@ def _run(args: argparse.Namespace) -> int:
             raise MjlegError(
                 f"{one.source}: every gait of a gait set needs the same joints as the first "
                 f"({list(joints)}); this one has {list(one.joints)}")
-    catalogue = cfg.catalogue() or {}
-    user = tuple(m for k, m in sorted(catalogue.items()) if builtin_catalogue().get(k) != m)
+    base = base_catalogue(cfg.motors.data)
+    user = tuple(m for k, m in sorted(cfg.catalogue().items()) if base.get(k) != m)
     settings = StudySettings(
         swarm_size=o.swarm_size, iterations=o.iterations, seed=o.seed, timestep=cfg.rollout.timestep,
         workers=args.workers, relax_steps=({},) + tuple(dict(s) for s in o.relax_if_infeasible),
         energy_weight=o.energy_weight, power_weight=o.power_weight, motors=o.study_motors,
         user_motors=user, electrical=cfg.electrical_options(), seeds=args.seeds, limits=cfg.limits.set,
-        motor_data=args.motor_data,
+        motor_data=cfg.motors.data,
         compare_limits=() if args.compare_limits in ("none", cfg.limits.set) else (args.compare_limits,))
     relax = cfg.limits.relax()
     if relax:

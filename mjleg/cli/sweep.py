@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.config_flags import add_limits_args, apply_limit_flags, resolve_config
+from mjleg.cli.config_flags import add_limits_args, apply_limit_flags, problem_settings, resolve_config
 from mjleg.cli.gait_flags import add_gait_args
 from mjleg.cli.output_flags import claimed_outputs
 from mjleg.cli.run_flags import (
@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from mjleg.config import provenance
     from mjleg.optimise.space import parse_bound
     from mjleg.optimise.sweep import SweepSpec, run_sweep, sweep_problem
     from mjleg.optimise.sweep_report import import_pyarrow, write_sweep
@@ -83,11 +84,9 @@ def _run(args: argparse.Namespace) -> int:
     cfg = apply_limit_flags(resolve_config(args, "optimize"), args)  # [limits] + --relax, --supply-voltage
     gait = cfg.load_gait()
     bounds = dict(parse_bound(b) for b in args.bounds)
-    relax, supply_voltage = cfg.limits.relax(), cfg.supply.battery_voltage_V
     problem = sweep_problem(args.joint, args.config, args.motor, bounds=bounds, fixed=_fixed(args.fix),
                             energy_weight=args.energy_weight, power_weight=args.power_weight,
-                            supply_voltage=supply_voltage, relax=relax, timestep=cfg.rollout.timestep,
-                            limits=cfg.limits.set, motors=cfg.catalogue())
+                            **problem_settings(cfg))
     spec = SweepSpec(problem=problem, method="grid" if args.grid is not None else "lhs",
                      points=args.grid if args.grid is not None else args.lhs, seed=args.seed,
                      chunk=args.chunk)
@@ -104,7 +103,7 @@ def _run(args: argparse.Namespace) -> int:
                                on_chunk=lambda n, done, total: step(n))
     except KeyboardInterrupt:
         return interrupted(store, "chunks")
-    written = write_sweep(result, args.out, plot=plot, extra=store.provenance())
+    written = write_sweep(result, args.out, plot=plot, extra={**provenance(cfg), **store.provenance()})
     best = result.best_feasible()
     n_ok = int(result.columns["feasible"].sum())
     print(f"{result.size} designs, {n_ok} feasible ({result.executor}, {result.wall_time_s:.1f} s"

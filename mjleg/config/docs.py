@@ -21,7 +21,8 @@ SECTION_DOCS: dict[str, str] = {
     "limits": "feasibility limits of optimize and study",
     "rollout": "MuJoCo stride rollout",
     "optimise": "what mjleg optimize optimises, and the swarm of optimize and study",
-    "motors": "a user motor file extending the built-in catalogue (format: docs/configuration.md)",
+    "motors": "the paper's motors' figures (Table I or the datasheets) and a user motor file extending the "
+              "built-in catalogue (format: docs/configuration.md)",
 }
 
 _UNIT = {
@@ -136,6 +137,9 @@ KEY_DOCS: dict[str, dict[str, str]] = {
         "default (optimize none, study x1.2 then x1.4)",
     },
     "motors": {
+        "data": "figures of the paper's three motors: table1 (the paper's Table I, as the study uses them, "
+                "so every command gives one number for one design) | datasheet (the manufacturers' "
+                "datasheets)",
         "file": "TOML file with [motors.<key>] tables (relative to this file); leave out for none",
         "override": "let a user motor replace a built-in motor of the same key",
     },

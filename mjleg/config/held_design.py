@@ -59,6 +59,10 @@ class HeldDesign:
         metrics: the file's figures per joint, ``{"joint.name": value}`` (J, W, V, N·m, rad/s, °C), ``{}`` if
             it holds none.
         configuration: the result's run configuration (``{section: {key: value}}``), ``None`` if it has none.
+        limits: the limit set the file's verdicts were judged by (``paper``, ``strict``), ``None`` if it says
+            nothing.
+        inputs: the SHA-256 of the input files the result recorded (``{"gait": hex, "motors": hex}``).
+        code: the code digest of the mjleg that made the result (``mjleg --version``), ``None`` if unknown.
     """
 
     design: LegDesign
@@ -69,6 +73,9 @@ class HeldDesign:
     relax: Mapping[str, float] | None = None
     metrics: Mapping[str, float] = dataclasses.field(default_factory=dict)
     configuration: Mapping[str, Any] | None = None
+    limits: str | None = None
+    inputs: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    code: str | None = None
 
 
 def split_selector(text: str | Path) -> tuple[Path, str | None]:
@@ -184,7 +191,8 @@ def _optimize(data: Mapping[str, Any], source: str, kind: str = "optimize") -> H
     metrics.pop(f"{joint}.reduction", None)  # a design field, compared as one
     return HeldDesign(design=_leg(data["design"], source), kind=kind, source=source, verdicts=verdicts,
                       relax=_relax_of(verdicts, data.get("relax")), metrics=metrics,
-                      configuration=_configuration(data) or None, from_builtin=_recorded_builtin(data))
+                      configuration=_configuration(data) or None, from_builtin=_recorded_builtin(data),
+                      limits=_limits_name(data), **_recorded(data))
 
 
 def _recorded_builtin(data: Mapping[str, Any]) -> tuple[str, ...]:
@@ -197,6 +205,24 @@ def _configuration(data: Mapping[str, Any]) -> dict[str, Any]:
     """A result's ``"configuration"`` (``{}`` if it has none)."""
     config = data.get("configuration")
     return dict(config) if isinstance(config, Mapping) else {}
+
+
+def _recorded(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The input digests and the code digest a result recorded (``inputs`` and ``code`` of
+    :class:`HeldDesign`)."""
+    inputs = data.get("input_sha256")
+    versions = data.get("versions")
+    code = versions.get("mjleg_code") if isinstance(versions, Mapping) else None
+    return {"inputs": {str(k): str(v) for k, v in inputs.items() if isinstance(v, str)}
+            if isinstance(inputs, Mapping) else {},
+            "code": code if isinstance(code, str) else None}
+
+
+def _limits_name(data: Mapping[str, Any]) -> str | None:
+    limits = data.get("limits")
+    if isinstance(limits, Mapping):
+        limits = limits.get("name", limits.get("set"))
+    return limits if isinstance(limits, str) else None
 
 
 def _replay_like(data: Mapping[str, Any], source: str) -> HeldDesign:
@@ -213,7 +239,8 @@ def _replay_like(data: Mapping[str, Any], source: str) -> HeldDesign:
                                                                  "peak_electrical_power_raw"}))
     design = _design_tables(config, source) if any(j in config for j in _JOINTS) else default_design()
     return HeldDesign(design=design, kind=kind, source=source, verdicts=verdicts, relax=_relax_of(verdicts),
-                      metrics=metrics, configuration=config, from_builtin=_recorded_builtin(data))
+                      metrics=metrics, configuration=config, from_builtin=_recorded_builtin(data),
+                      limits=_limits_name(data), **_recorded(data))
 
 
 def _study_case(data: Mapping[str, Any], source: str, selector: str | None) -> HeldDesign:
@@ -235,7 +262,7 @@ def _study_case(data: Mapping[str, Any], source: str, selector: str | None) -> H
     if wanted not in names:
         raise ConfigError(f"{source}: no study case {value!r}; {how}")
     held = _optimize(cases[names.index(wanted)]["result"], f"{source}#case={value}", kind="study case")
-    return dataclasses.replace(held, configuration=_configuration(data) or None)
+    return dataclasses.replace(held, configuration=_configuration(data) or None, **_recorded(data))
 
 
 def _sweep_rows(path: Path) -> list[dict[str, Any]]:
@@ -304,7 +331,8 @@ def _sweep_row(path: Path, meta: Mapping[str, Any], source: str, selector: str |
     metrics.pop(f"{joint}.reduction", None)
     return HeldDesign(design=default_design().replace_joint(unit), kind="sweep row",
                       source=f"{source}#row={n}", from_builtin=(other,), verdicts=verdict, relax=relax,
-                      metrics=metrics)
+                      metrics=metrics, configuration=_configuration(meta) or None, limits=_limits_name(meta),
+                      **_recorded(meta))
 
 
 def _is_float(v: Any) -> bool:  # noqa: ANN401 - a CSV cell or a Parquet value
@@ -344,7 +372,8 @@ def _pareto_row(data: Mapping[str, Any], source: str, selector: str | None) -> H
     other = "ankle" if joint == "knee" else "knee"
     return HeldDesign(design=default_design().replace_joint(unit), kind="pareto design",
                       source=f"{source}#row={n}", from_builtin=(other,), verdicts=verdict, relax=relax,
-                      metrics=metrics, configuration=config or None)
+                      metrics=metrics, configuration=config or None, limits=_limits_name(data),
+                      **_recorded(data))
 
 
 # -------------------------------------------------------------------------------------------------- reading

@@ -25,6 +25,7 @@ from typing import Any
 
 from mjleg import __version__
 from mjleg.config.docs import KEY_DOCS, SECTION_DOCS
+from mjleg.config.restore import Restored
 from mjleg.config.sections import (
     SECTIONS,
     GaitSection,
@@ -40,7 +41,7 @@ from mjleg.electrical.supply import SupplyOptions
 from mjleg.electrical.thermal import ThermalOptions
 from mjleg.errors import ConfigError, MjlegError
 from mjleg.identity import code_identity
-from mjleg.motors import Motor, user_catalogue
+from mjleg.motors import Motor, run_catalogue
 from mjleg.params import LegDesign, default_design, read_text_file
 
 __all__ = [
@@ -87,6 +88,8 @@ class RunConfig:
             design (not part of the configuration; results record it as ``design_from_builtin``).
         design_refusal: why the file's design cannot be used (a result holding several designs and no
             ``#`` selector: the message says how to choose one), ``None`` if it can.
+        restored: the result this configuration was restored from (:mod:`mjleg.config.restore`), ``None``
+            for a configuration file or the defaults (not part of the configuration).
     """
 
     gait: GaitSection = dataclasses.field(default_factory=GaitSection)
@@ -102,6 +105,7 @@ class RunConfig:
     source: str = dataclasses.field(default="defaults", compare=False)
     design_from_builtin: tuple[str, ...] = dataclasses.field(default=(), compare=False)
     design_refusal: str | None = dataclasses.field(default=None, compare=False)
+    restored: Restored | None = dataclasses.field(default=None, compare=False)
 
     # ------------------------------------------------------------------ derived objects for the lower layers
     def electrical_options(self) -> ElectricalOptions:
@@ -109,11 +113,10 @@ class RunConfig:
             drivetrain=self.drivetrain, motor_model=self.motor_model, thermal=self.thermal, supply=self.supply
         )
 
-    def catalogue(self) -> dict[str, Motor] | None:
-        """Built-in plus user motors (``None`` without a ``[motors] file``)."""
-        if self.motors.file is None:
-            return None
-        return user_catalogue(self.motors.file, override=self.motors.override)
+    def catalogue(self) -> dict[str, Motor]:
+        """The run's motors: the built-in catalogue with the paper's motors from ``[motors] data``, extended
+        by the ``[motors] file`` (:func:`mjleg.motors.run_catalogue`)."""
+        return run_catalogue(self.motors.data, self.motors.file, override=self.motors.override)
 
     def rollout_settings(self) -> Any:  # noqa: ANN401 - mjleg.sim.rollout.RolloutSettings
         from mjleg.sim.rollout import RolloutSettings
@@ -378,7 +381,22 @@ def load_config(path: str | Path) -> RunConfig:
         cfg = config_from_mapping(exc.configuration, source=source, base_dir=p.resolve().parent)
         return dataclasses.replace(cfg, design_refusal=str(exc))
     cfg = config_from_mapping(held.configuration or {}, source=source, base_dir=p.resolve().parent)
-    return dataclasses.replace(cfg.with_design(held.design), design_from_builtin=held.from_builtin)
+    cfg = dataclasses.replace(cfg.with_design(held.design), design_from_builtin=held.from_builtin)
+    return _restored(cfg, held)
+
+
+def _restored(cfg: RunConfig, held: Any) -> RunConfig:  # noqa: ANN401 - held_design.HeldDesign
+    """``cfg`` read from a result, with the limit set and relaxation its verdicts were judged by (a study
+    case's own relaxation, say) and marked :class:`~mjleg.config.restore.Restored`."""
+    if held.kind in ("design", "configuration"):
+        return cfg
+    if held.limits is not None:
+        cfg = cfg.with_values("limits", set=held.limits)
+    if held.relax:
+        cfg = cfg.with_values("limits", **held.relax)
+    restored = Restored(source=held.source, kind=held.kind, configuration=cfg.to_dict(),
+                        inputs=dict(held.inputs), code=held.code)
+    return dataclasses.replace(cfg, restored=restored)
 
 
 # ------------------------------------------------------------------------------------------------- writing

@@ -20,6 +20,7 @@ from mjleg.electrical.motor import MotorModelOptions
 from mjleg.electrical.supply import SupplyOptions
 from mjleg.electrical.thermal import ThermalOptions
 from mjleg.errors import ConfigError
+from mjleg.motors import DEFAULT_MOTOR_DATA, MOTOR_DATA
 from mjleg.params import LegDesign, check_count, check_range, motor_key
 
 __all__ = [
@@ -304,9 +305,13 @@ class OptimiseSection:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class MotorsSection:
-    """``[motors]``: a user motor file extending the built-in catalogue.
+    """``[motors]``: where the paper's motors' figures come from, and a user motor file extending the
+    catalogue.
 
     Attributes:
+        data: the figures of the paper's three motors, ``table1`` (default: the paper's Table I, what the
+            study reproduces, so every command gives the study's number for one design) or ``datasheet``
+            (the manufacturers' datasheets); :data:`mjleg.motors.MOTOR_DATA`.
         file: TOML file of ``[motors.<key>]`` tables (format: docs/configuration.md); ``None``: none. A
             relative path is taken relative to the configuration file.
         override: let a user motor replace a built-in one of the same key (otherwise a clash is refused).
@@ -314,12 +319,14 @@ class MotorsSection:
 
     SECTION = "motors"
 
+    data: str = DEFAULT_MOTOR_DATA
     file: str | None = None
     override: bool = False
 
     def __post_init__(self) -> None:
         _text(self, "file", optional=True)
         _flag(self, "override")
+        _choice(self, "data", MOTOR_DATA)
 
 
 #: Section name → the dataclass holding it (``knee``/``ankle`` together are a :class:`LegDesign`).

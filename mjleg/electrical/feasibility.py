@@ -373,6 +373,11 @@ class Verdict:
         stride_issues: why the stride cannot be reported, in words (:func:`stride_issues`: a lock that does
             not repeat, a torque-delivery error above :data:`TORQUE_DELIVERY_LIMIT`); any makes the design
             not feasible, whatever its constraints say.
+        supply_mode: the supply mode the verdict judges (:data:`JUDGED_SUPPLY_MODE`), ``None`` when no
+            validity flags were given (the optimiser's verdict on its metrics alone).
+        validity: this joint's figures outside the model's validity in the judged mode, in words
+            (``driver_gain 1.03``); any makes the design not feasible.
+        other_mode: the same for the other supply mode: named beside the verdict, not judged.
     """
 
     joint: str
@@ -380,10 +385,13 @@ class Verdict:
     relax: Mapping[str, float]
     checks: tuple[ConstraintCheck, ...]
     stride_issues: tuple[str, ...] = ()
+    supply_mode: str | None = None
+    validity: tuple[str, ...] = ()
+    other_mode: tuple[str, ...] = ()
 
     @property
     def feasible(self) -> bool:
-        return all(c.satisfied for c in self.checks) and not self.stride_issues
+        return all(c.satisfied for c in self.checks) and not self.stride_issues and not self.validity
 
     @property
     def violated(self) -> tuple[ConstraintCheck, ...]:
@@ -398,11 +406,16 @@ class Verdict:
     @property
     def line(self) -> str:
         """``FEASIBLE`` or ``INFEASIBLE: voltage +14 %, rms_torque +37 %`` (worst excess first)."""
+        other = ""
+        if self.other_mode:
+            mode = OTHER_SUPPLY_MODE.removeprefix("supply ")
+            other = f" (outside the model's validity {mode}: {', '.join(self.other_mode)}; not judged)"
         if self.feasible:
-            return "FEASIBLE"
+            return "FEASIBLE" + other
         worst = sorted(self.violated, key=lambda c: -c.excess)
         issues = [f"{issue} (the stride is not valid)" for issue in self.stride_issues]
-        return "INFEASIBLE: " + ", ".join(issues + [c.overshoot_text for c in worst])
+        issues += [f"{issue} (outside the model's validity)" for issue in self.validity]
+        return "INFEASIBLE: " + ", ".join(issues + [c.overshoot_text for c in worst]) + other
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form: ``{"feasible", "limits", "constraints": [...]}`` (the contract) plus ``verdict``
@@ -414,6 +427,9 @@ class Verdict:
             "relax": dict(self.relax),
             "constraints": [c.to_dict() for c in self.checks],
             "stride_issues": list(self.stride_issues),
+            "supply_mode": self.supply_mode,
+            "validity": list(self.validity),
+            "other_mode_validity": list(self.other_mode),
         }
 
 
@@ -527,24 +543,54 @@ def pipeline_metrics(trace: StrideTrace, summary: Mapping[str, Any], joint: str)
     }
 
 
+#: The supply mode a replayed verdict judges: mjleg's design, the knee's regenerated energy moved to the
+#: ankle through the ultracapacitor (the study's comparisons are with transfer too).
+JUDGED_SUPPLY_MODE = "supply with transfer"
+#: The supply mode named beside the verdict, not judged.
+OTHER_SUPPLY_MODE = "supply without transfer"
+#: Validity flags the verdict already counts as stride issues.
+_STRIDE_QUANTITIES = ("lock_not_periodic", "torque_delivery")
+
+
+def _flag_words(flag: Mapping[str, Any]) -> str:
+    value = flag.get("value")
+    shown = f"{value:.4g}" if isinstance(value, int | float) else str(value)
+    return f"{flag.get('quantity')} {shown}"
+
+
+def mode_flags(flags: Sequence[Mapping[str, Any]], joint: str, mode: str) -> tuple[str, ...]:
+    """The validity flags (``validity["flags"]`` of a summary) on ``joint``'s figures in the supply ``mode``,
+    in words: the joint's own flags, its flags in that mode and the mode's supply flags."""
+    wheres = {joint, f"{joint} ({mode})", mode} if mode == JUDGED_SUPPLY_MODE else {f"{joint} ({mode})", mode}
+    return tuple(_flag_words(f) for f in flags
+                 if f.get("where") in wheres and f.get("quantity") not in _STRIDE_QUANTITIES)
+
+
 def design_feasibility(
     trace: StrideTrace,
     summary: Mapping[str, Any],
     motors: Mapping[str, Motor],
     limits: LimitSet | None = None,
 ) -> dict[str, Verdict]:
-    """Verdict of every joint of a replayed design (``summary["feasibility"]`` of ``mjleg replay``).
+    """Verdict of every joint of a replayed design (``summary["feasibility"]`` of ``mjleg replay``), on
+    :data:`JUDGED_SUPPLY_MODE`: a figure of that mode outside the model's validity (the summary's
+    ``validity`` flags) makes it not feasible; one of the other mode is named beside it.
 
     Args:
         trace: the stride.
-        summary: the electrical pipeline's summary dictionary (energy and thermal stages).
+        summary: the electrical pipeline's summary dictionary (energy and thermal stages; its ``validity``).
         motors: ``{joint: Motor}`` (:func:`mjleg.electrical.pipeline.resolve_motors`).
         limits: the limit set (default: ``paper``, no relaxation).
     """
     ls = limits if limits is not None else limit_set()
-    return {
-        j: ls.check(motors[j], pipeline_metrics(trace, summary, j), joint=j) for j in trace.joints
-    }
+    flags = (summary.get("validity") or {}).get("flags") or []
+    out = {}
+    for j in trace.joints:
+        v = ls.check(motors[j], pipeline_metrics(trace, summary, j), joint=j)
+        out[j] = dataclasses.replace(v, supply_mode=JUDGED_SUPPLY_MODE,
+                                     validity=mode_flags(flags, j, JUDGED_SUPPLY_MODE),
+                                     other_mode=mode_flags(flags, j, OTHER_SUPPLY_MODE))
+    return out
 
 
 def format_verdicts(verdicts: Mapping[str, Verdict]) -> str:
@@ -554,7 +600,8 @@ def format_verdicts(verdicts: Mapping[str, Verdict]) -> str:
         return ""
     first = next(iter(verdicts.values()))
     relax = ", ".join(f"{k} x{v:g}" for k, v in first.relax.items()) or "none"
-    lines = [f"Feasibility (limit set {first.limits!r}, relaxation: {relax})",
+    mode = "" if first.supply_mode is None else f", judged on the {first.supply_mode}"
+    lines = [f"Feasibility (limit set {first.limits!r}, relaxation: {relax}{mode})",
              f"  {'joint':6s}{'constraint':22s}{'value':>12s}{'limit':>12s}{'margin':>12s}  unit    status"]
     for joint, v in verdicts.items():
         for c in v.checks:

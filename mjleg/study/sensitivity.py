@@ -280,9 +280,10 @@ _EQ3_OFFSETS_DEG = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0)
 _EQ3_KP_FACTORS = (0.6, 0.8, 1.0, 1.25)
 
 
-def _lock_angle(case: StudyCase) -> float | None:
-    """The joint angle the LPS locked at in a case's best trace [rad] (``None`` if it did not lock)."""
-    events = [e for e in case.result.trace.events if e.target == "locked"] if case.result.trace else []
+def lock_angle(trace: Any, joint: str) -> float | None:  # noqa: ANN401 - mjleg.sim.trace.StrideTrace
+    """The angle ``joint``'s LPS first locked at in ``trace`` [rad] (``None`` if it did not lock, or no
+    trace); the other joint's lock events are not this joint's."""
+    events = [e for e in trace.events if e.joint == joint and e.target == "locked"] if trace else []
     return events[0].angle if events else None
 
 
@@ -305,7 +306,7 @@ def lock_variant(baseline: StudyResult, gait: Gait, settings: StudySettings) -> 
     notes = []
     for joint in ("ankle", "knee"):
         case = baseline.case(joint, "lps", SENSITIVITY_MOTOR)
-        anchor = _lock_angle(case)
+        anchor = lock_angle(case.result.trace, joint)
         if anchor is None:
             notes.append(f"{joint}: the baseline LPS never locked")
             continue
