@@ -18,7 +18,7 @@ from pathlib import Path
 from mjleg import __version__
 from mjleg.errors import StoreError
 
-__all__ = ["CodeIdentity", "code_identity", "other_code_error"]
+__all__ = ["CodeIdentity", "code_identity", "other_code_error", "runtime_identity", "describe_runtime"]
 
 #: Characters of the digest shown to people (``--version``, messages); files keep the whole digest.
 SHORT = 12
@@ -81,3 +81,24 @@ def other_code_error(where: str, what: str, found: str, *, redo: str) -> StoreEr
     return StoreError(f"{where}: {what} written by other code ({found}); this is {today}. "
                       f"{redo[0].upper()}{redo[1:]}, or add --reuse-stale to reuse the stored work anyway "
                       "(recorded in the result files)")
+
+
+def runtime_identity() -> dict[str, str]:
+    """What makes this process's numbers: mjleg's version and code digest, and the MuJoCo and NumPy
+    versions (compared between a Dask client and its workers)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"mjleg": __version__, "code": code_identity().digest}
+    for name in ("mujoco", "numpy"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:  # pragma: no cover - core dependencies
+            out[name] = "absent"
+    return out
+
+
+def describe_runtime(identity: dict[str, str]) -> str:
+    """``mjleg 0.2.0 (code 1a2b3c4d5e6f), mujoco 3.3.0, numpy 2.2.0`` of :func:`runtime_identity`."""
+    code = str(identity.get("code", "?"))[:SHORT]
+    return (f"mjleg {identity.get('mjleg', '?')} (code {code}), mujoco {identity.get('mujoco', '?')}, "
+            f"numpy {identity.get('numpy', '?')}")

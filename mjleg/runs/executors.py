@@ -38,6 +38,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from typing import Any, Protocol
 
 from mjleg.errors import MjlegError, OptimiseError
+from mjleg.identity import describe_runtime, runtime_identity
 from mjleg.params import check_count
 from mjleg.runs.task_store import PLAIN, ResultCodec, TaskStore
 
@@ -130,6 +131,30 @@ def call_task(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
     with threadpool_limits(limits=1), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return fn(*args)
+
+
+def call_identified_task(fn: Callable[..., Any], args: tuple[Any, ...]) -> tuple[dict[str, str], Any]:
+    """:func:`call_task` on a Dask worker: ``(the worker's runtime_identity, result)``, so that a result
+    computed by other code is refused when it arrives (a worker that joined after the check)."""
+    return runtime_identity(), call_task(fn, args)
+
+
+class OtherCodeWorkerError(MjlegError):
+    """A Dask worker runs other code than the client (mjleg version or digest, MuJoCo or NumPy)."""
+
+
+def other_code_workers(found: dict[str, dict[str, str]]) -> OtherCodeWorkerError | None:
+    """The refusal of the workers in ``found`` (``{address: runtime_identity}``) whose identity is not
+    this process's, ``None`` if every worker matches."""
+    mine = runtime_identity()
+    other = {addr: ident for addr, ident in sorted(found.items()) if ident != mine}
+    if not other:
+        return None
+    names = "; ".join(f"{addr} runs {describe_runtime(ident)}" for addr, ident in other.items())
+    return OtherCodeWorkerError(
+        f"{len(other)} of {len(found)} Dask worker(s) run other code than this client "
+        f"({describe_runtime(mine)}): {names}. Their results would not be this code's: start the workers "
+        "in this environment (dask worker ADDRESS from the same installation; docs/cluster.md)")
 
 
 class _Runner(Protocol):
@@ -258,18 +283,35 @@ class _Dask:
         self._by_key: dict[str, Task] = {}
         self._futures: list[Any] = []
         self._completed = self._distributed.as_completed()
+        self._identity = runtime_identity()
+        refusal = other_code_workers(self._client.run(runtime_identity))
+        if refusal is not None:
+            self._stack.close()
+            raise refusal
 
     def submit(self, task: Task) -> None:
-        fut = self._client.submit(call_task, task.fn, task.args, key=f"mjleg-{task.key}-{self._run}",
-                                  pure=False, priority=task.priority)
+        fut = self._client.submit(call_identified_task, task.fn, task.args,
+                                  key=f"mjleg-{task.key}-{self._run}", pure=False, priority=task.priority)
         self._by_key[fut.key] = task
         self._futures.append(fut)
         self._completed.add(fut)
 
     def finished(self) -> Iterator[tuple[Task, Any]]:
         for fut in self._completed:  # futures added while iterating are waited for too
-            yield self._by_key[fut.key], fut.result()
+            identity, value = fut.result()
+            if identity != self._identity:  # a worker that joined after the check
+                raise other_code_workers({self._worker_of(fut): identity}) or OtherCodeWorkerError(
+                    "a Dask worker runs other code")
+            yield self._by_key[fut.key], value
             fut.release()
+
+    def _worker_of(self, fut: Any) -> str:  # noqa: ANN401 - a distributed.Future
+        """The address of the worker holding ``fut``'s result (``"a worker"`` if the scheduler says none)."""
+        try:
+            where = self._client.who_has(fut).get(fut.key) or ()
+        except Exception:  # noqa: BLE001 - only for the message
+            where = ()
+        return ", ".join(where) or "a worker"
 
     def close(self) -> None:
         with self._stack:
