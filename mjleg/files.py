@@ -265,8 +265,12 @@ class OutputLock:
         self.lock_path.parent.mkdir(parents=True, exist_ok=True)
         for _ in range(10):
             try:
-                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
             except OSError as exc:
+                if exc.errno == errno.ELOOP:  # a symbolic link: never followed, never truncated
+                    raise OutputError(
+                        f"{self.path}: its lock file {self.lock_path} is a symbolic link; mjleg does not "
+                        "follow it (remove the link)") from None
                 raise OutputError(
                     f"{self.path}: cannot create the lock file {self.lock_path} ({exc.strerror or exc})"
                 ) from None
@@ -317,15 +321,34 @@ class OutputLock:
         self.release()
 
 
+def check_not_inputs(outputs: Mapping[str, Path], inputs: Mapping[str, Path | None]) -> None:
+    """Refuse an output that is the same file as an input (``os.path.samefile``: through links and other
+    spellings of the path too), before any work: writing it would destroy the input.
+
+    Raises:
+        OutputError: naming both flags and the path.
+    """
+    for out_what, out in outputs.items():
+        for in_what, src in inputs.items():
+            if src is None or not Path(src).exists() or not out.exists():
+                continue
+            if os.path.samefile(out, src):
+                raise OutputError(f"{out_what} {out}: is the input {in_what} {src}; writing it would "
+                                  "destroy the input: choose another output")
+
+
 @contextlib.contextmanager
 def locked_outputs(
     files: Mapping[str, Path | None],
     *,
     folders: Mapping[str, Path | None] | None = None,
     notes: list[str] | None = None,
+    inputs: Mapping[str, Path | None] | None = None,
 ) -> Iterator[None]:
     """Check and lock several outputs for the duration: ``files`` and ``folders`` map what each is (e.g.
     ``"--json"``) to its path (``None``: not requested). A stale lock taken over adds a line to ``notes``.
+    ``inputs`` (what each is to its path): an output that is one of them is refused
+    (:func:`check_not_inputs`).
 
     Every path is checked before any is locked, so a bad path is reported before a lock file appears.
 
@@ -336,6 +359,7 @@ def locked_outputs(
     wanted += [(w, Path(p), True) for w, p in (folders or {}).items() if p is not None]
     for what, p, is_folder in wanted:
         (check_output_dir if is_folder else check_output)(p, what=what)
+    check_not_inputs({w: p for w, p, _ in wanted}, inputs or {})
     with contextlib.ExitStack() as stack:
         for what, p, _ in wanted:
             lock = stack.enter_context(OutputLock(p))

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-import tomllib
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 from mjleg.errors import MotorError
 from mjleg.params import check_range, motor_key, read_text_file
+from mjleg.reading import parse_toml
 
 __all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor", "extend_catalogue", "user_catalogue",
            "motor_key", "TABLE_I", "MOTOR_DATA", "DEFAULT_MOTOR_DATA", "table1_catalogue", "paper_motors",
@@ -139,10 +139,7 @@ def load_catalogue(path: str | Path | None = None) -> dict[str, Motor]:
     else:
         text = read_text_file(path, what="motor file", error=MotorError)
         source = str(Path(path))
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MotorError(f"{source}: not valid TOML: {exc}") from None
+    data = parse_toml(text, source=source, error=MotorError)
     tables = data.get("motors")
     if not isinstance(tables, Mapping) or not tables:
         raise MotorError(f"{source}: no [motors.<name>] tables found")

@@ -109,6 +109,14 @@ def check_range(
     return v
 
 
+#: Upper bounds of the counts a user gives (flags and configuration keys): far beyond any real run, low enough
+#: that a typo (``swarm_size = 1e30``) is refused before any work instead of exhausting memory.
+MAX_PARTICLES = 10_000
+MAX_STEPS = 100_000
+MAX_SEED = 2**32 - 1
+MAX_WORKERS = 1024
+
+
 def check_count(
     name: str, value: object, *, low: int, high: int | None = None, error: type[Exception] = DesignError
 ) -> int:
@@ -123,16 +131,9 @@ def check_count(
 def read_text_file(path: str | Path, *, what: str, error: type[Exception] = DesignError) -> str:
     """Read a UTF-8 file (a leading byte-order mark, as some editors write, is dropped), or raise ``error``
     naming the path and ``what`` it should have been."""
-    p = Path(path)
-    try:
-        return p.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise error(f"{p}: cannot read {what} ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        line = exc.object[: exc.start].count(b"\n") + 1
-        raise error(
-            f"{p}: line {line}: not UTF-8 text (byte {exc.object[exc.start]:#04x}); is this a {what}?"
-        ) from None
+    from mjleg.reading import read_text
+
+    return read_text(path, what=what, error=error)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -337,15 +338,12 @@ def load_design(path: str | Path) -> LegDesign:
     """Load a design from a TOML or JSON file with ``[knee]`` and/or ``[ankle]`` tables (SI units, radians;
     a joint or field the file does not give is the built-in design's). A file with neither table is refused.
     The command line reads any mjleg result as a design (:mod:`mjleg.config.held_design`)."""
-    import json
 
     p = Path(path)
     text = read_text_file(p, what="design file")
-    try:
-        data = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text)
-    except (ValueError, tomllib.TOMLDecodeError) as exc:
-        kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
-        raise DesignError(f"{p}: not valid {kind}: {exc}") from None
+    from mjleg.reading import parse_json, parse_toml
+
+    data = (parse_json if p.suffix.lower() == ".json" else parse_toml)(text, source=str(p), error=DesignError)
     if not isinstance(data, Mapping):
         raise DesignError(
             f"{p}: expected an object with 'knee' and 'ankle' tables, got {type(data).__name__}")

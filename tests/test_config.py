@@ -88,7 +88,7 @@ def test_resolved_fills_each_commands_defaults():
         ({"optimise": {"energy_weight": 0, "power_weight": 0}}, r"both 0"),
         ({"optimise": {"bounds": {"ankle.reduction": [500, 200]}}}, r"low 500 must be below high 200"),
         ({"optimise": {"relax_if_infeasible": [{"torque": 1.2}]}}, r"relax_if_infeasible step 1"),
-        ({"optimise": {"swarm_size": 1}}, r"\[optimise\] swarm_size must be an int ≥ 2"),
+        ({"optimise": {"swarm_size": 1}}, r"\[optimise\] swarm_size must be an int in \[2, 10000\]"),
         ({"motors": {"override": 1}}, r"\[motors\] override must be true or false"),
     ],
 )

@@ -6,7 +6,7 @@ Layers, lowest first (a module may import its own package and the layers below, 
 packages of one layer do not import each other):
 
 0. foundations: ``mjleg`` itself, ``mjleg.errors``, ``params``, ``options``, ``motors``, ``files``,
-   ``identity``
+   ``identity``, ``reading``
 1. ``mjleg.sim``  2. ``mjleg.electrical``  3. ``mjleg.runs`` | ``mjleg.checks``  4. ``mjleg.optimise``
 5. ``mjleg.study``  6. ``mjleg.viz`` | ``mjleg.config``  7. ``mjleg.cli``
 """
@@ -23,7 +23,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FOUNDATIONS = ("mjleg", "mjleg.errors", "mjleg.params", "mjleg.options", "mjleg.motors", "mjleg.files",
-               "mjleg.identity")
+               "mjleg.identity", "mjleg.reading")
 LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.runs": 3, "mjleg.checks": 3, "mjleg.optimise": 4,
           "mjleg.study": 5, "mjleg.viz": 6, "mjleg.config": 6, "mjleg.cli": 7}
 MAX_PACKAGE_SHARE = 0.2

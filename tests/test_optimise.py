@@ -110,7 +110,7 @@ def test_unknown_motor_joint_and_config_are_refused():
         make_problem("knee", "fss")
     with pytest.raises(OptimiseError, match="joint must be one of"):
         make_problem("hip", "sea")
-    with pytest.raises(OptimiseError, match="swarm_size must be an int ≥ 2"):
+    with pytest.raises(OptimiseError, match="swarm_size must be an int in \\[2, 10000\\]"):
         PSOSettings(swarm_size=1)
 
 

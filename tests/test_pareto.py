@@ -129,7 +129,7 @@ def test_outputs_record_the_front_and_the_optimum(analytic, tmp_path):
 
 
 def test_settings_are_checked():
-    with pytest.raises(OptimiseError, match="population must be an int ≥ 4"):
+    with pytest.raises(OptimiseError, match="population must be an int in \\[4, 10000\\]"):
         ParetoSettings(population=2)
 
 

@@ -119,7 +119,7 @@ def test_study_settings_refuse_bad_input():
         StudySettings(relax_steps=({"torque": 2.0},))
     with pytest.raises(OptimiseError, match="power_weight"):
         StudySettings(power_weight=-1.0)
-    with pytest.raises(OptimiseError, match="seeds must be an int ≥ 1"):
+    with pytest.raises(OptimiseError, match="seeds must be an int in \\[1, 1000\\]"):
         StudySettings(seeds=0)
     with pytest.raises(OptimiseError, match="unknown limit set 'loose'"):
         StudySettings(compare_limits=("loose",))

@@ -15,6 +15,7 @@ from mjleg.cli.output_flags import (
     add_strides_arg,
     check_screenshot_flag,
     claimed_outputs,
+    inputs_of,
     output_file,
     recorder,
     screenshot_recording,
@@ -62,7 +63,8 @@ def _parse_thresholds(items: Sequence[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     check_screenshot_flag(args)
-    with claimed_outputs({"--json": args.json, "--rrd": args.rrd, "--screenshot": args.screenshot}):
+    with claimed_outputs({"--json": args.json, "--rrd": args.rrd, "--screenshot": args.screenshot},
+                         inputs=inputs_of(args)):
         return _run(args)
 
 

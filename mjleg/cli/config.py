@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjleg.cli.output_flags import claimed_outputs, output_file
+from mjleg.cli.output_flags import claimed_outputs, inputs_of, output_file
 
 
 def add_parser(sub: Any) -> None:
@@ -52,7 +52,8 @@ def run_init(args: argparse.Namespace) -> int:
     if args.out is None:
         sys.stdout.write(text)
         return 0
-    with claimed_outputs({"--out": args.out}):  # a folder, an unwritable place or a locked file: exit 2
+    # a folder, an unwritable place or a locked file: exit 2
+    with claimed_outputs({"--out": args.out}, inputs=inputs_of(args)):
         if args.out.exists() and not args.force:
             raise ConfigError(f"{args.out} exists; pass --force to overwrite it")
         atomic_write_text(args.out, text)

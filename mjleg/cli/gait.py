@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from mjleg.cli.gait_flags import GAIT_FORMAT_HELP
-from mjleg.cli.output_flags import claimed_outputs, output_file
+from mjleg.cli.output_flags import claimed_outputs, inputs_of, output_file
 
 
 def add_parser(sub: Any) -> None:
@@ -128,7 +128,7 @@ def format_findings(f: dict[str, Any]) -> str:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    with claimed_outputs({"--json": args.json}):
+    with claimed_outputs({"--json": args.json}, inputs=inputs_of(args)):
         return _run_check(args)
 
 

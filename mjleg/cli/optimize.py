@@ -17,7 +17,7 @@ from mjleg.cli.config_flags import (
     resolve_config,
 )
 from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
-from mjleg.cli.output_flags import claimed_outputs, output_file
+from mjleg.cli.output_flags import claimed_outputs, inputs_of, output_file
 from mjleg.cli.run_flags import (
     add_executor_args,
     add_store_args,
@@ -193,7 +193,8 @@ def run(args: argparse.Namespace) -> int:
     for i, (ckpt, logp) in enumerate(paths):
         files[f"checkpoint (stage {i})" if i else "--checkpoint"] = ckpt
         files[f"log (stage {i})" if i else "--log"] = logp
-    with claimed_outputs(files):  # every output checked and locked before the gait or a rollout
+    # every output checked and locked before the gait or a rollout
+    with claimed_outputs(files, inputs=inputs_of(args)):
         return _run(args, cfg, out, stages, paths)
 
 

@@ -7,7 +7,7 @@ import contextlib
 import functools
 import os
 import sys
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,17 +23,51 @@ def output_file(text: str) -> Path:
 
 @contextlib.contextmanager
 def claimed_outputs(
-    files: Mapping[str, Path | None], *, folders: Mapping[str, Path | None] | None = None
+    files: Mapping[str, Path | None], *, folders: Mapping[str, Path | None] | None = None,
+    inputs: Mapping[str, Path | None] | None = None,
 ) -> Iterator[None]:
-    """Check every output before any work (exit 2 naming the path and the reason) and hold an advisory lock
-    on each until the command ends; a stale lock of a run that is gone is taken over with a note."""
+    """Check every output before any work (exit 2 naming the path and the reason; an output that is one of
+    the ``inputs``, :func:`inputs_of`, is refused) and hold an advisory lock on each until the command ends;
+    a stale lock of a run that is gone is taken over with a note."""
     from mjleg.files import locked_outputs
 
     notes: list[str] = []
-    with locked_outputs(files, folders=folders, notes=notes):
+    with locked_outputs(files, folders=folders, notes=notes, inputs=inputs):
         for note in notes:
             print(f"mjleg: note: {note}", file=sys.stderr)
         yield
+
+
+def inputs_of(args: argparse.Namespace) -> dict[str, Path | None]:
+    """The files a command reads, by flag: the positional design (without its ``#`` selector), ``--config``,
+    ``--motors``, every ``--gait`` file and ``gait check``/``scale``'s file."""
+    out: dict[str, Path | None] = {}
+    for flag, attr in (("the design", "design"), ("--config", "config_file"), ("--motors", "motors"),
+                       ("the gait file", "file")):
+        value = getattr(args, attr, None)
+        if isinstance(value, str | Path) and str(value) not in ("sea", "fss", "lps"):
+            text = str(value)
+            out[flag] = Path(text if Path(text).exists() else text.partition("#")[0])
+    gaits = getattr(args, "gait", None)
+    for i, g in enumerate([gaits] if isinstance(gaits, str | Path) else gaits or []):
+        out[f"--gait {i + 1}" if i else "--gait"] = Path(g)
+    return out
+
+
+def bounded_int(low: int, high: int) -> Callable[[str], int]:
+    """An argparse type: a whole number in ``[low, high]`` (exit 2 with the range otherwise)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number in [{low}, {high}], got {text!r}"
+                                             ) from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected a whole number in [{low}, {high}], got {value}")
+        return value
+
+    return parse
 
 
 def positive_int(text: str) -> int:

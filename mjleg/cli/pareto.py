@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ from mjleg.cli.config_flags import (
     resolve_config,
 )
 from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
-from mjleg.cli.output_flags import claimed_outputs
+from mjleg.cli.output_flags import claimed_outputs, inputs_of
 from mjleg.cli.run_flags import add_store_args, check_store_flags, cpus, stale_checkpoint
 from mjleg.cli.unit_flags import ACTUATORS, accept_old_config_flag
 from mjleg.errors import MjlegError
@@ -59,8 +58,12 @@ def add_parser(sub: Any) -> None:
 
 def read_optimum(path: Path) -> dict[str, float]:
     """Energy, peak power and weights of a ``mjleg optimize`` result file."""
+    from mjleg.params import read_text_file
+    from mjleg.reading import parse_json
+
+    text = read_text_file(path, what="optimize result", error=MjlegError)
+    data = parse_json(text, source=f"--optimum {path}", error=MjlegError)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
         o = data["objective"]
         return {"electrical_energy": float(o["electrical_energy_J"]),
                 "peak_electrical_power": float(o["peak_electrical_power_W"]),
@@ -106,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     stem = Path(args.out) if args.out is not None else Path(default_stem)
     ckpt = Path(args.checkpoint) if args.checkpoint is not None else stem.with_name(stem.name + ".ckpt.npz")
     outputs = {f"--out ({ext})": stem.with_suffix(f".{ext}") for ext in ("csv", "png", "json")}
-    with claimed_outputs({**outputs, "--checkpoint": ckpt}):  # checked and locked before any rollout
+    # checked and locked before any rollout
+    with claimed_outputs({**outputs, "--checkpoint": ckpt}, inputs=inputs_of(args)):
         return _run(args, cfg, stem, ckpt)
 
 

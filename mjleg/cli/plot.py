@@ -13,7 +13,7 @@ import numpy as np
 from mjleg.cli.config_flags import add_config_args, resolve_config
 from mjleg.cli.design_flags import add_design_args
 from mjleg.cli.gait_flags import add_gait_args
-from mjleg.cli.output_flags import claimed_outputs, output_file
+from mjleg.cli.output_flags import bounded_int, claimed_outputs, inputs_of, output_file
 
 #: Lock-state shading (state code → colour, label), the recording's colours.
 _LOCK_SHADES = {1: ("#f0aa1e", "armed"), 2: ("#d72828", "locked")}
@@ -28,7 +28,8 @@ def add_parser(sub: Any) -> None:
     add_config_args(p)
     add_gait_args(p)
     p.add_argument("--out", type=output_file, required=True, help="PNG file to write")
-    p.add_argument("--dpi", type=int, default=150, help="resolution [dots per inch] (default 150)")
+    p.add_argument("--dpi", type=bounded_int(10, 1200), default=150,
+                   help="resolution [dots per inch], 10 to 1200 (default 150)")
     p.set_defaults(func=run)
 
 
@@ -90,7 +91,8 @@ def stride_figure(trace: Any, design: Any, electrical: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    with claimed_outputs({"--out": args.out}):  # checked and locked before the gait or a rollout
+    # checked and locked before the gait or a rollout
+    with claimed_outputs({"--out": args.out}, inputs=inputs_of(args)):
         return _run(args)
 
 

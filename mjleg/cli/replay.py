@@ -16,6 +16,7 @@ from mjleg.cli.output_flags import (
     add_strides_arg,
     check_screenshot_flag,
     claimed_outputs,
+    inputs_of,
     output_file,
     recorder,
     screenshot_recording,
@@ -193,7 +194,7 @@ def _passive_fallback(args: argparse.Namespace, design: Any, gait: Any,  # noqa:
 def run(args: argparse.Namespace) -> int:
     check_screenshot_flag(args)
     with claimed_outputs({"--out": args.out, "--csv": args.csv, "--json": args.json, "--rrd": args.rrd,
-                          "--screenshot": args.screenshot}):
+                          "--screenshot": args.screenshot}, inputs=inputs_of(args)):
         return _run(args)
 
 

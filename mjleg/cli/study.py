@@ -9,7 +9,7 @@ from typing import Any
 
 from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
 from mjleg.cli.gait_flags import add_gait_args, load_gaits
-from mjleg.cli.output_flags import claimed_outputs
+from mjleg.cli.output_flags import claimed_outputs, inputs_of
 from mjleg.cli.run_flags import (
     add_executor_args,
     add_store_args,
@@ -67,7 +67,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    with claimed_outputs({}, folders={"--out": Path(args.out)}):
+    with claimed_outputs({}, folders={"--out": Path(args.out)}, inputs=inputs_of(args)):
         return _run(args)
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 from mjleg.cli.config_flags import add_limits_args, apply_limit_flags, problem_settings, resolve_config
 from mjleg.cli.gait_flags import add_gait_args
-from mjleg.cli.output_flags import claimed_outputs
+from mjleg.cli.output_flags import claimed_outputs, inputs_of
 from mjleg.cli.run_flags import (
     add_executor_args,
     add_store_args,
@@ -69,7 +69,8 @@ def _fixed(items: list[str]) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     args.config = actuator_from_args(args)  # --config FILE: the run configuration; --config sea: actuator
-    with claimed_outputs({}, folders={"--out": Path(args.out)}):  # checked and locked before any design
+    # checked and locked before any design
+    with claimed_outputs({}, folders={"--out": Path(args.out)}, inputs=inputs_of(args)):
         return _run(args)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from mjleg.cli.config_flags import add_motor_args, motor_catalogue
 from mjleg.cli.design_flags import add_design_args, load_design_from_args
-from mjleg.cli.output_flags import claimed_outputs, output_file
+from mjleg.cli.output_flags import claimed_outputs, inputs_of, output_file
 
 #: RMS error a joint may have, in % of its tabulated peak moment.
 TOLERANCE_PERCENT = 3.0
@@ -82,7 +82,8 @@ def prosthesis_comparison(design: Any, motors: dict[str, Any]) -> dict[str, Any]
 
 
 def run(args: argparse.Namespace) -> int:
-    with claimed_outputs({"--json": args.json}):  # checked and locked before the inverse dynamics
+    # checked and locked before the inverse dynamics
+    with claimed_outputs({"--json": args.json}, inputs=inputs_of(args)):
         return _run(args)
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-import tomllib
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -21,6 +21,7 @@ from typing import Any
 from mjleg.config.sections import SECTIONS
 from mjleg.errors import ConfigError, DesignError, MjlegError
 from mjleg.params import JointDesign, LegDesign, default_design, design_tables, motor_key, read_text_file
+from mjleg.reading import parse_json, parse_toml
 
 __all__ = ["HeldDesign", "read_design", "split_selector", "design_from_builtin", "is_result",
            "SeveralDesignsError"]
@@ -185,6 +186,8 @@ def _joint_metrics(joint: str, metrics: Mapping[str, Any], rename: Mapping[str, 
 
 # ---------------------------------------------------------------------------------------------- result kinds
 def _optimize(data: Mapping[str, Any], source: str, kind: str = "optimize") -> HeldDesign:
+    if not isinstance(data.get("design"), Mapping):
+        raise ConfigError(f"{source}: holds no design (its 'design' is {type(data.get('design')).__name__})")
     verdicts = _verdicts(data.get("feasibility"))
     joint = data.get("joint") if data.get("joint") in _JOINTS else None
     metrics = {} if joint is None else _joint_metrics(joint, data.get("metrics") or {})
@@ -297,10 +300,8 @@ def _sweep_meta(path: Path) -> Mapping[str, Any] | None:
     meta_path = path if path.suffix.lower() == ".json" else folder / "sweep.json"
     if not meta_path.is_file():
         return None
-    try:
-        meta = json.loads(read_text_file(meta_path, what="sweep metadata", error=ConfigError))
-    except ValueError as exc:
-        raise ConfigError(f"{meta_path}: not valid JSON: {exc}") from None
+    meta = parse_json(read_text_file(meta_path, what="sweep metadata", error=ConfigError),
+                      source=str(meta_path), error=ConfigError)
     return meta if isinstance(meta, Mapping) and "fixed" in meta and "bounds" in meta else None
 
 
@@ -316,7 +317,7 @@ def _sweep_row(path: Path, meta: Mapping[str, Any], source: str, selector: str |
     if row is None:
         raise ConfigError(f"{source}: no row {n}; {how}")
     joint = str(meta["fixed"].get("joint", meta.get("joint")))
-    values = {k: float(row[k]) for k in meta["bounds"]}
+    values = {k: _cell(row, k, f"{source}#row={n}") for k in meta["bounds"]}
     try:
         unit = JointDesign(**{**meta["fixed"], **values})
     except MjlegError as exc:
@@ -333,6 +334,17 @@ def _sweep_row(path: Path, meta: Mapping[str, Any], source: str, selector: str |
                       source=f"{source}#row={n}", from_builtin=(other,), verdicts=verdict, relax=relax,
                       metrics=metrics, configuration=_configuration(meta) or None, limits=_limits_name(meta),
                       **_recorded(meta))
+
+
+def _cell(row: Mapping[str, Any], column: str, where: str) -> float:
+    """The finite number in ``row``'s ``column`` (a design parameter), or a :class:`ConfigError` naming the
+    file, row and column."""
+    if column not in row:
+        raise ConfigError(f"{where}: column {column!r} is missing; the file is not the table mjleg wrote")
+    v = row[column]
+    if not _is_float(v) or not math.isfinite(float(v)):
+        raise ConfigError(f"{where}: column {column!r} holds {v!r}, not a finite number")
+    return float(v)
 
 
 def _is_float(v: Any) -> bool:  # noqa: ANN401 - a CSV cell or a Parquet value
@@ -359,7 +371,7 @@ def _pareto_row(data: Mapping[str, Any], source: str, selector: str | None) -> H
     if not 0 <= n < len(front):
         raise ConfigError(f"{source}: no row {n}; {how}")
     joint = str(data.get("joint"))
-    params = {k: float(v) for k, v in front[n].items() if k in _FIELDS}
+    params = {k: _cell(front[n], k, f"{source}#row={n}") for k in front[n] if k in _FIELDS}
     try:
         from mjleg.optimise.space import search_unit
 
@@ -381,11 +393,8 @@ def _parse(path: Path, what: str) -> Any:  # noqa: ANN401 - parsed JSON or TOML
     text = read_text_file(path, what=what, error=ConfigError)
     if not text.strip():
         raise ConfigError(f"{path}: the file is empty; a design needs at least a [knee] or [ankle] table")
-    try:
-        return json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
-    except (ValueError, tomllib.TOMLDecodeError) as exc:
-        kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
-        raise ConfigError(f"{path}: not valid {kind}: {exc}") from None
+    parse = parse_json if path.suffix.lower() == ".json" else parse_toml
+    return parse(text, source=str(path), error=ConfigError)
 
 
 def _result_kind(data: Mapping[str, Any]) -> str | None:
@@ -440,6 +449,16 @@ def read_design(text: str | Path) -> HeldDesign:
         ConfigError: unreadable, empty or malformed file, a file without a design, an unknown selector, row
             or case, or an invalid design (the message names the file).
     """
+    try:
+        return _read_design(text)
+    except MjlegError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        # a hand-edited result: whatever field it broke, the file is refused, naming it
+        raise ConfigError(f"{text}: not a well-formed mjleg file ({type(exc).__name__}: {exc})") from None
+
+
+def _read_design(text: str | Path) -> HeldDesign:
     path, selector = split_selector(text)
     source = str(text) if selector is None else str(path)
     if path.is_dir():

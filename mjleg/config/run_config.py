@@ -16,7 +16,6 @@ import json
 import math
 import platform
 import textwrap
-import tomllib
 from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as distribution_version
@@ -43,6 +42,7 @@ from mjleg.errors import ConfigError, MjlegError
 from mjleg.identity import code_identity
 from mjleg.motors import Motor, run_catalogue
 from mjleg.params import LegDesign, default_design, read_text_file
+from mjleg.reading import parse_json, parse_toml
 
 __all__ = [
     "RunConfig",
@@ -354,10 +354,7 @@ def load_config(path: str | Path) -> RunConfig:
     source = str(path)
     if selector is None and not p.is_dir() and suffix not in (".json", ".csv", ".parquet"):
         text = read_text_file(p, what="configuration file", error=ConfigError)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        data = parse_toml(text, source=str(p), error=ConfigError)
         if not data:
             raise ConfigError(f"{p}: the file is empty (no [section] table); mjleg config init writes a "
                               "configuration to start from")
@@ -365,10 +362,7 @@ def load_config(path: str | Path) -> RunConfig:
         return dataclasses.replace(cfg, design_from_builtin=design_from_builtin(data))
     if selector is None and suffix == ".json" and p.is_file():
         text = read_text_file(p, what="configuration file", error=ConfigError)
-        try:
-            data = json.loads(text)
-        except ValueError as exc:
-            raise ConfigError(f"{p}: not valid JSON: {exc}") from None
+        data = parse_json(text, source=str(p), error=ConfigError)
         if isinstance(data, Mapping) and not is_result(data):  # a JSON configuration
             if not set(data) <= set(SECTIONS):
                 raise ConfigError(f"{p}: a JSON file without a {CONFIG_KEY!r} key (not an mjleg result, nor "

@@ -21,7 +21,7 @@ from mjleg.electrical.supply import SupplyOptions
 from mjleg.electrical.thermal import ThermalOptions
 from mjleg.errors import ConfigError
 from mjleg.motors import DEFAULT_MOTOR_DATA, MOTOR_DATA
-from mjleg.params import LegDesign, check_count, check_range, motor_key
+from mjleg.params import MAX_PARTICLES, MAX_SEED, MAX_STEPS, LegDesign, check_count, check_range, motor_key
 
 __all__ = [
     "GaitSection",
@@ -52,12 +52,12 @@ def _range(obj: object, field: str, **kwargs: object) -> None:
     object.__setattr__(obj, field, check_range(name, getattr(obj, field), error=ConfigError, **kwargs))
 
 
-def _int(obj: object, field: str, low: int) -> None:
+def _int(obj: object, field: str, low: int, high: int | None = None) -> None:
     v = getattr(obj, field)
-    if isinstance(v, float) and v.is_integer():
+    if isinstance(v, float) and v.is_integer() and abs(v) < 2**53:
         v = int(v)
     name = f"[{obj.SECTION}] {field}"  # type: ignore[attr-defined]
-    object.__setattr__(obj, field, check_count(name, v, low=low, error=ConfigError))
+    object.__setattr__(obj, field, check_count(name, v, low=low, high=high, error=ConfigError))
 
 
 def _flag(obj: object, field: str) -> None:
@@ -246,10 +246,10 @@ class OptimiseSection:
             )
         object.__setattr__(self, "motor", motor_key(self.motor))
         object.__setattr__(self, "study_motors", tuple(motor_key(m) for m in self.study_motors))
-        for f, low in (("swarm_size", 2), ("iterations", 1)):
+        for f, low, high in (("swarm_size", 2, MAX_PARTICLES), ("iterations", 1, MAX_STEPS)):
             if getattr(self, f) is not None:
-                _int(self, f, low)
-        _int(self, "seed", 0)
+                _int(self, f, low, high)
+        _int(self, "seed", 0, MAX_SEED)
         _range(self, "energy_weight", low=0.0, high=1e6)
         _range(self, "power_weight", low=0.0, high=1e6)
         if self.energy_weight == 0.0 and self.power_weight == 0.0:

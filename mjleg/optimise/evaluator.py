@@ -19,6 +19,7 @@ from mjleg.optimise.objective import (
 from mjleg.optimise.particle_metrics import JointMetrics
 from mjleg.optimise.space import DesignSpace
 from mjleg.params import (
+    MAX_WORKERS,
     LegDesign,
     check_count,
     default_design,
@@ -165,7 +166,7 @@ class RolloutEvaluator:
         workers: int = 1,
         metric: MetricFn | None = None,
     ) -> None:
-        check_count("workers", workers, low=1, error=OptimiseError)
+        check_count("workers", workers, low=1, high=MAX_WORKERS, error=OptimiseError)
         if metric is None:  # the problem's electrical options and user motors
             metric = problem.metric()
         self.problem, self.gait, self.metric = problem, gait, metric

@@ -40,8 +40,8 @@ from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.optimise.evaluator import RolloutEvaluator
 from mjleg.optimise.objective import Problem, check_weight, constraint_violations
-from mjleg.optimise.swarm import checkpoint_stamp, guard_checkpoint, read_checkpoint
-from mjleg.params import check_count
+from mjleg.optimise.swarm import CheckpointError, checkpoint_stamp, guard_checkpoint, read_checkpoint
+from mjleg.params import MAX_PARTICLES, MAX_SEED, MAX_STEPS, check_count
 from mjleg.sim.gait import Gait
 
 __all__ = [
@@ -90,8 +90,10 @@ class ParetoSettings:
     bound_snap: float = 0.01
 
     def __post_init__(self) -> None:
-        for name, low in (("population", 4), ("generations", 1), ("seed", 0)):
-            check_count(f"ParetoSettings.{name}", getattr(self, name), low=low, error=OptimiseError)
+        for name, low, high in (("population", 4, MAX_PARTICLES), ("generations", 1, MAX_STEPS),
+                                ("seed", 0, MAX_SEED)):
+            check_count(f"ParetoSettings.{name}", getattr(self, name), low=low, high=high,
+                        error=OptimiseError)
         for name in ("crossover_eta", "mutation_eta"):
             if check_weight(f"ParetoSettings.{name}", getattr(self, name)) == 0.0:
                 raise OptimiseError(f"ParetoSettings.{name} must be > 0")
@@ -282,18 +284,34 @@ def _save_checkpoint(path: Path, fingerprint: str, records: Sequence[GenerationR
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _load_checkpoint(path: Path, fingerprint: str) -> list[GenerationRecord]:
+def _load_checkpoint(path: Path, fingerprint: str, *, dims: int, total: int) -> list[GenerationRecord]:
+    """The generations of the checkpoint ``path``, each checked: ``x`` a finite float64 ``(rows, dims)``
+    array, each metric a float64 ``(rows,)`` array, no other array; at most ``total`` generations."""
     data, header = read_checkpoint(path)
     if header.get("fingerprint") != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different pareto run (fingerprint {header.get('fingerprint')}, "
             f"this run {fingerprint}); delete it or drop --resume"
         )
-    out = []
-    for g in range(1, int(header["generations"]) + 1):
-        prefix = f"g{g}/m/"
+    n = header.get("generations")
+    if type(n) is not int or not 0 <= n <= total:
+        raise CheckpointError(f"{path}: header field generations = {n!r}, expected 0 to {total}; --fresh "
+                              "replaces the checkpoint")
+    out, used = [], set()
+    for g in range(1, n + 1):
+        x, prefix = data.get(f"g{g}/x"), f"g{g}/m/"
         metrics = {k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)}
-        out.append(GenerationRecord(generation=g, x=data[f"g{g}/x"], metrics=metrics))
+        rows = -1 if x is None or x.ndim != 2 else x.shape[0]
+        bad = (x is None or x.dtype != np.float64 or x.shape != (rows, dims) or not np.isfinite(x).all()
+               or any(v.dtype != np.float64 or v.shape != (rows,) for v in metrics.values()))
+        if bad or not metrics:
+            raise CheckpointError(f"{path}: generation {g}: its designs or metrics are not this run's "
+                                  f"(float64, {dims} parameters, one metric value per design); --fresh "
+                                  "replaces it")
+        used |= {f"g{g}/x", *(prefix + k for k in metrics)}
+        out.append(GenerationRecord(generation=g, x=x, metrics=metrics))
+    if set(data) - used:
+        raise CheckpointError(f"{path}: unknown arrays {sorted(set(data) - used)[:5]}; --fresh replaces it")
     return out
 
 
@@ -366,7 +384,9 @@ def run_pareto(
     ckpt = Path(checkpoint) if checkpoint is not None else None
     guard_checkpoint(ckpt, resume=resume, fresh=fresh, reuse_stale=reuse_stale, done_key="generations",
                      total=settings.generations, unit="generations")
-    stored = _load_checkpoint(ckpt, fp) if resume and ckpt is not None and ckpt.exists() else []
+    dims = len(problem.space.names)
+    stored = (_load_checkpoint(ckpt, fp, dims=dims, total=settings.generations)
+              if resume and ckpt is not None and ckpt.exists() else [])
     if evaluator is None and gait is None:
         raise OptimiseError("run_pareto needs a gait or an evaluator")
     own = evaluator is None

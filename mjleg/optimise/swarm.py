@@ -29,7 +29,8 @@ from mjleg.optimise.objective import (
     PENALTY_OFFSET,
     check_weight,
 )
-from mjleg.params import check_count
+from mjleg.params import MAX_PARTICLES, MAX_SEED, MAX_STEPS, check_count
+from mjleg.reading import ArchiveError, archive_array, open_archive, parse_json
 
 
 # ----------------------------------------------------------------------------------------------------- PSO
@@ -57,8 +58,9 @@ class PSOSettings:
     boundary: str = "nearest"
 
     def __post_init__(self) -> None:
-        for name, low in (("swarm_size", 2), ("iterations", 1), ("seed", 0)):
-            check_count(name, getattr(self, name), low=low, error=OptimiseError)
+        for name, low, high in (("swarm_size", 2, MAX_PARTICLES), ("iterations", 1, MAX_STEPS),
+                                ("seed", 0, MAX_SEED)):
+            check_count(name, getattr(self, name), low=low, high=high, error=OptimiseError)
         for name in ("inertia", "cognitive", "social"):
             check_weight(name, getattr(self, name))
         if self.velocity_clamp is not None and not (0.0 < float(self.velocity_clamp) <= 1.0):
@@ -224,8 +226,16 @@ def guard_checkpoint(path: Path | None, *, resume: bool, fresh: bool, reuse_stal
     Raises:
         StoreError: as above, naming the file and the ways on.
     """
-    if path is None or not path.exists():
+    if path is None or not os.path.lexists(path):
         return
+    try:
+        header = read_checkpoint(path)[1]
+    except CheckpointError:
+        if fresh:  # nothing in it to keep: the run replaces it
+            log.warning("%s: not a readable checkpoint; --fresh replaces it", path)
+            path.unlink()
+            return
+        raise
     if resume:
         who = checkpoint_producer(path)
         if who is not None and not reuse_stale:
@@ -234,10 +244,6 @@ def guard_checkpoint(path: Path | None, *, resume: bool, fresh: bool, reuse_stal
                                    redo="rerun with --fresh instead of --resume to start again")
         if who is not None:
             log.warning("%s: --reuse-stale: continuing a checkpoint written by %s", path, who.describe())
-        return
-    try:
-        header = read_checkpoint(path)[1]
-    except OptimiseError:
         return
     done, of = header.get(done_key), header.get("of", total)
     if type(done) is int and type(of) is int and done < of and not fresh:
@@ -278,26 +284,73 @@ def _save_checkpoint(
     atomic_write_bytes(path, buf.getvalue())
 
 
+class CheckpointError(OptimiseError):
+    """A checkpoint that cannot be read, or holds what no run of this problem writes."""
+
+
 def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Arrays and JSON header of a checkpoint file (PSO or NSGA-II: NPZ with a JSON ``header`` array)."""
+    """Arrays and JSON header of a checkpoint file (PSO or NSGA-II: NPZ with a JSON ``header`` array), read
+    as untrusted input (:func:`mjleg.reading.open_archive`).
+
+    Raises:
+        CheckpointError: anything but a checkpoint (the message names the file and says --fresh replaces it).
+    """
     try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-        header = json.loads(bytes(data.pop("header")).decode())
-    except (OSError, ValueError, KeyError) as exc:
-        raise OptimiseError(f"{path}: cannot read checkpoint ({exc})") from None
+        with open_archive(path, what="checkpoint") as z:
+            data = {k: archive_array(z, k) for k in z.files}
+        raw = data.pop("header", None)
+        if raw is None or raw.dtype != np.uint8:
+            raise ArchiveError("no JSON header")
+        header = parse_json(raw.tobytes().decode("utf-8", errors="replace"), source="header",
+                            error=ArchiveError)
+        if not isinstance(header, dict):
+            raise ArchiveError("the header is not a JSON object")
+    except ArchiveError as exc:
+        raise CheckpointError(f"{path}: not a readable checkpoint ({exc}); --fresh replaces it") from None
     return data, header
+
+
+def _checked(path: Path, data: Mapping[str, np.ndarray], header: Mapping[str, Any],
+             arrays: Mapping[str, tuple[str, tuple[int, ...]]],
+             fields: Mapping[str, tuple[type, ...]]) -> None:
+    """Refuse a checkpoint whose arrays (``{name: (dtype, shape)}``) or header fields (``{name: types}``)
+    are not what this run writes (a finite float where a float is expected)."""
+    for name, (dtype, shape) in arrays.items():
+        a = data.get(name)
+        if a is None or a.dtype != np.dtype(dtype) or a.shape != shape:
+            got = "missing" if a is None else f"{a.dtype} {a.shape}"
+            raise CheckpointError(f"{path}: array {name}: expected {np.dtype(dtype)} {shape}, got {got}; "
+                                  "--fresh replaces the checkpoint")
+        if a.dtype.kind == "f" and name not in ("pbest_cost", "best_cost") and not np.isfinite(a).all():
+            raise CheckpointError(f"{path}: array {name} holds non-finite values; --fresh replaces it")
+    for name, types in fields.items():
+        v = header.get(name)
+        if not isinstance(v, types) or (isinstance(v, bool) and bool not in types):
+            raise CheckpointError(f"{path}: header field {name}: expected {types}, got {type(v).__name__}; "
+                                  "--fresh replaces the checkpoint")
 
 
 def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, Any]:
     data, header = read_checkpoint(path)
-    if header["fingerprint"] != fingerprint:
+    if header.get("fingerprint") != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
-            f"{header['fingerprint']}, this run {fingerprint}); delete it or drop --resume"
+            f"{header.get('fingerprint')}, this run {fingerprint}); delete it or drop --resume"
         )
-    if data["position"].shape != (n, d):
-        raise OptimiseError(f"{path}: checkpoint swarm has shape {data['position'].shape}, expected {(n, d)}")
+    shapes = {"position": ("f8", (n, d)), "velocity": ("f8", (n, d)), "pbest_pos": ("f8", (n, d)),
+              "pbest_cost": ("f8", (n,)), "best_pos": ("f8", (d,)), "best_cost": ("f8", (1,)),
+              "rng_keys": ("<u4", (624,))}
+    fields = {"iteration": (int,), "history": (list,), "rng_name": (str,), "rng_pos": (int,),
+              "rng_has_gauss": (int,), "rng_cached": (float, int)}
+    _checked(path, data, header, shapes, fields)
+    if sorted(data) != sorted(shapes):
+        extra = sorted(set(data) - set(shapes))
+        raise CheckpointError(f"{path}: unknown arrays {extra}; --fresh replaces the checkpoint")
+    try:
+        _records(header["history"])
+    except (TypeError, KeyError, ValueError) as exc:
+        raise CheckpointError(f"{path}: header field history: not this run's records ({exc}); --fresh "
+                              "replaces the checkpoint") from None
     data["header"] = header
     return data
 

@@ -29,9 +29,9 @@ from mjleg.optimise.objective import (
     evaluate_cost,
     make_problem,
 )
-from mjleg.params import check_count
+from mjleg.params import MAX_PARTICLES, MAX_SEED, check_count
 from mjleg.runs.executors import ExecutorSpec, Task, run_tasks
-from mjleg.runs.task_store import TaskStore, digest
+from mjleg.runs.task_store import EntryError, ResultCodec, TaskStore, digest
 from mjleg.sim.gait import Gait
 
 __all__ = ["METHODS", "SweepSpec", "SweepResult", "sweep_problem", "sweep_designs", "run_sweep"]
@@ -111,8 +111,9 @@ class SweepSpec:
         if self.method not in METHODS:
             raise OptimiseError(f"sweep method must be one of {list(METHODS)}, got {self.method!r}")
         low = 2 if self.method == "grid" else 1
-        for name, v, lo in (("points", self.points, low), ("seed", self.seed, 0), ("chunk", self.chunk, 1)):
-            check_count(f"sweep {name}", v, low=lo, error=OptimiseError)
+        for name, v, lo, hi in (("points", self.points, low, MAX_DESIGNS), ("seed", self.seed, 0, MAX_SEED),
+                                ("chunk", self.chunk, 1, MAX_PARTICLES)):
+            check_count(f"sweep {name}", v, low=lo, high=hi, error=OptimiseError)
         if self.size > MAX_DESIGNS:
             raise OptimiseError(f"sweep of {self.size} designs is above the {MAX_DESIGNS} limit")
 
@@ -167,6 +168,42 @@ def _sweep_chunk(problem: Problem, gait: Gait, x: np.ndarray, size: int) -> dict
     return cols
 
 
+def chunk_columns(problem: Problem) -> dict[str, str]:
+    """The columns of a chunk's result and their dtype kind (``f`` float64, ``b`` bool), in order."""
+    cols = {k: "f" for k in (*METRICS, "objective", "cost")}
+    for c in problem.limit_set.constraints:
+        cols.update({f"{c}_value": "f", f"{c}_limit": "f", f"{c}_margin": "f", f"{c}_satisfied": "b"})
+    cols["feasible"] = "b"
+    return cols
+
+
+def _decode_chunk(value: Any, args: tuple[Any, ...]) -> dict[str, np.ndarray]:  # noqa: ANN401 - stored data
+    """A stored chunk's columns, each checked against the chunk it answers (``args``: the task's): every
+    column, none more, each a float64 (or bool) array of one value per design."""
+    problem, _, x, _ = args
+    if type(value) is not dict:
+        raise EntryError(f"result: expected the chunk's columns, got {type(value).__name__}")
+    want = chunk_columns(problem)
+    missing, extra = sorted(set(want) - set(value)), sorted(set(value) - set(want))
+    if missing or extra:
+        raise EntryError(f"result: columns missing {missing}, unknown {extra}")
+    for name, kind in want.items():
+        col = value[name]
+        dtype = np.dtype(np.float64 if kind == "f" else np.bool_)
+        if not isinstance(col, np.ndarray) or col.dtype != dtype or col.shape != (len(x),):
+            got = (f"{col.dtype} {col.shape}" if isinstance(col, np.ndarray) else type(col).__name__)
+            raise EntryError(f"result.{name}: expected {dtype} of shape ({len(x)},), got {got}")
+    return value
+
+
+def _encode_chunk(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return columns
+
+
+#: How a chunk's result is kept in the task store (columns checked against the chunk on load).
+CHUNK = ResultCodec(kind="sweep-chunk", encode=_encode_chunk, decode=_decode_chunk)
+
+
 def sweep_tasks(spec: SweepSpec, gait: Gait, designs: np.ndarray) -> list[Task]:
     """One task per chunk of ``designs``; keys name the chunk and digest its inputs."""
     p = spec.problem
@@ -175,7 +212,7 @@ def sweep_tasks(spec: SweepSpec, gait: Gait, designs: np.ndarray) -> list[Task]:
     for i, start in enumerate(range(0, len(designs), spec.chunk)):
         x = designs[start : start + spec.chunk]
         tasks.append(Task(key=f"chunk-{i:07d}-{digest(p.fingerprint(), gait, x, size)}", fn=_sweep_chunk,
-                          args=(p, gait, x, size)))
+                          args=(p, gait, x, size), codec=CHUNK))
     return tasks
 
 

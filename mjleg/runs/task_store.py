@@ -6,12 +6,13 @@ is written atomically by the process that collects the results (a cluster needs 
 
 An entry is data, never code: ``<key>.npz``, a NumPy archive read with ``allow_pickle=False`` holding
 
-* ``header``: UTF-8 JSON ``{"format": "mjleg-task-store", "layout": 2, "key", "kind", "mjleg", "code",
+* ``header``: UTF-8 JSON ``{"format": "mjleg-task-store", "layout": 3, "key", "kind", "mjleg", "code",
   "inputs"}``: what the entry is, the mjleg version and code digest (:func:`mjleg.identity.code_identity`)
   that wrote it and the input digest of its key;
 * ``result``: UTF-8 JSON of the result as plain values: numbers, strings, booleans, ``null``, lists, and the
   tagged forms ``{"tuple": [...]}``, ``{"dict": {...}}``, ``{"numpy": dtype, "value": v}`` and
-  ``{"array": name}`` (the archive's array ``name``);
+  ``{"array": name, "dtype": dtype, "shape": [...]}`` (the archive's array ``name``, checked on load against
+  the dtype and shape recorded here);
 * the arrays (numbers and booleans only).
 
 JSON writes a float as the shortest text that reads back to the same bits, and the arrays are stored as
@@ -28,6 +29,7 @@ import hashlib
 import io
 import json
 import logging
+import os
 import re
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -39,13 +41,14 @@ import numpy as np
 from mjleg.errors import MjlegError, StoreError
 from mjleg.files import atomic_write_bytes
 from mjleg.identity import CodeIdentity, code_identity, other_code_error
+from mjleg.reading import archive_array, open_archive, parse_json
 
 __all__ = ["PLAIN", "EntryError", "Fields", "ResultCodec", "TaskStore", "digest", "pack", "unpack"]
 
 log = logging.getLogger(__name__)
 
 #: ``header["format"]`` of every entry, and the layout version of this module's entries.
-FORMAT, LAYOUT = "mjleg-task-store", 2
+FORMAT, LAYOUT = "mjleg-task-store", 3
 #: An entry of the pickled layout of mjleg 0.1 (``<key>.pkl``, key ending in an input digest): never opened.
 _LEGACY = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*-[0-9a-f]{16}\.pkl$")
 _INPUTS = re.compile(r"-([0-9a-f]{16})$")
@@ -103,7 +106,7 @@ def pack(value: Any, arrays: dict[str, np.ndarray]) -> Any:
     if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
         name = f"a{len(arrays)}"
         arrays[name] = value
-        return {"array": name}
+        return {"array": name, "dtype": value.dtype.str, "shape": list(value.shape)}
     if isinstance(value, np.generic) and value.dtype.kind in "biuf":
         return {"numpy": value.dtype.str, "value": value.item()}
     if type(value) is list:
@@ -129,8 +132,12 @@ def unpack(tree: Any, arrays: Mapping[str, np.ndarray], where: str = "result") -
         return tuple(unpack(v, arrays, f"{where}[{i}]") for i, v in enumerate(tree["tuple"]))
     if type(tree) is dict and len(tree) == 1 and "dict" in tree and type(tree["dict"]) is dict:
         return {k: unpack(v, arrays, f"{where}.{k}") for k, v in tree["dict"].items()}
-    if type(tree) is dict and len(tree) == 1 and tree.get("array") in arrays:
-        return arrays[tree["array"]]
+    if type(tree) is dict and set(tree) == {"array", "dtype", "shape"} and tree["array"] in arrays:
+        a = arrays[tree["array"]]
+        if a.dtype.str != tree["dtype"] or list(a.shape) != tree["shape"]:
+            raise EntryError(f"{where}: array {tree['array']} is {a.dtype.str} {list(a.shape)}, the entry "
+                             f"says {tree['dtype']} {tree['shape']}")
+        return a
     if type(tree) is dict and set(tree) == {"numpy", "value"} and type(tree["numpy"]) is str:
         try:
             dtype = np.dtype(tree["numpy"])
@@ -237,8 +244,48 @@ PLAIN = ResultCodec(kind="plain", encode=_same, decode=_same)
 
 
 # ----------------------------------------------------------------------------------------------- files
-def _json_member(z: Any, name: str) -> Any:
-    return json.loads(bytes(z[name]).decode("utf-8"))
+def _json_member(z: Any, name: str) -> Any:  # noqa: ANN401 - an open NpzFile
+    raw = archive_array(z, name)
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise EntryError(f"{name}: not UTF-8 JSON bytes")
+    try:
+        text = raw.tobytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise EntryError(f"{name}: not UTF-8 text") from None
+    return parse_json(text, source=name, error=EntryError)
+
+
+def _referenced(tree: Any) -> set[str]:  # noqa: ANN401 - a packed result
+    """The array names a packed result refers to (``{"array": name}``), found without recursion."""
+    out, todo = set(), [tree]
+    while todo:
+        item = todo.pop()
+        if type(item) is dict:
+            if set(item) == {"array", "dtype", "shape"} and type(item["array"]) is str:
+                out.add(item["array"])
+            else:
+                todo.extend(item.values())
+        elif type(item) is list:
+            todo.extend(item)
+    return out
+
+
+def _arrays(z: Any, tree: Any) -> dict[str, np.ndarray]:  # noqa: ANN401 - an open NpzFile, a packed result
+    """The arrays ``tree`` refers to (numbers or booleans); a member it does not refer to, or one it refers to
+    that is missing, makes the entry damaged (nothing unused is decompressed). :func:`unpack` checks each
+    against the dtype and shape the entry records for it."""
+    members = set(z.files) - set(_MEMBERS)
+    wanted = _referenced(tree)
+    if members - wanted or wanted - members:
+        raise EntryError(f"arrays: unknown member(s) {sorted(members - wanted)}, missing "
+                         f"{sorted(wanted - members)}")
+    out = {}
+    for name in sorted(wanted):
+        a = archive_array(z, name)
+        if a.dtype.kind not in "biuf":
+            raise EntryError(f"array {name}: dtype {a.dtype}, expected numbers or booleans")
+        out[name] = a
+    return out
 
 
 def _json_array(obj: Any) -> np.ndarray:
@@ -247,7 +294,7 @@ def _json_array(obj: Any) -> np.ndarray:
 
 def _read_header(path: Path) -> dict[str, Any]:
     """The checked header of an entry (raises on anything else: unreadable, not an archive, other format)."""
-    with np.load(path, allow_pickle=False) as z:
+    with open_archive(path, what="task-store entry") as z:
         return _checked_header(z)
 
 
@@ -372,10 +419,10 @@ class TaskStore:
         """``(True, result)`` if ``key`` holds a usable entry of ``codec``'s kind, else ``(False, None)``
         (a damaged entry or one of other code, unless ``reuse_stale``, is a warning naming the file)."""
         p = self.path(key)
-        if key in self._skip or not p.is_file():
+        if key in self._skip or not os.path.lexists(p):
             return False, None
         try:
-            with np.load(p, allow_pickle=False) as z:
+            with open_archive(p, what="task-store entry") as z:
                 header = _checked_header(z)
                 if header["key"] != key or header["kind"] != codec.kind:
                     raise EntryError(f"holds {header['kind']!r} result {header['key']!r}, expected "
@@ -386,7 +433,7 @@ class TaskStore:
                                 code_identity().describe())
                     return False, None
                 tree = _json_member(z, "result")
-                arrays = {k: z[k] for k in z.files if k not in _MEMBERS}
+                arrays = _arrays(z, tree)
             value = codec.decode(unpack(tree, arrays), args)
         except Exception as exc:  # noqa: BLE001 - a damaged or foreign entry is a task to redo, never a crash
             log.warning("%s: not a usable task result (%s); the task runs again", p, _reason(exc))
@@ -405,7 +452,10 @@ class TaskStore:
         tree = pack(codec.encode(result), arrays)
         buf = io.BytesIO()
         np.savez(buf, header=_json_array(header), result=_json_array(tree), **arrays)
-        return atomic_write_bytes(self.path(key), buf.getvalue())
+        path = self.path(key)
+        if path.is_symlink():  # a link planted in the store is replaced, never written through
+            path.unlink()
+        return atomic_write_bytes(path, buf.getvalue())
 
     def provenance(self) -> dict[str, Any]:
         """``{"reused_stale_results": [...]}`` when entries of other code were loaded (``reuse_stale``), with

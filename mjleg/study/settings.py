@@ -13,7 +13,7 @@ from mjleg.errors import OptimiseError
 from mjleg.motors import MOTOR_DATA, Motor, paper_motors
 from mjleg.optimise.objective import DEFAULT_TIMESTEP, make_problem
 from mjleg.optimise.swarm import PSOSettings
-from mjleg.params import check_count, motor_key
+from mjleg.params import MAX_WORKERS, check_count, motor_key
 
 __all__ = ["MOTORS", "CASES", "cases_for", "StudySettings", "quick_settings"]
 
@@ -87,10 +87,10 @@ class StudySettings:
         PSOSettings(swarm_size=self.swarm_size, iterations=self.iterations, seed=self.seed)  # validates
         if self.motor_data not in MOTOR_DATA:
             raise OptimiseError(f"motor_data {self.motor_data!r}: must be one of {list(MOTOR_DATA)}")
-        check_count("seeds", self.seeds, low=1, error=OptimiseError)
+        check_count("seeds", self.seeds, low=1, high=1000, error=OptimiseError)
         for name in (self.limits, *self.compare_limits):
             limit_set(name)  # refuses unknown sets by name
-        check_count("workers", self.workers, low=1, error=OptimiseError)
+        check_count("workers", self.workers, low=1, high=MAX_WORKERS, error=OptimiseError)
         if not self.relax_steps:
             raise OptimiseError("relax_steps must hold at least one step (use ({},) for no relaxation)")
         object.__setattr__(self, "motors", tuple(motor_key(m) for m in self.motors))  # one spelling out
