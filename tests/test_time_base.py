@@ -82,13 +82,23 @@ def test_a_percent_file_says_its_period_is_assumed(tmp_path):
     assert g.period == pytest.approx(1.2) and "header" in g.period_source
 
 
+def test_one_and_a_half_strides_in_one_file_are_refused(tmp_path):
+    span = float(ROWS[-1][TIME])
+    half = [list(r) for r in ROWS[1: len(ROWS) // 2 + 1]]
+    for r in half:
+        r[TIME] = f"{float(r[TIME]) + span:.6g}"
+    path = _file(tmp_path / "one-and-a-half.csv", ALL, rows=[*ROWS, *half])
+    with pytest.raises(GaitError, match=r"repeat after 6\d % of the file: it seems to hold 1.5 strides"):
+        load_gait(path)
+
+
 def test_two_strides_in_one_file_are_refused(tmp_path):
     span = float(ROWS[-1][TIME])
     second = [list(r) for r in ROWS[1:]]
     for r in second:
         r[TIME] = f"{float(r[TIME]) + span:.6g}"
     path = _file(tmp_path / "two.csv", ALL, rows=[*ROWS, *second])
-    with pytest.raises(GaitError, match=r"repeat every 50 % of the file: it seems to hold 2 strides"):
+    with pytest.raises(GaitError, match=r"repeat after 50 % of the file: it seems to hold 2.0 strides"):
         load_gait(path)
     pct = [c for c in HEADER if c != "time_s"]
     doubled = [list(r) for r in ROWS] + [[*r] for r in ROWS[1:]]

@@ -174,19 +174,20 @@ def simulated_rows(
     outside the model's validity marked `` !`` and never differenced, and the lines listing those flags."""
     import warnings
 
-    from mjleg.electrical.energy import run_electrical, summary_dict
+    from mjleg.electrical.energy import DEFAULT_STAGES, run_electrical, summary_dict
     from mjleg.electrical.validity import engagement_flags, stride_flags, validity_flags
     from mjleg.sim.rollout import simulate_design
 
     config = resolve_config(args, "replay")
     gait = config.load_gait()
     catalogue = config.catalogue()
+    options = config.electrical_options().for_stages(DEFAULT_STAGES)  # as replay runs them
     figures, flags = [], []
     for side in (a, b):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             trace = simulate_design(side.design, gait, timestep=config.rollout.timestep, catalogue=catalogue)
-            result = run_electrical(trace, side.design, motors=catalogue)
+            result = run_electrical(trace, side.design, options=options, motors=catalogue)
             flags.append(list(engagement_flags(side.design, gait, warn=False) + stride_flags(trace)
                               + validity_flags(result)))
             summary = summary_dict(result, flags=flags[-1])
@@ -227,10 +228,39 @@ def _describe(name: str, side: Any) -> str:  # noqa: ANN401 - HeldDesign
     return f"{name}: {side.source} ({side.kind}{builtin})"
 
 
+#: The settings of a result that make its numbers not comparable with another's when they differ.
+_ASSUMPTIONS = (("gait", None, "gait"), ("rollout", "timestep", "timestep"), ("motors", "data", "motor data"),
+                ("limits", "set", "limit set"))
+
+
+def assumption_lines(a: Any, b: Any) -> list[str]:  # noqa: ANN401 - HeldDesign
+    """Lines naming what the two results were computed under and that differs (gait and its period and
+    scaling, timestep, motor data, limit set); ``[]`` when they agree or a side records no configuration."""
+    ca, cb = a.configuration or {}, b.configuration or {}
+    if not ca or not cb:
+        return []
+    out = []
+    for section, key, label in _ASSUMPTIONS:
+        ta, tb = dict(ca.get(section) or {}), dict(cb.get(section) or {})
+        if key is None:  # the whole table: name the keys that differ
+            keys = sorted(k for k in set(ta) | set(tb) if ta.get(k) != tb.get(k))
+            if keys:
+                pairs = (f"{k} {ta.get(k, 'default')} (A) vs {tb.get(k, 'default')} (B)" for k in keys)
+                out.append(f"  {label}: " + "; ".join(pairs))
+        elif ta.get(key) != tb.get(key):
+            out.append(f"  {label}: {ta.get(key, 'default')} (A) vs {tb.get(key, 'default')} (B)")
+    if out:
+        out.insert(0, "NOT LIKE FOR LIKE: the two results were computed under different assumptions, so "
+                      "their figures differ for these reasons too:")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     a, b = load_input(args.a), load_input(args.b)
     print(_describe("A", a))
     print(_describe("B", b))
+    for line in assumption_lines(a, b):
+        print(line)
     header = ["quantity", "unit", "A", "B", "B - A"]
     rows = comparison_rows(a, b, show_all=args.all)
     print()

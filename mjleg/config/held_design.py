@@ -406,7 +406,7 @@ def _result_kind(data: Mapping[str, Any]) -> str | None:
         return "pareto"
     if "fixed" in data and "bounds" in data and "points" in data:
         return "sweep"
-    if isinstance(data.get("design"), Mapping):
+    if isinstance(data.get("design"), Mapping) or "pso" in data:  # an optimize result, its design checked
         return "optimize"
     return "result" if isinstance(data.get("configuration"), Mapping) else None
 

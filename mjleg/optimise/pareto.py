@@ -291,7 +291,7 @@ def _load_checkpoint(path: Path, fingerprint: str, *, dims: int, total: int) -> 
     if header.get("fingerprint") != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different pareto run (fingerprint {header.get('fingerprint')}, "
-            f"this run {fingerprint}); delete it or drop --resume"
+            f"this run {fingerprint}); --fresh starts again, or drop --resume"
         )
     n = header.get("generations")
     if type(n) is not int or not 0 <= n <= total:

@@ -335,7 +335,7 @@ def _load_checkpoint(path: Path, fingerprint: str, n: int, d: int) -> dict[str, 
     if header.get("fingerprint") != fingerprint:
         raise OptimiseError(
             f"{path}: checkpoint belongs to a different optimisation (settings fingerprint "
-            f"{header.get('fingerprint')}, this run {fingerprint}); delete it or drop --resume"
+            f"{header.get('fingerprint')}, this run {fingerprint}); --fresh starts again, or drop --resume"
         )
     shapes = {"position": ("f8", (n, d)), "velocity": ("f8", (n, d)), "pbest_pos": ("f8", (n, d)),
               "pbest_cost": ("f8", (n,)), "best_pos": ("f8", (d,)), "best_cost": ("f8", (1,)),

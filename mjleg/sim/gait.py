@@ -698,36 +698,45 @@ _REPEAT_CORRELATION = 0.95
 _REPEAT_RMS_FRACTION = 0.15
 
 
-def _repeats(t: np.ndarray, y: np.ndarray) -> int | None:
-    """How many times ``y(t)`` repeats itself over the file (2 to 4), or ``None`` (one stride)."""
+#: Lags (fractions of the file) searched for a repeat: a repeat after 20 % to 75 % of the file (at least a
+#: quarter of the file overlapping itself) means more than one stride, whole (2, 3, 4) or not (1.5).
+_REPEAT_LAGS = (0.2, 0.75)
+
+
+def _repeat_lag(t: np.ndarray, y: np.ndarray) -> float | None:
+    """The fraction of the file after which ``y(t)`` repeats itself (the lag of best match among those
+    that match, :data:`_REPEAT_LAGS`), or ``None`` (no repeat: one stride)."""
     grid = np.linspace(t[0], t[-1], _REPEAT_SAMPLES, endpoint=False)
     u = np.interp(grid, t, y)
     span = float(np.ptp(u))
     if span <= 0.0:
         return None
-    for k in (2, 3, 4):
-        lag = _REPEAT_SAMPLES // k
+    best: tuple[float, float] | None = None
+    low, high = (int(round(f * _REPEAT_SAMPLES)) for f in _REPEAT_LAGS)
+    for lag in range(low, high + 1):
         a, b = u[:-lag], u[lag:]
         if np.std(a) <= 0.0 or np.std(b) <= 0.0:
             continue
         corr = float(np.corrcoef(a, b)[0, 1])
         rms = float(np.sqrt(np.mean((a - b) ** 2)))
-        if corr > _REPEAT_CORRELATION and rms < _REPEAT_RMS_FRACTION * span:
-            return k
-    return None
+        matches = corr > _REPEAT_CORRELATION and rms < _REPEAT_RMS_FRACTION * span
+        if matches and (best is None or rms < best[0]):
+            best = (rms, lag / _REPEAT_SAMPLES)
+    return None if best is None else best[1]
 
 
 def _check_single_stride(src: Path, t: np.ndarray, angles: dict[str, np.ndarray]) -> None:
-    """Refuse a file whose joint angles all repeat within it (several strides squeezed into one)."""
-    counts = {j: _repeats(t, y) for j, y in angles.items()}
-    if counts and all(c is not None for c in counts.values()):
-        k = min(c for c in counts.values() if c is not None)
-        joints = " and ".join(f"{j} angle" for j in counts)
+    """Refuse a file whose joint angles all repeat within it at one lag (several strides, or one and a half,
+    squeezed into one period)."""
+    lags = {j: _repeat_lag(t, y) for j, y in angles.items()}
+    found = [lag for lag in lags.values() if lag is not None]
+    if lags and len(found) == len(lags) and max(found) - min(found) <= 0.05:
+        lag = min(found)
+        joints = " and ".join(f"{j} angle" for j in lags)
         raise GaitError(
-            f"{src}: the {joints} repeat every {100 / k:.0f} % of the file: it seems to hold {k} strides; "
-            "cut "
-            "it to one stride (heel contact to the next heel contact), or mjleg would squeeze them into one "
-            "period")
+            f"{src}: the {joints} repeat after {100 * lag:.0f} % of the file: it seems to hold "
+            f"{1 / lag:.1f} strides; cut it to one stride (heel contact to the next heel contact), or mjleg "
+            "would squeeze them into one period")
 
 
 def default_gait(**kwargs: object) -> Gait:
