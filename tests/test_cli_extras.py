@@ -61,7 +61,7 @@ def test_replay_csv_has_one_row_per_sample_and_units_in_the_header(tmp_path, cap
     trace = StrideTrace.load(npz)
     assert len(body) == trace.time.size
     assert header[:2] == ["time_s", "percent_stride"] and "knee_angle_deg" in header
-    units = ("_s", "_deg", "_rad_s", "_Nm", "_code", "_contact", "percent_stride")
+    units = ("_s", "_deg", "_rad_s", "_Nm", "_code", "_contact", "percent_stride", "_A", "_V", "_W", "_C")
     assert all(h.endswith(units) for h in header), [h for h in header if not h.endswith(units)]
     col = {h: i for i, h in enumerate(header)}
     np.testing.assert_allclose([float(r[col["ankle_angle_deg"]]) for r in body],

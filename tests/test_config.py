@@ -115,7 +115,7 @@ def test_a_bad_flag_on_top_of_a_file_is_named_as_a_flag(tmp_path, capsys):
     path.write_text("[gait]\nsubject_mass_kg = 70.0\n")
     assert main(["replay", "--config", str(path), "--mass", "5"]) == 2
     err = capsys.readouterr().err
-    assert "command-line flags: [gait] subject_mass_kg = 5 is out of range [20, 250]" in err
+    assert "--mass 5 is out of range [20, 250]" in err
 
 
 def test_relative_files_are_taken_from_the_config_directory(tmp_path):

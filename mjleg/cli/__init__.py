@@ -16,6 +16,7 @@ import sys
 import traceback
 import warnings
 from collections.abc import Sequence
+from typing import Any
 
 from mjleg.cli import (
     check_lock,
@@ -86,8 +87,22 @@ def exit_codes_epilog() -> str:
     return "exit codes:\n" + "\n".join(f"  {code:<4d}{text}" for code, text in EXIT_CODES.items())
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser that takes no abbreviation of a long option (``--motor`` is never ``--motors``);
+    its subcommand parsers are of this class too."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:  # noqa: ANN401 - argparse's own arguments
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+
+#: The first line of ``mjleg --help``.
+DESCRIPTION = ("mjleg: MuJoCo simulation and design optimisation of energy-efficient powered knee-ankle "
+               "prostheses (replay a stride, check the lock, optimise, run the paper's study).")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mjleg", description=__doc__.splitlines()[0],
+    parser = Parser(prog="mjleg", description=DESCRIPTION,
                                      epilog=exit_codes_epilog(),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -107,6 +122,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The flag that sets each configuration key (an error about a value a flag gave names the flag).
+FLAG_OF_KEY = {
+    "[gait] subject_mass_kg": "--mass", "[gait] period_s": "--period", "[gait] data_mass_kg": "--data-mass",
+    "[gait] cutoff_hz": "--cutoff", "[rollout] timestep": "--timestep", "[optimise] swarm_size": "--swarm",
+    "[optimise] iterations": "--iterations", "[optimise] seed": "--seed",
+    "[supply] battery_voltage_V": "--supply-voltage",
+}
+
+
+def flag_words(message: str) -> str:
+    """``message`` with a value refused from the command line named by its flag
+    (``command-line flags: [gait] data_mass_kg = 5 ...`` → ``--data-mass 5 ...``)."""
+    prefix = "command-line flags: "
+    if not message.startswith(prefix):
+        return message
+    rest = message[len(prefix):]
+    for key, flag in FLAG_OF_KEY.items():
+        if rest.startswith(key):
+            return flag + rest[len(key):].replace(" = ", " ", 1).replace(" must be", ": must be", 1)
+    return rest
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from mjleg.cli.encoding import install
 
@@ -120,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except MjlegError as exc:
-        print(f"mjleg: error: {exc}", file=sys.stderr)
+        print(f"mjleg: error: {flag_words(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mjleg: interrupted", file=sys.stderr)

@@ -11,13 +11,16 @@ from typing import Any
 from mjleg.errors import MjlegError
 
 
-def add_design_args(p: argparse.ArgumentParser) -> None:
+def add_design_args(p: argparse.ArgumentParser, *, config: bool = True) -> None:
+    """The positional design and ``--set``; ``config``: the command also has ``--config`` (its help says
+    where the default design comes from)."""
+    default = ("the --config file's design, else the built-in LPS design" if config
+               else "the built-in LPS design")
     p.add_argument("design", nargs="?", default=None,
                    help="design file (TOML or JSON with [knee] and [ankle] tables) or any mjleg result "
                         "holding one: replay, check-lock or optimize JSON, a study case "
                         "(study.json#case=ankle/sea/EC30_4p), a sweep row (sweep.csv#row=12) or a Pareto "
-                        "design (pareto.json#row=0); default: the --config file's design, else the built-in "
-                        "LPS design")
+                        f"design (pareto.json#row=0); default: {default}")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="JOINT.FIELD=VALUE",
                    help="override one design parameter in SI units (stiffness N·m/rad, angles rad, not "
                         "degrees), e.g. --set ankle.series_stiffness=800 or "

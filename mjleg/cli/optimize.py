@@ -243,8 +243,12 @@ def _run_stages(args: argparse.Namespace, cfg: Any, problems: list[Any], gaits: 
 
         def progress(rec: Any, bar: Any = bar) -> None:
             if bar is not None:
+                from mjleg.optimise.objective import PENALTY_OFFSET
+
                 bar.n = rec.iteration
-                bar.set_postfix(best=f"{rec.best_cost:.4g}", feasible=f"{100 * rec.feasible_fraction:.0f}%")
+                best = (f"{rec.best_cost:.4g}" if rec.best_cost < PENALTY_OFFSET
+                        else "no feasible design yet")
+                bar.set_postfix(best=best, feasible=f"{100 * rec.feasible_fraction:.0f}%")
                 bar.refresh()
 
         reused += stale_checkpoint(args, ckpt)

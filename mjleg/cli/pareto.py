@@ -56,8 +56,10 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def read_optimum(path: Path) -> dict[str, float]:
-    """Energy, peak power and weights of a ``mjleg optimize`` result file."""
+def read_optimum(path: Path, problem: Any = None) -> dict[str, float]:  # noqa: ANN401 - a Problem
+    """Energy, peak power and weights of a ``mjleg optimize`` result file; with ``problem`` (the front's),
+    an optimum of another joint, configuration, motor, limit set or relaxation is refused (exit 2): it
+    cannot be set on this front."""
     from mjleg.params import read_text_file
     from mjleg.reading import parse_json
 
@@ -65,6 +67,8 @@ def read_optimum(path: Path) -> dict[str, float]:
     data = parse_json(text, source=f"--optimum {path}", error=MjlegError)
     try:
         o = data["objective"]
+        if problem is not None:
+            _check_same_problem(path, data, problem)
         return {"electrical_energy": float(o["electrical_energy_J"]),
                 "peak_electrical_power": float(o["peak_electrical_power_W"]),
                 "energy_weight": float(o["energy_weight_per_J"]),
@@ -72,6 +76,22 @@ def read_optimum(path: Path) -> dict[str, float]:
                 "feasible": bool(data.get("feasible", False))}
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise MjlegError(f"--optimum {path}: not a readable `mjleg optimize` result ({exc})") from None
+
+
+def _check_same_problem(path: Path, data: dict[str, Any], problem: Any) -> None:  # noqa: ANN401 - a Problem
+    """Refuse an ``--optimum`` computed for another problem than the front's, naming what differs."""
+    ours = {"joint": getattr(problem.joint, "value", problem.joint),
+            "config": getattr(problem.space.config, "value", problem.space.config),
+            "motor": problem.motor.key, "limits": problem.limits,
+            "relax": {k: v for k, v in dict(problem.relax).items() if v != 1.0}}
+    theirs = {"joint": data.get("joint"), "config": data.get("config"), "motor": data.get("motor"),
+              "limits": data.get("limits"),
+              "relax": {k: v for k, v in dict(data.get("relax") or {}).items() if v != 1.0}}
+    differ = [f"{k} {theirs[k]!r} (the optimum) vs {ours[k]!r} (this front)" for k in ours
+              if str(ours[k]) != str(theirs[k])]
+    if differ:
+        raise MjlegError(f"--optimum {path}: computed for another problem: {'; '.join(differ)}; give an "
+                         "optimum of the same joint, configuration, motor, limit set and relaxation")
 
 
 def format_front(result: Any, optimum: dict[str, float] | None) -> str:
@@ -125,7 +145,7 @@ def _run(args: argparse.Namespace, cfg: Any, stem: Path, ckpt: Path) -> int:
     bounds.update(dict(parse_bound(b) for b in args.bounds))
     problem = make_problem(args.joint, args.actuator, args.motor, bounds=bounds, **problem_settings(cfg))
     settings = ParetoSettings(population=args.population, generations=args.generations, seed=args.seed)
-    optimum = read_optimum(args.optimum) if args.optimum is not None else None
+    optimum = read_optimum(args.optimum, problem) if args.optimum is not None else None
     bar = None
     if not args.no_progress:
         from tqdm import tqdm

@@ -36,7 +36,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", type=output_file, default=None, help="write the trace (.npz) here")
     p.add_argument("--csv", type=output_file, default=None,
                    help="write the stride's trace as CSV here: one row per sample, the unit in every column "
-                        "name (angles in deg)")
+                        "name (angles in deg): kinematics, torques, lock states, contacts, and each joint's "
+                        "motor current, voltage, electrical power and winding temperature and the supply's "
+                        "battery current and bus voltage (with transfer)")
     p.add_argument("--json", type=output_file, default=None, help="write the summary as JSON here")
     p.add_argument("--rrd", type=output_file, default=None, help="write a Rerun recording (.rrd) here")
     add_strides_arg(p)
@@ -220,6 +222,7 @@ def _run(args: argparse.Namespace) -> int:
     from mjleg.electrical.autonomy import format_autonomy_table
     from mjleg.electrical.energy import (
         DEFAULT_STAGES,
+        csv_series,
         format_energy_table,
         run_electrical,
         summary_dict,
@@ -252,7 +255,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.csv is not None:
         from mjleg.sim.trace_csv import trace_csv
 
-        atomic_write_text(args.csv, trace_csv(trace))
+        atomic_write_text(args.csv, trace_csv(trace, extra=csv_series(electrical)))
         written.append(f"trace written to {args.csv} ({trace.time.size} rows, one per sample)")
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(summary, indent=2))

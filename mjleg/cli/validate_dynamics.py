@@ -24,7 +24,7 @@ def add_parser(sub: Any) -> None:
         help="check MuJoCo inverse dynamics with Winter's segments against his tabulated moments; "
         "compare the prosthesis's own segments",
     )
-    add_design_args(p)
+    add_design_args(p, config=False)
     add_motor_args(p)
     p.add_argument("--json", type=output_file, default=None, help="write the figures as JSON here")
     p.set_defaults(func=run)

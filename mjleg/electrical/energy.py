@@ -94,6 +94,30 @@ def trace_extra(result: ElectricalResult) -> dict[str, np.ndarray]:
     return extra
 
 
+#: The electrical series of the replay CSV: (stage/joint array, column suffix with its unit).
+_CSV_SERIES = (("motor", "current", "motor_current_A"), ("motor", "voltage", "motor_voltage_V"),
+               ("motor", "electrical_power", "electrical_power_W"),
+               ("thermal", "winding_temperature", "winding_temperature_C"))
+
+
+def csv_series(result: ElectricalResult) -> dict[str, np.ndarray]:
+    """The electrical series per joint for the replay CSV (``<joint>_motor_current_A``, ``_motor_voltage_V``,
+    ``_electrical_power_W``, ``_winding_temperature_C``) and the supply's with transfer
+    (``battery_current_A``, ``bus_voltage_V``), where the pipeline computed them."""
+    arrays = result.arrays()
+    out = {}
+    for joint in ("knee", "ankle"):
+        for stage, name, column in _CSV_SERIES:
+            key = f"{stage}/{joint}/{name}"
+            if key in arrays:
+                out[f"{joint}_{column}"] = arrays[key]
+    for name, column in (("battery_current", "battery_current_A"), ("bus_voltage", "bus_voltage_V")):
+        key = f"supply/with_transfer/{name}"
+        if key in arrays:
+            out[f"supply_with_transfer_{column}"] = arrays[key]
+    return out
+
+
 def _fmt(value: Any, spec: str) -> str:
     if value is None or isinstance(value, float) and not math.isfinite(value):
         return "-"

@@ -341,8 +341,8 @@ class ConstraintCheck:
         if not math.isfinite(self.value):
             return f"{self.name} not computed"
         if self.name == "winding_temperature":
-            return f"{self.name} +{self.value - self.limit:.0f} K"
-        return f"{self.name} +{100.0 * (self.value / self.limit - 1.0):.0f} %"
+            return f"{self.name} +{_excess(self.value - self.limit)} K"
+        return f"{self.name} +{_excess(100.0 * (self.value / self.limit - 1.0))} %"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON: ``name, value, limit, margin, satisfied`` (the contract), then the rest (inf/NaN: null)."""
@@ -359,6 +359,12 @@ class ConstraintCheck:
             "relaxation": self.relaxation,
             "nominal_limit": _json(self.nominal_limit),
         }
+
+
+def _excess(x: float) -> str:
+    """A positive excess as an engineer writes it: whole numbers from 0.5 up, two significant digits below
+    (never ``0`` for a non-zero excess)."""
+    return f"{x:.0f}" if x >= 0.5 else f"{x:.2g}"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

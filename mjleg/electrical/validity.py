@@ -88,8 +88,8 @@ class ValidityFlag:
         if self.unit == "state":  # a lock state code: the cause says it in words
             return f"{self.where} {self.quantity}: {self.cause}"
         value = f"{self.value:.4g}" if math.isfinite(self.value) else "none (runaway)"
-        return (f"{self.where} {self.quantity} = {value} {self.unit} (limit {self.limit:.4g} {self.unit}): "
-                f"{self.cause}")
+        unit = "" if self.unit in ("-", "") else f" {self.unit}"  # a ratio has no unit to print
+        return f"{self.where} {self.quantity} = {value}{unit} (limit {self.limit:.4g}{unit}): {self.cause}"
 
 
 def _thermal_flags(summary: dict[str, Any]) -> list[ValidityFlag]:

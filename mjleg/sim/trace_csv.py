@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -51,9 +52,15 @@ def trace_table(trace: StrideTrace) -> tuple[list[str], np.ndarray]:
     return header, np.column_stack(cols)
 
 
-def trace_csv(trace: StrideTrace) -> str:
-    """The CSV text of :func:`trace_table` (state codes and contacts as integers, the rest ``%.9g``)."""
+def trace_csv(trace: StrideTrace, extra: Mapping[str, np.ndarray] | None = None) -> str:
+    """The CSV text of :func:`trace_table` and the ``extra`` columns (name with its unit → one value per
+    sample, e.g. the electrical series of :func:`mjleg.electrical.energy.csv_series`); state codes and
+    contacts as integers, the rest ``%.9g`` (a negative zero written ``0``)."""
     header, values = trace_table(trace)
+    if extra:
+        header = [*header, *extra]
+        values = np.column_stack([values, *(np.asarray(v, float) for v in extra.values())])
+    values = values + 0.0  # -0.0 + 0.0 is 0.0: no "-0" cells
     integer = {i for i, h in enumerate(header) if h.endswith(("_code", "_contact"))}
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")

@@ -1,0 +1,73 @@
+"""What users read: flags taken as typed, numbers as an engineer writes them, a CSV with the electrical
+series, messages that name the flag the user gave."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+
+import pytest
+
+from mjleg.cli import build_parser, main
+from mjleg.electrical.feasibility import _excess
+
+
+def test_no_abbreviation_of_a_long_option_is_taken(capsys):
+    for argv in (["replay", "--motor", "EC22-4p", "--no-fallback"], ["replay", "--no-fall"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        assert "unrecognized arguments: --" in capsys.readouterr().err
+
+
+def test_every_help_is_plain_text_and_names_only_its_own_flags():
+    parser = build_parser()
+    assert "``" not in parser.format_help()
+    commands = parser._subparsers._group_actions[0].choices  # noqa: SLF001 - argparse's own
+    for name, sub in commands.items():
+        text = sub.format_help()
+        assert "``" not in text, name
+        own = {o for a in sub._actions for o in a.option_strings}  # noqa: SLF001
+        if "--config" not in own and name not in ("config", "gait"):  # those two: per action
+            assert "--config" not in text, name
+
+
+@pytest.mark.parametrize(("excess", "text"), [(0.0026, "0.0026"), (0.26, "0.26"), (0.51, "1"), (6.3, "6"),
+                                              (49.0, "49")])
+def test_an_excess_never_prints_as_zero(excess, text):
+    assert _excess(excess) == text
+
+
+def test_the_replay_excess_and_the_csv(tmp_path, capsys):
+    out = tmp_path / "t.csv"
+    assert main(["replay", "--set", "ankle.series_stiffness=800", "--no-fallback", "--csv", str(out)]) == 0
+    printed = capsys.readouterr().out
+    line = next(x for x in printed.splitlines() if "ankle verdict" in x)
+    assert "+0 %" not in line and re.search(r"rms_torque \+0\.\d+ %", line), line
+    assert "(limit 1 -)" not in printed and " - (" not in printed
+    rows = list(csv.reader(out.open()))
+    header = rows[0]
+    for joint in ("knee", "ankle"):
+        for column in ("motor_current_A", "motor_voltage_V", "electrical_power_W"):
+            assert f"{joint}_{column}" in header
+    assert not any(cell == "-0" or cell.startswith("-0e") for row in rows[1:] for cell in row)
+    assert all(len(r) == len(header) for r in rows)
+
+
+def test_a_refused_flag_value_names_the_flag(capsys):
+    assert main(["replay", "--data-mass", "5", "--no-fallback"]) == 2
+    err = capsys.readouterr().err
+    assert "--data-mass 5" in err and "data_mass_kg" not in err
+
+
+def test_an_optimum_of_another_problem_is_refused_on_a_front(tmp_path, capsys):
+    opt = tmp_path / "o.json"
+    assert main(["optimize", "--joint", "ankle", "--actuator", "lps", "--swarm", "4", "--iterations", "1",
+                 "--workers", "1", "--no-progress", "--out", str(opt)]) in (0, 1)
+    capsys.readouterr()
+    assert main(["pareto", "--joint", "ankle", "--actuator", "lps", "--population", "4", "--generations", "1",
+                 "--workers", "1", "--no-progress", "--optimum", str(opt), "--relax", "rms_torque=1.2",
+                 "--out", str(tmp_path / "p")]) == 2
+    assert "computed for another problem: relax" in capsys.readouterr().err
+    assert json.loads(opt.read_text())["relax"] == {}
