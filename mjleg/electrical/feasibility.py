@@ -593,8 +593,9 @@ def design_feasibility(
     out = {}
     for j in trace.joints:
         v = ls.check(motors[j], pipeline_metrics(trace, summary, j), joint=j)
-        out[j] = dataclasses.replace(v, supply_mode=JUDGED_SUPPLY_MODE,
-                                     validity=mode_flags(flags, j, JUDGED_SUPPLY_MODE),
+        violated = {c.name for c in v.violated}  # a flag a violated constraint already names is said once
+        judged = tuple(w for w in mode_flags(flags, j, JUDGED_SUPPLY_MODE) if w.split()[0] not in violated)
+        out[j] = dataclasses.replace(v, supply_mode=JUDGED_SUPPLY_MODE, validity=judged,
                                      other_mode=mode_flags(flags, j, OTHER_SUPPLY_MODE))
     return out
 
