@@ -378,8 +378,8 @@ def test_recording_opens_paused_on_sim_time_with_every_plot_ranged_to_its_data(r
 
 
 def test_panel_range_fits_the_data_and_puts_the_legend_where_the_curves_leave_room():
-    """The y-range is the data's with a 5 % margin (no room added for the legend); the legend goes to the
-    corner the curves cross least."""
+    """The y-range is the data's with a 5 % margin when a corner is free for the legend, which goes there;
+    when every corner is crossed (a peak in each), one side grows until the legend covers no sample."""
     from mjleg.viz.layout import LEGEND_CORNERS, panel_range
 
     t = np.linspace(0.0, 1.0, 200)
@@ -391,10 +391,18 @@ def test_panel_range_fits_the_data_and_puts_the_legend_where_the_curves_leave_ro
     assert (lo, hi) == (pytest.approx(-0.5), pytest.approx(10.5)) and corner in ("RightTop", "LeftBottom")
     (lo, hi), _ = panel_range([np.full(10, 3.0)])
     assert lo < 3.0 < hi
+    from mjleg.viz.layout import _legend_box
+
+    peaks = np.sin(2 * np.pi * 2 * t) ** 8 - np.sin(2 * np.pi * 2 * t + 0.8) ** 8  # highs and lows everywhere
+    (lo, hi), corner = panel_range([peaks], legend_entries=8)
+    assert hi - lo > 1.1 * np.ptp(peaks)  # grown
+    cols, b0, b1 = _legend_box(corner, lo, hi, t.size, 8, 24)
+    assert not np.any((peaks[cols] >= b0) & (peaks[cols] <= b1))  # nothing under the legend
 
 
 def test_the_mechanics_panels_fill_the_tab_and_fit_their_data(recording, replay):
-    """Four Mechanics panels (no empty quarter), each ranged to its data within a 5 % margin; references
+    """Four Mechanics panels (no empty quarter), each ranged to its data within a 5 % margin (one side grown
+    for the legend when every corner would cover the curves); references
     drawn wide and the simulated series thin in the same panel; the foot panel holds the stance only."""
     _, _, trace, _ = replay
     path, store = recording
@@ -409,7 +417,9 @@ def test_the_mechanics_panels_fill_the_tab_and_fit_their_data(recording, replay)
                                         trace.ankle.reference_angle]))
     lo, hi = ranges["Joint angle [deg]"]
     span = angles.max() - angles.min()
-    assert lo == pytest.approx(angles.min() - 0.05 * span) and hi == pytest.approx(angles.max() + 0.05 * span)
+    # the data within a 5 % margin; one side may grow so that the legend sits clear of the curves
+    assert lo <= angles.min() - 0.05 * span + 1e-9 and hi >= angles.max() + 0.05 * span - 1e-9
+    assert hi - lo <= 2.5 * span
     _, widths = _column_static(store, p.group("angle"), "SeriesLines:widths", first=False)
     keys = _series_keys(store, p.group("angle"))
     width = dict(zip(keys, widths, strict=True))

@@ -17,6 +17,7 @@ from mjleg.sim.model import JOINTS, LegModel
 from mjleg.sim.trace import StrideTrace
 
 from .channels import CONTACT_COLORS, LOCK_COLORS, Channels
+from .compat import RERUN_VERSION, has_play_state
 from .foot import GAP_COLOR
 from .paths import TIMELINE_FRAME, TIMELINE_PERCENT, TIMELINE_TIME
 
@@ -166,6 +167,19 @@ def send_markers(recorder: Channels, trace: StrideTrace, markers: Sequence[Any],
     recorder.send(p.angle_markers, rr.Scalars.columns(scalars=angles), frames=frames)
 
 
+def _opening_text() -> str:
+    """How the recording opens on the installed rerun-sdk (:func:`viz.compat.has_play_state`): paused at
+    ``sim_time`` = 0 where the blueprint sets the play state, else in the viewer's own state (0.47 plays the
+    file once and stops on its last frame)."""
+    where = (f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride)"
+             if has_play_state() else
+             f"The viewer of rerun-sdk {RERUN_VERSION} plays the file once when it opens and stops on its "
+             "last frame (its blueprint API cannot set the play state); drag the time cursor, or press ⏮, "
+             f"to go to `{TIMELINE_TIME}` = 0 s, the first recorded heel contact (0 % of the stride)")
+    return (f"{where}. The time panel's selection marks the first stance phase (heel contact to toe-off). "
+            "The 3D camera follows the leg over the strides.")
+
+
 def metadata_markdown(
     trace: StrideTrace,
     design: LegDesign,
@@ -179,15 +193,13 @@ def metadata_markdown(
     sample_step: int = 1,
     foot: str = "",
 ) -> str:
-    """The recording's metadata document: opening time, the colour key, strides, gait and its kinematics
+    """The recording's metadata document: how it opens, the colour key, strides, gait and its kinematics
     (``foot``: :meth:`viz.foot.FootSummary.caption`), versions, timelines, units, design, motors and the list
     of series."""
     lines = [
         f"# {title}",
         "",
-        f"Opens paused at `{TIMELINE_TIME}` = 0 s: the first recorded heel contact (0 % of the stride); the "
-        "time panel's selection marks the first stance phase (heel contact to toe-off). The 3D camera "
-        "follows the leg over the strides.",
+        _opening_text(),
         "",
         colour_key_markdown(level=2),
         "",

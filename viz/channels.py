@@ -20,6 +20,7 @@ from .paths import EntityPaths
 __all__ = [
     "CONTACT_COLORS",
     "LOCK_COLORS",
+    "LOCK_LABEL_COLORS",
     "REFERENCE_WIDTH",
     "SIMULATED_WIDTH",
     "Channels",
@@ -33,6 +34,15 @@ LOCK_COLORS: dict[int, tuple[int, int, int, int]] = {
     int(LockState.ARMED): (240, 170, 30, 255),
     int(LockState.LOCKED): (215, 40, 40, 255),
     int(LockState.FIXED): (60, 110, 200, 255),
+}
+#: The same states as label text (the viewer draws a label in its point's colour on a dark grey box, where
+#: the springs' grey and blue would not read): near-white free, amber armed, light red locked, light blue
+#: fixed.
+LOCK_LABEL_COLORS: dict[int, tuple[int, int, int, int]] = {
+    int(LockState.FREE): (235, 235, 235, 255),
+    int(LockState.ARMED): (250, 190, 60, 255),
+    int(LockState.LOCKED): (255, 120, 120, 255),
+    int(LockState.FIXED): (130, 180, 255, 255),
 }
 #: Heel/toe contact point colours: in contact green, off grey (translucent).
 CONTACT_COLORS = {True: (30, 170, 60, 255), False: (170, 170, 170, 120)}

@@ -67,10 +67,11 @@ def panel_range(
 ) -> tuple[tuple[float, float], str]:
     """Y-range of a panel showing ``series`` (each ``(m,)``, the same time grid) and its legend's corner.
 
-    The range is the data's with ``margin`` of its span on each side (no room added for the legend). The
-    legend goes into the corner (:data:`LEGEND_CORNERS`) where the fewest samples of the curves fall under it;
-    ``legend_entries`` counts its entries when child entities add some (default: one per series);
-    ``label_chars`` is the longest legend label's length.
+    The range is the data's with ``margin`` of its span on each side. The legend goes into the first corner
+    (:data:`LEGEND_CORNERS`) where no sample of the curves falls under it; when every corner would cover
+    some (a peak in each), the range grows on one side until the legend sits above (or below) the curves, on
+    the side that grows least. ``legend_entries`` counts its entries when child entities add some (default:
+    one per series); ``label_chars`` is the longest legend label's length.
 
     Returns:
         ``((low, high), corner)``.
@@ -92,7 +93,20 @@ def panel_range(
         cols, b0, b1 = _legend_box(corner, lo, hi, m, entries, label_chars)
         return sum(int(np.count_nonzero((v[cols] >= b0) & (v[cols] <= b1))) for v in values if v.size == m)
 
-    return (lo, hi), min(LEGEND_CORNERS, key=covered)  # min keeps the first of equal corners
+    free = [c for c in LEGEND_CORNERS if covered(c) == 0]
+    if free:
+        return (lo, hi), free[0]
+    frac = min(0.055 * entries + 0.03, 0.6)  # the legend's share of the height (_legend_box)
+
+    def grown(corner: str) -> tuple[float, float]:
+        cols = _legend_box(corner, lo, hi, m, entries, label_chars)[0]
+        under = np.concatenate([v[cols][np.isfinite(v[cols])] for v in values if v.size == m])
+        if corner.endswith("Top"):  # highest sample under the legend at most its lower edge
+            return lo, max(hi, (float(under.max()) + margin * span - frac * lo) / (1.0 - frac))
+        return min(lo, (float(under.min()) - margin * span - frac * hi) / (1.0 - frac)), hi
+
+    best = min(LEGEND_CORNERS, key=lambda c: grown(c)[1] - grown(c)[0])
+    return grown(best), best
 
 
 def default_blueprint(
@@ -105,6 +119,7 @@ def default_blueprint(
     track: bool = True,
     stance: tuple[float, float] | None = None,
     scene_caption: str = "",
+    active_tab: str = _TABS[0],
 ) -> rrb.Blueprint:
     """Blueprint sent with the recording as its default layout.
 
@@ -118,6 +133,8 @@ def default_blueprint(
         track: the 3D camera tracks :attr:`EntityPaths.follow` (the recorder sends it).
         stance: (start, end) of the first stance phase on ``sim_time`` [s]: the time panel's selection.
         scene_caption: added to the 3D view's title (the kinematics and the foot's gap to the floor).
+        active_tab: the time-series tab shown first (one of ``Mechanics``, ``Motor``, ``Energy``,
+            ``Supply``).
 
     Returns:
         The blueprint: left the 3D view above tabs of check result (or colour key) / state timeline /
@@ -165,11 +182,15 @@ def default_blueprint(
     tabs = []
     for tab in _TABS:
         views = [series_view(p) for p in panels if p.tab == tab]
-        if views:
+        if len(views) == 3:  # two above, the third across the width: no empty cell
+            tabs.append(rrb.Vertical(rrb.Horizontal(*views[:2]), views[2], name=tab))
+        elif views:
             tabs.append(rrb.Grid(*views, grid_columns=1 if len(views) <= 2 else 2, name=tab))
     if other_arrays:
         tabs.append(rrb.TimeSeriesView(origin=paths.pipeline, name="Other pipeline arrays (mixed units)"))
-    right = rrb.Tabs(*tabs, active_tab=0, name="Time series")
+    names = [t.name for t in tabs]
+    first = names.index(active_tab) if active_tab in names else 0
+    right = rrb.Tabs(*tabs, active_tab=first, name="Time series")
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
         time_panel(

@@ -27,6 +27,19 @@ PALETTE: tuple[tuple[int, int, int, int], ...] = (
 )
 
 
+#: One family of hues per owner, so that a joint (or a supply mode) has its colour in every panel of every
+#: tab: the knee blues, the ankle reds, the supply with transfer greens, without transfer purples, the
+#: foot's points green, brown and olive; a panel's
+#: second, third ... series of one owner take the family's next shade. Other owners: :data:`PALETTE`.
+FAMILIES: dict[str, tuple[tuple[int, int, int, int], ...]] = {
+    "knee": ((31, 119, 180, 255), (23, 190, 207, 255), (40, 60, 150, 255), (120, 170, 230, 255)),
+    "ankle": ((214, 39, 40, 255), (255, 127, 14, 255), (140, 20, 30, 255), (240, 130, 140, 255)),
+    "with_transfer": ((44, 160, 44, 255), (150, 210, 80, 255), (20, 100, 40, 255)),
+    "without_transfer": ((148, 103, 189, 255), (210, 150, 230, 255), (90, 50, 130, 255)),
+    "foot": ((44, 160, 44, 255), (140, 86, 75, 255), (188, 189, 34, 255)),  # neither joint's colours
+}
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Series:
     """One scalar series of a panel: its key (``<joint or mode>/<name>``, an instance of the panel entity),
@@ -77,8 +90,10 @@ class SeriesBook:
         members = self._panels.setdefault(origin, [])
         if any(s.key == key for s in members):
             return None
-        hues = sum(1 for s in members if s.width == SIMULATED_WIDTH)
-        color = PALETTE[hues % len(PALETTE)]
+        hues = FAMILIES.get(owner, PALETTE)
+        own = [s for s in members if s.width == SIMULATED_WIDTH
+               and (owner not in FAMILIES or s.key.startswith(f"{owner}/"))]
+        color = hues[len(own) % len(hues)]
         if reference:  # a light tint of the hue, opaque, so the thin simulated line shows on it
             color = (*(int(round(0.45 * c + 0.55 * 255)) for c in color[:3]), 255)
         title = f"{owner.capitalize()} {g.title}" if g.per_joint else g.title

@@ -128,7 +128,8 @@ PLOT_GROUPS: tuple[PlotGroup, ...] = (
     PlotGroup(key="temperature", title="Winding and housing temperature [°C]", tab="Energy"),
     PlotGroup(key="efficiency", title="Drivetrain efficiency factor [-]", tab="none"),
     PlotGroup(key="capacitor_voltage", title="Supply voltages: capacitor and bus [V]", tab="Supply"),
-    PlotGroup(key="battery_current", title="Supply currents: battery, bus, capacitor [A]", tab="Supply"),
+    PlotGroup(key="battery_current", title="Battery current [A]", tab="Supply"),
+    PlotGroup(key="bus_current", title="Bus and capacitor currents [A]", tab="Supply"),
     PlotGroup(
         key="state_code",
         title="State codes (lock: 0 free, 1 armed, 2 locked, 3 fixed; contact: 0 off, 1 on)",
@@ -158,8 +159,8 @@ PIPELINE_QUANTITIES: dict[str, tuple[str, str]] = {
     "capacitor_voltage": ("capacitor_voltage", "capacitor"),
     "bus_voltage": ("capacitor_voltage", "bus"),
     "battery_current": ("battery_current", "battery"),
-    "bus_current": ("battery_current", "bus"),
-    "capacitor_current": ("battery_current", "capacitor"),
+    "bus_current": ("bus_current", "bus"),
+    "capacitor_current": ("bus_current", "capacitor"),
 }
 
 

@@ -382,6 +382,12 @@ def first_stance(trace: StrideTrace) -> tuple[float, float]:
     return float(trace.time[0]), end
 
 
+def _knee_first(item: tuple[str, np.ndarray]) -> tuple[int, str]:
+    """Sort key of a pipeline array: the knee's before the ankle's (as in every panel), then by name."""
+    parts = item[0].split("/")
+    return (0 if "knee" in parts else 1 if "ankle" in parts else 2), item[0]
+
+
 def record_stride(
     path: str | os.PathLike[str],
     trace: StrideTrace,
@@ -401,6 +407,7 @@ def record_stride(
     check_markdown: str | None = None,
     sample_period: float = RECORDED_SAMPLE_PERIOD,
     catalogue: Mapping[str, Motor] | None = None,
+    active_tab: str = "Mechanics",
 ) -> Path:
     """Write a Rerun recording of ``trace`` repeated ``strides`` times to ``path`` (no viewer needed).
 
@@ -437,6 +444,8 @@ def record_stride(
             timelines are always at their exact samples.
         catalogue: user motors extending the built-in catalogue (the design's motors are looked up there,
             for the model and the recording's motor metadata).
+        active_tab: the time-series tab the recording opens on (``Mechanics``, ``Motor``, ``Energy``,
+            ``Supply``).
 
     Returns:
         The path written.
@@ -527,7 +536,7 @@ def record_stride(
 
         extra = pipeline_arrays(electrical)
         other: dict[str, np.ndarray] = {}
-        for key, arr in sorted(extra.items()):
+        for key, arr in sorted(extra.items(), key=_knee_first):
             if arr.shape != (n,):
                 raise ValueError(f"electrical array {key!r} has shape {arr.shape}, the trace {n} samples")
             parts = key.split("/")
@@ -597,6 +606,7 @@ def record_stride(
             check_document=check_markdown is not None,
             stance=first_stance(trace),
             scene_caption=foot.caption(),
+            active_tab=active_tab,
         )
     return recorder.path
 

@@ -16,7 +16,7 @@ from mjleg.sim.lock import LockState
 from mjleg.sim.model import JOINTS, LegGeometry, LegModel, segment_meshes
 from mjleg.sim.trace import StrideTrace
 
-from .channels import CONTACT_COLORS, LOCK_COLORS, Channels, change_frames, mesh3d
+from .channels import CONTACT_COLORS, LOCK_COLORS, LOCK_LABEL_COLORS, Channels, change_frames, mesh3d
 from .poses import LegPoses, quat_wxyz_to_xyzw
 
 __all__ = [
@@ -180,6 +180,7 @@ def send_springs(recorder: Channels, trace: StrideTrace, poses: LegPoses, stride
     arm in the same colour; the label is drawn behind the leg (:data:`LABEL_OFFSET`) with a leader line."""
     k = recorder.kept
     palette = np.array([LOCK_COLORS.get(int(c), (0, 0, 0, 255)) for c in range(4)], np.uint8)
+    label_palette = np.array([LOCK_LABEL_COLORS[int(c)] for c in range(4)], np.uint8)
     names = [s.name.lower() for s in LockState]
     for j in JOINTS:
         jt = trace.joint(j)
@@ -200,7 +201,9 @@ def send_springs(recorder: Channels, trace: StrideTrace, poses: LegPoses, stride
         label_path = f"{path}/label"
         recorder.log_static(label_path, rr.Points3D.from_fields(radii=[0.004], show_labels=True))
         recorder.send(label_path, rr.Points3D.columns(positions=anchor))
-        recorder.send(label_path, rr.Points3D.columns(colors=colors[changes], labels=labels), frames=changes)
+        label_colors = label_palette[np.clip(code, 0, 3)]
+        recorder.send(label_path, rr.Points3D.columns(colors=label_colors[changes], labels=labels),
+                      frames=changes)
         recorder.log_static(f"{path}/leader", rr.LineStrips3D.from_fields(radii=[0.0008],
                                                                            colors=[(90, 90, 90, 255)]))
         recorder.send(f"{path}/leader", rr.LineStrips3D.columns(strips=np.stack([middle, anchor], axis=1)))

@@ -105,7 +105,8 @@ def _run(args: argparse.Namespace) -> int:
         record = recorder(gait, config.catalogue())
         record(args.rrd, report.trace, design=design, gait=gait, notes=rerun_entries(report),
                markers=rerun_markers(report), check_markdown=rerun_check_markdown(report),
-               title=f"mjleg check-lock ({'PASS' if report.passed else 'FAIL'})", strides=args.strides)
+               title=f"mjleg check-lock ({'PASS' if report.passed else 'FAIL'})", strides=args.strides,
+               active_tab=args.tab)
         print(f"recording written to {args.rrd}")
         screenshot_recording(args)
     return 0 if report.passed else 1

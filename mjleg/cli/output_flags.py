@@ -81,13 +81,16 @@ def positive_int(text: str) -> int:
 
 
 def add_strides_arg(p: argparse.ArgumentParser) -> None:
-    """``--strides N`` and ``--screenshot PNG`` (both with ``--rrd``)."""
+    """``--strides N``, ``--tab NAME`` and ``--screenshot PNG`` (all with ``--rrd``)."""
     p.add_argument("--strides", type=positive_int, default=1, metavar="N",
                    help="with --rrd: strides laid end to end in the recording (default 1)")
     p.add_argument("--screenshot", type=output_file, default=None, metavar="PNG",
                    help="with --rrd: open the recording in a headless Rerun viewer once written, wait until "
                         "it has loaded and save a PNG of the viewer here (needs a Vulkan driver; "
                         "docs/viz.md)")
+    p.add_argument("--tab", choices=("Mechanics", "Motor", "Energy", "Supply"), default="Mechanics",
+                   help="with --rrd: the time-series tab the recording opens on (default Mechanics); with "
+                        "--screenshot, the tab the PNG shows")
 
 
 def screenshot_recording(args: argparse.Namespace) -> None:

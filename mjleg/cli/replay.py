@@ -266,7 +266,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.rrd is not None:
         record = recorder(gait, catalogue)
         record(args.rrd, trace, design=design, gait=gait, electrical=electrical, spawn=args.spawn,
-               connect=args.connect, strides=args.strides)
+               connect=args.connect, strides=args.strides, active_tab=args.tab)
         print(f"recording written to {args.rrd}")
         screenshot_recording(args)
     return 0
