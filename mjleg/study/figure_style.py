@@ -4,10 +4,24 @@ them)."""
 
 from __future__ import annotations
 
+from mjleg.params import MOTOR_ALIASES
 from mjleg.study.runner import FIGURE_MOTOR, StudyResult
 
+#: The paper's name of each of its motors, by catalogue key.
+_PAPER_NAMES = {key: name for name, key in MOTOR_ALIASES.items()}
+
+
+def paper_name(key: str) -> str:
+    """The name the paper gives a motor (``FH3274_BP4`` → ``BP3274-4p``); a user motor's key as it is."""
+    return _PAPER_NAMES.get(key, key)
+
+
+def relax_text(relax: dict[str, float]) -> str:
+    """``rms_torque ×1.4`` (the relaxations a design was feasible with), ``""`` for none."""
+    return ", ".join(f"{k} ×{v:g}" for k, v in sorted(relax.items()))
+
 __all__ = ["COMBINATION_DESIGNS", "CONFIG_COLORS", "FLAG_COLOR", "figure_motor", "flag_text",
-           "infeasible_designs"]
+           "infeasible_designs", "paper_name", "relaxed_designs", "relax_text"]
 
 #: One colour per configuration in every figure (config key of the optimisation; the supply combination
 #: ``SEA`` / ``FSS`` / ``LPS`` takes the colour of its ankle configuration).
@@ -46,6 +60,26 @@ def infeasible_designs(result: StudyResult, name: str) -> list[str]:
 
 
 def flag_text(result: StudyResult, name: str, *, sep: str = " ") -> str:
-    """``"INFEASIBLE: ankle SEA"`` for a combination with an infeasible design, else ``""``."""
+    """``"INFEASIBLE: ankle SEA"`` for a combination with an infeasible design, ``"relaxed: rms_torque ×1.4"``
+    for one feasible only after a relaxation (the relaxations of its designs), else ``""``."""
     bad = infeasible_designs(result, name)
-    return "" if not bad else f"{sep}INFEASIBLE: {', '.join(bad)}"
+    if bad:
+        return f"{sep}INFEASIBLE: {', '.join(bad)}"
+    texts = sorted({d.partition(" (")[2].rstrip(")") for d in relaxed_designs(result, name)})
+    return "" if not texts else f"{sep}relaxed: {', '.join(texts)}"
+
+
+def relaxed_designs(result: StudyResult, name: str) -> list[str]:
+    """The feasible designs of supply combination ``name`` that needed a relaxed limit
+    (``["ankle SEA (rms_torque ×1.4)"]``, figure motor)."""
+    motor = figure_motor(result)
+    out = []
+    for joint, config in COMBINATION_DESIGNS.get(name, ()):
+        try:
+            case = result.case(joint, config, motor)
+        except KeyError:
+            continue
+        relax = dict(case.result.problem.relax)
+        if case.result.feasible and relax:
+            out.append(f"{joint} {case.label} ({relax_text(relax)})")
+    return out

@@ -40,6 +40,8 @@ from mjleg.study.figure_style import (
     figure_motor,
     flag_text,
     infeasible_designs,
+    paper_name,
+    relax_text,
 )
 from mjleg.study.runner import FIGURE_MOTOR, StudyResult
 
@@ -190,8 +192,11 @@ def _plot_joint(path: Path, result: StudyResult, joint: str, rows: Sequence[tupl
             continue
         window_ms = 1e3 * s.window_s
         color = CONFIG_COLORS[config]
-        feasible = result.case(joint, config, motor).result.feasible
-        flag = "" if feasible else " (INFEASIBLE: least-violating design)"
+        case = result.case(joint, config, motor).result
+        feasible = case.feasible
+        relax = dict(case.problem.relax)
+        flag = (" (INFEASIBLE: least-violating design)" if not feasible
+                else f" (feasible with {relax_text(relax)})" if relax else "")
         ax_t.plot(s.percent, s.gait_torque, color="k", lw=2.0)
         ax_t.plot(s.percent, s.reflected_motor_torque, color=color, lw=1.6)
         ax_t.plot(s.percent, s.series_torque, color=color, lw=1.2, ls="--")
@@ -233,7 +238,7 @@ def _plot_joint(path: Path, result: StudyResult, joint: str, rows: Sequence[tupl
     _legend_below(fig, handles, ncol=4)
     fig_no = 8 if joint == "ankle" else 9
     fig.suptitle(
-        f"Fig. {fig_no}: {joint} torque and power over one stride ({motor}; "
+        f"Fig. {fig_no}: {joint} torque and power over one stride ({paper_name(motor)}; "
         f"{window_ms or 10:.0f} ms running mean, as the tables)",
         fontsize=11,
     )
@@ -279,8 +284,8 @@ def _plot_currents(path: Path, result: StudyResult) -> Path:
         Line2D([], [], color="0.3", lw=1.0, ls=":", label="battery, without transfer"),
     ]
     _legend_below(fig, handles, ncol=2)
-    fig.suptitle(f"Fig. 10: current flows in the supply electronics over one stride ({FIGURE_MOTOR} at both "
-                 "joints, steady state)", fontsize=11)
+    fig.suptitle(f"Fig. 10: current flows in the supply electronics over one stride "
+                 f"({paper_name(FIGURE_MOTOR)} at both joints, steady state)", fontsize=11)
     return _save(fig, path)
 
 
@@ -293,7 +298,7 @@ def _plot_energy(path: Path, result: StudyResult) -> Path:
     x = np.arange(len(names))
     fig, (ax_e, ax_i) = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
     for ax, key, unit, fmt in (
-        (ax_e, "battery_energy", "battery energy per stride [J]", "{:.1f}"),
+        (ax_e, "battery_energy", "battery energy per stride, motors only [J]", "{:.1f}"),
         (ax_i, "battery_rms_current", "battery RMS current [A]", "{:.2f}"),
     ):
         without = [_number(s.summary["supply"]["without_transfer"][key]) for s in result.supply]
@@ -322,8 +327,9 @@ def _plot_energy(path: Path, result: StudyResult) -> Path:
     ]
     line.set_label(f"net joint work of the gait {minimum:.1f} J (lossless minimum)")
     _legend_below(fig, handles, ncol=3)
-    fig.suptitle("Fig. 11: energy and battery current per configuration (colours as in Fig. 8–13; red: a "
-                 "design of the combination is infeasible)", fontsize=11)
+    fig.suptitle("Fig. 11: the motors' energy from the battery and its current per configuration\n"
+                 "(colours as in Fig. 8–13; red: a design of the combination is infeasible; \"relaxed\": "
+                 "feasible only with a relaxed limit)", fontsize=11)
     return _save(fig, path)
 
 

@@ -77,7 +77,7 @@ def plot_autonomy(result: StudyResult, plt: Any) -> Any:
     names = [s.name for s in cases]
     colors = [CONFIG_COLORS[n.lower()] if n.lower() in CONFIG_COLORS else "0.5" for n in names]
     x = np.arange(len(names))
-    for ax, key, label in ((axes[0], "energy_per_stride", "battery energy per stride [J]"),
+    for ax, key, label in ((axes[0], "energy_per_stride", "energy per stride at the pack [J]"),
                            (axes[1], "distance_km", "distance per charge [km]"),
                            (axes[2], "days", "days of use per charge")):
         for off, (mode, _) in zip((0.2, -0.2), _MODES, strict=True):  # without transfer left, as Fig. 11
@@ -85,7 +85,7 @@ def plot_autonomy(result: StudyResult, plt: Any) -> Any:
             hatch = None if mode == "with_transfer" else "//"
             ax.bar(x + off, [np.nan if v is None else v for v in vals], 0.4, color=colors, hatch=hatch,
                    alpha=1.0 if hatch is None else 0.45, edgecolor="0.25")
-        ax.set_xticks(x, [n + flag_text(result, n, sep="\n") for n in names], fontsize=8)
+        ax.set_xticks(x, [n + flag_text(result, n, sep="\n").replace(": ", ":\n") for n in names], fontsize=8)
         for tick, n in zip(ax.get_xticklabels(), names, strict=True):
             if infeasible_designs(result, n):
                 tick.set_color(FLAG_COLOR)
@@ -95,7 +95,8 @@ def plot_autonomy(result: StudyResult, plt: Any) -> Any:
                               label="without energy transfer"),
                         Patch(facecolor="0.6", edgecolor="0.25", label="with energy transfer")],
                loc="outside lower center", ncol=2, fontsize=9, frameon=False)
-    title = "Fig. 12 (mjleg's addition, not in the paper): autonomy per charge"
+    title = ("Fig. 12 (mjleg's addition, not in the paper): autonomy per charge; energy per stride at the "
+             "pack = the motors' battery energy (Fig. 11) + lock solenoid + standby")
     if cases:
         a = cases[0].summary["autonomy"]
         u = a["options"]["usage"]

@@ -80,7 +80,8 @@ def _joint_rows(result: StudyResult, joint: str) -> tuple[list[str], list[list[s
     if joint == "knee":
         header.append("K_p2 N·m/rad")
     header += ["RMS tau_loss mN·m", "peak u V", "peak w rad/s", "T_w peak C", "verdict", "relaxation",
-               "best seed", "objective min/median/max", "E_elec min/median/max J", "convergence %"]
+               "best seed", "objective min/median/max", "E_elec min/median/max J",
+               "late improvement % (0: converged)"]
     rows = []
     for cs in result.summaries[result.settings.limits]:
         if cs.joint != joint:
