@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.errors import MotorError
-from mjleg.params import check_range, motor_key, read_text_file
+from mjleg.params import MOTOR_ALIASES, check_range, motor_key, read_text_file
 from mjleg.reading import parse_toml
 
 __all__ = ["Motor", "load_catalogue", "builtin_catalogue", "get_motor", "extend_catalogue", "user_catalogue",
            "motor_key", "TABLE_I", "MOTOR_DATA", "DEFAULT_MOTOR_DATA", "table1_catalogue", "paper_motors",
-           "base_catalogue", "run_catalogue"]
+           "base_catalogue", "run_catalogue", "paper_name"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -249,6 +249,12 @@ def run_catalogue(
         return base_catalogue(data)
     extra = load_catalogue(path)
     return extend_catalogue(extra, override=override, source=str(path), base=base_catalogue(data))
+
+
+def paper_name(key: str) -> str:
+    """The name the paper gives one of its motors (``FH3274_BP4`` → ``BP3274-4p``), for figure titles; any
+    other motor's key as it is."""
+    return next((name for name, k in MOTOR_ALIASES.items() if k == key), key)
 
 
 def get_motor(name: str, catalogue: Mapping[str, Motor] | None = None) -> Motor:

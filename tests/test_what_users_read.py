@@ -71,3 +71,16 @@ def test_an_optimum_of_another_problem_is_refused_on_a_front(tmp_path, capsys):
                  "--out", str(tmp_path / "p")]) == 2
     assert "computed for another problem: relax" in capsys.readouterr().err
     assert json.loads(opt.read_text())["relax"] == {}
+
+
+def test_a_pareto_plot_shows_the_front_and_the_optimum_not_every_design():
+    import numpy as np
+
+    from mjleg.motors import paper_name
+    from mjleg.optimise.pareto import _front_view
+
+    front = np.array([[-5.0, 86.0], [-4.0, 89.0], [-3.5, 92.0]])
+    (x0, x1), (y0, y1) = _front_view(front, {"electrical_energy": -4.5, "peak_electrical_power": 95.0})
+    assert x0 < -5.0 and x1 > -3.5 and y0 < 86.0 and 95.0 < y1 < 120.0  # not the 0-350 W of every design
+    assert _front_view(np.zeros((0, 2)), None) is None
+    assert paper_name("FH3274_BP4") == "BP3274-4p" and paper_name("EC30_4p") == "EC30-4p"

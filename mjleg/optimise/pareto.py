@@ -38,6 +38,7 @@ import numpy as np
 from mjleg.electrical.pipeline import to_jsonable
 from mjleg.errors import OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
+from mjleg.motors import paper_name
 from mjleg.optimise.evaluator import RolloutEvaluator
 from mjleg.optimise.objective import Problem, check_weight, constraint_violations
 from mjleg.optimise.swarm import CheckpointError, checkpoint_stamp, guard_checkpoint, read_checkpoint
@@ -446,6 +447,24 @@ def _result(problem: Problem, settings: ParetoSettings, records: Sequence[Genera
     )
 
 
+def _front_view(front: np.ndarray, optimum: Mapping[str, Any] | None
+                ) -> tuple[tuple[float, float], ...] | None:
+    """The axes' ranges of a front plot: the front's energy and power (and the optimum's), padded by a
+    tenth of the span or 2 % of the value, whichever is larger; ``None`` for an empty front."""
+    if not len(front):
+        return None
+    pts = np.asarray(front, dtype=float)
+    if optimum is not None:
+        star = [float(optimum["electrical_energy"]), float(optimum["peak_electrical_power"])]
+        pts = np.vstack([pts, [star]])
+    out = []
+    for k in range(2):
+        lo, hi = float(pts[:, k].min()), float(pts[:, k].max())
+        pad = max(0.1 * (hi - lo), 0.02 * max(abs(lo), abs(hi)), 1e-9)
+        out.append((lo - pad, hi + pad))
+    return tuple(out)
+
+
 def plot_front(result: ParetoResult, path: str | Path, *, optimum: Mapping[str, Any] | None = None) -> Path:
     """PNG of the front over every feasible design evaluated; ``optimum`` marks a weighted-sum optimum.
 
@@ -463,12 +482,21 @@ def plot_front(result: ParetoResult, path: str | Path, *, optimum: Mapping[str, 
     p = result.problem
     fig, ax = plt.subplots(figsize=(7, 4.8))
     feas = result.archive_feasible
-    ax.scatter(result.archive_objectives[feas, 0], result.archive_objectives[feas, 1], s=8, c="0.75",
-               label=f"feasible designs evaluated ({np.count_nonzero(feas)})")
     f = result.objectives
+    points = result.archive_objectives[feas]
+    view = _front_view(f, optimum)
+    outside = 0 if view is None else int(np.count_nonzero(
+        (points[:, 0] < view[0][0]) | (points[:, 0] > view[0][1])
+        | (points[:, 1] < view[1][0]) | (points[:, 1] > view[1][1])))
+    beyond = f"; {outside} beyond the axes" if outside else ""
+    ax.scatter(points[:, 0], points[:, 1], s=8, c="0.75",
+               label=f"feasible designs evaluated ({len(points)}{beyond})")
     if len(f):
         ax.step(f[:, 0], f[:, 1], where="post", color="C0", lw=1)
         ax.plot(f[:, 0], f[:, 1], "o", color="C0", ms=4, label=f"front ({len(f)} designs)")
+    if view is not None:  # the front's own range with the optimum in view, not every design evaluated
+        ax.set_xlim(view[0])
+        ax.set_ylim(view[1])
     if optimum is not None:
         e, pk = float(optimum["electrical_energy"]), float(optimum["peak_electrical_power"])
         where = (f"distance {optimum_distance(result, (e, pk)):.3f} to the front" if len(f)
@@ -484,7 +512,7 @@ def plot_front(result: ParetoResult, path: str | Path, *, optimum: Mapping[str, 
             ax.set_ylim(ylim)
     ax.set_xlabel("electrical energy per stride [J]")
     ax.set_ylabel("filtered peak electrical power [W]")
-    ax.set_title(f"{p.joint} {p.space.config.value} ({p.space.motor}): NSGA-II "
+    ax.set_title(f"{p.joint} {p.space.config.value} ({paper_name(p.space.motor)}): NSGA-II "
                  f"{result.settings.population} × {result.generations}, seed {result.settings.seed}")
     ax.grid(alpha=0.3)
     if not len(f):

@@ -4,16 +4,8 @@ them)."""
 
 from __future__ import annotations
 
-from mjleg.params import MOTOR_ALIASES
+from mjleg.motors import paper_name
 from mjleg.study.runner import FIGURE_MOTOR, StudyResult
-
-#: The paper's name of each of its motors, by catalogue key.
-_PAPER_NAMES = {key: name for name, key in MOTOR_ALIASES.items()}
-
-
-def paper_name(key: str) -> str:
-    """The name the paper gives a motor (``FH3274_BP4`` → ``BP3274-4p``); a user motor's key as it is."""
-    return _PAPER_NAMES.get(key, key)
 
 
 def relax_text(relax: dict[str, float]) -> str:
