@@ -4,6 +4,8 @@ them)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 from mjleg.motors import paper_name
 from mjleg.study.runner import FIGURE_MOTOR, StudyResult
 
@@ -37,18 +39,22 @@ COMBINATION_DESIGNS: dict[str, tuple[tuple[str, str], ...]] = {
 FLAG_COLOR = "firebrick"
 
 
-def infeasible_designs(result: StudyResult, name: str) -> list[str]:
-    """The infeasible designs of supply combination ``name`` (``["ankle sea", ...]``, figure motor)."""
+def _combination_cases(result: StudyResult, name: str) -> list[tuple[str, Any]]:
+    """``(joint, StudyCase)`` of each design of supply combination ``name`` the study holds (figure motor)."""
     motor = figure_motor(result)
     out = []
     for joint, config in COMBINATION_DESIGNS.get(name, ()):
         try:
-            case = result.case(joint, config, motor)
+            out.append((joint, result.case(joint, config, motor)))
         except KeyError:
             continue
-        if not case.result.feasible:
-            out.append(f"{joint} {case.label}")
     return out
+
+
+def infeasible_designs(result: StudyResult, name: str) -> list[str]:
+    """The infeasible designs of supply combination ``name`` (``["ankle sea", ...]``, figure motor)."""
+    return [f"{joint} {case.label}" for joint, case in _combination_cases(result, name)
+            if not case.result.feasible]
 
 
 def flag_text(result: StudyResult, name: str, *, sep: str = " ") -> str:
@@ -64,14 +70,6 @@ def flag_text(result: StudyResult, name: str, *, sep: str = " ") -> str:
 def relaxed_designs(result: StudyResult, name: str) -> list[str]:
     """The feasible designs of supply combination ``name`` that needed a relaxed limit
     (``["ankle SEA (rms_torque ×1.4)"]``, figure motor)."""
-    motor = figure_motor(result)
-    out = []
-    for joint, config in COMBINATION_DESIGNS.get(name, ()):
-        try:
-            case = result.case(joint, config, motor)
-        except KeyError:
-            continue
-        relax = dict(case.result.problem.relax)
-        if case.result.feasible and relax:
-            out.append(f"{joint} {case.label} ({relax_text(relax)})")
-    return out
+    return [f"{joint} {case.label} ({relax_text(dict(case.result.problem.relax))})"
+            for joint, case in _combination_cases(result, name)
+            if case.result.feasible and case.result.problem.relax]
