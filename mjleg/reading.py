@@ -1,9 +1,9 @@
 """Reading files mjleg did not just write: every one is untrusted input.
 
 One reader for text (configurations, designs, gaits, motor files, result JSON and CSV) and one for the
-archives mjleg stores (task-store entries, checkpoints, traces). Both take regular files only, within a size
-cap, and turn whatever goes wrong into one line naming the file (the caller's error class, exit 2), never a
-traceback and never NumPy's advice to load with ``allow_pickle``:
+archives mjleg reads back (task-store entries, optimiser checkpoints). Both take regular files only, within
+a size cap, and turn whatever goes wrong into one line naming the file (the caller's error class, exit 2),
+never a traceback and never NumPy's advice to load with ``allow_pickle``:
 
 * text: at most :data:`MAX_TEXT_BYTES` (64 MiB: the largest real result, a study JSON, is a few MB), read as
   UTF-8 (a byte-order mark dropped); a device or a FIFO (``--config /dev/zero``) is refused before reading;
@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["MAX_TEXT_BYTES", "MAX_ARCHIVE_BYTES", "MAX_MEMBER_BYTES", "MAX_UNPACKED_BYTES", "MAX_NESTING",
-           "read_text", "parse_toml", "parse_json", "open_archive", "archive_array", "ArchiveError"]
+           "read_text", "parse_toml", "parse_json", "open_archive", "archive_array", "archive_json",
+           "ArchiveError"]
 
 #: Largest text file read [bytes].
 MAX_TEXT_BYTES = 64 * 2**20
@@ -168,3 +169,16 @@ def archive_array(z: Any, name: str) -> np.ndarray:  # noqa: ANN401 - an open Np
     if not isinstance(value, np.ndarray) or value.dtype.kind not in "biufS":
         raise ArchiveError(f"member {name!r}: not an array of numbers")
     return value
+
+
+def archive_json(z: Any, name: str) -> Any:  # noqa: ANN401 - an open NpzFile; parsed JSON
+    """Member ``name`` of the open archive ``z`` read as UTF-8 JSON bytes (a 1-D ``uint8`` array, as the
+    writers store headers), or :class:`ArchiveError` saying what it is instead."""
+    raw = archive_array(z, name)
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise ArchiveError(f"member {name!r}: not UTF-8 JSON bytes")
+    try:
+        text = raw.tobytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise ArchiveError(f"member {name!r}: not UTF-8 text") from None
+    return parse_json(text, source=f"member {name!r}", error=ArchiveError)

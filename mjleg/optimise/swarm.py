@@ -30,7 +30,7 @@ from mjleg.optimise.objective import (
     check_weight,
 )
 from mjleg.params import MAX_PARTICLES, MAX_SEED, MAX_STEPS, check_count
-from mjleg.reading import ArchiveError, archive_array, open_archive, parse_json
+from mjleg.reading import ArchiveError, archive_array, archive_json, open_archive
 
 
 # ----------------------------------------------------------------------------------------------------- PSO
@@ -297,12 +297,8 @@ def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """
     try:
         with open_archive(path, what="checkpoint") as z:
-            data = {k: archive_array(z, k) for k in z.files}
-        raw = data.pop("header", None)
-        if raw is None or raw.dtype != np.uint8:
-            raise ArchiveError("no JSON header")
-        header = parse_json(raw.tobytes().decode("utf-8", errors="replace"), source="header",
-                            error=ArchiveError)
+            header = archive_json(z, "header")
+            data = {k: archive_array(z, k) for k in z.files if k != "header"}
         if not isinstance(header, dict):
             raise ArchiveError("the header is not a JSON object")
     except ArchiveError as exc:

@@ -41,7 +41,7 @@ import numpy as np
 from mjleg.errors import MjlegError, StoreError
 from mjleg.files import atomic_write_bytes
 from mjleg.identity import CodeIdentity, code_identity, other_code_error
-from mjleg.reading import archive_array, open_archive, parse_json
+from mjleg.reading import archive_array, archive_json, open_archive
 
 __all__ = ["PLAIN", "EntryError", "Fields", "ResultCodec", "TaskStore", "digest", "pack", "unpack"]
 
@@ -244,17 +244,6 @@ PLAIN = ResultCodec(kind="plain", encode=_same, decode=_same)
 
 
 # ----------------------------------------------------------------------------------------------- files
-def _json_member(z: Any, name: str) -> Any:  # noqa: ANN401 - an open NpzFile
-    raw = archive_array(z, name)
-    if raw.dtype != np.uint8 or raw.ndim != 1:
-        raise EntryError(f"{name}: not UTF-8 JSON bytes")
-    try:
-        text = raw.tobytes().decode("utf-8")
-    except UnicodeDecodeError:
-        raise EntryError(f"{name}: not UTF-8 text") from None
-    return parse_json(text, source=name, error=EntryError)
-
-
 def _referenced(tree: Any) -> set[str]:  # noqa: ANN401 - a packed result
     """The array names a packed result refers to (``{"array": name}``), found without recursion."""
     out, todo = set(), [tree]
@@ -300,7 +289,7 @@ def _read_header(path: Path) -> dict[str, Any]:
 
 def _checked_header(z: Any) -> dict[str, Any]:  # noqa: ANN401 - an open NpzFile
     """The header member of the open entry ``z``, checked (raises on another format or a missing field)."""
-    header = _json_member(z, "header")
+    header = archive_json(z, "header")
     h = Fields(header, "header")
     if h.get("format", "str") != FORMAT or h.get("layout", "int") != LAYOUT:
         raise EntryError(f"not a {FORMAT} entry of layout {LAYOUT}")
@@ -432,7 +421,7 @@ class TaskStore:
                     log.warning("%s: written by %s, this is %s; the task runs again", p, who.describe(),
                                 code_identity().describe())
                     return False, None
-                tree = _json_member(z, "result")
+                tree = archive_json(z, "result")
                 arrays = _arrays(z, tree)
             value = codec.decode(unpack(tree, arrays), args)
         except Exception as exc:  # noqa: BLE001 - a damaged or foreign entry is a task to redo, never a crash
