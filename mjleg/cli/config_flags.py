@@ -85,6 +85,7 @@ def _restored_config(args: argparse.Namespace) -> tuple[Any, argparse.Namespace]
     is read as ``--config`` is, so that it restores all that made the result, not only its design."""
     from mjleg.config import RunConfig, load_config
     from mjleg.config.restore import restore_warnings
+    from mjleg.electrical.feasibility import relax_text
 
     design = getattr(args, "design", None)
     if getattr(args, "config_file", None) is None and design is not None and positional_design(args).kind \
@@ -96,7 +97,7 @@ def _restored_config(args: argparse.Namespace) -> tuple[Any, argparse.Namespace]
     if cfg.restored is not None:
         r = cfg.restored
         limits = r.configuration["limits"]
-        relax = ", ".join(f"{k} x{v:g}" for k, v in sorted(cfg.limits.relax().items())) or "no relaxation"
+        relax = relax_text(dict(sorted(cfg.limits.relax().items()))) or "no relaxation"
         print(f"mjleg: note: repeating {r.source} ({r.kind}): its configuration, motor data "
               f"{cfg.motors.data}, limits {limits['set']} ({relax})", file=sys.stderr)
         files = {"gait": cfg.gait.file if not gait_paths(args) else None,

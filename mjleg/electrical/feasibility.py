@@ -361,6 +361,12 @@ class ConstraintCheck:
         }
 
 
+def relax_text(relax: Mapping[str, float], *, times: str = "x") -> str:
+    """``rms_torque x1.4, voltage x1.2`` (in the mapping's order; ``times`` the sign between name and factor,
+    ``×`` in figures), ``""`` for no relaxation."""
+    return ", ".join(f"{k} {times}{v:g}" for k, v in relax.items())
+
+
 def _excess(x: float) -> str:
     """A positive excess as an engineer writes it: whole numbers from 0.5 up, two significant digits below
     (never ``0`` for a non-zero excess)."""
@@ -606,7 +612,7 @@ def format_verdicts(verdicts: Mapping[str, Verdict]) -> str:
     if not verdicts:
         return ""
     first = next(iter(verdicts.values()))
-    relax = ", ".join(f"{k} x{v:g}" for k, v in first.relax.items()) or "none"
+    relax = relax_text(first.relax) or "none"
     mode = "" if first.supply_mode is None else f", judged on the {first.supply_mode}"
     lines = [f"Feasibility (limit set {first.limits!r}, relaxation: {relax}{mode})",
              f"  {'joint':6s}{'constraint':22s}{'value':>12s}{'limit':>12s}{'margin':>12s}  unit    status"]

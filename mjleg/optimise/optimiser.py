@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.electrical.feasibility import LIMIT_SETS, Verdict
+from mjleg.electrical.feasibility import LIMIT_SETS, Verdict, relax_text
 from mjleg.errors import MjlegError, OptimiseError
 from mjleg.files import atomic_write_text
 from mjleg.optimise.evaluator import RolloutEvaluator
@@ -149,7 +149,7 @@ class OptimisationResult:
         limits = self.problem.limits
         if self.feasible:
             return f"feasible design found (limit set {limits!r})"
-        relax = ", ".join(f"{k} ×{v:g}" for k, v in self.problem.relax.items()) or "none"
+        relax = relax_text(self.problem.relax, times="×") or "none"
         return (
             f"NO FEASIBLE DESIGN under limit set {limits!r} (relaxation: {relax}): the best design is "
             f"{self.verdict.line}; relax a limit (e.g. --relax rms_torque=1.2), widen the bounds or choose a "

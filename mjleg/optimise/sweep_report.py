@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.electrical.feasibility import relax_text
 from mjleg.errors import MjlegError, OptimiseError
 from mjleg.files import atomic_write_bytes, atomic_write_text
 from mjleg.optimise.sweep import SweepResult, column_units
@@ -275,7 +276,7 @@ def plot_landscape(result: SweepResult, path: Path, *, plot: Sequence[str] | Non
         ax.set_title(title + extra, fontsize=9)
         ax.set_ylabel(f"{axes[1]} [{units[axes[1]]}]")
     ax.set_xlabel(f"{axes[0]} [{units[axes[0]]}]")
-    relax = ", ".join(f"{k} ×{v:g}" for k, v in p.relax.items())
+    relax = relax_text(p.relax, times="×")
     fig.text(0.01, 0.01, f"{result.size} designs ({result.spec.method}), {n_ok} feasible under the "
              f"{p.limits!r} limits" + (f" ({relax})" if relax else "") + note, fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))

@@ -6,13 +6,14 @@ from __future__ import annotations
 
 from typing import Any
 
+from mjleg.electrical.feasibility import relax_text as feasibility_relax_text
 from mjleg.motors import paper_name
 from mjleg.study.runner import FIGURE_MOTOR, StudyResult
 
 
 def relax_text(relax: dict[str, float]) -> str:
     """``rms_torque ×1.4`` (the relaxations a design was feasible with), ``""`` for none."""
-    return ", ".join(f"{k} ×{v:g}" for k, v in sorted(relax.items()))
+    return feasibility_relax_text(dict(sorted(relax.items())), times="×")
 
 __all__ = ["COMBINATION_DESIGNS", "CONFIG_COLORS", "FLAG_COLOR", "figure_motor", "flag_text",
            "infeasible_designs", "paper_name", "relaxed_designs", "relax_text"]

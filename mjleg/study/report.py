@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from mjleg.electrical.feasibility import Verdict
+from mjleg.electrical.feasibility import Verdict, relax_text
 from mjleg.files import atomic_write_text
 from mjleg.optimise.optimiser import OptimisationResult
 from mjleg.study import power as study_power
@@ -40,7 +40,7 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
 
 def _relax_text(case: StudyCase) -> str:
     relax = case.result.problem.relax
-    return "none" if not relax else ", ".join(f"{k} x{v:g}" for k, v in relax.items())
+    return relax_text(relax) or "none"
 
 
 def _spread_text(values: tuple[float, float, float], spec: str) -> str:
@@ -53,7 +53,7 @@ def _binding_text(verdict: Verdict, case: StudyCase | None = None) -> str:
     nominal = ""
     if case is not None and len(case.attempt_verdicts) > 1 and case.limits == verdict.limits:
         first = case.attempts[0][0]  # a stricter set's re-optimisation starts at the main set's accepted step
-        where = "at " + (", ".join(f"{k} x{v:g}" for k, v in first.items()) or "nominal limits")
+        where = "at " + (relax_text(first) or "nominal limits")
         nominal = f"{where} {case.attempt_verdicts[0].removeprefix('INFEASIBLE: ')}; "
     if not verdict.feasible:
         return nominal + verdict.line.removeprefix("INFEASIBLE: ")
