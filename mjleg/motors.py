@@ -187,10 +187,9 @@ def extend_catalogue(
 
 
 def user_catalogue(path: str | Path | None, *, override: bool = False) -> dict[str, Motor]:
-    """The built-in catalogue extended by the motor file ``path`` (``None``: the built-in one alone)."""
-    if path is None:
-        return builtin_catalogue()
-    return extend_catalogue(load_catalogue(path), override=override, source=str(path))
+    """The built-in catalogue (the datasheets' figures) extended by the motor file ``path`` (``None``: the
+    built-in one alone): :func:`run_catalogue` with ``datasheet`` data."""
+    return run_catalogue("datasheet", path, override=override)
 
 
 #: The paper's Table I (rated power [W], nominal torque [N·m], torque constant [N·m/A], resistance [ohm],

@@ -80,20 +80,25 @@ def say_overrides(before: Any, after: Any) -> None:  # noqa: ANN401 - mjleg.conf
             print(f"mjleg: note: a flag overrides the result's setting: {note}", file=sys.stderr)
 
 
-def _restored_config(args: argparse.Namespace) -> tuple[Any, argparse.Namespace]:  # noqa: ANN401
-    """``(configuration, args)``: ``--config`` (or the defaults); a positional result without ``--config``
-    is read as ``--config`` is, so that it restores all that made the result, not only its design."""
+def _restored_config(args: argparse.Namespace) -> tuple[Any, argparse.Namespace, Any]:  # noqa: ANN401
+    """``(configuration, args, positional)``: ``--config`` (or the defaults); a positional result without
+    ``--config`` is read as ``--config`` is, so that it restores all that made the result, not only its
+    design; ``positional`` is a positional design file as read (``None``: none, or read as the result)."""
     from mjleg.config import RunConfig, load_config
     from mjleg.config.restore import restore_warnings
+    from mjleg.config.run_config import config_from_held
     from mjleg.electrical.feasibility import relax_text
 
     design = getattr(args, "design", None)
-    if getattr(args, "config_file", None) is None and design is not None and positional_design(args).kind \
-            not in ("design", "configuration"):
+    positional_only = getattr(args, "config_file", None) is None and design is not None
+    held = positional_design(args) if positional_only else None
+    if held is not None and held.kind not in ("design", "configuration"):  # read once, as --config
         args = argparse.Namespace(**{**vars(args), "config_file": design, "design": None})
-    if getattr(args, "config_file", None) is None:
-        return RunConfig(), args
-    cfg = load_config(args.config_file)
+        cfg, held = config_from_held(held, design), None
+    elif getattr(args, "config_file", None) is None:
+        return RunConfig(), args, held
+    else:
+        cfg = load_config(args.config_file)
     if cfg.restored is not None:
         r = cfg.restored
         limits = r.configuration["limits"]
@@ -104,7 +109,7 @@ def _restored_config(args: argparse.Namespace) -> tuple[Any, argparse.Namespace]
                  "motors": cfg.motors.file if getattr(args, "motors", None) is None else None}
         for warning in restore_warnings(r, files):
             print(f"mjleg: warning: {warning}", file=sys.stderr)
-    return cfg, args
+    return cfg, args, held
 
 
 def parse_relax(items: Sequence[str], flag: str) -> dict[str, list[float]]:
@@ -138,7 +143,7 @@ def parse_relax_factors(items: Sequence[str]) -> dict[str, float]:
 def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
     """The run configuration of ``args``: ``--config`` (or the defaults), the gait, motor and design flags
     applied on top, resolved for ``command`` (see :meth:`mjleg.config.RunConfig.resolved`)."""
-    restored, args = _restored_config(args)
+    restored, args, positional = _restored_config(args)
     # the file is validated; whatever is refused from here on came from a flag
     cfg = dataclasses.replace(restored, source="command-line flags")
     paths = gait_paths(args)
@@ -158,7 +163,8 @@ def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN4
     if hasattr(args, "overrides"):  # a command that runs one design
         if args.design is None and cfg.design_refusal is not None:
             raise MjlegError(f"--config {cfg.design_refusal}")
-        design, from_builtin = held_design(args, base=cfg.design, base_from_builtin=cfg.design_from_builtin)
+        design, from_builtin = held_design(args, base=cfg.design, base_from_builtin=cfg.design_from_builtin,
+                                           held=positional)
         cfg = dataclasses.replace(cfg, design_from_builtin=from_builtin, design_refusal=None)
         cfg = cfg.with_design(design)
         note_builtin(from_builtin, args.design or args.config_file)

@@ -51,12 +51,13 @@ def load_design_from_args(args: argparse.Namespace, *, base: Any = None):  # noq
     return design
 
 
-def held_design(args: argparse.Namespace, *, base: Any, base_from_builtin: Sequence[str] = ()  # noqa: ANN401
-                 ) -> tuple[Any, tuple[str, ...]]:
-    """``(design, the joints or fields it took from the built-in design)``: the positional design file, else
-    ``base``, with the --set overrides applied."""
+def held_design(args: argparse.Namespace, *, base: Any, base_from_builtin: Sequence[str] = (),  # noqa: ANN401
+                held: Any = None) -> tuple[Any, tuple[str, ...]]:  # noqa: ANN401
+    """``(design, the joints or fields it took from the built-in design)``: the positional design file
+    (``held``: as already read by :func:`positional_design`), else ``base``, with the --set overrides
+    applied."""
     if args.design is not None:
-        held = positional_design(args)
+        held = positional_design(args) if held is None else held
         design, from_builtin = held.design, tuple(held.from_builtin)
     else:
         design, from_builtin = base, tuple(base_from_builtin)

@@ -374,7 +374,17 @@ def load_config(path: str | Path) -> RunConfig:
     except SeveralDesignsError as exc:
         cfg = config_from_mapping(exc.configuration, source=source, base_dir=p.resolve().parent)
         return dataclasses.replace(cfg, design_refusal=str(exc))
-    cfg = config_from_mapping(held.configuration or {}, source=source, base_dir=p.resolve().parent)
+    return config_from_held(held, path)
+
+
+def config_from_held(held: Any, path: str | Path) -> RunConfig:  # noqa: ANN401 - held_design.HeldDesign
+    """The configuration the file ``path`` (with its ``#`` selector) brings, read as ``held``
+    (:func:`mjleg.config.held_design.read_design`): its configuration and design, and, for a result, the
+    limit set and relaxation its verdicts were judged by, marked :class:`~mjleg.config.restore.Restored`."""
+    from mjleg.config.held_design import split_selector
+
+    base_dir = split_selector(path)[0].resolve().parent
+    cfg = config_from_mapping(held.configuration or {}, source=str(path), base_dir=base_dir)
     cfg = dataclasses.replace(cfg.with_design(held.design), design_from_builtin=held.from_builtin)
     return _restored(cfg, held)
 
