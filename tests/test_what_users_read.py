@@ -84,3 +84,15 @@ def test_a_pareto_plot_shows_the_front_and_the_optimum_not_every_design():
     assert x0 < -5.0 and x1 > -3.5 and y0 < 86.0 and 95.0 < y1 < 120.0  # not the 0-350 W of every design
     assert _front_view(np.zeros((0, 2)), None) is None
     assert paper_name("FH3274_BP4") == "BP3274-4p" and paper_name("EC30_4p") == "EC30-4p"
+
+
+def test_an_optimum_of_the_same_problem_is_accepted_whatever_the_order_of_its_relaxations():
+    from mjleg.cli.pareto import _check_same_problem
+    from mjleg.optimise.objective import make_problem
+
+    problem = make_problem("ankle", "lps", relax={"rms_torque": 1.2, "voltage": 1.1})
+    same = {"joint": "ankle", "config": "lps", "motor": "EC30_4p", "limits": "paper",
+            "relax": {"voltage": 1.1, "rms_torque": 1.2}}
+    _check_same_problem("o.json", same, problem)  # no refusal
+    with pytest.raises(Exception, match="relax"):
+        _check_same_problem("o.json", {**same, "relax": {"voltage": 1.1}}, problem)

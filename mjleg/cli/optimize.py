@@ -226,6 +226,7 @@ def _run_stages(args: argparse.Namespace, cfg: Any, problems: list[Any], gaits: 
                 settings: Any, out: Path, paths: list[tuple[Path, Path]]) -> int:  # noqa: ANN401
     """Optimise with each relaxation stage in turn until one is feasible; report and write the result."""
     from mjleg.config import provenance
+    from mjleg.optimise.objective import PENALTY_OFFSET
     from mjleg.optimise.optimiser import optimise
 
     o = cfg.optimise
@@ -243,8 +244,6 @@ def _run_stages(args: argparse.Namespace, cfg: Any, problems: list[Any], gaits: 
 
         def progress(rec: Any, bar: Any = bar) -> None:
             if bar is not None:
-                from mjleg.optimise.objective import PENALTY_OFFSET
-
                 bar.n = rec.iteration
                 best = (f"{rec.best_cost:.4g}" if rec.best_cost < PENALTY_OFFSET
                         else "no feasible design yet")

@@ -88,7 +88,7 @@ def _check_same_problem(path: Path, data: dict[str, Any], problem: Any) -> None:
               "limits": data.get("limits"),
               "relax": {k: v for k, v in dict(data.get("relax") or {}).items() if v != 1.0}}
     differ = [f"{k} {theirs[k]!r} (the optimum) vs {ours[k]!r} (this front)" for k in ours
-              if str(ours[k]) != str(theirs[k])]
+              if ours[k] != theirs[k]]  # the relaxations compared as mappings, in any order
     if differ:
         raise MjlegError(f"--optimum {path}: computed for another problem: {'; '.join(differ)}; give an "
                          "optimum of the same joint, configuration, motor, limit set and relaxation")
