@@ -221,10 +221,11 @@ def guard_checkpoint(path: Path | None, *, resume: bool, fresh: bool, reuse_stal
 
     ``resume``: refuse a checkpoint written by other code unless ``reuse_stale``. Otherwise refuse to
     overwrite the checkpoint of an unfinished run (``header[done_key]`` below its ``of``, else below
-    ``total``) unless ``fresh``; an unreadable file holds nothing to keep.
+    ``total``) unless ``fresh``. An unreadable checkpoint is refused, or removed with ``fresh``.
 
     Raises:
         StoreError: as above, naming the file and the ways on.
+        CheckpointError: the checkpoint cannot be read and ``fresh`` is not given.
     """
     if path is None or not os.path.lexists(path):
         return
@@ -237,7 +238,8 @@ def guard_checkpoint(path: Path | None, *, resume: bool, fresh: bool, reuse_stal
             return
         raise
     if resume:
-        who = checkpoint_producer(path)
+        who = _producer(header)
+        who = None if who == code_identity() else who
         if who is not None and not reuse_stale:
             found = who.describe() if who.digest else f"mjleg {who.version}, without a code digest"
             raise other_code_error(str(path), "checkpoint", found,
