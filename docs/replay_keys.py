@@ -368,6 +368,8 @@ passive_fallback.<winding>.<joint>.holds ; boolean? ;  ; knee: holds (null at th
 configuration ; object ;  ; the fully resolved run configuration (reference/configuration.md); --config
     accepts this file to repeat the run
 versions ; object ;  ; versions of mjleg (and its code digest mjleg_code) and its libraries
+motor_data ; string ;  ; table1 or datasheet: where the paper's three motors' figures came from (the same
+    key in every result kind; configuration.motors.data)
 """
 
 

@@ -97,8 +97,9 @@ def report_files(folder):
     ]
     data = without_timing(json.loads((folder / "study.json").read_text()))
     data["settings"].pop("workers")  # the local pool's size: where it ran, not what it found
-    for key in ("configuration", "versions", "input_sha256"):  # the CLI's provenance (the reference is
-        data.pop(key, None)  # written from Python, without it)
+    # the CLI's provenance (the reference is written from Python, without it)
+    for key in ("configuration", "versions", "input_sha256", "motor_data"):
+        data.pop(key, None)
     out["study.json"] = data
     return out
 

@@ -80,7 +80,9 @@ def test_the_study_and_its_case_replay_record_one_motor_data(results, tmp_path, 
     assert main(["replay", "--config", results["study#case"], "--json", str(out), "--no-fallback"]) == 0
     printed = capsys.readouterr()
     assert "rms_torque x1.4" in printed.err
-    assert study["settings"]["motor_data"] == json.loads(out.read_text())["configuration"]["motors"]["data"]
+    replay = json.loads(out.read_text())
+    assert study["settings"]["motor_data"] == replay["configuration"]["motors"]["data"]
+    assert study["motor_data"] == replay["motor_data"] == "table1"
 
 
 def test_a_flag_beside_a_result_overrides_that_setting_and_says_so(results, tmp_path, capsys):

@@ -485,8 +485,11 @@ def versions() -> dict[str, str]:
 
 
 def provenance(config: RunConfig) -> dict[str, Any]:
-    """``{"configuration": ..., "versions": ...}`` for a result JSON (plus the gait file's SHA-256)."""
-    out: dict[str, Any] = {CONFIG_KEY: config.to_dict(), VERSIONS_KEY: versions()}
+    """``{"configuration": ..., "versions": ..., "motor_data": ...}`` for a result JSON (plus the input
+    files' SHA-256): ``motor_data`` repeats ``configuration.motors.data`` at the top, where every result kind
+    has it."""
+    out: dict[str, Any] = {CONFIG_KEY: config.to_dict(), VERSIONS_KEY: versions(),
+                           "motor_data": config.motors.data}
     if config.design_from_builtin:
         out["design_from_builtin"] = list(config.design_from_builtin)
     for name in ("gait", "motors"):
