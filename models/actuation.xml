@@ -1,7 +1,7 @@
 <!--
   The actuation of both joints, shared by leg.xml (the whole leg) and units.xml (the optimiser's units): compiler
   and solver options, element defaults, and per joint J the series spring J_sea, the parallel spring J_lps, the
-  lock and follow equalities and the motor. leg.xml's comment says what each element is.
+  lock and follow equalities and the motor; the knee's hyperextension stop knee_stop. leg.xml's comment says what each element is.
 -->
 <mujoco model="mjleg-actuation">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -34,6 +34,9 @@
       <joint joint="knee" coef="1"/>
       <joint joint="knee_carriage" coef="-1"/>
     </fixed>
+    <fixed name="knee_stop" stiffness="0" springlength="0 10">
+      <joint joint="knee" coef="1"/>
+    </fixed>
     <fixed name="ankle_sea" stiffness="1000" springlength="0">
       <joint joint="ankle_rotor" coef="1"/>
       <joint joint="ankle" coef="-1"/>
@@ -46,9 +49,9 @@
 
   <equality>
     <joint name="knee_lock" joint1="knee_carriage" polycoef="0 0 0 0 0" active="true"/>
-    <joint name="knee_follow" joint1="knee_carriage" polycoef="0 0 0 0 0" active="false"/>
+    <joint name="knee_follow" joint1="knee_carriage" joint2="knee" polycoef="0 1 0 0 0" active="false"/>
     <joint name="ankle_lock" joint1="ankle_carriage" polycoef="0 0 0 0 0" active="true"/>
-    <joint name="ankle_follow" joint1="ankle_carriage" polycoef="0 0 0 0 0" active="false"/>
+    <joint name="ankle_follow" joint1="ankle_carriage" joint2="ankle" polycoef="0 1 0 0 0" active="false"/>
   </equality>
 
   <actuator>

@@ -10,10 +10,10 @@
   through mujoco.MjSpec and the model arrays. Nothing here is templated as text.
 
   Per joint J in {knee, ankle}:
-    J            the prosthesis joint; its trajectory is prescribed from the gait. Its armature (1e9 kg m^2)
-                 swamps the segments' pose-dependent inertia, so the knee stop (calibrated on the limit row's
-                 inverse inertia at one pose) gives K_p2 x penetration at every pose to ~1e-10; rotor and
-                 carriage bodies are 1e-9 kg points for the same reason (units.xml matches this leg's forces).
+    J            the prosthesis joint; its trajectory is prescribed from the gait by an applied force that lands
+                 it on the gait's angle at every step. Its armature (1e12 kg m^2) swamps the segments' pose-
+                 dependent inertia and the springs' reaction, so the prescription does not depend on the pose;
+                 rotor and carriage bodies are 1e-9 kg points (units.xml matches this leg's forces).
     J_rotor      motor rotor, in joint-side coordinates q_m = theta_mot / N_red (armature = I_mot N_red^2).
     J_carriage   parallel-spring anchor (carriage of the overcenter lock).
     J_sea        fixed tendon q_m - q_J with stiffness K_s: the series spring, tau_ss = K_s (q_m - q_J).
@@ -21,9 +21,11 @@
                  is slack below the slack length and pulls back (tau_ps < 0) beyond it. While the lock is
                  free the slack length is set beyond the joint's range (the sliding carriage transmits nothing).
     J_lock       joint equality q_carriage = anchor (re-anchored before activation).
-    J_follow     joint equality q_carriage = q_J(t): the free carriage follows the joint. Its target is written
-                 every step from the prescribed joint angle, so the constraint acts on the carriage only and
-                 puts no reaction on the joint (the carriage is ideally massless).
+    J_follow     joint equality q_carriage = q_J: the free (or armed) carriage follows the joint, as the
+                 overcenter linkage makes it (its reaction on the joint is the carriage's ~1e-3 kg m^2 inertia,
+                 swamped by the joint's armature).
+    knee_stop    fixed tendon q_knee with stiffness K_p2 and the dead band [limit angle, 10 rad]: the knee's
+                 hyperextension stop, tau_limit = K_p2 (theta_limit - q_knee) below the limit angle, else 0.
     J_motor      motor torque on the rotor through gear N_red; force = ctrl - kp theta_mot - kd omega_mot.
 -->
 <mujoco model="mjleg-transfemoral-leg">
@@ -50,7 +52,7 @@
       <site name="hip" pos="0 0 0" size="0.01"/>
 
       <body name="shank" pos="0 0 -0.3139">
-        <joint name="knee" axis="0 1 0" armature="1e9" limited="true" range="0 3.1"/>
+        <joint name="knee" axis="0 1 0" armature="1e12"/>
         <inertial pos="0 0 -0.2" mass="1" fullinertia="0.01 0.01 0.001 0 0 0"/>
         <geom name="pylon" type="mesh" mesh="pylon"/>
         <geom name="knee_housing" type="mesh" mesh="knee_housing" rgba="0.3 0.3 0.35 1"/>
@@ -78,7 +80,7 @@
         </body>
 
         <body name="foot" pos="0 0 -0.4185">
-          <joint name="ankle" axis="0 -1 0" armature="1e9"/>
+          <joint name="ankle" axis="0 -1 0" armature="1e12"/>
           <inertial pos="0.05 0 -0.05" mass="1" fullinertia="0.001 0.003 0.003 0 0 0"/>
           <geom name="foot_shell" type="mesh" mesh="foot_shell" rgba="0.55 0.55 0.6 1"/>
           <geom name="heel" class="contact" type="sphere" size="0.030" pos="-0.0491 0 -0.0553"/>

@@ -17,13 +17,13 @@
   <worldbody>
     <body name="thigh">
       <body name="knee_unit">
-        <joint name="knee" axis="0 1 0" armature="1e9" limited="true" range="0 3.1"/>
+        <joint name="knee" axis="0 1 0" armature="1e12"/>
         <joint name="knee_rotor" class="rotor" axis="0 1 0"/>
         <joint name="knee_carriage" class="carriage" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-13 1e-13 1e-13"/>
       </body>
       <body name="ankle_unit">
-        <joint name="ankle" axis="0 -1 0" armature="1e9"/>
+        <joint name="ankle" axis="0 -1 0" armature="1e12"/>
         <joint name="ankle_rotor" class="rotor" axis="0 -1 0"/>
         <joint name="ankle_carriage" class="carriage" axis="0 -1 0"/>
         <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-13 1e-13 1e-13"/>

@@ -30,9 +30,10 @@ from mjleg.sim.lock import (
     wake,
 )
 from mjleg.sim.model import JOINTS, LegModel
+from mjleg.sim.stretches import StretchLayout, StretchRows, hinge_accelerations, roll
 from mjleg.sim.trace import LockEvent
 
-__all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK", "compact_index"]
+__all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK"]
 
 _STATE_NAMES = tuple(state.name.lower() for state in LockState)  # by LockState code
 
@@ -51,6 +52,8 @@ class BankIndex:
         rotor_qpos, rotor_dof: the motor rotor, on the joint side of the reduction (theta_mot / N_red).
         carriage_qpos, carriage_dof: the parallel spring's carriage (its anchor, moved by the lock).
         parallel_tendon: the parallel spring's tendon (its dead band opens the slack to theta_r).
+        series_tendon: the series spring's tendon.
+        stop_tendon: the knee stop's tendon (-1: an ankle unit, no stop).
         lock_eq: the equality that holds the carriage at its anchor (the overcenter lock locked).
         follow_eq: the equality that makes the carriage follow the joint (the lock free or armed).
         actuator: the motor actuator.
@@ -71,6 +74,8 @@ class BankIndex:
     carriage_qpos: np.ndarray
     carriage_dof: np.ndarray
     parallel_tendon: np.ndarray
+    series_tendon: np.ndarray
+    stop_tendon: np.ndarray
     lock_eq: np.ndarray
     follow_eq: np.ndarray
     actuator: np.ndarray
@@ -98,7 +103,8 @@ class BankIndex:
 
 _UNIT_FIELDS = {"joint_qpos": "joint_qpos", "joint_dof": "joint_dof", "rotor_qpos": "rotor_qpos",
                 "rotor_dof": "rotor_dof", "carriage_qpos": "carriage_qpos", "carriage_dof": "carriage_dof",
-                "parallel_tendon": "lps_tendon", "lock_eq": "lock_eq", "follow_eq": "follow_eq",
+                "parallel_tendon": "lps_tendon", "series_tendon": "sea_tendon", "stop_tendon": "stop_tendon",
+                "lock_eq": "lock_eq", "follow_eq": "follow_eq",
                 "actuator": "actuator"}
 
 
@@ -124,23 +130,22 @@ def bank_index(leg_model: LegModel) -> BankIndex:
 
 
 class Recording:
-    """Whole rows of MuJoCo arrays per step of the stride grid (one contiguous copy each), split by
-    :meth:`column` afterwards. Arrays ``(n, nq | nv | nu | units)``."""
+    """What each step of the stride grid did, per unit (arrays ``(n, units)``, joint-major) [SI]: the
+    series, parallel and limit torques on the joint; the rotor's joint-side angle, speed (step start) and
+    acceleration; the carriage angle and the lock's constraint force on it; the joint angle after the step;
+    the motor actuator force; the lock state."""
 
-    def __init__(self, m: mujoco.MjModel, n: int, units: int) -> None:
-        self.qpos, self.qnext = np.zeros((n, m.nq)), np.zeros((n, m.nq))
-        self.qvel, self.qacc, self.spring, self.constraint = (np.zeros((n, m.nv)) for _ in range(4))
-        self.force = np.zeros((n, m.nu))
+    FIELDS = ("series", "parallel", "limit", "rotor_q", "rotor_v", "rotor_a", "carriage_q", "lock_force",
+              "joint_next", "motor_force")
+
+    def __init__(self, n: int, units: int) -> None:
+        for name in self.FIELDS:
+            setattr(self, name, np.zeros((n, units)))
         self.mode = np.zeros((n, units), np.int8)
 
-    @staticmethod
-    def column(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
-        return rows[:, index]
-
     def parallel_torque(self, ix: BankIndex) -> np.ndarray:
-        """tau_ps + tau_limit on each unit's joint, ``(n, units)`` [N·m]: the constraint force on the hinge
-        (the knee stop) minus the spring force on the carriage (the parallel spring)."""
-        return self.column(self.constraint, ix.joint_dof) - self.column(self.spring, ix.carriage_dof)
+        """tau_ps + tau_limit on each unit's joint, ``(n, units)`` [N·m]."""
+        return self.parallel + self.limit
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -176,46 +181,16 @@ def prescribed(ix: BankIndex, s: GaitSample, heel: np.ndarray, toe: np.ndarray,
     )
 
 
-def compact_index(index: np.ndarray) -> slice | np.ndarray:
-    """``index`` as a basic slice when it is evenly spaced and increasing (a slice gives views, and writes
-    through it cost about half a fancy-index write), else unchanged."""
-    idx = np.asarray(index, dtype=int)
-    if idx.size == 1:
-        return slice(int(idx[0]), int(idx[0]) + 1)
-    if idx.size >= 2:
-        step = int(idx[1] - idx[0])
-        if step > 0 and np.all(np.diff(idx) == step):
-            return slice(int(idx[0]), int(idx[-1]) + 1, step)
-    return idx
-
-
-class _Targets:
-    """Where the step loop writes and reads MuJoCo's arrays (views where the addresses form a slice)."""
-
-    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, ix: BankIndex, mocap: np.ndarray) -> None:
-        self.hinge_q, self.hinge_v = compact_index(ix.hinge_qpos), compact_index(ix.hinge_dof)
-        self.actuator = compact_index(ix.actuator)
-        self.mocap = (None if m.nmocap == 0 else
-                      slice(None) if np.array_equal(mocap, np.arange(m.nmocap)) else mocap)
-        eq_flat = m.eq_data.reshape(-1)
-        if not np.shares_memory(eq_flat, m.eq_data):  # MuJoCo's arrays are C-contiguous; a copy would lose
-            raise RuntimeError("the model's eq_data is not contiguous")  # writes
-        self.eq_flat, self.follow = eq_flat, compact_index(ix.follow_eq * m.eq_data.shape[1])
-        # The prescribed hinges' smooth forces, cancelled through qfrc_applied: one subtraction on views when
-        # the hinges form a slice, else on whole rows times a 0/1 mask (the other DOFs get no applied force).
-        if isinstance(self.hinge_v, slice):
-            self.cancel = (d.qfrc_bias[self.hinge_v], d.qfrc_passive[self.hinge_v],
-                           d.qfrc_applied[self.hinge_v], None)
-        else:
-            mask = np.zeros(m.nv)
-            mask[ix.hinge_dof] = 1.0
-            self.cancel = (d.qfrc_bias, d.qfrc_passive, d.qfrc_applied, mask)
-        self.carriage_dofs = tuple(int(v) for v in ix.carriage_dof)  # each unit's load in qfrc_spring
-
-
 class BankStepper:
     """Steps a bank on its prescribed motion, with the motor commands ``ctrl`` ``(n, units)`` it is given, and
     runs the overcenter-lock machine on the MuJoCo foot contact, the joint motion and the spring load.
+
+    The steps between two samples where the lock machine can change (a kinematic cue, a contact edge, a
+    watched spring load leaving its window) are one stretch in C (:mod:`mjleg.sim.stretches`); the machine
+    runs in Python at the stretch's end. A load crossing is not known in advance: the stretch ends where the
+    spring's load on the locked carriage's anchor predicts it, and a stretch in which the load crossed earlier
+    is resumed from the state after that step (so every lock transition happens at the sample it would have
+    happened at step by step).
 
     The model must have contacts disabled and its timestep on the stride grid (:func:`mjleg.sim.rollout
     .simulate` sets both). ``record`` of :meth:`run` keeps the lock events of the stride being measured.
@@ -228,7 +203,7 @@ class BankStepper:
         self.dt = float(m.opt.timestep)
         self.d = mujoco.MjData(m)
         self._check = check
-        self.rec = Recording(m, time.size, ix.units)
+        self.rec = Recording(time.size, ix.units)
         self.machine = initial_machine(is_knee=ix.is_knee, lockable=ix.lockable)
         self.cues = CueSchedule(kinematic_cues(is_knee=ix.is_knee, angle=motion.unit_angle,
                                                velocity=motion.unit_velocity, settings=lock))
@@ -236,10 +211,22 @@ class BankStepper:
         self.seen_contacts = ((bool(self.machine.heel_before[0]), bool(self.machine.toe_before[0]))
                               if ix.lockable.any() else None)
         self.contacts = list(zip(motion.heel, motion.toe, strict=True))
+        self._contact_change = _contact_changes(motion.heel, motion.toe)
         self.events: list[tuple[int, LockEvent]] = []  # (leg, event) of the stride being recorded
         self.steps = 0
         self.ctrl = np.zeros((time.size, ix.units))
-        self._at = _Targets(m, self.d, ix, mocap)
+        self.layout = StretchLayout.of(m)
+        self._mocap = mocap
+        self._hinge_v, hinge_a = hinge_accelerations(motion.hinge_angle, self.dt)
+        mujoco.mj_forward(m, self.d)
+        dense = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, self.d, dense)
+        diagonal = np.diag(dense).copy()
+        self._hinge_force = hinge_a * diagonal[ix.hinge_dof]
+        self._carriage_inertia = diagonal[ix.carriage_dof]
+        # MuJoCo's Euler step integrates joint damping implicitly, v' = v + h (M + h D)^-1 M qacc: the factor
+        # from a rotor's velocity change over the step to its (explicit) qacc.
+        self._rotor_implicit = 1.0 + self.dt * m.dof_damping[ix.rotor_dof] / diagonal[ix.rotor_dof]
 
     def start(self, k: int) -> None:
         """Joints on the gait at sample ``k``, carriages on their anchors, locks free."""
@@ -273,72 +260,164 @@ class BankStepper:
         for u, src, dst, cause in zip(tr.units, tr.source, tr.target, tr.cause, strict=True):
             self.events.append((int(ix.unit_leg[u]), LockEvent(
                 time=float(self.t[k]), joint=ix.unit_joint[u], source=_STATE_NAMES[src],
-                target=_STATE_NAMES[dst], cause=cause,
-                load=float(abs(d.qfrc_constraint[ix.carriage_dof[u]])),
+                target=_STATE_NAMES[dst], cause=cause, load=float(abs(self.rec.lock_force[k, u])),
                 angle=float(self.motion.unit_angle[k, u]),
             )))
 
     def run(self, k0: int, k1: int, stride_time0: float, progression: float, *, record: bool = False) -> None:
         """Steps ``k0``…``k1 - 1`` of the stride grid, the stride starting at ``stride_time0`` [s] with the
         hip moved forward by ``progression`` [m]; ``record``: a measured stride (keep the lock events and
-        every recorded array; otherwise only the spring and constraint forces, which give the parallel
-        torque)."""
-        m, d, mo, rec, at = self.m, self.d, self.motion, self.rec, self._at
+        every recorded series; otherwise only the parallel and limit torques)."""
         self.steps += k1 - k0
-        positions = mo.thigh_pos + np.array([progression, 0.0, 0.0])
-        # Views into the MuJoCo buffers (attribute access creates a new view each time).
-        qpos, qvel, qacc, ctrl_in = d.qpos, d.qvel, d.qacc, d.ctrl
-        qfrc_spring, qfrc_constraint, actuator_force = d.qfrc_spring, d.qfrc_constraint, d.actuator_force
-        mocap_pos, mocap_quat, rows = d.mocap_pos, d.mocap_quat, at.mocap
-        hq, hv, act, eq_flat, follow = at.hinge_q, at.hinge_v, at.actuator, at.eq_flat, at.follow
-        bias, passive, applied, mask = at.cancel
-        rec_q, rec_v, rec_next, rec_a = rec.qpos, rec.qvel, rec.qnext, rec.qacc
-        rec_spring, rec_constraint, rec_force, rec_mode = rec.spring, rec.constraint, rec.force, rec.mode
-        lockable, contacts, ctrl = self.seen_contacts is not None, self.contacts, self.ctrl
-        watch, seen, mode = self.watch, self.seen_contacts, self.machine.mode
-        carriage = at.carriage_dofs
-        next_cue = self.cues.next_hit(watch, k0)
-        for k in range(k0, k1):
-            if rows is not None:
-                mocap_pos[rows] = positions[k]
-                mocap_quat[rows] = mo.thigh_quat[k]
-            qpos[hq] = mo.hinge_angle[k]
-            qvel[hv] = mo.hinge_velocity[k]
-            eq_flat[follow] = mo.unit_angle[k]
-            ctrl_in[act] = ctrl[k]
-            if record:
-                rec_q[k] = qpos
-                rec_v[k] = qvel
-            mujoco.mj_step1(m, d)
-            # The prescribed hinges: smooth forces cancelled, so their unconstrained acceleration is zero.
-            np.subtract(bias, passive, out=applied)
-            if mask is not None:
-                applied *= mask
-            mujoco.mj_step2(m, d)
-            rec_spring[k] = qfrc_spring
-            rec_constraint[k] = qfrc_constraint
-            if record:
-                rec_next[k] = qpos
-                rec_a[k] = qacc
-                rec_force[k] = actuator_force
-                rec_mode[k] = mode
-            if lockable and (k == next_cue or contacts[k] != seen or (
-                    watch.watch_load and watch.load_crossed(qfrc_spring.tolist(), carriage))):
-                self._lock_step(k, stride_time0, record=record)
-                watch, seen, mode = self.watch, self.seen_contacts, self.machine.mode
-                next_cue = self.cues.next_hit(watch, k + 1)
-        self._check(d, (k0, k1, stride_time0))
+        lockable = self.seen_contacts is not None
+        k = k0
+        self._on_gait(k)
+        while k < k1:
+            if k % ON_GAIT_EVERY == 0:
+                self._on_gait(k)
+            stop = min(k1, (k // ON_GAIT_EVERY + 1) * ON_GAIT_EVERY)
+            end = self._stretch_end(k, stop) if lockable else stop
+            rows = self._roll(k, end, stride_time0, progression)
+            self._store(rows, k, record=record)
+            j = self._first_lock_step(k, end) if lockable else None
+            if j is None:
+                k = end
+                continue
+            if j < end - 1:  # a load crossed before the stretch's end: resume after that step
+                mujoco.mj_setState(self.m, self.d, rows.end[j - k], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                self.d.qacc_warmstart[:] = (rows.end[j - k, self.layout.qvel]
+                                            - rows.start[j - k, self.layout.qvel]) / self.dt
+            self._lock_step(j, stride_time0, record=record)
+            k = j + 1
+
+    def _on_gait(self, k: int) -> None:
+        """The hinges on the gait at sample ``k``: its angle and the speed the prescription gives there."""
+        self.d.qpos[self.ix.hinge_qpos] = self.motion.hinge_angle[k]
+        self.d.qvel[self.ix.hinge_dof] = self._hinge_v[k]
+
+    def _roll(self, k: int, end: int, stride_time0: float, progression: float) -> StretchRows:
+        """Steps ``k``…``end - 1`` in one rollout call; raises through ``check`` if MuJoCo found a bad
+        state."""
+        lay, ix, mo = self.layout, self.ix, self.motion
+        controls = np.zeros((end - k, lay.width))
+        controls[:, lay.ctrl.start + ix.actuator] = self.ctrl[k:end]
+        controls[:, lay.applied.start + ix.hinge_dof] = self._hinge_force[k:end]
+        controls[:, lay.eq_active] = self.d.eq_active
+        if self.m.nmocap:  # every leg's thigh on the gait's pose
+            steps, legs = end - k, self.m.nmocap
+            pos = controls[:, lay.mocap_pos].reshape(steps, legs, 3)
+            pos[:, self._mocap] = (mo.thigh_pos[k:end] + np.array([progression, 0.0, 0.0]))[:, None]
+            controls[:, lay.mocap_pos] = pos.reshape(steps, -1)
+            quat = controls[:, lay.mocap_quat].reshape(steps, legs, 4)
+            quat[:, self._mocap] = mo.thigh_quat[k:end, None]
+            controls[:, lay.mocap_quat] = quat.reshape(steps, -1)
+        rows = roll(self.m, self.d, lay, controls)
+        if any(self.d.warning[int(getattr(mujoco.mjtWarning, w))].number for w in _BAD_STATE):
+            expected = rows.start[0, 0] + self.dt * np.arange(1, end - k + 1)
+            bad = int(np.argmax(~np.isclose(rows.time, expected, rtol=0.0, atol=0.5 * self.dt)))
+            self._check(self.d, (k + bad, k + bad + 1, stride_time0))
+        return rows
+
+    def _store(self, rows: StretchRows, k: int, *, record: bool) -> None:
+        """The stretch's per-step quantities (:class:`Recording`) into rows ``k``… of the recording."""
+        ix, m, rec = self.ix, self.m, self.rec
+        s = rows.start.shape[0]
+        span = slice(k, k + s)
+        q_joint = rows.qpos(ix.joint_qpos)
+        q_carriage = rows.qpos(ix.carriage_qpos)
+        rec.parallel[span] = _spring(m, ix.parallel_tendon, q_joint - q_carriage)
+        rec.limit[span] = 0.0
+        knee = ix.stop_tendon >= 0
+        if knee.any():
+            rec.limit[span, knee] = _spring(m, ix.stop_tendon[knee], q_joint[:, knee])
+        if not record:
+            return
+        q_rotor = rows.qpos(ix.rotor_qpos)
+        v_rotor = rows.qvel(ix.rotor_dof)
+        rec.series[span] = -_spring(m, ix.series_tendon, q_rotor - q_joint)
+        rec.rotor_q[span], rec.rotor_v[span] = q_rotor, v_rotor
+        rec.rotor_a[span] = rows.acceleration(ix.rotor_dof, self.dt) * self._rotor_implicit
+        rec.carriage_q[span] = q_carriage
+        rec.lock_force[span] = (self._carriage_inertia * rows.acceleration(ix.carriage_dof, self.dt)
+                                + rec.parallel[span])
+        rec.joint_next[span] = rows.qpos(ix.joint_qpos, after=True)
+        act = ix.actuator
+        gear = m.actuator_gear[act, 0]
+        bias = m.actuator_biasprm[act]
+        rec.motor_force[span] = (m.actuator_gainprm[act, 0] * self.ctrl[span] + bias[:, 0]
+                                 + bias[:, 1] * gear * q_rotor + bias[:, 2] * gear * v_rotor)
+        rec.mode[span] = self.machine.mode
+
+    def _stretch_end(self, k: int, k1: int) -> int:
+        """One past the last step of the stretch from ``k``: the next sample where a cue fires or a contact
+        changes, or where a watched load is predicted to leave its window, at most ``k1``."""
+        last = min(k1 - 1, self.cues.next_hit(self.watch, k), self._next_contact_change(k))
+        w = self.watch
+        if w.watch_load and last > k:
+            units = np.array(w.rising + w.falling)
+            q_carriage = self.d.qpos[self.ix.carriage_qpos[units]]
+            load = np.abs(_spring(self.m, self.ix.parallel_tendon[units],
+                                  self.motion.unit_angle[k:last + 1, units] - q_carriage))
+            crossed = np.concatenate([load[:, :len(w.rising)] > w.engage_load,
+                                      load[:, len(w.rising):] < w.unload_load], axis=1).any(axis=1)
+            if crossed.any():
+                last = k + int(np.argmax(crossed))
+        return last + 1
+
+    def _next_contact_change(self, k: int) -> int:
+        """The first sample ``≥ k`` whose contacts differ from the machine's last observation."""
+        heel, toe = self.seen_contacts
+        return int(self._contact_change[2 * heel + toe, k])
+
+    def _first_lock_step(self, k: int, end: int) -> int | None:
+        """The first sample of ``k``…``end - 1`` where the lock machine can change, or ``None``."""
+        w, rec = self.watch, self.rec
+        first = min(self.cues.next_hit(w, k), self._next_contact_change(k))
+        if w.watch_load:
+            load = np.abs(rec.parallel[k:end])
+            crossed = np.concatenate([load[:, list(w.rising)] > w.engage_load,
+                                      load[:, list(w.falling)] < w.unload_load], axis=1).any(axis=1)
+            if crossed.any():
+                first = min(first, k + int(np.argmax(crossed)))
+        return first if first < end else None
 
     def _lock_step(self, k: int, stride_time0: float, *, record: bool) -> None:
-        """The lock machine at step ``k``, which :meth:`run` calls only where it can change (a contact
-        changed, a kinematic cue fired or a watched load left its window: :func:`mjleg.sim.lock.needs_step`),
-        with the parallel spring's force on each carriage as its load [N·m]."""
+        """The lock machine at step ``k``, with the parallel spring's force on each carriage as its load
+        [N·m]."""
         mo = self.motion
         self.seen_contacts = contact = self.contacts[k]
-        load = np.abs(self.d.qfrc_spring[self.ix.carriage_dof])
         self.machine, tr = step(self.machine, time=stride_time0 + self.t[k], heel_contact=contact[0],
                                 toe_contact=contact[1], angle=mo.unit_angle[k], velocity=mo.unit_velocity[k],
-                                load=load, settings=self.lock)
+                                load=np.abs(self.rec.parallel[k]), settings=self.lock)
         self.watch = wake(self.machine, self.lock)
         if tr is not None:
             self.toggle(tr, k, record=record)
+
+
+#: The hinges are put back on the gait at every sample that is a multiple of this (whatever the stretches of
+#: a bank, so a leg's steps do not depend on the other legs): the prescription's round-off and the springs'
+#: reaction on the 1e12 kg·m² hinge then stay below 1e-13 rad.
+ON_GAIT_EVERY = 128
+
+#: MuJoCo's checks for a diverging state (it resets the simulation and counts these).
+_BAD_STATE = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS")
+
+
+def _spring(m: mujoco.MjModel, tendon: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """The force of fixed tendons' dead-band springs at these lengths ``(steps, tendons)``: MuJoCo's
+    ``-k (L - clamp(L, lower, upper))`` [N·m]."""
+    band = m.tendon_lengthspring[tendon]
+    return -m.tendon_stiffness[tendon] * (length - np.clip(length, band[:, 0], band[:, 1]))
+
+
+def _contact_changes(heel: list[bool], toe: list[bool]) -> np.ndarray:
+    """``out[2 heel + toe, k]``: the first sample ``≥ k`` whose contacts differ from (heel, toe) (``n``:
+    none), ``(4, n + 1)``."""
+    code = 2 * np.asarray(heel, int) + np.asarray(toe, int)
+    n = code.size
+    out = np.full((4, n + 1), n, np.int64)
+    sample = np.arange(n)
+    for c in range(4):
+        at = np.where(code != c, sample, n)
+        out[c, :n] = np.minimum.accumulate(at[::-1])[::-1]
+    return out

@@ -9,11 +9,10 @@ The XML holds the structure (bodies, joints, tendons, equalities, actuators). At
   dead bands, rotor armature, gear, controller gains and the knee-stop soft-constraint stiffness. A bank is
   compiled once; new designs are written into the arrays without recompiling.
 
-The knee hyperextension stop is a MuJoCo joint limit with direct (negative) ``solref``. MuJoCo's direct
-stiffness is a reference acceleration: the force is ``k · r / A`` with ``A`` the constraint's inverse inertia.
-We therefore write ``k = K_p2 · A`` (A from the compiled model), which makes the limit torque
-K_p2 × penetration provided the joint's unconstrained acceleration is zero in the solve; the rollout
-guarantees that by cancelling the smooth forces on the prescribed joints (see :mod:`mjleg.sim.rollout`).
+The knee hyperextension stop is a one-sided spring: the fixed tendon ``knee_stop`` (the knee angle) with
+stiffness K_p2 and the dead band [limit angle, 10 rad], so the stop's torque is K_p2 × penetration below the
+limit angle, computed by MuJoCo as a passive force (a joint limit, a constraint, would fight the applied
+force that prescribes the joint; see :mod:`mjleg.sim.bank`).
 """
 
 from __future__ import annotations
@@ -46,6 +45,9 @@ __all__ = [
 ]
 
 JOINTS: tuple[str, str] = ("knee", "ankle")
+
+#: Upper end of the knee stop's dead band [rad]: beyond any knee flexion, so the stop acts on one side only.
+STOP_OPEN = 10.0
 
 
 def model_xml_path(name: str = "leg.xml") -> Path:
@@ -130,6 +132,7 @@ class UnitIndex:
     lock_eq: int
     follow_eq: int
     actuator: int
+    stop_tendon: int = -1
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -144,7 +147,6 @@ class LegModel:
         motors: motor of each joint of each leg.
         mocap_ids: mocap index of each leg's thigh (empty for a units-only model, whose thighs are static).
         body_names: names of the bodies of leg 0 (for visualisation).
-        limit_inverse_inertia: A of the knee-limit row of each leg (``(n_legs,)``) used to calibrate K_p2.
         controller: SEA controller gains in use.
         prefix: name prefix of each leg's elements (``""`` for a single leg, ``p<i>/`` in a bank).
         dynamics_only: the legs have no geoms or sites (see :func:`build_model`).
@@ -161,7 +163,6 @@ class LegModel:
     designs: list[LegDesign]
     motors: list[dict[str, Motor]]
     mocap_ids: np.ndarray
-    limit_inverse_inertia: np.ndarray
     controller: ControllerSettings
     prefix: tuple[str, ...]
     dynamics_only: bool = False
@@ -294,9 +295,9 @@ def _drop_units(spec: mujoco.MjSpec, joints: Sequence[str]) -> None:
             continue
         for element in (spec.tendon(f"{j}_sea"), spec.tendon(f"{j}_lps"), spec.equality(f"{j}_lock"),
                         spec.equality(f"{j}_follow"), spec.actuator(f"{j}_motor"), spec.body(f"{j}_rotor"),
-                        spec.body(f"{j}_carriage")):
-            spec.delete(element)
-        spec.joint(j).limited = mujoco.mjtLimited.mjLIMITED_FALSE
+                        spec.body(f"{j}_carriage"), spec.tendon(f"{j}_stop")):
+            if element is not None:
+                spec.delete(element)
 
 
 def _unit_spec(joints: Sequence[str]) -> mujoco.MjSpec:
@@ -425,6 +426,7 @@ def build_model(
                     lock_eq=model.equality(f"{prefix}{j}_lock").id,
                     follow_eq=model.equality(f"{prefix}{j}_follow").id,
                     actuator=model.actuator(f"{prefix}{j}_motor").id,
+                    stop_tendon=model.tendon(f"{prefix}{j}_stop").id if j == "knee" else -1,
                 )
             except KeyError as exc:
                 raise ModelError(f"{xml}: missing element {exc}") from None
@@ -433,22 +435,6 @@ def build_model(
     mocap_ids = (np.zeros(0, dtype=int) if units_only  # the units model has no thigh to pose
                  else np.array([model.body_mocapid[model.body(p + "thigh").id] for p in prefixes], dtype=int))
 
-    # Inverse inertia of each knee's limit row at the reference pose (joint armature dominates it).
-    data = mujoco.MjData(model)
-    flags = model.opt.disableflags
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # the legs of a bank overlap
-    mujoco.mj_forward(model, data)
-    model.opt.disableflags = flags
-    inv_m = np.zeros(model.nv)
-    a_inv = np.zeros(len(prefixes))
-    for i, h in enumerate(hinges):
-        if "knee" not in h:  # a units-only ankle bank: no knee, no stop
-            continue
-        e = np.zeros(model.nv)
-        e[h["knee"][1]] = 1.0
-        mujoco.mj_solveM(model, data, inv_m.reshape(1, -1), e.reshape(1, -1))
-        a_inv[i] = inv_m[h["knee"][1]]
-
     leg_model = LegModel(
         model=model,
         n_legs=len(prefixes),
@@ -456,7 +442,6 @@ def build_model(
         designs=list(design_list),
         motors=motors,
         mocap_ids=mocap_ids,
-        limit_inverse_inertia=a_inv,
         controller=controller,
         prefix=prefixes,
         dynamics_only=dynamics_only,
@@ -497,9 +482,7 @@ def apply_design(leg_model: LegModel, leg: int, design: LegDesign, *,
         m.actuator_biasprm[idx.actuator, :3] = (0.0, -kp, -kd)
         m.eq_data[idx.lock_eq, 0] = 0.0
         if j == JointName.KNEE.value:
-            k2 = unit.limit_stiffness
-            m.jnt_limited[idx.joint_id] = k2 > 0.0
-            m.jnt_range[idx.joint_id] = (unit.limit_angle, 3.1)
-            m.jnt_solref[idx.joint_id] = (-k2 * leg_model.limit_inverse_inertia[leg], 0.0)
+            m.tendon_stiffness[idx.stop_tendon] = unit.limit_stiffness
+            m.tendon_lengthspring[idx.stop_tendon] = (unit.limit_angle, STOP_OPEN)
     leg_model.designs[leg] = design
     leg_model.motors[leg] = motors

@@ -372,8 +372,7 @@ def _periodic_stride(bank: BankStepper, reference: _MotorReference, gait: Gait,
         bank.events.clear()
         strides += 1
         bank.run(0, n, 0.0, measured * gait.stride_length, record=True)
-        motor_torque = (-rec.column(rec.spring, ix.rotor_dof) if settings.drivers_off
-                        else rec.column(rec.force, ix.actuator))
+        motor_torque = rec.series if settings.drivers_off else rec.motor_force
         if not rebuilt and measured < settings.max_strides:
             # A lock that ended the warm-up in another state than this stride left the warm-up's torque in
             # the reference: rebuild those units' reference from this (whole, measured) stride.
@@ -443,7 +442,8 @@ def simulate(
     strides, residual = _periodic_stride(bank, _MotorReference(leg_model, s, dt, torque, settings), gait,
                                          settings)
     rec = bank.rec
-    check_divergence(bank.d, dt, t, dof_leg, leg_model.designs, [rec.qpos, rec.qvel, rec.qacc, rec.force])
+    check_divergence(bank.d, dt, t, dof_leg, leg_model.designs,
+                     [rec.rotor_q, rec.rotor_v, rec.rotor_a, rec.carriage_q, rec.motor_force])
     return _traces(leg_model, gait, s, bank, torque, contacts, strides=strides, residual=residual)
 
 
@@ -453,29 +453,27 @@ def _unit_series(bank: BankStepper, s: GaitSample) -> dict[str, np.ndarray]:
     torque, motor-shaft quantities, tracking error) computed for every unit at once."""
     rec, ix, dt = bank.rec, bank.ix, bank.dt
 
-    def rows(recorded: np.ndarray, index: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(rec.column(recorded, index).T)
+    def rows(recorded: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(recorded.T)
 
     red = ix.reduction[:, None]
-    tau_ss = np.negative(rows(rec.spring, ix.rotor_dof))
-    tau_ps = np.negative(rows(rec.spring, ix.carriage_dof))
-    tau_lim = rows(rec.constraint, ix.joint_dof)
-    rotor_v, rotor_a = rows(rec.qvel, ix.rotor_dof), rows(rec.qacc, ix.rotor_dof)
+    tau_ss, tau_ps, tau_lim = rows(rec.series), rows(rec.parallel), rows(rec.limit)
+    rotor_v, rotor_a = rows(rec.rotor_v), rows(rec.rotor_a)
     following = np.concatenate([np.repeat(np.roll(s.angle(j), -1)[None, :], ix.legs, 0) for j in ix.joints])
     return {
         "angle": np.ascontiguousarray(bank.motion.unit_angle.T),
         "velocity": np.ascontiguousarray(bank.motion.unit_velocity.T),
         "series_torque": tau_ss, "parallel_torque": tau_ps, "limit_torque": tau_lim,
         "delivered_torque": tau_ss + tau_ps + tau_lim,
-        "motor_angle": red * rows(rec.qpos, ix.rotor_qpos),
+        "motor_angle": red * rows(rec.rotor_q),
         # Midpoint speed: the step-start velocity is half a step behind the torque of the step.
         "motor_speed": red * (rotor_v + 0.5 * dt * rotor_a),
         "motor_acceleration": red * rotor_a,
-        "motor_torque": rows(rec.force, ix.actuator),
+        "motor_torque": rows(rec.motor_force),
         "lock_state": np.ascontiguousarray(rec.mode.T),
-        "lock_force": rows(rec.constraint, ix.carriage_dof),
-        "carriage_angle": rows(rec.qpos, ix.carriage_qpos),
-        "tracking_error": rows(rec.qnext, ix.joint_qpos) - following,
+        "lock_force": rows(rec.lock_force),
+        "carriage_angle": rows(rec.carriage_q),
+        "tracking_error": rows(rec.joint_next) - following,
     }
 
 
