@@ -20,6 +20,7 @@ from mjleg.params import Config
 from mjleg.sim.gait import GaitSample
 from mjleg.sim.lock import (
     CueSchedule,
+    LockMachine,
     LockSettings,
     LockState,
     Transition,
@@ -207,7 +208,7 @@ class BankStepper:
         self.machine = initial_machine(is_knee=ix.is_knee, lockable=ix.lockable)
         self.cues = CueSchedule(kinematic_cues(is_knee=ix.is_knee, angle=motion.unit_angle,
                                                velocity=motion.unit_velocity, settings=lock))
-        self.watch = wake(self.machine, lock)
+        self._set_machine(self.machine)
         self.seen_contacts = ((bool(self.machine.heel_before[0]), bool(self.machine.toe_before[0]))
                               if ix.lockable.any() else None)
         self.contacts = list(zip(motion.heel, motion.toe, strict=True))
@@ -350,18 +351,17 @@ class BankStepper:
 
     def _stretch_end(self, k: int, k1: int) -> int:
         """One past the last step of the stretch from ``k``: the next sample where a cue fires or a contact
-        changes, or where a watched load is predicted to leave its window, at most ``k1``."""
+        changes, or where a locked spring is predicted to unload (its load on the anchor, from the prescribed
+        joint angle), at most ``k1``."""
         last = min(k1 - 1, self.cues.next_hit(self.watch, k), self._next_contact_change(k))
         w = self.watch
         if w.watch_load and last > k:
-            units = np.array(w.rising + w.falling)
+            units = self._watched
             q_carriage = self.d.qpos[self.ix.carriage_qpos[units]]
-            load = np.abs(_spring(self.m, self.ix.parallel_tendon[units],
-                                  self.motion.unit_angle[k:last + 1, units] - q_carriage))
-            crossed = np.concatenate([load[:, :len(w.rising)] > w.engage_load,
-                                      load[:, len(w.rising):] < w.unload_load], axis=1).any(axis=1)
-            if crossed.any():
-                last = k + int(np.argmax(crossed))
+            predicted = _spring(self.m, self.ix.parallel_tendon[units],
+                                self.motion.unit_angle[k:last + 1, units] - q_carriage)
+            release, _ = _releases(np.abs(predicted), len(w.rising), w.engage_load, w.unload_load)
+            last = min(last, k + release)
         return last + 1
 
     def _next_contact_change(self, k: int) -> int:
@@ -370,16 +370,31 @@ class BankStepper:
         return int(self._contact_change[2 * heel + toe, k])
 
     def _first_lock_step(self, k: int, end: int) -> int | None:
-        """The first sample of ``k``…``end - 1`` where the lock machine can change, or ``None``."""
-        w, rec = self.watch, self.rec
+        """The first sample of ``k``…``end - 1`` where the lock machine must step (a cue, a contact edge, a
+        loaded spring unloading), or ``None``.
+
+        A locked spring that becomes loaded changes nothing MuJoCo simulates, only the machine's ``loaded``
+        flag: that is set here for the samples up to the machine's next step, as :func:`~mjleg.sim.lock.step`
+        would have set it at each of them."""
+        w = self.watch
         first = min(self.cues.next_hit(w, k), self._next_contact_change(k))
-        if w.watch_load:
-            load = np.abs(rec.parallel[k:end])
-            crossed = np.concatenate([load[:, list(w.rising)] > w.engage_load,
-                                      load[:, list(w.falling)] < w.unload_load], axis=1).any(axis=1)
-            if crossed.any():
-                first = min(first, k + int(np.argmax(crossed)))
+        if not w.watch_load:
+            return first if first < end else None
+        load = np.abs(self.rec.parallel[k:end][:, self._watched])
+        release, rise = _releases(load, len(w.rising), w.engage_load, w.unload_load)
+        first = min(first, k + release)
+        seen = (first if first < end else end - 1) - k
+        risen = [u for u, r in zip(w.rising, rise, strict=True) if r <= seen]
+        if risen:
+            loaded = self.machine.loaded.copy()
+            loaded[risen] = True
+            self._set_machine(dataclasses.replace(self.machine, loaded=loaded))
         return first if first < end else None
+
+    def _set_machine(self, machine: LockMachine) -> None:
+        self.machine = machine
+        self.watch = wake(machine, self.lock)
+        self._watched = np.array(self.watch.rising + self.watch.falling, dtype=int)
 
     def _lock_step(self, k: int, stride_time0: float, *, record: bool) -> None:
         """The lock machine at step ``k``, with the parallel spring's force on each carriage as its load
@@ -389,7 +404,7 @@ class BankStepper:
         self.machine, tr = step(self.machine, time=stride_time0 + self.t[k], heel_contact=contact[0],
                                 toe_contact=contact[1], angle=mo.unit_angle[k], velocity=mo.unit_velocity[k],
                                 load=np.abs(self.rec.parallel[k]), settings=self.lock)
-        self.watch = wake(self.machine, self.lock)
+        self._set_machine(self.machine)
         if tr is not None:
             self.toggle(tr, k, record=record)
 
@@ -408,6 +423,25 @@ def _spring(m: mujoco.MjModel, tendon: np.ndarray, length: np.ndarray) -> np.nda
     ``-k (L - clamp(L, lower, upper))`` [N·m]."""
     band = m.tendon_lengthspring[tendon]
     return -m.tendon_stiffness[tendon] * (length - np.clip(length, band[:, 0], band[:, 1]))
+
+
+def _first_true(flags: np.ndarray) -> np.ndarray:
+    """Per column of ``flags`` ``(steps, units)``, the first row that is true (``steps``: none)."""
+    return np.where(flags.any(axis=0), flags.argmax(axis=0), flags.shape[0])
+
+
+def _releases(load: np.ndarray, rising: int, engage: float, unload: float) -> tuple[int, np.ndarray]:
+    """Where locked springs unload, from their loads ``(steps, units)`` [N·m], the first ``rising`` columns
+    those not yet loaded: the first row where a loaded spring's load is below ``unload`` (a not yet loaded
+    one must first exceed ``engage``), ``steps`` if none; and the first row where each not yet loaded spring
+    exceeds ``engage``."""
+    steps = load.shape[0]
+    low = load < unload
+    rise = _first_true(load[:, :rising] > engage)
+    after_rise = np.arange(steps)[:, None] > rise[None, :]
+    release = min(int(_first_true(low[:, :rising] & after_rise).min(initial=steps)),
+                  int(_first_true(low[:, rising:]).min(initial=steps)))
+    return release, rise
 
 
 def _contact_changes(heel: list[bool], toe: list[bool]) -> np.ndarray:

@@ -104,15 +104,20 @@ class StretchRows:
         return self.end[:, 0]
 
 
+#: One rollout engine per process, run on the calling thread (a bank is one trajectory; the pool's workers
+#: are the parallelism).
+_ENGINE = mujoco.rollout.Rollout(nthread=0)
+
+
 def roll(m: mujoco.MjModel, d: mujoco.MjData, layout: StretchLayout, controls: np.ndarray) -> StretchRows:
     """Step ``d`` through ``controls`` ``(steps, layout.width)`` in one rollout call; ``d`` is left on the
     last state (its warning counters say whether MuJoCo found a bad state)."""
+    steps = controls.shape[0]
     start = np.empty((1, layout.state_size))
     mujoco.mj_getState(m, d, start[0], _STATE)
-    warmstart = d.qacc_warmstart.copy()[None, :]
-    states, _ = mujoco.rollout.rollout(m, d, start, controls[None], control_spec=layout.spec,
-                                       initial_warmstart=warmstart, skip_checks=False)
+    states = np.empty((1, steps, layout.state_size))
+    _ENGINE.rollout([m], [d], start, controls[None], control_spec=layout.spec, skip_checks=True, nstep=steps,
+                    initial_warmstart=d.qacc_warmstart[None, :].copy(), state=states)
     end = states[0]
-    before = np.concatenate([start, end[:-1]])
     mujoco.mj_setState(m, d, end[-1], _STATE)
-    return StretchRows(start=before, end=end, layout=layout)
+    return StretchRows(start=np.concatenate([start, end[:-1]]), end=end, layout=layout)
