@@ -14,7 +14,7 @@ Figures (printed, and written as JSON with --json), every ratio from one run:
   compiled bank for the same number of steps from ``mj_resetData`` (contacts disabled as in the rollout);
 * the targets: the optimiser's rollout over the whole-leg bank's bare ``mj_step``, the units bank's engine
   step over the whole-leg bank's, and each bank's rollout over its own bare loop;
-* the engine's share of each rollout's own time (cProfile of ``mj_step1``/``mj_step2`` inside one rollout:
+* the engine's share of each rollout's own time (cProfile of the C rollout inside one rollout:
   the state-matched measure, since the bare loop from rest has fewer active constraints);
 * the wall time of one PSO run of 40 particles × ``--iterations`` with 2 workers: measured when ``--full``
   is given, otherwise extrapolated from 10 measured iterations (start-up cost + per-iteration cost × n);
@@ -62,15 +62,15 @@ def _bare_seconds(lm, steps: int) -> float:
 
 
 def _engine_share(lm, gait, settings, contacts) -> float:
-    """Time inside ``mj_step1``/``mj_step2`` over the time of one rollout, from cProfile (the profiler
-    inflates the Python side a little): the state-matched engine share (the bare loop from rest has fewer
-    active constraints)."""
+    """Time inside MuJoCo's C rollout (the stretches, :mod:`mjleg.sim.stretches`) over the time of one
+    rollout, from cProfile (the profiler inflates the Python side a little): the state-matched engine share
+    (the bare loop from rest has fewer active constraints)."""
     profile = cProfile.Profile()
     profile.enable()
     simulate(lm, gait, settings=settings, contacts=contacts)
     profile.disable()
     stats = pstats.Stats(profile).stats
-    engine = sum(v[2] for k, v in stats.items() if k[2].endswith(("mj_step1>", "mj_step2>")))  # builtins
+    engine = sum(v[2] for k, v in stats.items() if "mujoco._rollout.rollout" in k[2])  # the C builtin
     profiled = sum(v[3] for k, v in stats.items() if k[2] == "simulate")
     return engine / profiled if profiled else float("nan")
 

@@ -1,6 +1,6 @@
-"""The C stretches of the rollout against a step-by-step oracle: every step one ``mj_step`` from the hinges put
-on the gait, the lock machine observing every sample, and MuJoCo's own force arrays checked against what the
-stretches read off the states. Random designs of every configuration, whole leg and units, one joint and
+"""The C stretches of the rollout against a step-by-step oracle: one ``mj_step`` per sample from the hinges
+put on the gait, the lock machine observing every sample, and MuJoCo's own force arrays checked against what
+the stretches read off the states. Random designs of every configuration, whole leg and units, one joint and
 two, the passive fallback."""
 
 from __future__ import annotations
