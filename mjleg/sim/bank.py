@@ -271,6 +271,7 @@ class BankStepper:
         every recorded series; otherwise only the parallel and limit torques)."""
         self.steps += k1 - k0
         lockable = self.seen_contacts is not None
+        controls = self._controls(k0, k1, progression)
         k = k0
         self._on_gait(k)
         while k < k1:
@@ -278,7 +279,7 @@ class BankStepper:
                 self._on_gait(k)
             stop = min(k1, (k // ON_GAIT_EVERY + 1) * ON_GAIT_EVERY)
             end = self._stretch_end(k, stop) if lockable else stop
-            rows = self._roll(k, end, stride_time0, progression)
+            rows = self._roll(controls[k - k0:end - k0], k, stride_time0)
             self._store(rows, k, record=record)
             j = self._first_lock_step(k, end) if lockable else None
             if j is None:
@@ -296,25 +297,32 @@ class BankStepper:
         self.d.qpos[self.ix.hinge_qpos] = self.motion.hinge_angle[k]
         self.d.qvel[self.ix.hinge_dof] = self._hinge_v[k]
 
-    def _roll(self, k: int, end: int, stride_time0: float, progression: float) -> StretchRows:
-        """Steps ``k``…``end - 1`` in one rollout call; raises through ``check`` if MuJoCo found a bad
-        state."""
+    def _controls(self, k0: int, k1: int, progression: float) -> np.ndarray:
+        """The control rows of steps ``k0``…``k1 - 1`` (:class:`~mjleg.sim.stretches.StretchLayout`): motor
+        commands, the hinges' prescribing forces and every leg's thigh pose; the equality states are written
+        per stretch."""
         lay, ix, mo = self.layout, self.ix, self.motion
-        controls = np.zeros((end - k, lay.width))
-        controls[:, lay.ctrl.start + ix.actuator] = self.ctrl[k:end]
-        controls[:, lay.applied.start + ix.hinge_dof] = self._hinge_force[k:end]
-        controls[:, lay.eq_active] = self.d.eq_active
-        if self.m.nmocap:  # every leg's thigh on the gait's pose
-            steps, legs = end - k, self.m.nmocap
+        controls = np.zeros((k1 - k0, lay.width))
+        controls[:, lay.ctrl.start + ix.actuator] = self.ctrl[k0:k1]
+        controls[:, lay.applied.start + ix.hinge_dof] = self._hinge_force[k0:k1]
+        if self.m.nmocap:
+            steps, legs = k1 - k0, self.m.nmocap
             pos = controls[:, lay.mocap_pos].reshape(steps, legs, 3)
-            pos[:, self._mocap] = (mo.thigh_pos[k:end] + np.array([progression, 0.0, 0.0]))[:, None]
+            pos[:, self._mocap] = (mo.thigh_pos[k0:k1] + np.array([progression, 0.0, 0.0]))[:, None]
             controls[:, lay.mocap_pos] = pos.reshape(steps, -1)
             quat = controls[:, lay.mocap_quat].reshape(steps, legs, 4)
-            quat[:, self._mocap] = mo.thigh_quat[k:end, None]
+            quat[:, self._mocap] = mo.thigh_quat[k0:k1, None]
             controls[:, lay.mocap_quat] = quat.reshape(steps, -1)
-        rows = roll(self.m, self.d, lay, controls)
+        return controls
+
+    def _roll(self, controls: np.ndarray, k: int, stride_time0: float) -> StretchRows:
+        """The steps of ``controls`` (rows from sample ``k``) in one rollout call, with the equalities as they
+        are now; raises through ``check`` if MuJoCo found a bad state."""
+        controls[:, self.layout.eq_active] = self.d.eq_active
+        rows = roll(self.m, self.d, self.layout, controls)
         if any(self.d.warning[int(getattr(mujoco.mjtWarning, w))].number for w in _BAD_STATE):
-            expected = rows.start[0, 0] + self.dt * np.arange(1, end - k + 1)
+            steps = controls.shape[0]
+            expected = rows.start[0, 0] + self.dt * np.arange(1, steps + 1)
             bad = int(np.argmax(~np.isclose(rows.time, expected, rtol=0.0, atol=0.5 * self.dt)))
             self._check(self.d, (k + bad, k + bad + 1, stride_time0))
         return rows

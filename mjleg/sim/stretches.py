@@ -113,11 +113,9 @@ def roll(m: mujoco.MjModel, d: mujoco.MjData, layout: StretchLayout, controls: n
     """Step ``d`` through ``controls`` ``(steps, layout.width)`` in one rollout call; ``d`` is left on the
     last state (its warning counters say whether MuJoCo found a bad state)."""
     steps = controls.shape[0]
-    start = np.empty((1, layout.state_size))
-    mujoco.mj_getState(m, d, start[0], _STATE)
-    states = np.empty((1, steps, layout.state_size))
-    _ENGINE.rollout([m], [d], start, controls[None], control_spec=layout.spec, skip_checks=True, nstep=steps,
-                    initial_warmstart=d.qacc_warmstart[None, :].copy(), state=states)
-    end = states[0]
-    mujoco.mj_setState(m, d, end[-1], _STATE)
-    return StretchRows(start=np.concatenate([start, end[:-1]]), end=end, layout=layout)
+    states = np.empty((steps + 1, layout.state_size))  # the start, then the state after each step
+    mujoco.mj_getState(m, d, states[0], _STATE)
+    _ENGINE.rollout([m], [d], states[:1], controls[None], control_spec=layout.spec, skip_checks=True,
+                    nstep=steps, initial_warmstart=d.qacc_warmstart[None, :].copy(), state=states[None, 1:])
+    mujoco.mj_setState(m, d, states[-1], _STATE)
+    return StretchRows(start=states[:-1], end=states[1:], layout=layout)
