@@ -7,7 +7,8 @@ packages of one layer do not import each other):
 
 0. foundations: ``mjleg`` itself, ``mjleg.errors``, ``params``, ``options``, ``motors``, ``files``,
    ``identity``, ``reading``
-1. ``mjleg.sim``  2. ``mjleg.electrical``  3. ``mjleg.runs`` | ``mjleg.checks``  4. ``mjleg.optimise``
+1. ``mjleg.sim``  2. ``mjleg.electrical`` | ``mjleg.datasets``
+3. ``mjleg.runs`` | ``mjleg.checks``  4. ``mjleg.optimise``
 5. ``mjleg.study``  6. ``mjleg.viz`` | ``mjleg.config``  7. ``mjleg.cli``
 """
 
@@ -24,14 +25,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 FOUNDATIONS = ("mjleg", "mjleg.errors", "mjleg.params", "mjleg.options", "mjleg.motors", "mjleg.files",
                "mjleg.identity", "mjleg.reading")
-LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.runs": 3, "mjleg.checks": 3, "mjleg.optimise": 4,
+LAYERS = {"mjleg.sim": 1, "mjleg.electrical": 2, "mjleg.datasets": 2, "mjleg.runs": 3, "mjleg.checks": 3,
+          "mjleg.optimise": 4,
           "mjleg.study": 5, "mjleg.viz": 6, "mjleg.config": 6, "mjleg.cli": 7}
 MAX_PACKAGE_SHARE = 0.2
 
 
 def package_of(module: str) -> str:
     """The layer package a module belongs to (``mjleg.sim.rollout`` → ``mjleg.sim``)."""
-    if module in FOUNDATIONS or module.startswith("mjleg.data"):
+    if module in FOUNDATIONS or module == "mjleg.data" or module.startswith("mjleg.data."):
         return "mjleg"
     if module == "mjleg.__main__":
         return "mjleg.cli"

@@ -143,11 +143,13 @@ def parse_relax_factors(items: Sequence[str]) -> dict[str, float]:
 def resolve_config(args: argparse.Namespace, command: str) -> Any:  # noqa: ANN401 - mjleg.config.RunConfig
     """The run configuration of ``args``: ``--config`` (or the defaults), the gait, motor and design flags
     applied on top, resolved for ``command`` (see :meth:`mjleg.config.RunConfig.resolved`)."""
+    from mjleg.datasets import resolve_source
+
     restored, args, positional = _restored_config(args)
     # the file is validated; whatever is refused from here on came from a flag
     cfg = dataclasses.replace(restored, source="command-line flags")
     paths = gait_paths(args)
-    gait = {"file": str(paths[0].resolve()) if paths else None,
+    gait = {"file": resolve_source(paths[0]) if paths else None,
             "subject_mass_kg": args.mass, "period_s": args.period, "data_mass_kg": args.data_mass,
             "cutoff_hz": args.cutoff, "derivative": getattr(args, "derivative", None),
             "kinematics": getattr(args, "kinematics", None),

@@ -133,12 +133,13 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def _run_check(args: argparse.Namespace) -> int:
+    from mjleg.datasets import open_gait_source
     from mjleg.files import atomic_write_text
     from mjleg.sim.gait import load_gait
     from mjleg.sim.rollout import contact_schedule
 
     gait = load_gait(
-        args.file,
+        open_gait_source(args.file),
         subject_mass_kg=args.mass,
         period_s=args.period,
         data_mass_kg=args.data_mass,

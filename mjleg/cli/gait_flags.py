@@ -63,9 +63,11 @@ def gait_paths(args: argparse.Namespace) -> list[Path]:
     ``--gait-variant`` (replay, check-lock, ...) takes one file and refuses several with a clear error."""
     if args.gait is None:
         return []
+    from mjleg.datasets import dataset_source
+
     paths = [args.gait] if isinstance(args.gait, (str, Path)) else list(args.gait)
     if not hasattr(args, "gait_variant"):
-        if len(paths) > 1 or Path(paths[0]).is_dir():
+        if len(paths) > 1 or (Path(paths[0]).is_dir() and dataset_source(paths[0]) is None):
             raise MjlegError(f"mjleg {getattr(args, 'command', '')}: simulates one gait, got --gait "
                              f"{' '.join(map(str, paths))}; several gaits (files or a folder), --gait-weight "
                              "and --gait-variant are for optimize, pareto and study")
@@ -79,14 +81,15 @@ def load_gaits(cfg: Any, args: argparse.Namespace):  # noqa: ANN201, ANN401 - mj
     """The weighted gait set: the configuration's gait first (``cfg.load_gait()``: the first ``--gait`` file
     or the ``[gait]`` file, with its scaling and processing), then the other ``--gait`` files processed the
     same way, then each ``--gait-variant`` (the first gait at another subject mass or stride period)."""
+    from mjleg.datasets import resolve_source, source_label
     from mjleg.optimise.gaits import GaitSet
 
     files = gait_paths(args)
-    first_name = Path(cfg.gait.file).stem if cfg.gait.file is not None else "winter2009"
+    first_name = source_label(cfg.gait.file) if cfg.gait.file is not None else "winter2009"
     gaits, names = [cfg.load_gait()], [first_name]
     for f in files[1:]:
-        gaits.append(cfg.with_values("gait", file=str(f.resolve())).load_gait())
-        names.append(f.stem)
+        gaits.append(cfg.with_values("gait", file=resolve_source(f)).load_gait())
+        names.append(source_label(f))
     for item in getattr(args, "gait_variant", []):
         key, sep, value = item.partition("=")
         try:
@@ -114,7 +117,8 @@ def gait_set_provenance(gaits: Any) -> list[dict[str, Any]]:  # noqa: ANN401 - m
 def gait_provenance(gait: Any) -> dict[str, Any]:  # noqa: ANN401 - mjleg.sim.gait.Gait
     """What a gait was built from, for the outputs: source, scaling, filter, kinematic mode, torque source."""
     correction = gait.hip_correction
-    return {"source": gait.source, "period_s": gait.period, "period_source": gait.period_source,
+    dataset = {} if gait.origin is None else {"dataset": gait.origin.to_dict()}
+    return {**dataset, "source": gait.source, "period_s": gait.period, "period_source": gait.period_source,
             "file_time_span_s": gait.file_span_s, "joints": list(gait.joints),
             "force_plate": gait.force_plate, "subject_mass_kg": gait.subject_mass_kg,
             "cutoff_hz": gait.cutoff_hz, "kinematics": gait.kinematics, "torques": gait.torques,

@@ -49,8 +49,10 @@ def inputs_of(args: argparse.Namespace) -> dict[str, Path | None]:
             text = str(value)
             out[flag] = Path(text if Path(text).exists() else text.partition("#")[0])
     gaits = getattr(args, "gait", None)
+    from mjleg.datasets import source_file
+
     for i, g in enumerate([gaits] if isinstance(gaits, str | Path) else gaits or []):
-        out[f"--gait {i + 1}" if i else "--gait"] = Path(g)
+        out[f"--gait {i + 1}" if i else "--gait"] = source_file(g)
     return out
 
 

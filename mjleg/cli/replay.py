@@ -160,8 +160,13 @@ def _contact_line(gait: Any, c: dict[str, Any]) -> str:  # noqa: ANN401 - mjleg.
 
 def gait_line(gait: Any) -> str:  # noqa: ANN401 - mjleg.sim.gait.Gait
     """One line saying which gait is simulated: source, joints, stride period and where it came from."""
-    return (f"gait: {gait.source}: {' + '.join(gait.joints)}, stride period {gait.period:.3f} s "
+    line = (f"gait: {gait.source}: {' + '.join(gait.joints)}, stride period {gait.period:.3f} s "
             f"({gait.period_source}), moments scaled to {gait.subject_mass_kg:g} kg")
+    o = gait.origin
+    if o is None:
+        return line
+    return (f"{line}\n  {o.layout} data: mean of {o.cycles} cycle(s) of {', '.join(o.subjects)}; stance "
+            f"from {o.toe_off_source}" + "".join(f"; {n}" for n in o.notes))
 
 
 def _contact(gait: Any, trace: Any) -> tuple[dict[str, Any] | None, str | None]:  # noqa: ANN401

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from mjleg.datasets import source_file
 from mjleg.errors import ConfigError
 from mjleg.identity import SHORT, code_identity
 
@@ -62,10 +63,12 @@ def restore_warnings(restored: Restored | None, files: Mapping[str, str | None])
         recorded = restored.configuration.get(name, {}).get("file")
         if recorded is None or files.get(name) != recorded:
             continue
-        path = Path(recorded)
-        if not path.is_file():
-            raise ConfigError(f"{restored.source}: its {name} file {recorded} is gone, so the result cannot "
+        path = source_file(recorded) if name == "gait" else Path(recorded)
+        if not (path.is_file() or (path.is_dir() and name == "gait")):
+            raise ConfigError(f"{restored.source}: its {name} file {path} is gone, so the result cannot "
                               f"be repeated; give {flag} FILE to run it on another")
+        if path.is_dir():
+            continue  # a dataset folder (Camargo): no digest recorded
         digest, now = restored.inputs.get(name), _sha256(path)
         if digest and digest != now:
             out.append(f"{restored.source}: its {name} file {recorded} changed since the result was made "

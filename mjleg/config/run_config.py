@@ -33,6 +33,7 @@ from mjleg.config.sections import (
     OptimiseSection,
     RolloutSection,
 )
+from mjleg.datasets import source_file
 from mjleg.electrical.drivetrain import DrivetrainOptions
 from mjleg.electrical.motor import MotorModelOptions
 from mjleg.electrical.options import ElectricalOptions
@@ -130,11 +131,12 @@ class RunConfig:
         )
 
     def load_gait(self) -> Any:  # noqa: ANN401 - mjleg.sim.gait.Gait
+        from mjleg.datasets import open_gait_source
         from mjleg.sim.kinematics import load_stride
 
         g = self.gait
         return load_stride(
-            g.file,
+            open_gait_source(g.file),
             kinematics=g.kinematics or "tabulated",
             torques=g.torques,
             subject_mass_kg=g.subject_mass_kg,
@@ -258,8 +260,13 @@ def _check_keys(section: str, table: Mapping[str, Any], source: str) -> None:
         raise ConfigError(f"{source}: [{section}] has unknown key(s) {unknown}; allowed: {sorted(allowed)}")
 
 
-def _relative_file(value: Any, base_dir: Path | None) -> Any:
+def _relative_file(value: Any, base_dir: Path | None, *, gait: bool = False) -> Any:  # noqa: ANN401
+    """A relative ``file`` taken from ``base_dir`` (a gait source's selector kept)."""
     if isinstance(value, str) and value and base_dir is not None and not Path(value).is_absolute():
+        if gait:
+            from mjleg.datasets import resolve_source
+
+            return resolve_source(value, base_dir)
         return str((base_dir / value).resolve())
     return value
 
@@ -320,7 +327,7 @@ def config_from_mapping(
         table = dict(data.get(name, {}))
         _check_keys(name, table, source)
         if "file" in table:
-            table["file"] = _relative_file(table["file"], base_dir)
+            table["file"] = _relative_file(table["file"], base_dir, gait=name == "gait")
         try:
             kwargs[name] = SECTIONS[name](**_section_values(name, table, source))
         except (MjlegError, TypeError, ValueError) as exc:
@@ -494,6 +501,7 @@ def provenance(config: RunConfig) -> dict[str, Any]:
         out["design_from_builtin"] = list(config.design_from_builtin)
     for name in ("gait", "motors"):
         f = getattr(config, name).file
-        if f is not None and Path(f).is_file():
-            out.setdefault("input_sha256", {})[name] = hashlib.sha256(Path(f).read_bytes()).hexdigest()
+        path = None if f is None else (source_file(f) if name == "gait" else Path(f))
+        if path is not None and path.is_file():  # a dataset file without its selector; not a folder
+            out.setdefault("input_sha256", {})[name] = hashlib.sha256(path.read_bytes()).hexdigest()
     return out

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from mjleg.datasets import dataset_source, open_gait_source
 from mjleg.electrical.feasibility import FEASIBILITY_METRICS
 from mjleg.errors import GaitError
 from mjleg.optimise.evaluator import RolloutEvaluator
@@ -86,14 +87,17 @@ class GaitSet:
 
 
 def gait_files(paths: Sequence[str | Path]) -> list[Path]:
-    """The CSV files named by ``paths`` (a folder stands for its ``*.csv`` files, sorted by name).
+    """The CSV files named by ``paths`` (a folder stands for its ``*.csv`` files, sorted by name); a dataset
+    source (``FILE.parquet#...``, ``SUBJECT_DIR#...``, :mod:`mjleg.datasets`) is kept as given.
 
     Raises:
         GaitError: a path does not exist, or a folder holds no CSV file.
     """
     out: list[Path] = []
     for p in map(Path, paths):
-        if p.is_dir():
+        if dataset_source(p) is not None:
+            out.append(p)  # a dataset and its selector: checked when read
+        elif p.is_dir():
             found = sorted(p.glob("*.csv"))
             if not found:
                 raise GaitError(f"{p}: gait folder holds no *.csv file")
@@ -118,7 +122,8 @@ def gait_variants(
     specs = [("base", base_mass_kg, base_period_s)]
     specs += [(f"m{m:g}kg", float(m), base_period_s) for m in masses_kg]
     specs += [(f"T{t:g}s", base_mass_kg, float(t)) for t in periods_s]
-    gaits = tuple(load_gait(path, subject_mass_kg=m, period_s=t, **load_kwargs) for _, m, t in specs)
+    data = open_gait_source(path)
+    gaits = tuple(load_gait(data, subject_mass_kg=m, period_s=t, **load_kwargs) for _, m, t in specs)
     return GaitSet(gaits=gaits, names=tuple(s[0] for s in specs), weights=(1.0,) * len(specs))
 
 

@@ -42,6 +42,7 @@ from scipy.interpolate import CubicSpline
 from mjleg.errors import GaitError
 from mjleg.params import check_range, read_text_file
 from mjleg.sim import gait_format
+from mjleg.sim.gait_format import GaitOrigin, StrideTable
 
 __all__ = [
     "Gait",
@@ -198,6 +199,8 @@ class Gait:
             header line, the caller, or assumed for a percent-of-stride file).
         file_span_s: the span of the file's ``time_s`` column [s], ``None`` for a percent-of-stride file.
         force_plate: whether the file has a ground-reaction column (``grf_y_N``).
+        origin: the published dataset, selection, subjects and cycles a dataset stride came from (``None``:
+            a CSV file or the embedded stride).
     """
 
     period: float
@@ -218,6 +221,7 @@ class Gait:
     period_source: str = "given"
     file_span_s: float | None = None
     force_plate: bool = False
+    origin: GaitOrigin | None = None
     _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -466,7 +470,7 @@ def with_net_work(gait: Gait, work: Mapping[str, float]) -> Gait:
 
 
 def load_gait(
-    path: str | Path | None = None,
+    path: str | Path | StrideTable | None = None,
     *,
     subject_mass_kg: float = PAPER_MASS_KG,
     period_s: float | None = None,
@@ -481,7 +485,8 @@ def load_gait(
         path: CSV file with named columns (see :data:`COLUMN_SPECS` and :mod:`mjleg.sim.gait_format`); ``#``
             lines may carry metadata such as ``# subject_mass_kg = 56.7``, ``# toe_off_percent = 60.9`` and
             the sign convention and unit of generic columns (``# knee_moment_positive = extensor``,
-            ``# moment_unit = Nm_per_kg``; :data:`mjleg.sim.gait_format.HEADER_KEYS`).
+            ``# moment_unit = Nm_per_kg``; :data:`mjleg.sim.gait_format.HEADER_KEYS`), or a
+            :class:`~mjleg.sim.gait_format.StrideTable` (a dataset's stride, :mod:`mjleg.datasets`).
         subject_mass_kg: mass to scale the moments to [kg], in (20, 250).
         period_s: stride period to scale time to [s], in [0.4, 3]; ``None`` (default): the file's
             ``# period_s`` header line, else the span of its ``time_s`` column (which must then lie in
@@ -511,16 +516,9 @@ def load_gait(
     if derivative not in ("spline", "central"):
         raise GaitError(f"derivative must be 'spline' or 'central', got {derivative!r}")
 
-    if path is None:
-        res = resources.files("mjleg").joinpath("data/winter2009_stride.csv")
-        text = res.read_text(encoding="utf-8")
-        src = Path("winter2009 (embedded)")
-        if data_mass_kg is None:
-            data_mass_kg = WINTER_MASS_KG
-    else:
-        src = Path(path)
-        text = read_text_file(src, what="gait file", error=GaitError)
-    header, data, meta, lines = _read_csv(src, text)
+    src, header, data, meta, lines = read_table_lines(path)
+    if path is None and data_mass_kg is None:
+        data_mass_kg = WINTER_MASS_KG
     if data.shape[0] < MIN_SAMPLES:
         raise GaitError(f"{src}: {data.shape[0]} samples; a stride needs at least {MIN_SAMPLES}")
     known_columns = gait_format.known_columns()
@@ -535,6 +533,8 @@ def load_gait(
     tcol, t_raw = time_column(src, header, data, lines)
     seconds = data[:, header.index("time_s")] if "time_s" in header else None
     period_s, period_source, span = _stride_period(src, seconds, meta, period_s)
+    if isinstance(path, StrideTable):
+        period_source = period_source.replace("the file's '# period_s' header line", path.period_note)
     t = (t_raw - t_raw[0]) / (t_raw[-1] - t_raw[0]) * period_s
 
     if data_mass_kg is None and "subject_mass_kg" in meta:
@@ -622,6 +622,7 @@ def load_gait(
         period_source=period_source,
         file_span_s=span,
         force_plate="grf_y_N" in header,
+        origin=path.origin if isinstance(path, StrideTable) else None,
     )
 
 
@@ -745,7 +746,7 @@ def default_gait(**kwargs: object) -> Gait:
     return load_gait(None, **kwargs)  # type: ignore[arg-type]
 
 
-def read_table(path: str | Path | None) -> tuple[Path, list[str], np.ndarray, dict[str, str]]:
+def read_table(path: str | Path | StrideTable | None) -> tuple[Path, list[str], np.ndarray, dict[str, str]]:
     """The raw columns of a stride CSV (``None``: the embedded Winter 2009 stride), unscaled.
 
     Returns:
@@ -756,10 +757,12 @@ def read_table(path: str | Path | None) -> tuple[Path, list[str], np.ndarray, di
 
 
 def read_table_lines(
-    path: str | Path | None,
+    path: str | Path | StrideTable | None,
 ) -> tuple[Path, list[str], np.ndarray, dict[str, str], np.ndarray]:
     """As :func:`read_table`, plus the file line number of each data row (1-based, as an editor counts,
     ``#`` and blank lines included): what a message about data row ``i`` must call it (``lines[i]``)."""
+    if isinstance(path, StrideTable):
+        return Path(path.source), list(path.header), path.data, dict(path.meta), path.lines
     if path is None:
         text = resources.files("mjleg").joinpath("data/winter2009_stride.csv").read_text(encoding="utf-8")
         src = Path("winter2009 (embedded)")

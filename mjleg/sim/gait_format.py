@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
+
+import numpy as np
 
 from mjleg.errors import GaitError
 
@@ -26,6 +29,8 @@ __all__ = [
     "OPTIONAL_CHANNELS",
     "pick_column",
     "format_help",
+    "StrideTable",
+    "GaitOrigin",
 ]
 
 _DEG = math.pi / 180.0
@@ -50,6 +55,71 @@ class ColumnSpec:
     moment: bool = False
     per_kg: bool | None = False
     sign_key: str | None = None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GaitOrigin:
+    """Where a stride built from a published dataset came from (recorded in the gait and every output).
+
+    Attributes:
+        layout: the dataset layout read (``"locohub"`` or ``"camargo"``).
+        file: the data file or folder read.
+        selection: the selector, ``key=value`` pairs joined by ``&`` (``task=stair_ascent&subject=AB06``).
+        subjects: the subjects whose cycles were averaged.
+        subject_masses_kg: their body masses [kg] (NaN where the data do not say).
+        cycles: the number of gait cycles averaged (1: one cycle).
+        period_spread_s: standard deviation of the cycles' durations [s] (NaN: no durations in the data).
+        toe_off_source: where the stance phase came from, in words.
+        notes: what else the reader did, in words (conversions, assumptions).
+    """
+
+    layout: str
+    file: str
+    selection: str
+    subjects: tuple[str, ...]
+    subject_masses_kg: tuple[float, ...]
+    cycles: int
+    period_spread_s: float
+    toe_off_source: str
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (NaN as ``None``)."""
+        def num(v: float) -> float | None:
+            return None if not math.isfinite(v) else float(v)
+
+        return {"layout": self.layout, "file": self.file, "selection": self.selection,
+                "subjects": list(self.subjects),
+                "subject_masses_kg": [num(m) for m in self.subject_masses_kg],
+                "cycles": self.cycles, "period_spread_s": num(self.period_spread_s),
+                "toe_off_source": self.toe_off_source, "notes": list(self.notes)}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StrideTable:
+    """One stride in the gait CSV's own vocabulary, built in memory (a dataset reader's output): what
+    :func:`mjleg.sim.gait.load_gait` reads from a CSV file, without the file.
+
+    Attributes:
+        source: named in the gait and in every message (the dataset path with its selector).
+        header: column names (from :data:`COLUMN_SPECS` and :data:`TIME_COLUMNS`).
+        data: values ``(rows, columns)``.
+        meta: header-line keys (:data:`HEADER_KEYS`) and their values, as text.
+        origin: the dataset, selection, subjects and cycles the stride came from.
+        period_note: where ``meta["period_s"]`` came from, in words (the gait's period source).
+    """
+
+    source: str
+    header: tuple[str, ...]
+    data: np.ndarray
+    meta: dict[str, str]
+    origin: GaitOrigin
+    period_note: str = "the data's cycle durations"
+
+    @property
+    def lines(self) -> np.ndarray:
+        """Row numbers for messages (1-based: the sample's index along the stride)."""
+        return np.arange(1, self.data.shape[0] + 1)
 
 
 def _angle(joint: str, positive: str, negative: str) -> tuple[ColumnSpec, ...]:

@@ -44,6 +44,7 @@ from mjleg.sim.gait import (
     read_table_lines,
     time_column,
 )
+from mjleg.sim.gait_format import StrideTable
 from mjleg.sim.model import LegGeometry
 
 __all__ = [
@@ -296,7 +297,7 @@ def hip_correction(
 
 
 def load_stride(
-    path: str | Path | None = None,
+    path: str | Path | StrideTable | None = None,
     *,
     kinematics: str = "tabulated",
     torques: str = "gait",
@@ -307,7 +308,8 @@ def load_stride(
     """Load a stride (as :func:`mjleg.sim.gait.load_gait`) in a kinematic mode with a torque source.
 
     Args:
-        path: stride CSV, ``None`` for the embedded Winter (2009) stride.
+        path: stride CSV, a :class:`~mjleg.sim.gait_format.StrideTable` (a dataset's stride), ``None`` for the
+            embedded Winter (2009) stride.
         kinematics: ``"tabulated"`` (the data's joint angles, paper parity) or ``"segments"`` (joint angles
             from the segment angles, foot grounded by a smoothed vertical hip correction).
         torques: ``"gait"`` (the data's joint moments) or ``"dynamics"`` (inverse dynamics of the leg model

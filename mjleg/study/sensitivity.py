@@ -79,7 +79,9 @@ class Variant:
 
 def _lowpass(gait: Gait) -> Gait:
     """The study's gait source low-passed at 8 Hz (the embedded stride: :func:`load_gait` with 8 Hz)."""
-    return load_gait(None if "embedded" in gait.source else gait.source, cutoff_hz=8.0,
+    from mjleg.datasets import open_gait_source
+
+    return load_gait(None if "embedded" in gait.source else open_gait_source(gait.source), cutoff_hz=8.0,
                      subject_mass_kg=gait.subject_mass_kg, period_s=gait.period)
 
 
