@@ -58,6 +58,26 @@ def add_gait_args(
                         "prosthesis with the measured ground reaction (default: gait; docs/model.md)")
 
 
+def add_activities_arg(p: argparse.ArgumentParser) -> None:
+    """``--activities MIX``: a day's activities and their share of its strides (:mod:`mjleg.datasets.mix`)."""
+    p.add_argument("--activities", type=Path, default=None, metavar="MIX",
+                   help="activity mix (TOML: [[activity]] name, gait (any --gait source, e.g. "
+                        "FILE.parquet#task=stair_ascent), share of the day's strides; docs/howto/"
+                        "activities.md): each activity's energy, peaks and verdict and the day's battery "
+                        "energy and autonomy (replay), one design on the weighted mix with constraints on "
+                        "the worst activity (optimize, study)")
+
+
+def activity_set(cfg: Any, mix: Any) -> Any:  # noqa: ANN401 - RunConfig, ActivityMix -> GaitSet
+    """The gait set of an activity mix: each activity's gait processed as the configuration's ``[gait]``
+    (mass, period, filter, kinematics), named after the activity, weighted by its share."""
+    from mjleg.optimise.gaits import GaitSet
+
+    gaits = tuple(cfg.with_values("gait", file=a.gait).load_gait() for a in mix.activities)
+    return GaitSet(gaits=gaits, names=tuple(a.name for a in mix.activities),
+                   weights=tuple(a.share for a in mix.activities))
+
+
 def gait_paths(args: argparse.Namespace) -> list[Path]:
     """The ``--gait`` files (folders expanded), ``[]`` without ``--gait``; a command without
     ``--gait-variant`` (replay, check-lock, ...) takes one file and refuses several with a clear error."""
@@ -84,6 +104,13 @@ def load_gaits(cfg: Any, args: argparse.Namespace):  # noqa: ANN201, ANN401 - mj
     from mjleg.datasets import resolve_source, source_label
     from mjleg.optimise.gaits import GaitSet
 
+    if getattr(args, "activities", None) is not None:
+        from mjleg.datasets.mix import load_mix
+
+        if args.gait is not None or getattr(args, "gait_variant", []) or getattr(args, "gait_weight", []):
+            raise MjlegError("--activities names the gaits and their weights; leave out --gait, "
+                             "--gait-weight and --gait-variant")
+        return activity_set(cfg, load_mix(args.activities))
     files = gait_paths(args)
     first_name = source_label(cfg.gait.file) if cfg.gait.file is not None else "winter2009"
     gaits, names = [cfg.load_gait()], [first_name]

@@ -16,7 +16,13 @@ from mjleg.cli.config_flags import (
     problem_settings,
     resolve_config,
 )
-from mjleg.cli.gait_flags import add_gait_args, gait_provenance, gait_set_provenance, load_gaits
+from mjleg.cli.gait_flags import (
+    add_activities_arg,
+    add_gait_args,
+    gait_provenance,
+    gait_set_provenance,
+    load_gaits,
+)
 from mjleg.cli.output_flags import claimed_outputs, inputs_of, output_file
 from mjleg.cli.run_flags import (
     add_executor_args,
@@ -87,6 +93,7 @@ def add_parser(sub: Any) -> None:
                    help="with several gaits: also optimise on each gait alone and evaluate every design on "
                         "every gait (writes OUT.robustness.csv)")
     add_gait_args(p, several=True)
+    add_activities_arg(p)
     p.set_defaults(func=run)
 
 
@@ -145,6 +152,24 @@ def format_optimisation(result: Any) -> str:
                      f"{status}{relax}")
     lines.append(f"  verdict: {result.verdict.line}")
     return "\n".join(lines)
+
+
+def _activities(args: argparse.Namespace, result: Any, gaits: Any, ev: Any) -> dict[str, Any]:  # noqa: ANN401
+    """``--activities``: the optimised design on each activity (printed, and the result JSON's
+    ``activities`` and ``activity_mix``)."""
+    from mjleg.cli.activities import optimised_activities
+    from mjleg.datasets.mix import TRANSITIONS_NOTE, load_mix
+
+    best = result.problem.space.vector(result.design.joint(result.problem.joint))
+    rows = optimised_activities(result.problem, best, gaits, ev)
+    print("the design on each activity (objective: the share-weighted mean; constraints on the worst "
+          "activity):")
+    for r in rows:
+        flags = f"  [{'; '.join(r['flags'])}]" if r["flags"] else ""
+        print(f"  {r['name'][:24]:24s} share {r['share']:.3f}  E_elec {r['electrical_energy_J']:8.2f} J  "
+              f"peak P_e {r['peak_electrical_power_W']:7.1f} W  {r['verdict']}{flags}")
+    print(f"  note: {TRANSITIONS_NOTE}")
+    return {"activities": rows, "activity_mix": load_mix(args.activities).to_dict()}
 
 
 def _several_gaits(args: argparse.Namespace, result: Any, gaits: Any, ev: Any, settings: Any,
@@ -272,6 +297,8 @@ def _run_stages(args: argparse.Namespace, cfg: Any, problems: list[Any], gaits: 
     extra = {**provenance(cfg), "gait": gait_provenance(gaits.gaits[0])}
     if len(gaits) > 1:
         extra["gait_set"] = gait_set_provenance(gaits)
+    if args.activities is not None:
+        extra.update(_activities(args, result, gaits, ev))
     if reused:
         extra["reused_stale_checkpoints"] = reused
     result.write_json(out, extra=extra)

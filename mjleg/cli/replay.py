@@ -11,7 +11,7 @@ import numpy as np
 
 from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
 from mjleg.cli.design_flags import add_design_args
-from mjleg.cli.gait_flags import GAIT_FORMAT_HELP, add_gait_args, gait_provenance
+from mjleg.cli.gait_flags import GAIT_FORMAT_HELP, add_activities_arg, add_gait_args, gait_provenance
 from mjleg.cli.output_flags import (
     add_strides_arg,
     check_screenshot_flag,
@@ -50,6 +50,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--no-fallback", action="store_true",
                    help="skip the passive-fallback rollouts (drivers off, open and shorted winding)")
     add_power_args(p)
+    add_activities_arg(p)
     p.set_defaults(func=run)
 
 
@@ -205,13 +206,18 @@ def run(args: argparse.Namespace) -> int:
         return _run(args)
 
 
-def _run(args: argparse.Namespace) -> int:
-    from mjleg.config import provenance
-    from mjleg.files import atomic_write_text
+def evaluate_gait(args: argparse.Namespace, config: Any, gait: Any,  # noqa: ANN401
+                  ) -> tuple[dict[str, Any], list[str], Any, Any]:  # noqa: ANN401
+    """The design of ``config`` on ``gait``: the replay summary (stride, contact, electrical figures,
+    verdicts, autonomy), its tables, the trace and the electrical results."""
+    from mjleg.cli.power_args import power_options
+    from mjleg.electrical.autonomy import format_autonomy_table
+    from mjleg.electrical.energy import DEFAULT_STAGES, format_energy_table, run_electrical, summary_dict
+    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
+    from mjleg.electrical.pipeline import resolve_motors
+    from mjleg.electrical.validity import engagement_flags, stride_flags, validity_dict, validity_flags
     from mjleg.sim.rollout import simulate_design
 
-    config = apply_limit_flags(resolve_config(args, "replay"), args)
-    gait = config.load_gait()
     design = config.design
     catalogue = config.catalogue()
     trace = simulate_design(design, gait, timestep=config.rollout.timestep,
@@ -223,20 +229,6 @@ def _run(args: argparse.Namespace) -> int:
     summary["contact"], summary["contact_note"] = _contact(gait, trace)
     lines.append(f"foot contact: not compared: {summary['contact_note']}" if summary["contact"] is None
                  else _contact_line(gait, summary["contact"]))
-    from mjleg.cli.power_args import power_options
-    from mjleg.electrical.autonomy import format_autonomy_table
-    from mjleg.electrical.energy import (
-        DEFAULT_STAGES,
-        csv_series,
-        format_energy_table,
-        run_electrical,
-        summary_dict,
-        trace_extra,
-    )
-    from mjleg.electrical.feasibility import design_feasibility, format_verdicts
-    from mjleg.electrical.pipeline import resolve_motors
-    from mjleg.electrical.validity import engagement_flags, stride_flags, validity_dict, validity_flags
-
     limits = config.limit_set()
     options = {**config.electrical_options().for_stages(DEFAULT_STAGES), **power_options(args)}
     electrical = run_electrical(trace, design, options=options, motors=catalogue)
@@ -250,6 +242,23 @@ def _run(args: argparse.Namespace) -> int:
     summary["lock_actuation"] = summary["electrical"]["lock_actuation"]
     tables = ["\n".join(lines), format_energy_table(electrical, flags=flags), format_verdicts(verdicts),
               format_autonomy_table(summary["autonomy"], summary["lock_actuation"])]
+    return summary, tables, trace, electrical
+
+
+def _run(args: argparse.Namespace) -> int:
+    from mjleg.config import provenance
+    from mjleg.electrical.energy import csv_series, trace_extra
+    from mjleg.files import atomic_write_text
+
+    config = apply_limit_flags(resolve_config(args, "replay"), args)
+    if args.activities is not None:
+        from mjleg.cli.activities import replay_day
+
+        return replay_day(args, config)
+    gait = config.load_gait()
+    design = config.design
+    catalogue = config.catalogue()
+    summary, tables, trace, electrical = evaluate_gait(args, config, gait)
     summary["passive_fallback"], note = _passive_fallback(args, design, gait, config)
     tables.append(note)
     summary.update(provenance(config))

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from mjleg.cli.config_flags import add_config_args, add_limits_args, apply_limit_flags, resolve_config
-from mjleg.cli.gait_flags import add_gait_args, load_gaits
+from mjleg.cli.gait_flags import add_activities_arg, add_gait_args, load_gaits
 from mjleg.cli.output_flags import claimed_outputs, inputs_of
 from mjleg.cli.run_flags import (
     add_executor_args,
@@ -63,6 +63,7 @@ def add_parser(sub: Any) -> None:
     add_executor_args(p)
     add_config_args(p)
     add_gait_args(p, several=True)
+    add_activities_arg(p)
     p.set_defaults(func=run)
 
 

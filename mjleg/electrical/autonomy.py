@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
 from mjleg.electrical.parts import (
@@ -37,7 +38,7 @@ from mjleg.electrical.pipeline import PipelineContext, ResultBase, StageBase
 from mjleg.errors import DesignError
 
 __all__ = ["AutonomyOptions", "AutonomyMode", "AutonomyResult", "AutonomyStage", "autonomy_figures",
-           "format_autonomy_table"]
+           "format_autonomy_table", "DayTotals", "day_totals"]
 
 #: Supply modes of the ``supply`` stage, in report order.
 MODES = ("with_transfer", "without_transfer")
@@ -157,6 +158,47 @@ def autonomy_figures(
         day_energy=day,
         days=_per(usable, day),
     )
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DayTotals:
+    """A day of several activities at the battery (one supply mode).
+
+    Attributes:
+        strides: strides in the day [-]; walking_hours: their time [h]; idle_hours: hours worn, not walking.
+        walking_energy: the strides' energy (motors, lock, standby while walking) [J].
+        idle_energy: standby power over the idle hours [J]; day_energy: their sum [J] (day_energy_Wh: [Wh]).
+        days: days one charge lasts [-]; usage_consistent: the walking fits in the hours worn.
+    """
+
+    strides: float
+    walking_hours: float
+    idle_hours: float
+    walking_energy: float
+    idle_energy: float
+    day_energy: float
+    day_energy_Wh: float
+    days: float
+    usage_consistent: bool
+
+
+def day_totals(*, strides_per_day: float, shares: Sequence[float], periods_s: Sequence[float],
+               energies_per_stride_J: Sequence[float], standby_power_W: float, worn_hours: float,
+               usable_energy_J: float) -> DayTotals:
+    """The battery energy of a day whose strides are split among activities by ``shares`` (summing to 1),
+    each with its stride period [s] and battery energy per stride [J] (:attr:`AutonomyMode.
+    energy_per_stride`: motors, lock and standby over the stride), plus the standby power [W] over the hours
+    worn but not walking; ``days`` = usable energy / day energy. With one activity of share 1 it is
+    :func:`autonomy_figures`'s day."""
+    strides = [strides_per_day * s for s in shares]
+    walking_s = sum(n * t for n, t in zip(strides, periods_s, strict=True))
+    walking = sum(n * e for n, e in zip(strides, energies_per_stride_J, strict=True))
+    idle_s = max(worn_hours * HOUR_S - walking_s, 0.0)
+    day = walking + idle_s * standby_power_W
+    return DayTotals(strides=strides_per_day, walking_hours=walking_s / HOUR_S, idle_hours=idle_s / HOUR_S,
+                     walking_energy=walking, idle_energy=idle_s * standby_power_W, day_energy=day,
+                     day_energy_Wh=day / HOUR_S, days=_per(usable_energy_J, day),
+                     usage_consistent=walking_s <= worn_hours * HOUR_S)
 
 
 def _stride_length(context: PipelineContext, options: AutonomyOptions) -> float:

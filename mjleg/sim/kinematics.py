@@ -376,6 +376,10 @@ def load_stride(
     gait = dataclasses.replace(gait, torques=torques, ground=ground, _splines={})
     if kinematics == "tabulated":
         return gait
+    if isinstance(path, StrideTable):
+        raise GaitError(f"{src}: a dataset stride has joint angles, not the segment angles --kinematics "
+                        "segments poses the leg from; give --kinematics tabulated (check-lock's default is "
+                        "segments)")
 
     leg = _required(src, header, data, "leg_angle", lines)
     foot = _required(src, header, data, "foot_angle", lines)
