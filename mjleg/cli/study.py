@@ -165,9 +165,20 @@ def _run(args: argparse.Namespace) -> int:
     if not args.no_progress:
         print(f"writing tables, figures (Fig. 8-11) and study.json to {args.out} ...", file=sys.stderr,
               flush=True)
-    written = write_report(result, args.out, extra={**provenance(cfg), **store.provenance()})
+    extra = {**provenance(cfg), **store.provenance()}
+    if args.activities is not None:
+        from mjleg.datasets.mix import load_mix
+
+        extra["activity_mix"] = load_mix(args.activities).to_dict()
+    written = write_report(result, args.out, extra=extra)
     report = (Path(args.out) / "report.md").read_text(encoding="utf-8")
     head = report.split("## Why")[0].split("## Sensitivity")[0]
     print(head.replace(QUICK_BANNER, "") if args.quick else head)
+    if args.activities is not None:
+        from mjleg.datasets.mix import TRANSITIONS_NOTE
+
+        table = (Path(args.out) / "gaits.md").read_text(encoding="utf-8")
+        print(f"The paper's configurations on each activity (gaits.md; optimised on the share-weighted mix, "
+              f"constraints on the worst activity):\n{table}note: {TRANSITIONS_NOTE}")
     print(f"report written to {args.out} ({len(written)} files, {result.wall_time_s:.0f} s)")
     return 0

@@ -75,13 +75,15 @@ def open_gait_source(text: str | Path | None) -> str | Path | StrideTable | None
 
 def resolve_source(text: str | Path, base_dir: Path | None = None) -> str:
     """``text`` with its path part made absolute (relative to ``base_dir``, default the working folder) and
-    its selector kept."""
-    source = dataset_source(text)
-    path = Path(text) if source is None else source.path
-    absolute = (path if path.is_absolute() else (base_dir or Path.cwd()) / path).resolve()
-    if source is None:
-        return str(absolute)
-    return DatasetSource(path=absolute, layout=source.layout, selection=source.selection).text()
+    its selector kept (the path need not exist yet: it is read later)."""
+    base = base_dir or Path.cwd()
+    raw = str(text)
+    whole = Path(raw) if Path(raw).is_absolute() else base / raw
+    path_text, sep, selector = raw.partition("#")
+    if whole.exists() or not sep:
+        return str(whole.resolve())
+    path = Path(path_text)
+    return f"{(path if path.is_absolute() else base / path).resolve()}#{selector}"
 
 
 def source_file(text: str | Path) -> Path:

@@ -299,10 +299,11 @@ def run_studies(
 
     plans = []
     for gait, settings in studies:
-        cases_run = cases_for(tuple(gait.joints))
+        first = gait.gaits[0] if isinstance(gait, GaitSet) else gait  # a set's gaits share their joints
+        cases_run = cases_for(tuple(first.joints))
         if not cases_run:
-            raise OptimiseError(f"{gait.source}: the gait has neither knee nor ankle (joints: "
-                                f"{list(gait.joints)})")
+            raise OptimiseError(f"{first.source}: the gait has neither knee nor ankle (joints: "
+                                f"{list(first.joints)})")
         plans.append((cases_run, gait, settings))
     t0 = time.perf_counter()
     spec = executor if executor is not None else ExecutorSpec(workers=studies[0][1].workers)
@@ -316,11 +317,11 @@ def run_studies(
 def _finish_study(gait: Gait | GaitSet, settings: StudySettings, runs: StudyRuns, *, executor: ExecutorSpec,
                   started: float, fallback: bool) -> StudyResult:
     """The study's result from its optimisations: the supply combinations (both joints) and the net work."""
-    joints = tuple(gait.joints)
     cases = tuple(cs.best for cs in runs.summaries[settings.limits])
     names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
         if isinstance(gait, GaitSet) else ()
     gait = gait.gaits[0] if isinstance(gait, GaitSet) else gait
+    joints = tuple(gait.joints)
     by_key = {(c.joint, c.config, c.motor): c for c in cases}
     supply = []
     motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
