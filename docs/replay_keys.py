@@ -55,6 +55,17 @@ gait.cutoff_hz ; number? ; Hz ; low-pass cut-off (null: unfiltered)
 gait.kinematics ; string ;  ; tabulated or segments
 gait.torques ; string ;  ; gait or dynamics
 gait.hip_correction_max_mm ; number? ; mm ; largest hip-path correction of the segment kinematics
+gait.dataset ; object ;  ; optional: the published dataset a FILE#selector gait was read from
+    (docs/howto/activities.md)
+gait.dataset.layout ; string ;  ; locohub or camargo
+gait.dataset.file ; string ;  ; the data file (LocoHub) or subject folder (Camargo) read
+gait.dataset.selection ; string ;  ; the selector, key=value pairs joined by &
+gait.dataset.subjects ; array ;  ; the subjects whose cycles were averaged
+gait.dataset.subject_masses_kg ; array ; kg ; their body masses (null where the data do not say)
+gait.dataset.cycles ; integer ; - ; gait cycles averaged into the stride
+gait.dataset.period_spread_s ; number? ; s ; standard deviation of the cycle durations (null: no durations)
+gait.dataset.toe_off_source ; string ;  ; where the stance phase came from
+gait.dataset.notes ; array ;  ; conversions and assumptions of the reader
 contact ; object? ;  ; MuJoCo foot contact against the data's stance (null without a force plate)
 contact.heel_strike_error_ms ; number? ; ms ; MuJoCo heel contact − the data's
 contact.toe_off_error_ms ; number? ; ms ; MuJoCo toe-off − the data's
@@ -393,6 +404,7 @@ def _parse(table: str) -> dict[str, tuple[str, str, str]]:
 KEYS: dict[str, tuple[str, str, str]] = _parse(TABLE)
 
 #: Keys that may be absent (besides the configuration's keys; a ``<joint>`` itself may be absent).
-OPTIONAL = {"design_from_builtin", "input_sha256", "electrical.lock_actuation", "electrical.autonomy",
+OPTIONAL = {"design_from_builtin", "input_sha256", "gait.dataset", "electrical.lock_actuation",
+            "electrical.autonomy",
             "electrical.supply.<mode>.peak_driver_gain_knee",
             "electrical.supply.<mode>.peak_driver_gain_ankle"}

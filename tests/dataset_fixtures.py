@@ -71,6 +71,21 @@ def write_reference_csv(path: Path, cycle: dict[str, np.ndarray] | None = None, 
 
 #: One condition of a fixture: task, subject, body mass [kg], cycles, moment scale (1: Winter's stride).
 Condition = tuple[str, str, float, int, float]
+#: The tasks of examples/day.toml, each Winter's stride with its moments scaled (a fixture, not the activity).
+DAY_CONDITIONS: tuple[Condition, ...] = (
+    ("level_walking", "GT21_AB06", 70.0, 3, 1.0), ("incline_walking", "GT21_AB06", 70.0, 2, 1.2),
+    ("decline_walking", "GT21_AB06", 70.0, 2, 0.8), ("stair_ascent", "GT21_AB06", 70.0, 2, 1.4),
+    ("stair_descent", "GT21_AB06", 70.0, 2, 0.7))
+
+
+def write_day(folder: Path) -> None:
+    """``examples/day.toml`` and the fixture data it names (``gtech_2021_phase_clean.parquet``), plus a
+    Camargo folder ``camargo/AB06``, in ``folder``."""
+    import shutil
+
+    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "day.toml", folder / "day.toml")
+    write_locohub(folder / "gtech_2021_phase_clean.parquet", DAY_CONDITIONS)
+    write_camargo(folder / "camargo", "AB06", 70.0)
 
 
 def locohub_table(conditions: Sequence[Condition], *, spelling: str = "current",

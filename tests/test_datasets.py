@@ -10,6 +10,7 @@ import json
 import math
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 
@@ -24,6 +25,8 @@ from mjleg.datasets.mix import load_mix  # noqa: E402
 from mjleg.errors import GaitError  # noqa: E402
 from mjleg.sim.gait import read_table  # noqa: E402
 
+SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "reference" / "replay.schema.json")
+                    .read_text(encoding="utf-8"))
 TWO = (("level_walking", "GT21_AB06", 70.0, 3, 1.0), ("stair_ascent", "GT21_AB07", 82.5, 2, 1.4))
 
 
@@ -84,6 +87,7 @@ def test_replay_on_each_layout_gives_the_reference_energies_to_1e_6(data, tmp_pa
         for key, value in _energies(summary).items():
             assert value == pytest.approx(reference[key], rel=1e-6), (source, key)
         assert summary["gait"]["dataset"]["cycles"] == 3
+        jsonschema.validate(summary, SCHEMA)
     # against the embedded stride itself the 150-point resampling costs < 0.1 %
     winter = _energies(_replay(tmp_path))
     for key, value in reference.items():

@@ -33,6 +33,9 @@ CLAIMS = {
     ("own-motor.md", "replay --motors my-motors.toml"): "ankle verdict: INFEASIBLE: driver_gain 2.575",
     ("README.md", "compare runs/replay.json ankle.json"): "ankle feasibility",
     ("own-gait.md", "gait check my-stride.csv"): "period 1.060 s",
+    ("activities.md", "replay --gait gtech_2021_phase_clean.parquet#task=stair_ascent"):
+        "ankle verdict: INFEASIBLE: rms_torque +38 %",
+    ("activities.md", "replay --activities day.toml"): "autonomy 0.98 days per charge",
 }
 
 
@@ -63,6 +66,10 @@ def _budget(argv: list[str]) -> list[str]:
 def test_every_command_of_the_page_runs_and_says_what_the_page_says(page, tmp_path):
     shutil.copy(ROOT / "mjleg" / "data" / "winter2009_stride.csv", tmp_path / "my-stride.csv")
     shutil.copy(ROOT / "docs" / "examples" / "my-motors.toml", tmp_path / "my-motors.toml")
+    if page.name == "activities.md":  # the datasets cannot be downloaded here: fixtures in their layouts
+        from dataset_fixtures import write_day
+
+        write_day(tmp_path)
     paths = (str(ROOT), os.environ.get("PYTHONPATH", ""))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in paths if p)}
     commands = page_commands(page)

@@ -162,13 +162,11 @@ def _activities(args: argparse.Namespace, result: Any, gaits: Any, ev: Any) -> d
 
     best = result.problem.space.vector(result.design.joint(result.problem.joint))
     rows = optimised_activities(result.problem, best, gaits, ev)
-    print("the design on each activity (objective: the share-weighted mean; constraints on the worst "
-          "activity):")
-    for r in rows:
-        flags = f"  [{'; '.join(r['flags'])}]" if r["flags"] else ""
-        print(f"  {r['name'][:24]:24s} share {r['share']:.3f}  E_elec {r['electrical_energy_J']:8.2f} J  "
-              f"peak P_e {r['peak_electrical_power_W']:7.1f} W  {r['verdict']}{flags}")
-    print(f"  note: {TRANSITIONS_NOTE}")
+    for r in rows:  # the figures and verdicts are the table below; the stride flags are not
+        if r["flags"]:
+            print(f"activity {r['name']}: {'; '.join(r['flags'])}: its energies are not those of steady "
+                  "walking")
+    print(f"activities ({len(rows)}, verdicts in the JSON's 'activities'): {TRANSITIONS_NOTE}")
     return {"activities": rows, "activity_mix": load_mix(args.activities).to_dict()}
 
 
