@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from typing import Any
 
 from mjleg.errors import MjlegError
@@ -110,9 +111,9 @@ def _strides_per_day(mix: Any, summary: dict[str, Any]) -> float:  # noqa: ANN40
     return 0.5 * float(summary["autonomy"]["options"]["usage"]["steps_per_day"])
 
 
-def replay_day(args: argparse.Namespace, config: Any) -> int:  # noqa: ANN401 - RunConfig
-    """``mjleg replay --activities MIX``: every activity replayed, the table and the day's totals."""
-    from mjleg.cli.replay import evaluate_gait
+def replay_day(args: argparse.Namespace, config: Any, evaluate_gait: Callable[..., Any]) -> int:  # noqa: ANN401
+    """``mjleg replay --activities MIX``: every activity replayed by ``evaluate_gait`` (replay's, which gives
+    ``(summary, tables, trace, electrical)``), the table and the day's totals."""
     from mjleg.config import provenance
     from mjleg.datasets.mix import load_mix
     from mjleg.files import atomic_write_text

@@ -254,7 +254,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.activities is not None:
         from mjleg.cli.activities import replay_day
 
-        return replay_day(args, config)
+        return replay_day(args, config, evaluate_gait)
     gait = config.load_gait()
     design = config.design
     catalogue = config.catalogue()
