@@ -167,3 +167,85 @@ def test_the_sensitivity_help_states_its_budget():
     study = build_parser()._subparsers._group_actions[0].choices["study"]  # noqa: SLF001
     text = " ".join(study.format_help().split())
     assert f"{SENSITIVITY_SWARM} particles x {SENSITIVITY_ITERATIONS} iterations" in text
+
+
+def _study(delta: dict[str, float]) -> dict[str, float]:
+    """The paper's ratios, each moved by ``delta[row]`` (NaN: not computed)."""
+    return {k: PAPER[k] + delta.get(k, 0.0) for k in PAPER}
+
+
+def test_the_sensitivity_table_applies_every_variant_to_the_nine_rows_and_counts_them():
+    from mjleg.study.sensitivity import sensitivity_rows
+
+    keys = list(PAPER)
+    sens = _sens({"baseline": _study({}),  # 9 of 9
+                  "gait_8hz": _study({keys[0]: 0.10, keys[1]: -0.06, keys[2]: 0.049,
+                                      keys[3]: math.nan, keys[4]: math.nan})})  # 5 of 9, 2 not computed
+    study = _study({keys[5]: 0.08})  # the study reproduces 8 of 9
+    header, table = sensitivity_rows(sens, study)
+    assert header[3:12] == keys and header[12:] == ["rows within 5 points",
+                                                    "rows within 5 points, applied to this study"]
+    assert len(table) == 1 + len(VARIANTS)  # the paper's row, then one per variant
+    assert all(len(r) == len(header) for r in table)
+    by_key = dict(zip([v.key for v in VARIANTS], table[1:], strict=True))
+    assert by_key["baseline"][12:] == ["9 of 9", "8 of 9"]  # its own ratios; its zero shift on the study's
+    assert by_key["gait_8hz"][12:] == ["5 of 9 (2 not computed)", "4 of 9 (2 not computed)"]
+    assert by_key["gait_8hz"][3:12].count("-") == 2
+    assert by_key["motor_datasheet"][12] == "0 of 9 (9 not computed)"  # a variant with no ratio says so
+    header, table = sensitivity_rows(sens)  # without the study: its own count only
+    assert header[-1] == "rows within 5 points" and len(table[1]) == len(header)
+
+
+def test_an_explanation_says_how_many_rows_its_variant_keeps_and_which_it_breaks():
+    knee = "knee_harvest_lps_vs_sea"
+    rows = _rows({knee: 1.35, "ankle_peak_power_lps_vs_sea": 0.04, "ankle_energy_lps_vs_sea": -0.18})
+    study = {r["figure"]: r["our_change"] for r in rows}  # 6 rows reproduced (the other 3 at the paper's)
+    # gait_8hz_paper_work brings the knee row to +33 % but moves three reproduced rows out of the band
+    away = {"battery_rms_current_lps_vs_sea": 0.14, "total_energy_transfer_lps_vs_sea": 0.19,
+            "total_energy_transfer_fss_vs_sea": 0.21}
+    base = dict(study)
+    costly = {**study, knee: 0.33, **{k: study[k] + d for k, d in away.items()}}
+    sens = _sens({"baseline": base, "gait_8hz_paper_work": costly})
+    v = verdicts(rows, sens)[knee]
+    assert v["verdict"] == "explained" and v["cause"].startswith("gait treatment and work")
+    assert v["variant_rows_within"] == 4  # 3 of the 9 left the band and the 2 that differed still differ
+    assert sorted(v["variant_moves_out"]) == sorted(away)
+    assert "keeps 4 of 9 within 5 points" in v["evidence"]
+    assert "moves 3 reproduced row(s) out" in v["evidence"]
+    # a second cause that explains the row as well and breaks nothing is preferred
+    clean = {**study, knee: 0.36}
+    v = verdicts(rows, _sens({"baseline": base, "gait_8hz_paper_work": costly, "closure_10pct": clean}))[knee]
+    assert v["cause"].startswith("end closure") and v["variant_rows_within"] == 7
+    assert v["variant_moves_out"] == [] and "every reproduced row among them" in v["evidence"]
+    for other in verdicts(rows, sens).values():
+        if other["verdict"] != "explained":
+            assert other["variant_rows_within"] is None and other["variant_moves_out"] == []
+    rows_v = [{**r, **verdicts(rows, sens)[r["figure"]]} for r in rows]
+    text = differences_section(rows_v, dataclasses.make_dataclass("R", [("sensitivity", object, sens)])())
+    assert "1 explained by a named cause (1 of them by a variant that moves reproduced rows out" in text
+
+
+def test_the_end_closure_variants_change_the_gait_only_near_its_ends():
+    from mjleg.sim.gait import close_periodic
+    from mjleg.study.sensitivity import end_samples_fraction
+
+    g = default_gait()
+    assert g.closure_fraction == 0.05
+    by_key = {v.key: v for v in VARIANTS}
+    for key, fraction in (("closure_end_samples", end_samples_fraction(g)), ("closure_10pct", 0.10)):
+        other = by_key[key].gait(g)
+        assert other.closure_fraction == pytest.approx(fraction)
+        assert np.array_equal(other.knots, g.knots)
+        reach = max(fraction, 0.05) * g.period  # where either closure's ramps reach
+        inner = (g.knots > reach) & (g.knots < g.period - reach)
+        for name in ("knee_torque", "ankle_torque", "knee_angle", "ankle_angle"):
+            a, b = g.channels[name], other.channels[name]
+            assert np.array_equal(a[inner], b[inner]), name  # the samples between the ramps untouched
+            assert a[0] == a[-1] and b[0] == b[-1] and b[0] == pytest.approx(a[0])  # both close at the mean
+        assert not np.array_equal(g.channels["knee_torque"], other.channels["knee_torque"])
+    ends = by_key["closure_end_samples"].gait(g)
+    raw = ends.channels["knee_torque"]
+    assert np.count_nonzero(raw != close_periodic(g.knots, raw, fraction=end_samples_fraction(g))) == 0
+    assert ends.net_work("knee") == pytest.approx(-19.04, abs=0.05)  # -19.50 J with the 5 % closure
+    assert by_key["closure_10pct"].gait(g).net_work("knee") == pytest.approx(-21.44, abs=0.05)
+

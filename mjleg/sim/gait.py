@@ -198,6 +198,8 @@ class Gait:
             header line, the caller, or assumed for a percent-of-stride file).
         file_span_s: the span of the file's ``time_s`` column [s], ``None`` for a percent-of-stride file.
         force_plate: whether the file has a ground-reaction column (``grf_y_N``).
+        closure_fraction: fraction of the stride each end was blended over to close the loop
+            (:func:`close_periodic`; the ``closure_fraction`` of :func:`load_gait`).
     """
 
     period: float
@@ -218,6 +220,7 @@ class Gait:
     period_source: str = "given"
     file_span_s: float | None = None
     force_plate: bool = False
+    closure_fraction: float = 0.05
     _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -622,6 +625,7 @@ def load_gait(
         period_source=period_source,
         file_span_s=span,
         force_plate="grf_y_N" in header,
+        closure_fraction=closure_fraction,
     )
 
 

@@ -235,6 +235,11 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
     return header, out
 
 
+def _study_ratios(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """``{row: our ratio}`` of the comparison rows ``rows`` (:func:`comparison`)."""
+    return {r["figure"]: r["our_change"] for r in rows}
+
+
 def _with_verdicts(rows: list[dict[str, Any]], result: StudyResult) -> list[dict[str, Any]]:
     """The comparison rows with ``verdict``, ``cause`` and ``evidence`` (:func:`mjleg.study.
     sensitivity.verdicts`, from the study's sensitivity table if it has one)."""
@@ -254,6 +259,8 @@ PAPER_LEAVES_OPEN = (
     "the optimised parameters (Tables II and III have only their captions in the text)",
     "the gait's processing beyond the cubic periodic spline and the centred difference (mjleg: Winter's "
     "tabulated stride at 75 kg and 1.06 s, unfiltered)",
+    "how the stride's two ends are made equal for the periodic spline (mjleg: each channel's ends moved to "
+    "their mean with smoothstep ramps over 5 % of the stride)",
     "the ratio the gearhead efficiency is interpolated at (the text says N_red; mjleg reads it at "
     "N_red/150, the gearhead's own ratio)",
     "where the LPS spring engages relative to the lock (eq. 3 uses theta_r; Figs. 4-5 lock the anchor at "
@@ -269,10 +276,13 @@ def differences_section(rows: Sequence[Mapping[str, Any]], result: StudyResult) 
     from mjleg.study.sensitivity import SENSITIVITY_COMMAND
 
     counts = {k: sum(r.get("verdict") == k for r in rows) for k in ("reproduced", "explained", "differs")}
+    costly = sum(bool(r.get("variant_moves_out")) for r in rows)
     lines = ["## Where mjleg differs from the paper, and why\n",
              f"Of {len(rows)} headline figures: {counts['reproduced']} reproduced (within 5 points of the "
-             f"paper's ratio), {counts['explained']} explained by a named cause, {counts['differs']} "
-             "differ.\n"]
+             f"paper's ratio), {counts['explained']} explained by a named cause"
+             + (f" ({costly} of them by a variant that moves reproduced rows out of the band)"
+                if costly else "")
+             + f", {counts['differs']} differ.\n"]
     for r in rows:
         v = r.get("verdict", "-")
         lines.append(f"* **{r['figure']}**: {v}. " + (f"Cause: {r['cause']}. " if r.get("cause") else "")
@@ -302,7 +312,7 @@ def _sensitivity_section(result: StudyResult) -> str:
     from mjleg.study.sensitivity import SENSITIVITY_COMMAND, sensitivity_rows
 
     sens = result.sensitivity
-    header, rows = sensitivity_rows(sens)
+    header, rows = sensitivity_rows(sens, _study_ratios(comparison(result)))
     notes = "".join(f"* {r['variant']}: {r['note']}\n" for r in sens.rows if r["note"])
     return (
         "## Sensitivity to what the paper leaves open\n\n"
@@ -451,7 +461,7 @@ def write_report(
     if result.sensitivity is not None:
         from mjleg.study.sensitivity import sensitivity_rows
 
-        tables["sensitivity"] = sensitivity_rows(result.sensitivity)
+        tables["sensitivity"] = sensitivity_rows(result.sensitivity, _study_ratios(comp_rows))
     for name, (header, rows) in tables.items():
         put(f"{name}.md", _markdown(header, rows))
         put(f"{name}.csv", _csv(header, rows))

@@ -61,6 +61,7 @@ from mjleg.study.tasks import (
 
 __all__ = [
     "StudySettings",
+    "supply_case",
     "StudyCase",
     "StudyTask",
     "CaseSummary",
@@ -209,19 +210,22 @@ class StudyResult:
         raise KeyError(name)
 
 
-def _supply_case(
+def supply_case(
     name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait, settings: StudySettings,
-    *, fallback: bool = True,
+    *, fallback: bool = True, lock: Any = None,  # noqa: ANN401 - mjleg.sim.lock.LockSettings
 ) -> SupplyCase:
+    """Supply combination ``name`` of the ankle design of ``ankle`` and the knee design of ``knee``: a 1 ms
+    rollout of both (two strides; ``lock``: the lock's :class:`~mjleg.sim.lock.LockSettings`, default
+    mjleg's), the supply with and without transfer, and (``fallback``) the drivers-off stride."""
     from mjleg.electrical.energy import run_electrical, summary_dict
     from mjleg.sim.rollout import RolloutSettings, simulate_design
 
     design = LegDesign(knee=knee.design.knee, ankle=ankle.design.ankle)
+    rollout = RolloutSettings(max_strides=2) if lock is None else RolloutSettings(max_strides=2, lock=lock)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         trace = simulate_design(
-            design, gait, timestep=DEFAULT_TIMESTEP, settings=RolloutSettings(max_strides=2),
-            catalogue=settings.catalogue,
+            design, gait, timestep=DEFAULT_TIMESTEP, settings=rollout, catalogue=settings.catalogue,
         )
         result = run_electrical(trace, design, options=settings.electrical, motors=settings.catalogue)
         passive = (passive_fallback(design, gait, timestep=DEFAULT_TIMESTEP, catalogue=settings.catalogue)
@@ -327,7 +331,7 @@ def _finish_study(gait: Gait | GaitSet, settings: StudySettings, runs: StudyRuns
     both = {"knee", "ankle"} <= set(joints)
     for name, (ankle_cfg, knee_cfg) in COMBINATIONS.items() if both else ():
         supply.append(
-            _supply_case(
+            supply_case(
                 name,
                 by_key[("ankle", ankle_cfg, motor)].result,
                 by_key[("knee", knee_cfg, motor)].result,

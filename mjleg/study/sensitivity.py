@@ -4,10 +4,11 @@
 EC30-4p at both joints) under each choice the paper does not state (:data:`VARIANTS`): the gait's treatment
 (as tabulated, or low-passed at 8 Hz), the gait's work (as published, or each joint's moment scaled to the
 net work the paper states, +16 J and -12 J), the ratio the gearhead efficiency is read at, the motor data
-(Table I or the datasheets), the objective weights, the peak filter window and the lock's engagement. Every
-variant is optimised at one small budget (:data:`SENSITIVITY_SWARM` × :data:`SENSITIVITY_ITERATIONS`)
-against a baseline run at that same budget, so a row of the table differs from the baseline's
-by the choice alone.
+(Table I or the datasheets), the objective weights, the peak filter window, the lock's engagement and the
+end closure of the stride (the periodic spline needs its two ends equal; the paper does not say how its data's
+were made so). Every variant is optimised at one small budget (:data:`SENSITIVITY_SWARM` ×
+:data:`SENSITIVITY_ITERATIONS`) against a baseline run at that same budget, so a row of the table differs from
+the baseline's by the choice alone.
 
 Two variants are re-measured on the baseline's designs instead of re-optimised: the peak filter window (it
 changes the compared peaks; the objective keeps its 10 ms) and the lock engagement (``eq3``: the baseline's
@@ -17,7 +18,9 @@ use the default lock).
 :func:`verdicts` gives each comparison row ``reproduced`` (within :data:`TOLERANCE` of the paper's ratio),
 ``explained`` (one of the row's named causes, :data:`CAUSES`, brings it within the tolerance in the
 sensitivity table, which is the evidence) or ``differs`` (none does; the sentence says why and what was
-tried).
+tried). An explanation says what it costs: how many of the nine rows its variant keeps within the tolerance
+and which reproduced rows it moves out (:func:`applied_to_study`); the table counts the same per variant
+(:func:`sensitivity_rows`).
 """
 
 from __future__ import annotations
@@ -34,12 +37,20 @@ from mjleg.optimise.objective import PEAK_POWER_WINDOW_S
 from mjleg.runs.executors import ExecutorSpec
 from mjleg.runs.task_store import TaskStore
 from mjleg.sim.gait import PAPER_NET_WORK_J, Gait, load_gait, with_net_work
-from mjleg.study.runner import PAPER, StudyCase, StudyResult, StudySettings, run_studies
+from mjleg.study.runner import (
+    COMBINATIONS,
+    PAPER,
+    StudyCase,
+    StudyResult,
+    StudySettings,
+    run_studies,
+    supply_case,
+)
 
 __all__ = [
     "Variant", "VARIANTS", "SensitivityResult", "run_sensitivity", "verdicts", "CAUSES", "TOLERANCE",
     "SENSITIVITY_SWARM", "SENSITIVITY_ITERATIONS", "SENSITIVITY_MOTOR", "SENSITIVITY_COMMAND",
-    "sensitivity_rows",
+    "sensitivity_rows", "within_band", "band_count", "applied_to_study", "end_samples_fraction",
     "gait_work_candidates", "lock_variant", "sensitivity_settings",
 ]
 
@@ -77,27 +88,61 @@ class Variant:
     peak_window_s: float = PEAK_POWER_WINDOW_S
 
 
+def _reloaded(gait: Gait, **changes: float | None) -> Gait:
+    """The study's gait loaded again from its source with ``changes`` to its processing (``cutoff_hz`` [Hz],
+    ``closure_fraction``); its mass, period, derivative, closure, kinematics and torque source kept."""
+    from mjleg.sim.kinematics import load_stride
+
+    kwargs: dict[str, Any] = {"subject_mass_kg": gait.subject_mass_kg, "period_s": gait.period,
+                              "cutoff_hz": gait.cutoff_hz, "derivative": gait.derivative,
+                              "closure_fraction": gait.closure_fraction, "kinematics": gait.kinematics,
+                              "torques": gait.torques}
+    return load_stride(None if "embedded" in gait.source else gait.source, **{**kwargs, **changes})
+
+
 def _lowpass(gait: Gait) -> Gait:
-    """The study's gait source low-passed at 8 Hz (the embedded stride: :func:`load_gait` with 8 Hz)."""
-    return load_gait(None if "embedded" in gait.source else gait.source, cutoff_hz=8.0,
-                     subject_mass_kg=gait.subject_mass_kg, period_s=gait.period)
+    """The study's gait source low-passed at 8 Hz (zero-phase, periodic)."""
+    return _reloaded(gait, cutoff_hz=8.0)
 
 
 def _paper_work(gait: Gait) -> Gait:
     return with_net_work(gait, PAPER_NET_WORK_J)
 
 
+def end_samples_fraction(gait: Gait) -> float:
+    """The end-closure fraction that moves the end samples only: half the gait's shortest sample spacing, as
+    a fraction of its period [-] (the ramps of :func:`~mjleg.sim.gait.close_periodic` then end before the
+    second and the last-but-one sample; 0.72 % for the embedded Winter stride, 70 samples 15.4 ms apart)."""
+    return 0.5 * float(np.min(np.diff(gait.knots))) / gait.period
+
+
+def _closure_end_samples(gait: Gait) -> Gait:
+    """The study's gait with only its two end samples moved to their mean (no ramp into the stride)."""
+    return _reloaded(gait, closure_fraction=end_samples_fraction(gait))
+
+
+def _closure_10pct(gait: Gait) -> Gait:
+    """The study's gait with its ends blended over 10 % of the stride each."""
+    return _reloaded(gait, closure_fraction=0.10)
+
+
 #: Every variant of the sensitivity table; ``baseline`` is the study's defaults at the sensitivity budget.
 VARIANTS: tuple[Variant, ...] = (
     Variant(key="baseline", choice="(mjleg's defaults)",
-            value="gait as tabulated, as published; gearhead eta at N_red/150; Table I; 1/J + 0.01/W; "
-                  "10 ms peaks; lock: spring engages at max(theta_r, anchor)"),
+            value="gait as tabulated, as published, ends closed over 5 % of the stride; gearhead eta at "
+                  "N_red/150; Table I; 1/J + 0.01/W; 10 ms peaks; lock: spring engages at "
+                  "max(theta_r, anchor)"),
     Variant(key="gait_8hz", choice="gait treatment", value="low-passed at 8 Hz (zero-phase, periodic)",
             gait=_lowpass),
     Variant(key="gait_paper_work", choice="gait's work",
             value="moments scaled to the paper's +16 J (ankle) / -12 J (knee)", gait=_paper_work),
     Variant(key="gait_8hz_paper_work", choice="gait treatment and work", value="8 Hz and the paper's work",
             gait=lambda g: _paper_work(_lowpass(g))),
+    Variant(key="closure_end_samples", choice="end closure of the stride",
+            value="the end samples only, moved to their mean (no ramp; the least the periodic spline admits)",
+            gait=_closure_end_samples),
+    Variant(key="closure_10pct", choice="end closure of the stride",
+            value="smoothstep ramps over 10 % of the stride at each end", gait=_closure_10pct),
     Variant(key="gearhead_total", choice="gearhead-efficiency basis",
             value="eta_g read at the total reduction N_red", settings={"gearhead_ratio_basis": "total"}),
     Variant(key="motor_datasheet", choice="motor data", value="manufacturers' datasheets",
@@ -129,7 +174,7 @@ CAUSES: dict[str, tuple[tuple[str, ...], str]] = {
         "parameters would pin down",
     ),
     "knee_harvest_lps_vs_sea": (
-        ("gait_8hz", "gait_8hz_paper_work", "gait_paper_work"),
+        ("gait_8hz", "gait_8hz_paper_work", "gait_paper_work", "closure_end_samples", "closure_10pct"),
         "the SEA+FSS knee's harvest is small and sensitive to the rotor inertia's share of the torque",
     ),
     "ankle_peak_torque_lps_vs_sea": (
@@ -142,19 +187,19 @@ CAUSES: dict[str, tuple[tuple[str, ...], str]] = {
         "plantarflexes back to theta_r), so the LPS motor delivers the push-off power the SEA motor does",
     ),
     "knee_peak_torque_lps_vs_sea": (
-        ("peak_window_20ms", "gait_8hz"),
+        ("peak_window_20ms", "gait_8hz", "closure_end_samples", "closure_10pct"),
         "the knee's early-stance torque split between the spring and the motor differs",
     ),
     "battery_rms_current_lps_vs_sea": (
-        ("gait_paper_work", "gait_8hz", "motor_datasheet"),
+        ("gait_paper_work", "gait_8hz", "motor_datasheet", "closure_end_samples"),
         "the battery current follows both joints' designs and the supply's capacitor state",
     ),
     "total_energy_transfer_lps_vs_sea": (
-        ("gait_paper_work", "gait_8hz", "motor_datasheet"),
+        ("gait_paper_work", "gait_8hz", "motor_datasheet", "closure_end_samples"),
         "the battery energy sums both joints' designs and the transfer losses",
     ),
     "total_energy_transfer_fss_vs_sea": (
-        ("gait_paper_work", "gait_8hz", "motor_datasheet"),
+        ("gait_paper_work", "gait_8hz", "motor_datasheet", "closure_end_samples"),
         "the battery energy sums both joints' designs and the transfer losses",
     ),
 }
@@ -293,14 +338,13 @@ def lock_variant(baseline: StudyResult, gait: Gait, settings: StudySettings) -> 
     Each LPS joint of ``baseline`` (EC30-4p) keeps its series stiffness and reduction; θ_r (at and beyond the
     lock angle on the free side, :data:`_EQ3_OFFSETS_DEG`, where eq. 3 preloads the spring) and K_p
     (:data:`_EQ3_KP_FACTORS` × the baseline's) are chosen on that grid by the study's cost (objective, or
-    penalty when infeasible). The rows that need the supply are not re-computed (NaN). Returns the ratios and
-    a note naming the chosen θ_r and K_p.
+    penalty when infeasible). The supply combinations with an LPS joint are simulated again with those
+    designs under eq. 3 (the others have no lock and keep the baseline's). Returns the ratios of all nine
+    rows and a note naming the chosen θ_r and K_p.
     """
     from mjleg.optimise.objective import evaluate_cost, joint_metrics, verdict
     from mjleg.sim.lock import LockSettings
     from mjleg.sim.rollout import RolloutSettings, simulate_design
-    from mjleg.study.comparison import SUPPLY_ROWS
-
     rollout = RolloutSettings(lock=LockSettings(engagement="eq3"))
     cases = {(c.joint, c.config, c.motor): c for c in baseline.cases}
     notes = []
@@ -335,33 +379,75 @@ def lock_variant(baseline: StudyResult, gait: Gait, settings: StudySettings) -> 
         u = best[1].design.joint(joint)
         notes.append(f"{joint}: theta_r {math.degrees(u.engagement_angle):.1f} deg (lock at "
                      f"{math.degrees(anchor):.1f} deg), K_p {u.parallel_stiffness:.0f} N·m/rad")
-    ratios = _ratios(dataclasses.replace(baseline, cases=tuple(cases.values())))
-    ratios = {k: (math.nan if k in SUPPLY_ROWS else v) for k, v in ratios.items()}
-    return ratios, "; ".join(notes) + "; supply rows not re-computed"
+    supply = tuple(
+        supply_case(s.name, cases[("ankle", ankle_cfg, SENSITIVITY_MOTOR)].result,
+                    cases[("knee", knee_cfg, SENSITIVITY_MOTOR)].result, gait, settings, fallback=False,
+                    lock=rollout.lock) if "lps" in (ankle_cfg, knee_cfg) else s
+        for s in baseline.supply for ankle_cfg, knee_cfg in (COMBINATIONS[s.name],))
+    ratios = _ratios(dataclasses.replace(baseline, cases=tuple(cases.values()), supply=supply))
+    return ratios, "; ".join(notes) + "; the LPS supply combination simulated under eq. 3"
 
 
-def sensitivity_rows(sens: SensitivityResult) -> tuple[list[str], list[list[str]]]:
-    """The sensitivity table: one row per variant, one column per comparison row (our ratio, %)."""
+def within_band(ratios: Mapping[str, float]) -> list[str]:
+    """The comparison rows (:data:`PAPER` order) whose ratio in ``ratios`` is within :data:`TOLERANCE` of the
+    paper's; a row missing from ``ratios`` or NaN (not computed) is not."""
+    return [k for k, paper in PAPER.items()
+            if math.isfinite(ratios.get(k, math.nan)) and abs(ratios[k] - paper) <= TOLERANCE]
+
+
+def band_count(ratios: Mapping[str, float]) -> str:
+    """``"N of 9"`` rows of ``ratios`` within the band (:func:`within_band`), and how many are not computed,
+    e.g. ``"1 of 9 (6 not computed)"``."""
+    missing = sum(not math.isfinite(ratios.get(k, math.nan)) for k in PAPER)
+    return f"{len(within_band(ratios))} of {len(PAPER)}" + (f" ({missing} not computed)" if missing else "")
+
+
+def applied_to_study(sens: SensitivityResult, variant: str, study: Mapping[str, float]) -> dict[str, float]:
+    """Variant ``variant``'s shift (its ratio minus the baseline's, both at the sensitivity budget) added to
+    each of the study's ratios ``study`` (``{row: ratio}``, NaN where not computed); a row the variant or
+    the baseline did not compute is NaN. The verdicts' estimate, for every row at once."""
+    out = {}
+    for k in PAPER:
+        base, v, ours = sens.ratio("baseline", k), sens.ratio(variant, k), study.get(k, math.nan)
+        out[k] = ours + (v - base) if math.isfinite(base) else v
+    return out
+
+
+def sensitivity_rows(sens: SensitivityResult, study: Mapping[str, float] | None = None,
+                     ) -> tuple[list[str], list[list[str]]]:
+    """The sensitivity table: one row per variant, one column per comparison row (its ratio, %), and how
+    many of the nine rows it puts within :data:`TOLERANCE` of the paper: its own ratios, and, with the
+    study's ratios ``study`` (``{row: ratio}``), its shift applied to them (:func:`applied_to_study`)."""
     keys = list(PAPER)
-    header = ["choice", "value", "method", *keys]
-    out = [["(the paper)", "-", "-", *[f"{100 * PAPER[k]:+.0f} %" for k in keys]]]
+    band = f"rows within {100 * TOLERANCE:.0f} points"
+    header = ["choice", "value", "method", *keys, band]
+    header += [f"{band}, applied to this study"] if study else []
+    out = [["(the paper)", "-", "-", *[f"{100 * PAPER[k]:+.0f} %" for k in keys], "-"]
+           + (["-"] if study else [])]
     for r in sens.rows:
         out.append([r["choice"], r["value"], r["method"],
                     *["-" if not math.isfinite(r["ratios"].get(k, math.nan)) else
-                      f"{100 * r['ratios'][k]:+.0f} %" for k in keys]])
+                      f"{100 * r['ratios'][k]:+.0f} %" for k in keys], band_count(r["ratios"])]
+                   + ([band_count(applied_to_study(sens, r["variant"], study))] if study else []))
     return header, out
 
 
-def verdicts(rows: Sequence[Mapping[str, Any]], sens: SensitivityResult | None) -> dict[str, dict[str, str]]:
-    """``{row: {"verdict", "cause", "evidence"}}`` for the comparison rows ``rows`` (:func:`comparison`).
+def verdicts(rows: Sequence[Mapping[str, Any]], sens: SensitivityResult | None) -> dict[str, dict[str, Any]]:
+    """``{row: {"verdict", "cause", "evidence", "variant_rows_within", "variant_moves_out"}}`` for the
+    comparison rows ``rows`` (:func:`comparison`).
 
     ``reproduced``: within :data:`TOLERANCE` of the paper. ``explained``: a cause of :data:`CAUSES` brings
     the row within the tolerance: its shift in ``sens`` (variant minus baseline, both at the sensitivity
-    budget) added to this study's ratio (the evidence names the command, the column and the figures).
-    ``differs``: none does, or there is no sensitivity table (the evidence then says which command would
-    tell).
+    budget) added to this study's ratio (the evidence names the command, the column and the figures). Of
+    the causes that do, the one that keeps the most of the nine rows within the tolerance (its shift applied
+    to every row of this study, :func:`applied_to_study`) is named; ``variant_rows_within`` is that count
+    and ``variant_moves_out`` the rows this study reproduces that it moves out of the band; the evidence says
+    both. ``differs``: none does, or there is no sensitivity table (the evidence then says which command
+    would tell). Unless explained, ``variant_rows_within`` is ``None`` and ``variant_moves_out`` empty.
     """
-    out = {}
+    study = {r["figure"]: r["our_change"] for r in rows}
+    n = len(PAPER)
+    out: dict[str, dict[str, Any]] = {}
     for r in rows:
         key, paper, ours = r["figure"], r["paper_change"], r["our_change"]
         causes, why = CAUSES[key]
@@ -383,27 +469,35 @@ def verdicts(rows: Sequence[Mapping[str, Any]], sens: SensitivityResult | None) 
             continue
         base = sens.ratio("baseline", key)
         tried = []
-        hit = None
+        hits = []
         for c in causes:
-            v = sens.ratio(c, key)
-            est = ours + (v - base) if math.isfinite(base) else v  # the cause's shift, on this study's ratio
+            shifted = applied_to_study(sens, c, study)
+            est = shifted[key]
             tried.append(f"{c} {100 * est:+.0f} %" if math.isfinite(est) else f"{c} -")
-            if hit is None and math.isfinite(est) and abs(est - paper) <= TOLERANCE:
-                hit = (c, v, est)
-        if hit is not None:
-            variant = next(v for v in VARIANTS if v.key == hit[0])
+            if math.isfinite(est) and abs(est - paper) <= TOLERANCE:
+                hits.append((c, sens.ratio(c, key), est, within_band(shifted)))
+        if hits:
+            c, v, est, kept = max(hits, key=lambda h: len(h[3]))  # the first of the best (CAUSES order)
+            variant = next(x for x in VARIANTS if x.key == c)
+            moved_out = [k for k in within_band(study) if k not in kept]
+            cost = (f"; applied to all {n} rows it keeps {len(kept)} of {n} within {100 * TOLERANCE:.0f} "
+                    "points" + (f" and moves {len(moved_out)} reproduced row(s) out of the band "
+                                f"({', '.join(moved_out)})" if moved_out else
+                                ", every reproduced row among them"))
             out[key] = {"verdict": "explained",
                         "cause": f"{variant.choice}: {variant.value}",
-                        "evidence": f"`{SENSITIVITY_COMMAND}`, column {key}: the {hit[0]} row moves the "
-                                    f"ratio from {100 * base:+.0f} % (baseline) to {100 * hit[1]:+.0f} %; "
+                        "evidence": f"`{SENSITIVITY_COMMAND}`, column {key}: the {c} row moves the "
+                                    f"ratio from {100 * base:+.0f} % (baseline) to {100 * v:+.0f} %; "
                                     f"applied to this study's {100 * ours:+.0f} % that gives "
-                                    f"{100 * hit[2]:+.0f} % against the paper's {100 * paper:+.0f} %"}
+                                    f"{100 * est:+.0f} % against the paper's {100 * paper:+.0f} %" + cost,
+                        "variant_rows_within": len(kept), "variant_moves_out": moved_out}
         else:
             out[key] = {"verdict": "differs", "cause": why,
                         "evidence": f"{100 * ours:+.0f} % against {100 * paper:+.0f} %; tried with "
                                     f"`{SENSITIVITY_COMMAND}` (this study's ratio shifted by each cause): "
                                     + ", ".join(tried)}
-    return out
+    return {k: {**v, "variant_rows_within": v.get("variant_rows_within"),
+                "variant_moves_out": v.get("variant_moves_out", [])} for k, v in out.items()}
 
 
 def gait_work_candidates() -> list[dict[str, Any]]:
