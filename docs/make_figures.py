@@ -50,10 +50,15 @@ def _pct(v: float | None) -> str:
 
 
 def _verdicts(data: dict) -> str:
-    lines = ["| figure | paper | mjleg | verdict | cause | evidence |", "|---|---|---|---|---|---|"]
+    """The nine rows' verdicts; an explained row with how many rows its variant keeps within the band."""
+    n = len(data["comparison"])
+    lines = ["| figure | paper | mjleg | verdict | its variant: rows within 5 points | cause | evidence |",
+             "|---|---|---|---|---|---|---|"]
     for r in data["comparison"]:
+        kept = r.get("variant_rows_within")
         lines.append(f"| {r['figure']} | {_pct(r['paper_change'])} | {_pct(r['our_change'])} | "
-                     f"**{r['verdict']}** | {r['cause'] or '-'} | {r['evidence']} |")
+                     f"**{r['verdict']}** | {'-' if kept is None else f'{kept} of {n}'} | "
+                     f"{r['cause'] or '-'} | {r['evidence']} |")
     return "\n".join(lines) + "\n"
 
 

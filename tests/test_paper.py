@@ -249,3 +249,44 @@ def test_the_end_closure_variants_change_the_gait_only_near_its_ends():
     assert ends.net_work("knee") == pytest.approx(-19.04, abs=0.05)  # -19.50 J with the 5 % closure
     assert by_key["closure_10pct"].gait(g).net_work("knee") == pytest.approx(-21.44, abs=0.05)
 
+
+def test_the_paper_page_lists_every_variant_and_the_end_closure_as_left_open():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "paper.md").read_text(encoding="utf-8")
+    variants = text[text.index("| row | choice | value | method |"):]
+    variants = variants[:variants.index("\n\n")]
+    listed = {k.strip(" `") for line in variants.splitlines()[2:] for k in line.split("|")[1].split(",")}
+    assert listed == {v.key for v in VARIANTS}
+    left_open = text[text.index("| left open by the paper |"):]
+    left_open = left_open[:left_open.index("\n\n")]
+    assert "end closure" in left_open and "closure_fraction" in left_open
+
+
+def _pct_cell(cell: str) -> float | None:
+    return None if cell == "-" else float(cell.removesuffix(" %"))
+
+
+def test_the_shipped_sensitivity_table_has_every_variant_on_nine_rows_and_counts_them():
+    """docs/paper.md's generated table (docs/make_figures.py): one row per variant, nine ratio cells each, and
+    a count of the cells within 5 points of the paper's row that the printed (rounded) cells bear out."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "paper.md").read_text(encoding="utf-8")
+    block = text[text.index("<!-- begin sensitivity"):text.index("<!-- end sensitivity -->")]
+    lines = [[c.strip() for c in line.strip("|").split("|")] for line in block.splitlines()[1:] if line]
+    header, rows = lines[0], lines[2:]
+    assert header[3:12] == list(PAPER) and header[12] == "rows within 5 points"
+    paper, variants = rows[0], rows[1:]
+    assert [_pct_cell(c) for c in paper[3:12]] == [round(100 * v) for v in PAPER.values()]
+    assert [r[1] for r in variants] == [v.value for v in VARIANTS]
+    for r in variants:
+        assert len(r) == len(header)
+        gaps = [None if (o := _pct_cell(c)) is None else abs(o - _pct_cell(p))
+                for c, p in zip(r[3:12], paper[3:12], strict=True)]
+        sure = sum(g is not None and g <= 4 for g in gaps)  # the cells are rounded to 1 point
+        edge = sum(g == 5 for g in gaps)
+        count, _, rest = r[12].partition(" of 9")
+        assert sure <= int(count) <= sure + edge, r[:2]
+        missing = gaps.count(None)
+        assert rest == (f" ({missing} not computed)" if missing else ""), r[:2]
