@@ -201,6 +201,8 @@ class Gait:
         force_plate: whether the file has a ground-reaction column (``grf_y_N``).
         origin: the published dataset, selection, subjects and cycles a dataset stride came from (``None``:
             a CSV file or the embedded stride).
+        closure_fraction: fraction of the stride each end was blended over to close the loop
+            (:func:`close_periodic`; the ``closure_fraction`` of :func:`load_gait`).
     """
 
     period: float
@@ -222,6 +224,7 @@ class Gait:
     file_span_s: float | None = None
     force_plate: bool = False
     origin: GaitOrigin | None = None
+    closure_fraction: float = 0.05
     _splines: dict[str, CubicSpline] = dataclasses.field(repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -623,6 +626,7 @@ def load_gait(
         file_span_s=span,
         force_plate="grf_y_N" in header,
         origin=path.origin if isinstance(path, StrideTable) else None,
+        closure_fraction=closure_fraction,
     )
 
 
