@@ -127,3 +127,15 @@ def test_the_hinges_follow_the_gait_and_the_knee_stop_is_its_closed_form():
     knee = trace.knee
     closed = design.knee.limit_stiffness * np.maximum(design.knee.limit_angle - knee.angle, 0.0)
     assert np.max(np.abs(knee.limit_torque - closed)) < 1e-9 * np.max(closed)
+
+
+@pytest.mark.parametrize("drivers_off", [False, True])
+def test_the_periodicity_residual_compares_two_different_strides(drivers_off):
+    """Two measured strides of a rollout that is still settling differ: the residual is the motor torque's
+    change from one to the next, never a stride compared with itself."""
+    design = default_design()
+    settings = RolloutSettings(max_strides=2, drivers_off=drivers_off)
+    lm = passive_model(design, winding="open") if drivers_off else build_model(design)
+    trace = simulate(lm, default_gait(), settings=settings)[0]
+    assert trace.strides_run == 3
+    assert 0.0 < trace.periodicity_residual < 100.0  # N·m; the fallback is still settling (~6 N·m)

@@ -372,7 +372,7 @@ def _periodic_stride(bank: BankStepper, reference: _MotorReference, gait: Gait,
         bank.events.clear()
         strides += 1
         bank.run(0, n, 0.0, measured * gait.stride_length, record=True)
-        motor_torque = rec.series if settings.drivers_off else rec.motor_force
+        motor_torque = (rec.series if settings.drivers_off else rec.motor_force).copy()
         if not rebuilt and measured < settings.max_strides:
             # A lock that ended the warm-up in another state than this stride left the warm-up's torque in
             # the reference: rebuild those units' reference from this (whole, measured) stride.
