@@ -39,7 +39,7 @@ from mjleg.optimise.gaits import GaitSet
 from mjleg.optimise.objective import DEFAULT_TIMESTEP
 from mjleg.optimise.optimiser import OptimisationResult
 from mjleg.params import LegDesign, motor_key
-from mjleg.runs.executors import ExecutorSpec
+from mjleg.runs.executors import ExecutorSpec, Task, run_tasks
 from mjleg.runs.task_store import TaskStore
 from mjleg.sim.fallback import FallbackResult, passive_fallback
 from mjleg.sim.gait import Gait
@@ -289,12 +289,13 @@ def run_studies(
     executor: ExecutorSpec | None = None,
     store: TaskStore | None = None,
     resume: bool = False,
-    fallback: bool = True,
+    fallback: bool | Sequence[bool] = True,
 ) -> list[StudyResult]:
     """:func:`run_study` of several ``(gait, settings)``: their optimisations run as one batch of tasks (no
-    worker waits for one study's last optimisation while another's wait), then each study's supply
-    combinations. The executor defaults to a local pool of the first settings' ``workers``; each result's
-    ``wall_time_s`` runs from the batch's start to that study's end.
+    worker waits for one study's last optimisation while another's wait), then every study's supply
+    combinations as one more batch (``fallback``: with the drivers-off stride, for all studies or per study).
+    The executor defaults to a local pool of the first settings' ``workers``; each result's ``wall_time_s``
+    runs from the batch's start to the end of the supply batch.
 
     Raises:
         OptimiseError: a gait with neither joint, or two studies with the same inputs.
@@ -314,33 +315,48 @@ def run_studies(
     if store is not None:
         store.begin(resume=resume)
     batch = run_optimisation_batches(plans, on_case=on_case, executor=spec, store=store, resume=resume)
-    return [_finish_study(gait, settings, runs, executor=spec, started=t0, fallback=fallback)
-            for (gait, settings), runs in zip(studies, batch, strict=True)]
+    fallbacks = [fallback] * len(studies) if isinstance(fallback, bool) else list(fallback)
+    # Every study's supply combinations as one more batch of tasks (each a whole-leg rollout, both supplies
+    # and the fallback: ~0.5 s, 33 of them in a study with its sensitivity).
+    tasks = [task for i, ((gait, settings), runs, with_fallback) in
+             enumerate(zip(studies, batch, fallbacks, strict=True))
+             for task in _supply_tasks(i, gait, settings, runs, fallback=with_fallback)]
+    supplies = run_tasks(tasks, executor=spec).results if tasks else {}
+    return [_finish_study(gait, settings, runs, executor=spec, started=t0,
+                          supply=tuple(v for k, v in supplies.items() if k.startswith(f"supply.{i}.")))
+            for i, ((gait, settings), runs) in enumerate(zip(studies, batch, strict=True))]
+
+
+def _supply_tasks(index: int, gait: Gait | GaitSet, settings: StudySettings, runs: StudyRuns, *,
+                  fallback: bool) -> list[Task]:
+    """The supply combinations (:data:`COMBINATIONS`, EC30-4p where the study has it) of study ``index``
+    as tasks (none for a one-joint gait); a gait set's first gait."""
+    gait = gait.gaits[0] if isinstance(gait, GaitSet) else gait
+    if not {"knee", "ankle"} <= set(gait.joints):
+        return []
+    by_key = {(c.joint, c.config, c.motor): c for c in (cs.best for cs in runs.summaries[settings.limits])}
+    motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
+    return [Task(key=f"supply.{index}.{name}", fn=_supply_task,
+                 args=(name, by_key[("ankle", ankle_cfg, motor)].result,
+                       by_key[("knee", knee_cfg, motor)].result, gait, settings, fallback))
+            for name, (ankle_cfg, knee_cfg) in COMBINATIONS.items()]
+
+
+def _supply_task(name: str, ankle: OptimisationResult, knee: OptimisationResult, gait: Gait,
+                 settings: StudySettings, fallback: bool) -> SupplyCase:
+    """:func:`supply_case` with positional arguments (a task's)."""
+    return supply_case(name, ankle, knee, gait, settings, fallback=fallback)
 
 
 def _finish_study(gait: Gait | GaitSet, settings: StudySettings, runs: StudyRuns, *, executor: ExecutorSpec,
-                  started: float, fallback: bool) -> StudyResult:
-    """The study's result from its optimisations: the supply combinations (both joints) and the net work."""
+                  started: float, supply: tuple[SupplyCase, ...]) -> StudyResult:
+    """The study's result from its optimisations and supply combinations: the cases and the net work."""
     cases = tuple(cs.best for cs in runs.summaries[settings.limits])
     names = tuple(f"{n} ({w:.2f})" for n, w in zip(gait.names, gait.weights, strict=True)) \
         if isinstance(gait, GaitSet) else ()
     gait = gait.gaits[0] if isinstance(gait, GaitSet) else gait
     joints = tuple(gait.joints)
-    by_key = {(c.joint, c.config, c.motor): c for c in cases}
-    supply = []
-    motor = FIGURE_MOTOR if FIGURE_MOTOR in settings.motors else settings.motors[0]
     both = {"knee", "ankle"} <= set(joints)
-    for name, (ankle_cfg, knee_cfg) in COMBINATIONS.items() if both else ():
-        supply.append(
-            supply_case(
-                name,
-                by_key[("ankle", ankle_cfg, motor)].result,
-                by_key[("knee", knee_cfg, motor)].result,
-                gait,
-                settings,
-                fallback=fallback,
-            )
-        )
     if supply:
         ref = supply[0].trace  # 1 ms rollout: the gait's net joint work does not depend on the design
         net = {
