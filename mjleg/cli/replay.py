@@ -121,7 +121,7 @@ def format_replay_table(summary: dict[str, Any]) -> str:
         ("peak motor speed [rad/s]", "peak_motor_speed_rad_s", "{:.0f}"),
         ("peak gait torque [N·m]", "peak_gait_torque_Nm", "{:.1f}"),
         ("torque delivery error RMS [% of peak]", "torque_error_rms_percent_of_peak", "{:.3f}"),
-        ("joint tracking error RMS [deg]", "tracking_error_rms_deg", "{:.4f}"),
+        ("joint tracking error RMS [deg]", "tracking_error_rms_deg", "{:.2g}"),
         ("peak parallel-spring torque [N·m]", "peak_parallel_torque_Nm", "{:.1f}"),
         ("peak knee-stop torque [N·m]", "peak_limit_torque_Nm", "{:.1f}"),
     ]
