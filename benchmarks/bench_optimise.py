@@ -11,7 +11,8 @@ Figures (printed, and written as JSON with --json), every ratio from one run:
   measuring + ``max_strides``: 2.1 strides for these ankle banks with the optimiser's ``max_strides = 1``),
   of the objective (rollout + the bank's electrical metrics, computed as the optimiser does: all particles
   at once) and of a bare ``mj_step`` loop on the same
-  compiled bank for the same number of steps from ``mj_resetData`` (contacts disabled as in the rollout);
+  compiled bank for the same number of steps from ``mj_resetData`` (contacts disabled as in the rollout),
+  and of one ``mujoco.rollout`` call of as many steps (the C floor of the rollout's stretches);
 * the targets: the optimiser's rollout over the whole-leg bank's bare ``mj_step``, the units bank's engine
   step over the whole-leg bank's, and each bank's rollout over its own bare loop;
 * the engine's share of each rollout's own time (cProfile of the C rollout inside one rollout:
@@ -61,6 +62,27 @@ def _bare_seconds(lm, steps: int) -> float:
     return time.perf_counter() - t0
 
 
+def _c_rollout_seconds(lm, steps: int) -> float:
+    """One ``mujoco.rollout`` call of ``steps`` steps on ``lm``'s compiled model from ``mj_resetData`` with
+    zero controls (motor commands, applied forces) and the model's equality states, contacts disabled [s]:
+    MuJoCo stepping in C with no Python per step, the floor of a stretch."""
+    import mujoco.rollout
+
+    m = lm.model
+    d = mujoco.MjData(m)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    mujoco.mj_resetData(m, d)
+    spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+               | mujoco.mjtState.mjSTATE_EQ_ACTIVE)
+    controls = np.zeros((1, steps, mujoco.mj_stateSize(m, spec)))
+    controls[:, :, -m.neq:] = m.eq_active0
+    start = np.zeros((1, mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
+    mujoco.mj_getState(m, d, start[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    t0 = time.perf_counter()
+    mujoco.rollout.rollout(m, d, start, controls, control_spec=spec)
+    return time.perf_counter() - t0
+
+
 def _engine_share(lm, gait, settings, contacts) -> float:
     """Time inside MuJoCo's C rollout (the stretches, :mod:`mjleg.sim.stretches`) over the time of one
     rollout, from cProfile (the profiler inflates the Python side a little): the state-matched engine share
@@ -88,7 +110,7 @@ def bench_banks(legs: int, repeats: int = 5, timestep: float = 1e-3) -> dict[str
     contacts = contact_schedule(gait, timestep=timestep)
     settings = RolloutSettings(max_strides=problem.max_strides)
     times: dict[str, dict[str, list[float]]] = {
-        kind: {"rollout": [], "objective": [], "bare": []} for kind in banks}
+        kind: {"rollout": [], "objective": [], "bare": [], "c_rollout": []} for kind in banks}
     steps = 0
     for _ in range(repeats):
         for kind, lm in banks.items():
@@ -105,6 +127,7 @@ def bench_banks(legs: int, repeats: int = 5, timestep: float = 1e-3) -> dict[str
             times[kind]["rollout"].append(t1 - t0)
             times[kind]["objective"].append(t2 - t0)
             times[kind]["bare"].append(_bare_seconds(lm, steps))
+            times[kind]["c_rollout"].append(_c_rollout_seconds(lm, steps))
     _, dt = stride_grid(gait, timestep)
     strides_run = steps * dt / gait.period
     ps = legs * strides_run
@@ -116,6 +139,7 @@ def bench_banks(legs: int, repeats: int = 5, timestep: float = 1e-3) -> dict[str
             "objective_particle_strides_per_s": ps / b["objective"],
             "bare_particle_strides_per_s": ps / b["bare"],
             "rollout_over_bare": b["rollout"] / b["bare"],
+            "c_rollout_over_bare": b["c_rollout"] / b["bare"],
             "engine_share_of_rollout": _engine_share(banks[kind], gait, settings, contacts),
         }
         for kind, b in best.items()
@@ -258,7 +282,8 @@ def main() -> None:
             print(f"{kind:>9s} bank of {r['legs']:3d} legs: rollout "
                   f"{b['rollout_particle_strides_per_s']:7.1f} particle-strides/s, objective "
                   f"{b['objective_particle_strides_per_s']:7.1f}, bare mj_step "
-                  f"{b['bare_particle_strides_per_s']:7.1f}; rollout/bare {b['rollout_over_bare']:.2f}x; "
+                  f"{b['bare_particle_strides_per_s']:7.1f}; rollout/bare {b['rollout_over_bare']:.2f}x "
+                  f"(one C rollout call / bare {b['c_rollout_over_bare']:.2f}x); "
                   f"engine share of the rollout {100 * b['engine_share_of_rollout']:.0f} %")
         print(f"  {r['legs']} legs: optimiser rollout / whole-leg bare mj_step "
               f"{r['optimiser_rollout_over_whole_leg_bare']:.2f}x (whole-leg rollout / its bare "
