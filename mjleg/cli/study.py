@@ -54,7 +54,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--sensitivity", action=argparse.BooleanOptionalAction, default=None,
                    help="add the sensitivity table (the headline ratios under each choice the paper leaves "
                         "open, every variant optimised at 16 particles x 30 iterations on the EC30-4p, about "
-                        "5 min on 2 cores); default: on, off with --quick")
+                        "1 min on 2 idle cores); default: on, off with --quick")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted study in --out: reuse its finished optimisations "
                         "(OUT/tasks) and run only the others")
