@@ -8,9 +8,12 @@ import json
 import re
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mjleg.cli import build_parser, main
 from mjleg.electrical.feasibility import _excess
+from mjleg.study.comparison import signed_percent
 
 
 def test_no_abbreviation_of_a_long_option_is_taken(capsys):
@@ -96,3 +99,22 @@ def test_an_optimum_of_the_same_problem_is_accepted_whatever_the_order_of_its_re
     _check_same_problem("o.json", same, problem)  # no refusal
     with pytest.raises(Exception, match="relax"):
         _check_same_problem("o.json", {**same, "relax": {"voltage": 1.1}}, problem)
+
+
+@given(st.floats(min_value=-10.0, max_value=10.0, allow_nan=False))
+def test_a_change_prints_with_its_sign_and_never_as_zero_unless_it_is(fraction):
+    text = signed_percent(fraction)
+    number = float(text.removesuffix(" %"))
+    if fraction == 0.0:
+        assert text == "0 %"
+        return
+    assert number != 0.0 and text[0] == ("+" if fraction > 0 else "-"), text
+    assert abs(number - 100 * fraction) <= max(0.5, 0.5 * abs(100 * fraction)), text
+
+
+def test_the_studys_tables_print_no_signed_zero():
+    from pathlib import Path
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    for page in [*(docs / "study").glob("*.md"), docs / "paper.md"]:
+        assert not re.search(r"(?<![\d.])[-+]0 (%|points)", page.read_text(encoding="utf-8")), page

@@ -13,7 +13,17 @@ from mjleg.sim.trace import StrideTrace
 from mjleg.study.figure_style import COMBINATION_DESIGNS
 from mjleg.study.runner import FIGURE_MOTOR, PAPER, PAPER_ABSOLUTE, StudyResult, cases_for
 
-__all__ = ["SUPPLY_ROWS", "comparison", "omitted_comparisons"]
+__all__ = ["SUPPLY_ROWS", "comparison", "omitted_comparisons", "signed_percent"]
+
+
+def signed_percent(fraction: float, *, unit: str = "%") -> str:
+    """A relative change ``fraction`` as an engineer writes it: signed whole percent from 1 % up, one
+    significant digit below (never ``+0`` or ``-0`` for a change that is not zero); ``0 %`` for none.
+    ``unit``: what follows the number (``points`` for a difference of percentages)."""
+    pct = 100.0 * fraction
+    if pct == 0.0:
+        return f"0 {unit}"
+    return f"{pct:+.0f} {unit}" if abs(pct) >= 1.0 else f"{pct:+.1g} {unit}"
 
 
 def _peak_reflected_torque(

@@ -18,7 +18,7 @@ from mjleg.electrical.feasibility import Verdict, relax_text
 from mjleg.files import atomic_write_text
 from mjleg.optimise.optimiser import OptimisationResult
 from mjleg.study import power as study_power
-from mjleg.study.comparison import comparison, omitted_comparisons
+from mjleg.study.comparison import comparison, omitted_comparisons, signed_percent
 from mjleg.study.figures import FIGURES, POWER_FIGURES, write_figures
 from mjleg.study.runner import (
     CASES,
@@ -222,9 +222,9 @@ def _comparison_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[
         out.append(
             [
                 r["figure"],
-                f"{100 * r['paper_change']:+.0f} %",
-                "-" if not math.isfinite(ours) else f"{100 * ours:+.0f} %",
-                "-" if not math.isfinite(ours) else f"{100 * (ours - r['paper_change']):+.0f} points",
+                signed_percent(r["paper_change"]),
+                "-" if not math.isfinite(ours) else signed_percent(ours),
+                "-" if not math.isfinite(ours) else signed_percent(ours - r["paper_change"], unit="points"),
                 r.get("verdict", "-"),
                 r["our_values_text"]
                 or f"{_fmt(r['our_reference'], '.3g')} -> {_fmt(r['our_value'], '.3g')} {r['unit']}",

@@ -37,6 +37,7 @@ from mjleg.optimise.objective import PEAK_POWER_WINDOW_S
 from mjleg.runs.executors import ExecutorSpec
 from mjleg.runs.task_store import TaskStore
 from mjleg.sim.gait import PAPER_NET_WORK_J, Gait, load_gait, with_net_work
+from mjleg.study.comparison import signed_percent
 from mjleg.study.runner import (
     COMBINATIONS,
     PAPER,
@@ -424,12 +425,12 @@ def sensitivity_rows(sens: SensitivityResult, study: Mapping[str, float] | None 
     band = f"rows within {100 * TOLERANCE:.0f} points"
     header = ["choice", "value", "method", *keys, band]
     header += [f"{band}, applied to this study"] if study else []
-    out = [["(the paper)", "-", "-", *[f"{100 * PAPER[k]:+.0f} %" for k in keys], "-"]
+    out = [["(the paper)", "-", "-", *[signed_percent(PAPER[k]) for k in keys], "-"]
            + (["-"] if study else [])]
     for r in sens.rows:
         out.append([r["choice"], r["value"], r["method"],
                     *["-" if not math.isfinite(r["ratios"].get(k, math.nan)) else
-                      f"{100 * r['ratios'][k]:+.0f} %" for k in keys], band_count(r["ratios"])]
+                      signed_percent(r['ratios'][k]) for k in keys], band_count(r["ratios"])]
                    + ([band_count(applied_to_study(sens, r["variant"], study))] if study else []))
     return header, out
 
@@ -460,12 +461,12 @@ def verdicts(rows: Sequence[Mapping[str, Any]], sens: SensitivityResult | None) 
         gap = ours - paper
         if abs(gap) <= TOLERANCE:
             out[key] = {"verdict": "reproduced", "cause": "",
-                        "evidence": f"{100 * ours:+.0f} % against the paper's {100 * paper:+.0f} % "
+                        "evidence": f"{signed_percent(ours)} against the paper's {signed_percent(paper)} "
                                     f"(within {100 * TOLERANCE:.0f} points)"}
             continue
         if sens is None:
             out[key] = {"verdict": "differs", "cause": why,
-                        "evidence": f"{100 * ours:+.0f} % against {100 * paper:+.0f} %; run "
+                        "evidence": f"{signed_percent(ours)} against {signed_percent(paper)}; run "
                                     f"`{SENSITIVITY_COMMAND}` to test the causes "
                                     f"{', '.join(causes)}"}
             continue
@@ -475,7 +476,7 @@ def verdicts(rows: Sequence[Mapping[str, Any]], sens: SensitivityResult | None) 
         for c in causes:
             shifted = applied_to_study(sens, c, study)
             est = shifted[key]
-            tried.append(f"{c} {100 * est:+.0f} %" if math.isfinite(est) else f"{c} -")
+            tried.append(f"{c} {signed_percent(est)}" if math.isfinite(est) else f"{c} -")
             if math.isfinite(est) and abs(est - paper) <= TOLERANCE:
                 hits.append((c, sens.ratio(c, key), est, within_band(shifted)))
         if hits:
@@ -489,13 +490,14 @@ def verdicts(rows: Sequence[Mapping[str, Any]], sens: SensitivityResult | None) 
             out[key] = {"verdict": "explained",
                         "cause": f"{variant.choice}: {variant.value}",
                         "evidence": f"`{SENSITIVITY_COMMAND}`, column {key}: the {c} row moves the "
-                                    f"ratio from {100 * base:+.0f} % (baseline) to {100 * v:+.0f} %; "
-                                    f"applied to this study's {100 * ours:+.0f} % that gives "
-                                    f"{100 * est:+.0f} % against the paper's {100 * paper:+.0f} %" + cost,
+                                    f"ratio from {signed_percent(base)} (baseline) to {signed_percent(v)}; "
+                                    f"applied to this study's {signed_percent(ours)} that gives "
+                                    f"{signed_percent(est)} against the paper's "
+                                    f"{signed_percent(paper)}" + cost,
                         "variant_rows_within": len(kept), "variant_moves_out": moved_out}
         else:
             out[key] = {"verdict": "differs", "cause": why,
-                        "evidence": f"{100 * ours:+.0f} % against {100 * paper:+.0f} %; tried with "
+                        "evidence": f"{signed_percent(ours)} against {signed_percent(paper)}; tried with "
                                     f"`{SENSITIVITY_COMMAND}` (this study's ratio shifted by each cause): "
                                     + ", ".join(tried)}
     return {k: {**v, "variant_rows_within": v.get("variant_rows_within"),
