@@ -136,11 +136,12 @@ def test_cli_study_quick_wires_settings_and_writes_the_report(report, tmp_path, 
     result, _, _ = report
     seen = {}
 
-    def fake_run_study(gait, *, settings, on_case=None, **executor_and_store):
+    def fake_run_studies(studies, *, on_study_case=None, **executor_store_and_fallback):
+        (_, settings), = studies  # --quick runs no sensitivity
         seen["settings"] = settings
-        return result
+        return [result]
 
-    monkeypatch.setattr(study, "run_study", fake_run_study)
+    monkeypatch.setattr(study, "run_studies", fake_run_studies)
     argv = [
         "study",
         "--quick",
@@ -242,7 +243,7 @@ def test_a_looser_compared_set_is_always_reoptimised():
 def test_studies_run_as_one_batch_give_each_studys_own_results():
     """run_studies puts several studies' optimisations into one batch of tasks (the sensitivity's variants):
     each study's cases, compared-set follow-ups and supply equal those of the study run alone, and two studies
-    with the same inputs are refused (their tasks would share keys)."""
+    with the same inputs run once and share their result (their tasks would share keys)."""
     import dataclasses
 
     from mjleg.study.runner import run_studies
@@ -261,8 +262,11 @@ def test_studies_run_as_one_batch_give_each_studys_own_results():
         assert [s.summary["energy"]["total_electrical_energy"] for s in batched.supply] == \
             [s.summary["energy"]["total_electrical_energy"] for s in alone.supply]
     assert list(together[0].summaries) == ["paper", "strict"] and list(together[1].summaries) == ["paper"]
-    with pytest.raises(OptimiseError, match="same inputs"):
-        run_studies([(default_gait(), base), (default_gait(), base)])
+    seen: list[int] = []
+    twice = run_studies([(default_gait(), base), (default_gait(), base)],
+                        on_study_case=lambda study, case, done, total: seen.append(study))
+    assert twice[0] is twice[1] and set(seen) == {0}
+    assert len(seen) == twice[0].tasks_run
 
 
 def test_figure_peaks_equal_the_tables_peaks(report):

@@ -67,6 +67,36 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _run_with_sensitivity(gaits: Any, gait: Any, settings: Any, sens_settings: Any, *, executor: Any,
+                          store: Any, resume: bool, step: Any, follow: Any, progress: Any) -> Any:
+    """The study and (``sens_settings``) its sensitivity's optimised variants as one batch of tasks, so no
+    worker waits for the study's last optimisation while the sensitivity's wait; the study's result with
+    its sensitivity table."""
+    import dataclasses
+    import time
+
+    from mjleg.study.runner import run_studies
+    from mjleg.study.sensitivity import sensitivity_plans, sensitivity_result
+
+    plans = sensitivity_plans(gaits.gaits[0], sens_settings) if sens_settings is not None else []
+
+    def on_study_case(study: int, case: Any, done: int, total: int) -> None:  # noqa: ANN401
+        if study == 0:
+            progress(step, follow, case, done, total)
+        else:
+            step(1, f"sensitivity {case.key}")
+
+    started = time.perf_counter()
+    results = run_studies([(gait, settings), *plans], executor=executor, store=store, resume=resume,
+                          fallback=[True] + [False] * len(plans), on_study_case=on_study_case)
+    if not plans:
+        return results[0]
+    sens = sensitivity_result(results[1:], gaits.gaits[0], sens_settings, started=started,
+                              on_variant=lambda key, i, n: step(0, f"sensitivity {i + 1}/{n}: {key}"),
+                              with_study=True)
+    return dataclasses.replace(results[0], sensitivity=sens)
+
+
 def run(args: argparse.Namespace) -> int:
     with claimed_outputs({}, folders={"--out": Path(args.out)}, inputs=inputs_of(args)):
         return _run(args)
@@ -76,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     from mjleg.config import provenance
     from mjleg.motors import base_catalogue
     from mjleg.study.report import QUICK_BANNER, write_report
-    from mjleg.study.runner import StudySettings, cases_for, run_study
+    from mjleg.study.runner import StudySettings, cases_for
 
     cfg = resolve_config(args, "study-quick" if args.quick else "study")
     opt = {"swarm_size": args.swarm, "iterations": args.iterations, "seed": args.seed,
@@ -146,18 +176,9 @@ def _run(args: argparse.Namespace) -> int:
         with progress_bar(total=n_main + n_sens, desc="study", unit="opt", enabled=bar) as step, \
                 progress_bar(total=None, desc="follow-ups under compared limits", unit="opt",
                              enabled=bar and bool(settings.compare_limits)) as follow:
-            result = run_study(gait, settings=settings, executor=executor, store=store, resume=args.resume,
-                               on_case=lambda case, done, total: progress(step, follow, case, done, total))
-            if sens_settings is not None:
-                import dataclasses
-
-                from mjleg.study.sensitivity import run_sensitivity
-
-                sens = run_sensitivity(
-                    gaits.gaits[0], sens_settings, executor=executor, store=store, resume=args.resume,
-                    on_variant=lambda key, i, n: step(0, f"sensitivity {i + 1}/{n}: {key}"),
-                    on_case=lambda case, done, total: step(1, f"sensitivity {case.key}"))
-                result = dataclasses.replace(result, sensitivity=sens)
+            result = _run_with_sensitivity(gaits, gait, settings, sens_settings, executor=executor,
+                                           store=store, resume=args.resume, step=step, follow=follow,
+                                           progress=progress)
     except KeyboardInterrupt:
         return interrupted(store, "optimisations")
     if len(joints) == 1:

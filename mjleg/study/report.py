@@ -318,7 +318,8 @@ def _sensitivity_section(result: StudyResult) -> str:
         "## Sensitivity to what the paper leaves open\n\n"
         f"`{SENSITIVITY_COMMAND}`: every variant optimised at {sens.swarm_size} particles x "
         f"{sens.iterations} iterations (EC30-4p, one seed; re-measured variants use the baseline's designs), "
-        f"{sens.wall_time_s:.0f} s"
+        + (f"in one batch of tasks with the study's optimisations ({sens.wall_time_s:.0f} s for both)"
+           if sens.with_study else f"{sens.wall_time_s:.0f} s")
         + (f" ({sens.resumed_cases} optimisations resumed from the task store)" if sens.resumed_cases else "")
         + ". Compare a variant with the baseline row (same budget), not with the "
         "converged study above.\n\n" + _markdown(header, rows) + "\n" + notes

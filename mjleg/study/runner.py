@@ -286,6 +286,7 @@ def run_studies(
     studies: Sequence[tuple[Gait | GaitSet, StudySettings]],
     *,
     on_case: Callable[[StudyCase, int, int], None] | None = None,
+    on_study_case: Callable[[int, StudyCase, int, int], None] | None = None,
     executor: ExecutorSpec | None = None,
     store: TaskStore | None = None,
     resume: bool = False,
@@ -294,37 +295,53 @@ def run_studies(
     """:func:`run_study` of several ``(gait, settings)``: their optimisations run as one batch of tasks (no
     worker waits for one study's last optimisation while another's wait), then every study's supply
     combinations as one more batch (``fallback``: with the drivers-off stride, for all studies or per study).
-    The executor defaults to a local pool of the first settings' ``workers``; each result's ``wall_time_s``
-    runs from the batch's start to the end of the supply batch.
+    Studies with the same inputs run once and share their result (e.g. a ``--quick`` study and its
+    sensitivity's baseline). The executor defaults to a local pool of the first settings' ``workers``; each
+    result's ``wall_time_s`` runs from the batch's start to the end of the supply batch.
+
+    ``on_case(case, done, total)`` or ``on_study_case(study, case, done, total)`` is called as each
+    optimisation finishes (``study``: the index in ``studies`` of the first study it belongs to).
 
     Raises:
-        OptimiseError: a gait with neither joint, or two studies with the same inputs.
+        OptimiseError: a gait with neither joint.
     """
     from mjleg.electrical.energy import run_electrical  # noqa: F401 - fail early if the electrical plugins are missing
 
+    fallbacks = [fallback] * len(studies) if isinstance(fallback, bool) else list(fallback)
+    inputs = [study_inputs(gait, settings) for gait, settings in studies]
+    unique = list(dict.fromkeys(inputs))  # each distinct study once, in the order of its first appearance
+    first = [inputs.index(key) for key in unique]
     plans = []
-    for gait, settings in studies:
-        first = gait.gaits[0] if isinstance(gait, GaitSet) else gait  # a set's gaits share their joints
-        cases_run = cases_for(tuple(first.joints))
+    for i in first:
+        gait, settings = studies[i]
+        one = gait.gaits[0] if isinstance(gait, GaitSet) else gait  # a set's gaits share their joints
+        cases_run = cases_for(tuple(one.joints))
         if not cases_run:
-            raise OptimiseError(f"{first.source}: the gait has neither knee nor ankle (joints: "
-                                f"{list(first.joints)})")
+            raise OptimiseError(f"{one.source}: the gait has neither knee nor ankle (joints: "
+                                f"{list(one.joints)})")
         plans.append((cases_run, gait, settings))
     t0 = time.perf_counter()
     spec = executor if executor is not None else ExecutorSpec(workers=studies[0][1].workers)
     if store is not None:
         store.begin(resume=resume)
-    batch = run_optimisation_batches(plans, on_case=on_case, executor=spec, store=store, resume=resume)
-    fallbacks = [fallback] * len(studies) if isinstance(fallback, bool) else list(fallback)
-    # Every study's supply combinations as one more batch of tasks (each a whole-leg rollout, both supplies
-    # and the fallback: ~0.5 s, 33 of them in a study with its sensitivity).
-    tasks = [task for i, ((gait, settings), runs, with_fallback) in
-             enumerate(zip(studies, batch, fallbacks, strict=True))
-             for task in _supply_tasks(i, gait, settings, runs, fallback=with_fallback)]
+
+    def plan_case(plan: int, case: StudyCase, done: int, total: int) -> None:
+        if on_case is not None:
+            on_case(case, done, total)
+        if on_study_case is not None:
+            on_study_case(first[plan], case, done, total)
+
+    batch = run_optimisation_batches(plans, on_plan_case=plan_case, executor=spec, store=store, resume=resume)
+    # Every distinct study's supply combinations as one more batch of tasks (each a whole-leg rollout, both
+    # supplies and the fallback: ~0.5 s, 33 of them in a study with its sensitivity).
+    tasks = [task for u, (i, runs) in enumerate(zip(first, batch, strict=True))
+             for task in _supply_tasks(u, *studies[i], runs, fallback=any(
+                 f for f, key in zip(fallbacks, inputs, strict=True) if key == unique[u]))]
     supplies = run_tasks(tasks, executor=spec).results if tasks else {}
-    return [_finish_study(gait, settings, runs, executor=spec, started=t0,
-                          supply=tuple(v for k, v in supplies.items() if k.startswith(f"supply.{i}.")))
-            for i, ((gait, settings), runs) in enumerate(zip(studies, batch, strict=True))]
+    results = [_finish_study(*studies[i], runs, executor=spec, started=t0,
+                             supply=tuple(v for k, v in supplies.items() if k.startswith(f"supply.{u}.")))
+               for u, (i, runs) in enumerate(zip(first, batch, strict=True))]
+    return [results[unique.index(key)] for key in inputs]
 
 
 def _supply_tasks(index: int, gait: Gait | GaitSet, settings: StudySettings, runs: StudyRuns, *,

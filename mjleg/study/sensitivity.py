@@ -51,6 +51,7 @@ from mjleg.study.runner import (
 __all__ = [
     "Variant", "VARIANTS", "SensitivityResult", "run_sensitivity", "verdicts", "CAUSES", "TOLERANCE",
     "SENSITIVITY_SWARM", "SENSITIVITY_ITERATIONS", "SENSITIVITY_MOTOR", "SENSITIVITY_COMMAND",
+    "sensitivity_plans", "sensitivity_result",
     "sensitivity_rows", "within_band", "band_count", "applied_to_study", "end_samples_fraction",
     "gait_work_candidates", "lock_variant", "sensitivity_settings",
 ]
@@ -216,8 +217,10 @@ class SensitivityResult:
         rows: per variant ``{"variant", "choice", "value", "method", "ratios": {row: ratio or NaN},
             "note"}``, :data:`VARIANTS` order.
         swarm_size, iterations: the budget of every optimised variant.
-        wall_time_s: time the sensitivity took [s].
+        wall_time_s: time the sensitivity took [s]; with ``with_study``, the time from the start of the batch
+            it shared with the study's optimisations.
         resumed_cases: its optimisations loaded from the task store instead of run (a resumed study).
+        with_study: its optimisations ran in one batch of tasks with the study's.
     """
 
     rows: tuple[dict[str, Any], ...]
@@ -225,6 +228,7 @@ class SensitivityResult:
     iterations: int
     wall_time_s: float
     resumed_cases: int = 0
+    with_study: bool = False
 
     def ratio(self, variant: str, row: str) -> float:
         for r in self.rows:
@@ -235,6 +239,7 @@ class SensitivityResult:
     def to_dict(self) -> dict[str, Any]:
         return {"command": SENSITIVITY_COMMAND, "swarm_size": self.swarm_size, "iterations": self.iterations,
                 "wall_time_s": self.wall_time_s, "resumed_cases": self.resumed_cases,
+                "with_study": self.with_study,
                 "rows": [dict(r) for r in self.rows]}
 
 
@@ -266,6 +271,49 @@ def sensitivity_settings(settings: StudySettings, *, swarm_size: int = SENSITIVI
                                motors=(SENSITIVITY_MOTOR,), compare_limits=())
 
 
+def _optimised() -> list[int]:
+    """The indices of the variants that are optimised (the first, the baseline, always)."""
+    return [i for i, v in enumerate(VARIANTS) if v.method == "optimised" or i == 0]
+
+
+def sensitivity_plans(gait: Gait, settings: StudySettings) -> list[tuple[Gait, StudySettings]]:
+    """The studies the optimised variants run, the baseline first: ``(gait, settings)`` for
+    :func:`~mjleg.study.runner.run_studies` (alone, or in one batch with the main study)."""
+    return [_variant_study(gait, settings, VARIANTS[i]) for i in _optimised()]
+
+
+def sensitivity_result(studies: Sequence[StudyResult], gait: Gait, settings: StudySettings, *, started: float,
+                       on_variant: Callable[[str, int, int], None] | None = None,
+                       with_study: bool = False) -> SensitivityResult:
+    """The sensitivity table from the results of :func:`sensitivity_plans` (in its order) and the variants
+    that re-measure the baseline's designs; ``started``: the ``time.perf_counter()`` its optimisations
+    started at; ``with_study``: they ran in one batch with the study's."""
+    import time
+
+    total = len(VARIANTS)
+    by_variant = dict(zip(_optimised(), studies, strict=True))
+    baseline = by_variant[0]
+    rows = []
+    resumed = sum(r.resumed_cases for r in studies)
+    for i, v in enumerate(VARIANTS):
+        if on_variant is not None and i not in by_variant:
+            on_variant(v.key, i, total)
+        if i in by_variant:
+            result = by_variant[i]
+            ratios = _ratios(result)
+            note = f"net work ankle {result.net_work['ankle']:+.1f} J, knee {result.net_work['knee']:+.1f} J"
+        elif v.key == "lock_eq3":
+            ratios, note = lock_variant(baseline, gait, settings)
+        else:
+            ratios = _ratios(baseline, peak_window_s=v.peak_window_s)
+            note = "the baseline's designs, peaks re-measured"
+        rows.append({"variant": v.key, "choice": v.choice, "value": v.value, "method": v.method,
+                     "ratios": ratios, "note": note})
+    return SensitivityResult(rows=tuple(rows), swarm_size=settings.swarm_size, iterations=settings.iterations,
+                             wall_time_s=time.perf_counter() - started, resumed_cases=resumed,
+                             with_study=with_study)
+
+
 def run_sensitivity(
     gait: Gait,
     settings: StudySettings,
@@ -293,34 +341,12 @@ def run_sensitivity(
     import time
 
     t0 = time.perf_counter()
-    total = len(VARIANTS)
-    # Every optimised variant (the first, the baseline, always) in one batch of tasks: no worker waits for one
-    # variant's last optimisation while another's wait.
-    optimised = [i for i, v in enumerate(VARIANTS) if v.method == "optimised" or i == 0]
+    plans = sensitivity_plans(gait, settings)
     if on_variant is not None:
-        on_variant(f"{len(optimised)} optimised variants", 0, total)
-    studies = run_studies([_variant_study(gait, settings, VARIANTS[i]) for i in optimised], executor=executor,
-                          on_case=on_case, fallback=False, store=store, resume=resume)
-    by_variant = dict(zip(optimised, studies, strict=True))
-    baseline = by_variant[0]
-    rows = []
-    resumed = sum(r.resumed_cases for r in studies)
-    for i, v in enumerate(VARIANTS):
-        if on_variant is not None and i not in by_variant:
-            on_variant(v.key, i, total)
-        if i in by_variant:
-            result = by_variant[i]
-            ratios = _ratios(result)
-            note = f"net work ankle {result.net_work['ankle']:+.1f} J, knee {result.net_work['knee']:+.1f} J"
-        elif v.key == "lock_eq3":
-            ratios, note = lock_variant(baseline, gait, settings)
-        else:
-            ratios = _ratios(baseline, peak_window_s=v.peak_window_s)
-            note = "the baseline's designs, peaks re-measured"
-        rows.append({"variant": v.key, "choice": v.choice, "value": v.value, "method": v.method,
-                     "ratios": ratios, "note": note})
-    return SensitivityResult(rows=tuple(rows), swarm_size=settings.swarm_size, iterations=settings.iterations,
-                             wall_time_s=time.perf_counter() - t0, resumed_cases=resumed)
+        on_variant(f"{len(plans)} optimised variants", 0, len(VARIANTS))
+    studies = run_studies(plans, executor=executor, on_case=on_case, fallback=False, store=store,
+                          resume=resume)
+    return sensitivity_result(studies, gait, settings, started=t0, on_variant=on_variant)
 
 
 #: θ_r offsets below the anchor and K_p factors the ``eq3`` lock variant tries around a baseline LPS design.

@@ -342,13 +342,15 @@ def run_optimisation_batches(
     plans: Sequence[tuple[Sequence[tuple[str, str, str]], Gait | GaitSet, StudySettings]],
     *,
     on_case: Callable[[StudyCase, int, int], None] | None = None,
+    on_plan_case: Callable[[int, StudyCase, int, int], None] | None = None,
     executor: ExecutorSpec,
     store: TaskStore | None = None,
     resume: bool = False,
 ) -> list[StudyRuns]:
     """:func:`run_optimisations` of several studies ``(cases, gait, settings)`` as one batch of tasks, so no
     worker waits for one study's last task while another's are waiting (a task's result does not depend on
-    the batch it runs in).
+    the batch it runs in). ``on_case(case, done, total)`` or ``on_plan_case(plan, case, done, total)`` is
+    called as each task finishes (``plan``: its index in ``plans``).
 
     Raises:
         OptimiseError: two plans with the same inputs (their tasks would share keys).
@@ -368,9 +370,11 @@ def run_optimisation_batches(
         owner.update(dict.fromkeys((job.key for job in more), owner[key]))
         return more
 
-    def done(_: str, run: StudyCase, n: int, total: int) -> None:
+    def done(key: str, run: StudyCase, n: int, total: int) -> None:
         if on_case is not None:
             on_case(run, n, total)
+        if on_plan_case is not None:
+            on_plan_case(owner[key], run, n, total)
 
     out = run_executor_tasks(jobs, executor=executor, store=store, resume=resume, on_done=done, follow=follow)
     return [batch.runs([r for k, r in out.results.items() if owner[k] == i],
