@@ -26,6 +26,7 @@ from mjleg.sim.lock import (
     Transition,
     initial_machine,
     kinematic_cues,
+    next_true,
     spring_slack,
     step,
     wake,
@@ -34,7 +35,7 @@ from mjleg.sim.model import JOINTS, LegModel
 from mjleg.sim.stretches import StretchLayout, StretchRows, hinge_accelerations, roll
 from mjleg.sim.trace import LockEvent
 
-__all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK"]
+__all__ = ["BankIndex", "bank_index", "Recording", "BankStepper", "FREE_SLACK", "BAD_STATE"]
 
 _STATE_NAMES = tuple(state.name.lower() for state in LockState)  # by LockState code
 
@@ -144,7 +145,7 @@ class Recording:
             setattr(self, name, np.zeros((n, units)))
         self.mode = np.zeros((n, units), np.int8)
 
-    def parallel_torque(self, ix: BankIndex) -> np.ndarray:
+    def parallel_torque(self) -> np.ndarray:
         """tau_ps + tau_limit on each unit's joint, ``(n, units)`` [N·m]."""
         return self.parallel + self.limit
 
@@ -225,6 +226,7 @@ class BankStepper:
         diagonal = np.diag(dense).copy()
         self._hinge_force = hinge_a * diagonal[ix.hinge_dof]
         self._carriage_inertia = diagonal[ix.carriage_dof]
+        self._knee_units = np.flatnonzero(ix.stop_tendon >= 0)
         # MuJoCo's Euler step integrates joint damping implicitly, v' = v + h (M + h D)^-1 M qacc: the factor
         # from a rotor's velocity change over the step to its (explicit) qacc.
         self._rotor_implicit = 1.0 + self.dt * m.dof_damping[ix.rotor_dof] / diagonal[ix.rotor_dof]
@@ -278,10 +280,11 @@ class BankStepper:
             if k % ON_GAIT_EVERY == 0:
                 self._on_gait(k)
             stop = min(k1, (k // ON_GAIT_EVERY + 1) * ON_GAIT_EVERY)
-            end = self._stretch_end(k, stop) if lockable else stop
+            event = self._next_event(k) if lockable else k1
+            end = self._stretch_end(k, min(stop, event + 1)) if lockable else stop
             rows = self._roll(controls[k - k0:end - k0], k, stride_time0)
             self._store(rows, k, record=record)
-            j = self._first_lock_step(k, end) if lockable else None
+            j = self._first_lock_step(k, end, event) if lockable else None
             if j is None:
                 k = end
                 continue
@@ -320,7 +323,7 @@ class BankStepper:
         are now; raises through ``check`` if MuJoCo found a bad state."""
         controls[:, self.layout.eq_active] = self.d.eq_active
         rows = roll(self.m, self.d, self.layout, controls)
-        if any(self.d.warning[int(getattr(mujoco.mjtWarning, w))].number for w in _BAD_STATE):
+        if any(self.d.warning[code].number for code in _BAD_STATE_CODES):
             steps = controls.shape[0]
             expected = rows.start[0, 0] + self.dt * np.arange(1, steps + 1)
             bad = int(np.argmax(~np.isclose(rows.time, expected, rtol=0.0, atol=0.5 * self.dt)))
@@ -335,9 +338,8 @@ class BankStepper:
         q_joint = rows.qpos(ix.joint_qpos)
         q_carriage = rows.qpos(ix.carriage_qpos)
         rec.parallel[span] = _spring(m, ix.parallel_tendon, q_joint - q_carriage)
-        rec.limit[span] = 0.0
-        knee = ix.stop_tendon >= 0
-        if knee.any():
+        knee = self._knee_units  # the other units' limit torque stays 0
+        if knee.size:
             rec.limit[span, knee] = _spring(m, ix.stop_tendon[knee], q_joint[:, knee])
         if not record:
             return
@@ -357,11 +359,16 @@ class BankStepper:
                                  + bias[:, 1] * gear * q_rotor + bias[:, 2] * gear * v_rotor)
         rec.mode[span] = self.machine.mode
 
+    def _next_event(self, k: int) -> int:
+        """The first sample ``≥ k`` where a kinematic cue can change the machine or a contact changes."""
+        heel, toe = self.seen_contacts
+        return min(self.cues.next_hit(self.watch, k), int(self._contact_change[2 * heel + toe, k]))
+
     def _stretch_end(self, k: int, k1: int) -> int:
-        """One past the last step of the stretch from ``k``: the next sample where a cue fires or a contact
-        changes, or where a locked spring is predicted to unload (its load on the anchor, from the prescribed
-        joint angle), at most ``k1``."""
-        last = min(k1 - 1, self.cues.next_hit(self.watch, k), self._next_contact_change(k))
+        """One past the last step of the stretch from ``k``, at most ``k1`` (the caller's bound, one past the
+        next cue or contact edge): where a locked spring is predicted to unload (its load on the anchor, from
+        the prescribed joint angle)."""
+        last = k1 - 1
         w = self.watch
         if w.watch_load and last > k:
             units = self._watched
@@ -372,20 +379,14 @@ class BankStepper:
             last = min(last, k + release)
         return last + 1
 
-    def _next_contact_change(self, k: int) -> int:
-        """The first sample ``≥ k`` whose contacts differ from the machine's last observation."""
-        heel, toe = self.seen_contacts
-        return int(self._contact_change[2 * heel + toe, k])
-
-    def _first_lock_step(self, k: int, end: int) -> int | None:
-        """The first sample of ``k``…``end - 1`` where the lock machine must step (a cue, a contact edge, a
-        loaded spring unloading), or ``None``.
+    def _first_lock_step(self, k: int, end: int, event: int) -> int | None:
+        """The first sample of ``k``…``end - 1`` where the lock machine must step (``event``: the next cue or
+        contact edge, :meth:`_next_event`; or a loaded spring unloading), or ``None``.
 
         A locked spring that becomes loaded changes nothing MuJoCo simulates, only the machine's ``loaded``
         flag: that is set here for the samples up to the machine's next step, as :func:`~mjleg.sim.lock.step`
         would have set it at each of them."""
-        w = self.watch
-        first = min(self.cues.next_hit(w, k), self._next_contact_change(k))
+        w, first = self.watch, event
         if not w.watch_load:
             return first if first < end else None
         load = np.abs(self.rec.parallel[k:end][:, self._watched])
@@ -423,7 +424,8 @@ class BankStepper:
 ON_GAIT_EVERY = 128
 
 #: MuJoCo's checks for a diverging state (it resets the simulation and counts these).
-_BAD_STATE = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS")
+BAD_STATE = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS")
+_BAD_STATE_CODES = tuple(int(getattr(mujoco.mjtWarning, name)) for name in BAD_STATE)
 
 
 def _spring(m: mujoco.MjModel, tendon: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -456,10 +458,4 @@ def _contact_changes(heel: list[bool], toe: list[bool]) -> np.ndarray:
     """``out[2 heel + toe, k]``: the first sample ``≥ k`` whose contacts differ from (heel, toe) (``n``:
     none), ``(4, n + 1)``."""
     code = 2 * np.asarray(heel, int) + np.asarray(toe, int)
-    n = code.size
-    out = np.full((4, n + 1), n, np.int64)
-    sample = np.arange(n)
-    for c in range(4):
-        at = np.where(code != c, sample, n)
-        out[c, :n] = np.minimum.accumulate(at[::-1])[::-1]
-    return out
+    return next_true(code[:, None] != np.arange(4)[None, :]).T

@@ -41,7 +41,7 @@ from mjleg.params import check_range
 
 __all__ = [
     "LockState", "LockSettings", "LockMachine", "Transition", "Wake", "CueSchedule", "step",
-    "initial_machine", "kinematic_cues", "wake", "needs_step", "ENGAGEMENTS", "spring_slack",
+    "initial_machine", "kinematic_cues", "wake", "needs_step", "ENGAGEMENTS", "spring_slack", "next_true",
 ]
 
 
@@ -313,6 +313,16 @@ class Wake:
                 or any(abs(force[where[u]]) < low for u in self.falling))
 
 
+def next_true(flags: np.ndarray) -> np.ndarray:
+    """``out[k, ...]``: the first sample ``≥ k`` where ``flags`` ``(n, ...)`` holds (``n``: none), for
+    ``k = 0 … n`` (``(n + 1, ...)``, int32)."""
+    n = flags.shape[0]
+    sample = np.arange(n, dtype=np.int32).reshape((n,) + (1,) * (flags.ndim - 1))
+    out = np.full((n + 1, *flags.shape[1:]), n, np.int32)
+    out[:n] = np.minimum.accumulate(np.where(flags, sample, np.int32(n))[::-1], axis=0)[::-1]
+    return out
+
+
 class CueSchedule:
     """Where the kinematic cues of a stride fire: for every unit and every set of ``CUE_*`` bits a machine
     can watch, the next sample at or after ``k`` that has one of them, so a caller finds the next sample whose
@@ -331,10 +341,8 @@ class CueSchedule:
         units = cues.shape[1]
         # later[watched, k, u]: first sample >= k where unit u has one of the bits of ``watched`` (n: none).
         self._later = np.full((8, n + 1, units), n, np.int32)
-        sample = np.arange(n, dtype=np.int32)[:, None]
         for bit in (CUE_SWING, CUE_ARM_ZONE, CUE_ENGAGE):
-            at = np.where(cues & bit, sample, np.int32(n))
-            self._later[bit, :n] = np.minimum.accumulate(at[::-1], axis=0)[::-1]
+            self._later[bit] = next_true(cues & bit != 0)
         for watched in (3, 5, 6, 7):  # several bits: the earliest of theirs
             low = watched & -watched
             np.minimum(self._later[low], self._later[watched - low], out=self._later[watched])

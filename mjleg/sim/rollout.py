@@ -49,7 +49,7 @@ from mjleg import __version__
 from mjleg.errors import DivergenceError, GaitError
 from mjleg.motors import Motor
 from mjleg.params import LegDesign, check_count, check_range
-from mjleg.sim.bank import BankStepper, bank_index, prescribed
+from mjleg.sim.bank import BAD_STATE, BankStepper, bank_index, prescribed
 from mjleg.sim.gait import Gait, GaitSample
 from mjleg.sim.kinematics import leg_geometry
 from mjleg.sim.lock import LockSettings
@@ -359,10 +359,10 @@ def _periodic_stride(bank: BankStepper, reference: _MotorReference, gait: Gait,
     _use(bank, reference.build(np.zeros((n, ix.units))), rotors_at=start)
     # Warm-up: the locks reach their periodic state; its tail gives tau_ps, tau_limit for the stride's end.
     bank.run(start, n, -gait.period, -gait.stride_length)
-    tail = rec.parallel_torque(ix)[n - settle:]
+    tail = rec.parallel_torque()[n - settle:]
     # Stride 1: measure the parallel and limit torques the motor reference needs ...
     bank.run(0, n - settle, 0.0, 0.0)
-    parallel = rec.parallel_torque(ix)
+    parallel = rec.parallel_torque()
     parallel[n - settle:] = tail
     # ... and settle the rotors on the new reference before the measured strides start.
     _use(bank, reference.build(reference.smooth(parallel)), rotors_at=n - settle)
@@ -376,7 +376,7 @@ def _periodic_stride(bank: BankStepper, reference: _MotorReference, gait: Gait,
         if not rebuilt and measured < settings.max_strides:
             # A lock that ended the warm-up in another state than this stride left the warm-up's torque in
             # the reference: rebuild those units' reference from this (whole, measured) stride.
-            now = rec.parallel_torque(ix)
+            now = rec.parallel_torque()
             leaking = _leaking_units(now, parallel, n - settle,
                                      tolerance=LEAK_FACTOR * settings.periodic_tolerance)
             if leaking.size:
@@ -523,8 +523,6 @@ def _traces(leg_model: LegModel, gait: Gait, s: GaitSample, bank: BankStepper, t
     return traces
 
 
-#: MuJoCo's checks for a diverging state: it resets the simulation (finite, but meaningless) and counts these.
-_BAD_STATE = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS")
 
 
 def check_divergence(
@@ -548,7 +546,7 @@ def check_divergence(
     """
     if segment is not None:
         k0, k1, t0 = segment
-        for name in _BAD_STATE:
+        for name in BAD_STATE:
             w = d.warning[int(getattr(mujoco.mjtWarning, name))]
             if not w.number:
                 continue
