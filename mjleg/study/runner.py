@@ -25,6 +25,7 @@ why), and the absent joint appears in no output.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import time
@@ -39,7 +40,7 @@ from mjleg.optimise.gaits import GaitSet
 from mjleg.optimise.objective import DEFAULT_TIMESTEP
 from mjleg.optimise.optimiser import OptimisationResult
 from mjleg.params import LegDesign, motor_key
-from mjleg.runs.executors import ExecutorSpec, Task, run_tasks
+from mjleg.runs.executors import ExecutorSpec, Task, dask_client, run_tasks
 from mjleg.runs.task_store import TaskStore
 from mjleg.sim.fallback import FallbackResult, passive_fallback
 from mjleg.sim.gait import Gait
@@ -331,13 +332,18 @@ def run_studies(
         if on_study_case is not None:
             on_study_case(first[plan], case, done, total)
 
-    batch = run_optimisation_batches(plans, on_plan_case=plan_case, executor=spec, store=store, resume=resume)
-    # Every distinct study's supply combinations as one more batch of tasks (each a whole-leg rollout, both
-    # supplies and the fallback: ~0.5 s, 33 of them in a study with its sensitivity).
-    tasks = [task for u, (i, runs) in enumerate(zip(first, batch, strict=True))
-             for task in _supply_tasks(u, *studies[i], runs, fallback=any(
-                 f for f, key in zip(fallbacks, inputs, strict=True) if key == unique[u]))]
-    supplies = run_tasks(tasks, executor=spec).results if tasks else {}
+    # One Dask client for the optimisations and the supply (a LocalCluster is started once).
+    with dask_client(spec) if spec.kind == "dask" else contextlib.nullcontext() as client:
+        batch = run_optimisation_batches(plans, on_plan_case=plan_case, executor=spec, store=store,
+                                         resume=resume, client=client)
+        # Every distinct study's supply combinations as one more batch of tasks (each a whole-leg rollout,
+        # both supplies and the fallback: ~0.5 s, 33 of them in a study with its sensitivity).
+        with_fallback = dict.fromkeys(unique, False)  # a study run once for several: any of theirs asks
+        for key, wanted in zip(inputs, fallbacks, strict=True):
+            with_fallback[key] |= wanted
+        tasks = [task for u, (i, runs) in enumerate(zip(first, batch, strict=True))
+                 for task in _supply_tasks(u, *studies[i], runs, fallback=with_fallback[unique[u]])]
+        supplies = run_tasks(tasks, executor=spec, client=client).results if tasks else {}
     results = [_finish_study(*studies[i], runs, executor=spec, started=t0,
                              supply=tuple(v for k, v in supplies.items() if k.startswith(f"supply.{u}.")))
                for u, (i, runs) in enumerate(zip(first, batch, strict=True))]

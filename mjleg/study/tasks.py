@@ -346,11 +346,13 @@ def run_optimisation_batches(
     executor: ExecutorSpec,
     store: TaskStore | None = None,
     resume: bool = False,
+    client: Any | None = None,  # noqa: ANN401 - a distributed.Client
 ) -> list[StudyRuns]:
     """:func:`run_optimisations` of several studies ``(cases, gait, settings)`` as one batch of tasks, so no
     worker waits for one study's last task while another's are waiting (a task's result does not depend on
     the batch it runs in). ``on_case(case, done, total)`` or ``on_plan_case(plan, case, done, total)`` is
-    called as each task finishes (``plan``: its index in ``plans``).
+    called as each task finishes (``plan``: its index in ``plans``). ``client``: an open Dask client to use
+    (Dask executors only; default: connect for this batch).
 
     Raises:
         OptimiseError: two plans with the same inputs (their tasks would share keys).
@@ -376,7 +378,8 @@ def run_optimisation_batches(
         if on_plan_case is not None:
             on_plan_case(owner[key], run, n, total)
 
-    out = run_executor_tasks(jobs, executor=executor, store=store, resume=resume, on_done=done, follow=follow)
+    out = run_executor_tasks(jobs, executor=executor, store=store, resume=resume, on_done=done, follow=follow,
+                             client=client)
     return [batch.runs([r for k, r in out.results.items() if owner[k] == i],
                        resumed=sum(owner[k] == i for k in out.loaded))
             for i, batch in enumerate(batches)]
