@@ -1,10 +1,10 @@
 <!--
   mjleg actuation units without the leg: what the optimiser's banks integrate.
 
-  The prosthesis joints are prescribed (written every step from the gait), so the leg's segments never move
-  the units: only the joints' angles enter, through the fixed tendons of actuation.xml. Here each joint's unit
+  The prosthesis joints are prescribed (an applied force lands them on the gait every step), so the leg's
+  segments never move the units: only the joints' angles enter, through the fixed tendons of actuation.xml. Here each joint's unit
   is one nearly massless body, static thigh as its parent, holding the joint's hinge (same armature and knee
-  limit as leg.xml), its rotor and its spring carriage: one body per unit instead of the leg's five to seven,
+  stop as leg.xml), its rotor and its spring carriage: one body per unit instead of the leg's five to seven,
   and a mass matrix whose only entries of weight are the armatures. A rollout gives the same forces as on the
   whole leg (tests/test_rollout.py). Element names are leg.xml's, so mjleg.sim.model indexes and designs both
   alike.

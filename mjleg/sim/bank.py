@@ -1,4 +1,4 @@
-"""A bank of legs stepped by MuJoCo on prescribed kinematics: what each MuJoCo array addresses; the step loop.
+"""A bank of legs stepped by MuJoCo on prescribed kinematics: what each MuJoCo array addresses; its stretches.
 
 A *unit* is one joint's actuation of one leg (rotor, series spring, parallel-spring carriage, lock); a bank's
 units are ordered joint-major (the knee of every leg, then the ankle of every leg), only for the joints the

@@ -1,16 +1,12 @@
 """The stride rollout: the gait is prescribed kinematically, MuJoCo simulates rotors, carriages and springs.
 
-Per MuJoCo step (all legs of a bank at once):
-
-1. the thigh (mocap) and both prosthesis joints are set to the gait (position and velocity);
-2. ``mj_step1`` computes positions, velocities and the passive (spring) forces;
-3. the smooth forces on the prescribed joints are cancelled through ``qfrc_applied`` so their unconstrained
-   acceleration is zero; the knee-stop constraint then produces exactly K_p2 × penetration (see
-   :mod:`mjleg.sim.model`);
-4. ``mj_step2`` solves the constraints (lock/follow equalities, knee stop), applies the motor actuator
-   (feedforward + PD, see below) and integrates the rotors and carriages;
-5. the overcenter-lock machine (:mod:`mjleg.sim.lock`) sees the MuJoCo foot–floor contact, the
-   joint motion and the spring load, and toggles the equalities (``data.eq_active``) for the next step.
+Per MuJoCo step (all legs of a bank at once): the thigh (mocap) is posed from the gait and an applied force
+lands each prosthesis joint on the gait's angle; MuJoCo computes the springs (series, parallel, the knee stop:
+tendons, see :mod:`mjleg.sim.model`), solves the lock/follow equalities, applies the motor actuator
+(feedforward + PD, see below) and integrates the rotors and carriages. Between two samples where the
+overcenter-lock machine (:mod:`mjleg.sim.lock`) can change, the steps run in C, one ``mujoco.rollout`` call
+per stretch; at a stretch's end the machine sees the MuJoCo foot–floor contact, the joint motion and the
+spring load, and toggles the equalities (``data.eq_active``) for the next step (:mod:`mjleg.sim.bank`).
 
 Motor controller (an SEA torque controller): the series spring must deliver
 ``tau_ss* = tau_gait − tau_ps − tau_limit`` so that the joint receives the gait torque. The reference
@@ -32,7 +28,7 @@ Foot–floor contacts come from MuJoCo collision detection on the same prescribe
 independent, computed once per gait) and the dynamic steps run with contacts disabled, since the prescribed
 leg receives no contact forces.
 
-The step loop and the addresses of every unit in the MuJoCo arrays are :mod:`mjleg.sim.bank`; this module
+The stretches and the addresses of every unit in the MuJoCo arrays are :mod:`mjleg.sim.bank`; this module
 holds the schedule (:func:`simulate`), the motor reference (:func:`_motor_reference`) and the trace assembly.
 """
 
