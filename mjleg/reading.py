@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["MAX_TEXT_BYTES", "MAX_ARCHIVE_BYTES", "MAX_MEMBER_BYTES", "MAX_UNPACKED_BYTES", "MAX_NESTING",
-           "read_text", "parse_toml", "parse_json", "open_archive", "archive_array", "archive_json",
+           "regular_file", "read_text", "parse_toml", "parse_json", "open_archive", "archive_array",
+           "archive_json",
            "ArchiveError"]
 
 #: Largest text file read [bytes].
@@ -61,17 +62,24 @@ def _regular_size(p: Path, what: str, *, follow: bool) -> int:
     return st.st_size
 
 
-def read_text(path: str | Path, *, what: str, error: type[Exception]) -> str:
-    """The UTF-8 text of the regular file ``path`` (a leading byte-order mark dropped), at most
-    :data:`MAX_TEXT_BYTES`; else ``error`` naming the path and ``what`` it should have been."""
+def regular_file(path: str | Path, *, what: str, error: type[Exception], limit: int | None = None) -> int:
+    """The size [bytes] of the regular file ``path`` (a link followed), at most ``limit`` bytes; else
+    ``error`` naming the path and ``what`` it should have been (a missing file, a directory, a device)."""
     p = Path(path)
     try:
         size = _regular_size(p, what, follow=True)
     except ArchiveError as exc:
         raise error(f"{p}: {exc}") from None
-    if size > MAX_TEXT_BYTES:
-        raise error(f"{p}: {size / 2**20:.0f} MiB, larger than any {what} "
-                    f"(limit {MAX_TEXT_BYTES // 2**20} MiB)")
+    if limit is not None and size > limit:
+        raise error(f"{p}: {size / 2**20:.0f} MiB, larger than any {what} (limit {limit // 2**20} MiB)")
+    return size
+
+
+def read_text(path: str | Path, *, what: str, error: type[Exception]) -> str:
+    """The UTF-8 text of the regular file ``path`` (a leading byte-order mark dropped), at most
+    :data:`MAX_TEXT_BYTES`; else ``error`` naming the path and ``what`` it should have been."""
+    p = Path(path)
+    regular_file(p, what=what, error=error, limit=MAX_TEXT_BYTES)
     try:
         with open(p, "rb") as fh:
             data = fh.read(MAX_TEXT_BYTES + 1)

@@ -22,8 +22,6 @@ after the flight and the turn (select them with ``trial=`` and ``cycle=``).
 from __future__ import annotations
 
 import math
-import os
-import stat
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +30,7 @@ import numpy as np
 from mjleg.datasets.selection import DatasetSource
 from mjleg.datasets.strides import POINTS, Cycles, check_values, mean_stride
 from mjleg.errors import GaitError
+from mjleg.reading import regular_file
 from mjleg.sim.gait_format import StrideTable
 
 __all__ = ["read_camargo", "KEYS"]
@@ -44,13 +43,7 @@ _DEG = math.pi / 180.0
 
 def _load(path: Path) -> Any:  # noqa: ANN401 - a pandas DataFrame (mat-io's MATLAB table)
     """The MATLAB table in ``path`` (the variable ``data``, else the first table)."""
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise GaitError(f"{path}: cannot read it ({exc.strerror})") from None
-    if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_FILE_BYTES:
-        raise GaitError(f"{path}: not a regular file under {MAX_FILE_BYTES // 2**20} MiB, so not a Camargo "
-                        "file")
+    regular_file(path, what="Camargo .mat file", error=GaitError, limit=MAX_FILE_BYTES)
     try:
         import matio
     except ImportError:

@@ -24,8 +24,6 @@ any ``task_info`` key (``speed`` for ``speed_m_s``, ``incline`` for ``incline_de
 from __future__ import annotations
 
 import math
-import os
-import stat
 from typing import Any
 
 import numpy as np
@@ -40,6 +38,7 @@ from mjleg.datasets.strides import (
     toe_off_from_grf,
 )
 from mjleg.errors import GaitError
+from mjleg.reading import regular_file
 from mjleg.sim.gait_format import StrideTable
 
 __all__ = ["read_locohub", "KEYS", "ANGLE_COLUMNS", "MOMENT_COLUMNS", "GRF_COLUMNS"]
@@ -74,12 +73,7 @@ def _pyarrow() -> tuple[Any, Any]:
 def _open(source: DatasetSource) -> tuple[Any, list[str]]:
     """The Parquet file's reader and its column names; a missing or unreadable file is refused."""
     path = source.path
-    try:
-        mode = os.stat(path).st_mode
-    except OSError as exc:
-        raise GaitError(f"{path}: cannot read the LocoHub file ({exc.strerror})") from None
-    if not stat.S_ISREG(mode):
-        raise GaitError(f"{path}: not a regular file, so not a LocoHub .parquet file")
+    regular_file(path, what="LocoHub .parquet file", error=GaitError)
     _, pq = _pyarrow()
     try:
         reader = pq.ParquetFile(path)
